@@ -1,0 +1,46 @@
+"""ipc: a message bus on ZeroMQ with the capabilities of CMU's IPC.
+
+A central broker (:class:`Central`), modules that publish, subscribe and query
+typed messages (:class:`Module`, :func:`message`), per-message queue lengths
+and priorities, timers on a wall or simulated clock, presence, counts for
+quiescence detection, and traffic recording. See ``docs/ipc.md``.
+"""
+
+from ipc.address import DEFAULT_ADDRESS, ENV_VAR, central_address
+from ipc.central import Central
+from ipc.clock import Clock, SimClock, WallClock
+from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
+from ipc.module import Envelope, Module, PendingQuery, quiescent
+from ipc.protocol import ClockTick, Counts
+from ipc.record import Record, read_recording
+from ipc.schema import MessageSpec, lookup, message, registered, spec_of
+from ipc.timers import Timer
+
+__all__ = [
+    "DEFAULT_ADDRESS",
+    "ENV_VAR",
+    "Central",
+    "Clock",
+    "ClockTick",
+    "ConnectError",
+    "Counts",
+    "Envelope",
+    "IpcError",
+    "MessageError",
+    "MessageSpec",
+    "Module",
+    "PendingQuery",
+    "QueryError",
+    "QueryTimeout",
+    "Record",
+    "SimClock",
+    "Timer",
+    "WallClock",
+    "central_address",
+    "lookup",
+    "message",
+    "quiescent",
+    "read_recording",
+    "registered",
+    "spec_of",
+]

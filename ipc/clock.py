@@ -1,0 +1,74 @@
+"""The clock interface that every timer, timeout and delay reads.
+
+Two clocks:
+
+- :class:`WallClock`: real time (``time.monotonic``), as on real robots.
+- :class:`SimClock`: simulated time taken from :class:`ipc.protocol.ClockTick`
+  messages on the bus (the simulator publishes them). Time stands still
+  between ticks, so timers fire only when the simulation advances.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Protocol
+
+from ipc.protocol import ClockTick
+
+if TYPE_CHECKING:
+    from ipc.module import Envelope, Module
+
+
+class Clock(Protocol):
+    """What the bus needs of a clock."""
+
+    def now(self) -> float:
+        """Seconds on this clock."""
+        ...
+
+    def wall_delay(self, deadline: float) -> float | None:
+        """Wall seconds until ``deadline`` on this clock, or None if unknown (simulated time)."""
+        ...
+
+
+class WallClock:
+    """Real elapsed time, from ``time.monotonic``."""
+
+    simulated = False
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def wall_delay(self, deadline: float) -> float | None:
+        return max(0.0, deadline - time.monotonic())
+
+
+class SimClock:
+    """Simulated time, advanced by ClockTick messages on the bus.
+
+    Attach it to a module with ``Module(..., clock=SimClock())``: the module
+    subscribes it to ``ipc.ClockTick`` (queue length 1, highest priority).
+    Before the first tick ``now()`` is 0.0.
+    """
+
+    simulated = True
+
+    def __init__(self) -> None:
+        self._now = 0.0
+        self.step = -1
+
+    def now(self) -> float:
+        return self._now
+
+    def wall_delay(self, deadline: float) -> float | None:
+        return None
+
+    def attach(self, module: Module) -> None:
+        """Subscribe this clock to the ticks on ``module``'s bus."""
+        module.subscribe(ClockTick, self._on_tick, queue_length=1)
+
+    def _on_tick(self, tick: ClockTick, env: Envelope) -> None:
+        # Time never runs backwards, even if a stale tick slips through.
+        if tick.time >= self._now:
+            self._now = tick.time
+            self.step = tick.step

@@ -1,0 +1,760 @@
+"""A module on the bus: publish, subscribe, query, and the event loop that services them.
+
+Typical use::
+
+    import ipc
+
+    @ipc.message("demo.Ping")
+    class Ping:
+        n: int
+
+    with ipc.Module("pinger") as bus:          # finds central via $SYNDICATE_CENTRAL
+        bus.subscribe(Ping, lambda msg, env: print(msg.n, "from", env.sender))
+        bus.publish(Ping(1))
+        bus.listen(0.1)
+
+Handlers are called as ``handler(msg, env)`` from :meth:`Module.listen`,
+:meth:`Module.dispatch` or while a blocking :meth:`Module.query` waits; never
+from another thread. A handler that raises is logged and counted
+(``counts.handler_errors``); the loop goes on (``strict=True`` re-raises).
+
+Times: ``env.sent_at`` and ``env.received_at`` are wall-clock seconds since
+the epoch, so message age can be measured across processes on one host.
+Timers read the module's clock (wall or simulated). Query timeouts are wall
+seconds: they detect failures, which is a wall-clock matter.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import zmq
+
+from ipc import protocol as P
+from ipc.address import central_address
+from ipc.clock import Clock, WallClock
+from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
+from ipc.inbox import Inbox, Incoming
+from ipc.protocol import Counts
+from ipc.schema import MessageSpec, lookup, spec_of
+from ipc.timers import Timer, TimerQueue
+
+log = logging.getLogger("ipc.module")
+
+Handler = Callable[[Any, "Envelope"], Any]
+_KEEP: Any = object()  # "leave this setting as it is"
+_HWM = 100_000
+
+
+@dataclass(slots=True)
+class Envelope:
+    """Who sent a message, when, and (for a query) how to answer it.
+
+    Attributes:
+        name: the message name.
+        sender: the module that published it (or asked, for a query; or answered, for a reply).
+        seq: the sender's sequence number for it (every data message it sends counts).
+        sent_at: wall time of sending (seconds since the epoch).
+        received_at: wall time it came off the socket here.
+        query_id: non-zero for a query; pass the envelope to :meth:`Module.respond`.
+    """
+
+    name: str
+    sender: str
+    seq: int
+    sent_at: float
+    received_at: float
+    query_id: int = 0
+    responded: bool = False
+
+    @property
+    def age(self) -> float:
+        """Seconds from sending to receipt."""
+        return self.received_at - self.sent_at
+
+    @property
+    def is_query(self) -> bool:
+        return self.query_id != 0
+
+
+@dataclass(eq=False)
+class PendingQuery:
+    """A query sent and not yet answered (returned by :meth:`Module.query_notify`)."""
+
+    query_id: int
+    name: str
+    target: str | None
+    handler: Callable[[Any, Envelope], None] | None = None
+    on_error: Callable[[QueryError], None] | None = None
+    deadline: float | None = None  # monotonic wall time
+    done: bool = False
+    reply: Any = None
+    envelope: Envelope | None = None
+    error: QueryError | None = None
+
+
+@dataclass
+class _Subscription:
+    spec: MessageSpec
+    handlers: list[Handler] = field(default_factory=list)
+    queue_length: int | None = None
+    priority: int = 0
+
+
+class _Heartbeat(threading.Thread):
+    """Sends a heartbeat to central from its own socket, so a busy handler never starves it."""
+
+    def __init__(self, ctx: zmq.Context, address: str, identity: bytes) -> None:
+        super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
+        self._ctx, self._address, self._identity = ctx, address, identity
+        self._stop_event = threading.Event()
+
+    def run(self) -> None:
+        sock = self._ctx.socket(zmq.DEALER)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.connect(self._address)
+        try:
+            while not self._stop_event.is_set():
+                try:
+                    sock.send_multipart([P.BEAT, self._identity], zmq.NOBLOCK)
+                except zmq.Again:
+                    pass
+                self._stop_event.wait(P.HEARTBEAT_PERIOD_S)
+        finally:
+            sock.close()
+
+    def stop(self) -> None:
+        self._stop_event.set()
+        self.join(timeout=2.0)
+
+
+class Module:
+    """One named participant on the bus.
+
+    Args:
+        name: unique among connected modules; central refuses a name in use.
+        central: central's address (default ``$SYNDICATE_CENTRAL``, else
+            ``tcp://127.0.0.1:1381``). ``inproc://`` needs the same context as central.
+        clock: what timers read; :class:`ipc.WallClock` by default. A clock
+            with an ``attach(module)`` method (:class:`ipc.SimClock`) is attached.
+        context: the ZeroMQ context (default: the process-wide instance).
+        canonical_order: dispatch messages of equal priority by (sender,
+            sequence number) rather than arrival: for deterministic lockstep runs.
+        connect_timeout: seconds to wait for central to accept us.
+        strict: re-raise exceptions from handlers instead of logging them.
+
+    Raises:
+        ConnectError: central did not answer in time, or refused the name.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        central: str | None = None,
+        *,
+        clock: Clock | None = None,
+        context: zmq.Context | None = None,
+        canonical_order: bool = False,
+        connect_timeout: float = 5.0,
+        strict: bool = False,
+    ) -> None:
+        if not name or not isinstance(name, str):
+            raise ValueError(f"module name must be a non-empty string, got {name!r}")
+        self.name = name
+        self.address = central_address(central)
+        self.clock: Clock = clock or WallClock()
+        self.strict = strict
+        self._ctx = context or zmq.Context.instance()
+        self._identity = uuid.uuid4().bytes
+        self._sock = self._ctx.socket(zmq.DEALER)
+        self._sock.setsockopt(zmq.IDENTITY, self._identity)
+        self._sock.setsockopt(zmq.LINGER, 500)
+        self._sock.setsockopt(zmq.SNDHWM, _HWM)
+        self._sock.setsockopt(zmq.RCVHWM, _HWM)
+        self._sock.setsockopt(zmq.SNDTIMEO, 5000)
+        self._poller = zmq.Poller()
+        self._poller.register(self._sock, zmq.POLLIN)
+        self._readers: dict[Any, Callable[[Any], None]] = {}
+
+        self._subs: dict[bytes, _Subscription] = {}
+        self._inbox = Inbox(canonical=canonical_order)
+        self._timers = TimerQueue()
+        self._pending: dict[int, PendingQuery] = {}
+        self._events: deque[Callable[[], None]] = deque()
+        self._control: dict[bytes, list[bytes]] = {}
+        self._connect_handlers: list[Callable[[str], None]] = []
+        self._disconnect_handlers: list[Callable[[str], None]] = []
+        self._peers: set[str] = set()
+
+        self._seq = 0
+        self._query_ids = itertools.count(1)
+        self._sent = self._received = self._handled = self._bad = self._errors = 0
+        self._reported: tuple[int, int] | None = None
+        self._stopped = False
+        self._closed = False
+
+        self._sock.connect(self.address)
+        self._register(connect_timeout)
+        self._heartbeat = _Heartbeat(self._ctx, self.address, self._identity)
+        self._heartbeat.start()
+        attach = getattr(self.clock, "attach", None)
+        if attach is not None:
+            attach(self)
+
+    # ------------------------------------------------------------------ setup
+
+    def _register(self, timeout: float) -> None:
+        info = {"pid": os.getpid(), "host": socket.gethostname()}
+        self._sock.send_multipart([P.HELLO, self.name.encode(), msgpack.packb(info)])
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not self._sock.poll(int(remaining * 1000) + 1):
+                self._sock.close(0)
+                raise ConnectError(
+                    f"module {self.name!r}: central at {self.address} did not answer within "
+                    f"{timeout} s (is it running? start it with 'syndicate central')"
+                )
+            frames = self._sock.recv_multipart()
+            if frames[0] == P.WELCOME:
+                self._peers = set(msgpack.unpackb(frames[1])) - {self.name}
+                return
+            if frames[0] == P.REFUSE:
+                self._sock.close(0)
+                raise ConnectError(f"module {self.name!r}: central refused: {frames[1].decode()}")
+            self._on_frames(frames)  # anything else that raced ahead
+
+    def close(self) -> None:
+        """Leave the bus: tell central, stop the heartbeat, close the sockets. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._heartbeat.stop()
+        try:
+            self._sock.send_multipart([P.BYE], zmq.NOBLOCK)
+        except zmq.ZMQError:
+            pass
+        self._sock.close()
+
+    def __enter__(self) -> Module:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------- messaging
+
+    def _send(self, frames: list[bytes]) -> None:
+        if self._closed:
+            raise IpcError(f"module {self.name!r} is closed")
+        try:
+            self._sock.send_multipart(frames, copy=False)
+        except zmq.Again:
+            raise IpcError(
+                f"module {self.name!r}: central at {self.address} is not taking messages"
+            ) from None
+
+    def _header(self, query_id: int = 0) -> bytes:
+        self._seq += 1
+        self._sent += 1
+        return P.pack_header(self._seq, time.time(), query_id)
+
+    def subscribe(
+        self,
+        msg_type: type,
+        handler: Handler,
+        *,
+        queue_length: int | None = _KEEP,
+        priority: int | None = _KEEP,
+    ) -> None:
+        """Call ``handler(msg, env)`` for every ``msg_type`` message (and query) that arrives.
+
+        Subscribing the same handler again replaces it (it is still called
+        once per message); a different handler is added beside the others.
+
+        Args:
+            msg_type: a class declared with :func:`ipc.message`.
+            handler: called with the decoded message and its :class:`Envelope`.
+                For a query, a non-None return value is sent as the reply.
+            queue_length: most messages of this name kept waiting here; when
+                full the oldest is dropped. None: unbounded (the default);
+                1: only the newest. Queries are never dropped.
+            priority: dispatch priority of this name here (higher first);
+                default: the message type's declared priority.
+        """
+        spec = spec_of(msg_type)
+        sub = self._subs.get(spec.topic)
+        first = sub is None
+        if sub is None:
+            sub = self._subs[spec.topic] = _Subscription(spec, priority=spec.priority)
+        if handler in sub.handlers:
+            sub.handlers[sub.handlers.index(handler)] = handler
+        else:
+            sub.handlers.append(handler)
+        if queue_length is not _KEEP:
+            sub.queue_length = queue_length
+        if priority is not _KEEP:
+            sub.priority = spec.priority if priority is None else priority
+        self._inbox.configure(spec.topic, sub.queue_length, sub.priority)
+        self._inbox.configure(spec.topic + b"?", None, sub.priority)
+        if first:
+            self._send([P.SUB, spec.topic])
+
+    def unsubscribe(self, msg_type: type, handler: Handler | None = None) -> None:
+        """Remove ``handler`` (or every handler) for ``msg_type``; messages still queued are dropped
+        when the last handler goes."""
+        spec = spec_of(msg_type)
+        sub = self._subs.get(spec.topic)
+        if sub is None:
+            return
+        if handler is None:
+            sub.handlers.clear()
+        elif handler in sub.handlers:
+            sub.handlers.remove(handler)
+        if not sub.handlers:
+            del self._subs[spec.topic]
+            self._inbox.forget(spec.topic)
+            self._inbox.forget(spec.topic + b"?")
+            self._send([P.UNSUB, spec.topic])
+
+    def publish(self, msg: Any) -> None:
+        """Send ``msg`` to every module subscribed to its type (checked against the type first).
+
+        Raises:
+            MessageError: a field does not match its declared type.
+        """
+        spec = spec_of(msg)
+        payload = spec.encode(msg)
+        self._send([P.PUB, spec.topic, self._header(), payload])
+
+    def query_notify(
+        self,
+        msg: Any,
+        handler: Callable[[Any, Envelope], None],
+        *,
+        to: str | None = None,
+        timeout: float | None = None,
+        on_error: Callable[[QueryError], None] | None = None,
+    ) -> PendingQuery:
+        """Ask without waiting: ``handler(reply, env)`` is called when the reply comes.
+
+        Args:
+            msg: the query message.
+            handler: called with the reply (from the event loop).
+            to: the module to ask; default: the first module that subscribed to the type.
+            timeout: wall seconds; then ``on_error(QueryTimeout)`` is called.
+            on_error: called with the :class:`QueryError` if the query fails
+                (nobody handles it, the module asked is gone, timeout); default: log it.
+        """
+        spec = spec_of(msg)
+        payload = spec.encode(msg)
+        qid = next(self._query_ids)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
+        self._pending[qid] = pending
+        target = (to or "").encode()
+        self._send([P.QUERY, spec.topic, target, self._header(qid), payload])
+        return pending
+
+    def query(self, msg: Any, *, to: str | None = None, timeout: float = 5.0) -> Any:
+        """Ask and wait for the reply, servicing other handlers meanwhile.
+
+        Args:
+            msg: the query message.
+            to: the module to ask; default: the first module that subscribed to the type.
+            timeout: wall seconds to wait.
+
+        Returns:
+            The reply message.
+
+        Raises:
+            QueryTimeout: no reply in time (the text names the message and the module asked).
+            QueryError: nobody handles the message, or the module asked is not connected.
+        """
+        pending = self.query_notify(msg, _ignore, to=to)
+        pending.handler = None
+        deadline = time.monotonic() + timeout
+        while not pending.done:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self._pending.pop(pending.query_id, None)
+                asked = to or self.who_handles(spec_of(msg).name) or "(nobody)"
+                raise QueryTimeout(
+                    f"no reply to query {pending.name!r} from module {asked!r} "
+                    f"within {timeout} s (asked by {self.name!r})"
+                )
+            self._step(remaining, until=pending)
+        if pending.error is not None:
+            raise pending.error
+        return pending.reply
+
+    def respond(self, env: Envelope, reply: Any) -> None:
+        """Answer the query that ``env`` came with; only the asker receives it.
+
+        May be called later than the handler (a delayed response).
+
+        Raises:
+            IpcError: ``env`` is not a query, or it has been answered already.
+        """
+        if not env.query_id:
+            raise IpcError(f"{env.name!r} from {env.sender!r} is not a query; nothing to answer")
+        if env.responded:
+            raise IpcError(f"query {env.name!r} from {env.sender!r} has been answered already")
+        spec = spec_of(reply)
+        payload = spec.encode(reply)
+        env.responded = True
+        self._send([P.RESP, env.sender.encode(), self._header(env.query_id), spec.topic, payload])
+
+    # -------------------------------------------------------------- the loop
+
+    def listen(self, timeout: float | None = 0.0) -> int:
+        """Handle everything waiting (messages, timers, readers) and return.
+
+        Waits up to ``timeout`` wall seconds for something to arrive when
+        nothing is waiting (None: until something does).
+
+        Returns:
+            How many events were handled.
+        """
+        return self._step(timeout)
+
+    def dispatch(self, until: Callable[[], bool] | None = None, poll: float = 0.05) -> None:
+        """Run the event loop until :meth:`stop` is called (or ``until()`` is true)."""
+        self._stopped = False
+        while not self._stopped and not (until is not None and until()):
+            self._step(poll)
+
+    def stop(self) -> None:
+        """Make :meth:`dispatch` return after the current event."""
+        self._stopped = True
+
+    def _step(self, timeout: float | None, until: PendingQuery | None = None) -> int:
+        n = self._timers.fire_due(self.clock.now())
+        n += self._run_ready(until)
+        if n == 0 and not self._stopped:
+            wait = self._wait_time(timeout)
+            ready = dict(self._poller.poll(None if wait is None else wait * 1000))
+            if ready.pop(self._sock, 0):
+                self._drain()
+            for source in ready:
+                handler = self._readers.get(source)
+                if handler is not None:
+                    self._call(handler, source)
+                    n += 1
+            n += self._run_ready(until)
+            n += self._timers.fire_due(self.clock.now())
+        self._expire_queries()
+        if not self._inbox and not self._events:
+            self._report_idle()
+        return n
+
+    def _wait_time(self, timeout: float | None) -> float | None:
+        wait = timeout
+        deadline = self._timers.next_deadline()
+        if deadline is not None:
+            delay = self.clock.wall_delay(deadline)
+            if delay is not None:
+                wait = delay if wait is None else min(wait, delay)
+        for p in self._pending.values():
+            if p.deadline is not None:
+                left = max(0.0, p.deadline - time.monotonic())
+                wait = left if wait is None else min(wait, left)
+        return wait
+
+    def _drain(self, limit: int = 10_000) -> None:
+        sock = self._sock
+        for _ in range(limit):
+            try:
+                frames = sock.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            self._on_frames(frames)
+        if self._inbox.canonical:
+            self._inbox.sort_canonical()
+
+    def _run_ready(self, until: PendingQuery | None) -> int:
+        n = 0
+        while self._events:
+            self._events.popleft()()
+            n += 1
+        if until is not None and until.done:
+            return n
+        # Dispatch what is queued now; what arrives meanwhile waits for the next step.
+        for _ in range(len(self._inbox)):
+            item = self._inbox.pop()
+            if item is None:
+                break
+            self._dispatch(item)
+            n += 1
+            while self._events:
+                self._events.popleft()()
+                n += 1
+            if until is not None and until.done:
+                break
+        return n
+
+    def _on_frames(self, frames: list[bytes]) -> None:
+        kind = frames[0] if frames else b""
+        try:
+            if kind == P.PUB or kind == P.QUERY:
+                topic, peer, header, payload = frames[1:]
+                seq, sent_at, qid = P.unpack_header(header)
+                self._received += 1
+                key = topic if kind == P.PUB else topic + b"?"
+                self._inbox.push(
+                    Incoming(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
+                )
+            elif kind == P.RESP:
+                peer, header, topic, payload = frames[1:]
+                seq, sent_at, qid = P.unpack_header(header)
+                self._received += 1
+                self._on_reply(peer.decode(), seq, sent_at, qid, topic, payload)
+            elif kind == P.ERROR:
+                qid = int.from_bytes(frames[1], "little", signed=True)
+                self._received += 1
+                self._on_query_error(qid, QueryError(frames[2].decode()))
+            elif kind == P.CONNECT:
+                name = frames[1].decode()
+                self._peers.add(name)
+                for h in list(self._connect_handlers):
+                    self._events.append(lambda h=h, name=name: self._call(h, name))
+            elif kind == P.DISCONNECT:
+                name = frames[1].decode()
+                self._peers.discard(name)
+                for h in list(self._disconnect_handlers):
+                    self._events.append(lambda h=h, name=name: self._call(h, name))
+            elif kind in (P.COUNTS, P.WHO, P.WELCOME):
+                self._control[kind] = frames[1:]
+            else:
+                raise ValueError(f"unknown frame kind {kind!r}")
+        except (ValueError, UnicodeDecodeError, P.HEADER_ERROR) as exc:
+            self._bad += 1
+            log.warning("%s: malformed frames from central dropped (%s)", self.name, exc)
+
+    def _on_reply(
+        self, peer: str, seq: int, sent_at: float, qid: int, topic: bytes, payload: bytes
+    ) -> None:
+        pending = self._pending.pop(qid, None)
+        if pending is None:  # late reply to a query that timed out
+            self._inbox.dropped += 1
+            return
+        cls = lookup(topic.decode(errors="replace"))
+        try:
+            if cls is None:
+                raise MessageError(f"reply of unknown message type {topic!r}")
+            reply = spec_of(cls).decode(payload)
+        except MessageError as exc:
+            self._bad += 1
+            log.warning("%s: bad reply to %r from %r: %s", self.name, pending.name, peer, exc)
+            pending.error = QueryError(f"bad reply to {pending.name!r} from {peer!r}: {exc}")
+            pending.done = True
+            self._fail_pending(pending)
+            return
+        self._handled += 1
+        env = Envelope(spec_of(cls).name, peer, seq, sent_at, time.time(), qid)
+        pending.reply, pending.envelope, pending.done = reply, env, True
+        if pending.handler is not None:
+            handler = pending.handler
+            self._events.append(lambda: self._call(handler, reply, env))
+
+    def _on_query_error(self, qid: int, error: QueryError) -> None:
+        pending = self._pending.pop(qid, None)
+        self._handled += 1
+        if pending is None:
+            return
+        pending.error, pending.done = error, True
+        self._fail_pending(pending)
+
+    def _fail_pending(self, pending: PendingQuery) -> None:
+        if pending.handler is None and pending.on_error is None:
+            return  # a blocking query: query() raises it
+        if pending.on_error is not None:
+            on_error, error = pending.on_error, pending.error
+            self._events.append(lambda: self._call(on_error, error))
+        else:
+            log.warning("%s: query %r failed: %s", self.name, pending.name, pending.error)
+
+    def _expire_queries(self) -> None:
+        now = time.monotonic()
+        for qid, p in list(self._pending.items()):
+            if p.deadline is not None and now >= p.deadline:
+                del self._pending[qid]
+                p.done = True
+                asked = p.target or "the first handler"
+                p.error = QueryTimeout(
+                    f"no reply to query {p.name!r} from module {asked!r} (asked by {self.name!r})"
+                )
+                self._fail_pending(p)
+
+    def _dispatch(self, item: Incoming) -> None:
+        is_query = item.kind == P.QUERY
+        topic = item.topic[:-1] if is_query else item.topic
+        sub = self._subs.get(topic)
+        if sub is None:
+            self._inbox.dropped += 1
+            return
+        try:
+            msg = sub.spec.decode(item.payload)
+        except MessageError as exc:
+            self._bad += 1
+            log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, item.peer, exc)
+            return
+        env = Envelope(
+            sub.spec.name, item.peer, item.seq, item.sent_at, item.received_at, item.query_id
+        )
+        self._handled += 1
+        for handler in list(sub.handlers):
+            result = self._call(handler, msg, env)
+            if is_query and result is not None:
+                if env.responded:
+                    log.warning("%s: second reply to %r ignored", self.name, sub.spec.name)
+                else:
+                    self.respond(env, result)
+
+    def _call(self, handler: Callable[..., Any], *args: Any) -> Any:
+        try:
+            return handler(*args)
+        except Exception:
+            self._errors += 1
+            if self.strict:
+                raise
+            log.exception("%s: handler %r raised", self.name, handler)
+            return None
+
+    # ---------------------------------------------------------------- timers
+
+    def add_timer(
+        self,
+        interval: float,
+        handler: Callable[[Timer, float], None],
+        *,
+        count: int | None = None,
+        delay: float | None = None,
+    ) -> Timer:
+        """Call ``handler(timer, now)`` every ``interval`` seconds of the module's clock.
+
+        Args:
+            interval: seconds between calls.
+            count: how many calls (None: until cancelled; 1: a one-shot).
+            delay: seconds before the first call (default: ``interval``).
+        """
+        return self._timers.add(self.clock.now(), interval, handler, count, delay)
+
+    def call_later(self, delay: float, handler: Callable[[Timer, float], None]) -> Timer:
+        """A one-shot timer: ``handler(timer, now)`` once, ``delay`` seconds from now."""
+        return self.add_timer(delay, handler, count=1)
+
+    def remove_timer(self, timer: Timer) -> None:
+        """Cancel a timer (same as ``timer.cancel()``)."""
+        timer.cancel()
+
+    # --------------------------------------------------------------- readers
+
+    def add_reader(self, source: Any, handler: Callable[[Any], None]) -> None:
+        """Service another ZeroMQ socket or file descriptor in this loop.
+
+        ``handler(source)`` is called whenever ``source`` is readable; it must
+        read from it (else it is called again at once).
+        """
+        if source in self._readers:
+            self._poller.unregister(source)
+        self._readers[source] = handler
+        self._poller.register(source, zmq.POLLIN)
+
+    def remove_reader(self, source: Any) -> None:
+        """Stop servicing ``source``."""
+        if self._readers.pop(source, None) is not None:
+            self._poller.unregister(source)
+
+    # -------------------------------------------------------------- presence
+
+    def on_connect(self, handler: Callable[[str], None]) -> None:
+        """Call ``handler(name)`` whenever another module connects."""
+        self._connect_handlers.append(handler)
+
+    def on_disconnect(self, handler: Callable[[str], None]) -> None:
+        """Call ``handler(name)`` whenever another module leaves or dies (within a second)."""
+        self._disconnect_handlers.append(handler)
+
+    def is_connected(self, name: str) -> bool:
+        """Whether a module of that name is on the bus (as far as this module has heard)."""
+        return name == self.name or name in self._peers
+
+    @property
+    def peers(self) -> frozenset[str]:
+        """The other modules on the bus."""
+        return frozenset(self._peers)
+
+    # ---------------------------------------------------------------- counts
+
+    @property
+    def counts(self) -> Counts:
+        """What this module has sent, received, handled, dropped and rejected."""
+        return Counts(
+            self._sent, self._received, self._handled, self._inbox.dropped, self._bad,
+            self._errors,
+        )
+
+    def _report_idle(self) -> None:
+        c = self.counts
+        now = (c.sent, c.consumed)
+        if now != self._reported:
+            self._reported = now
+            self._sock.send_multipart([P.IDLE, msgpack.packb(list(now))])
+
+    def _control_query(self, frames: list[bytes], timeout: float) -> list[bytes] | None:
+        kind = frames[0]
+        self._control.pop(kind, None)
+        self._send(frames)
+        deadline = time.monotonic() + timeout
+        while kind not in self._control:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            if self._sock.poll(int(remaining * 1000) + 1):
+                self._drain()
+        return self._control.pop(kind)
+
+    def system_counts(self, timeout: float = 2.0) -> dict[str, dict[str, int]]:
+        """Ask central for every module's counts, as of its last idle report.
+
+        Returns:
+            ``{module: {"sent", "consumed", "accepted", "delivered"}}``, where
+            ``sent``/``consumed`` are what the module reported and
+            ``accepted``/``delivered`` what central counted from and to it.
+            See :func:`ipc.quiescent`.
+        """
+        reply = self._control_query([P.COUNTS], timeout)
+        if reply is None:
+            raise IpcError(f"central at {self.address} did not answer a counts request")
+        return msgpack.unpackb(reply[0])
+
+    def who_handles(self, name: str, timeout: float = 0.5) -> str | None:
+        """The module central would route a query of message ``name`` to, or None."""
+        reply = self._control_query([P.WHO, name.encode()], timeout)
+        if not reply or not reply[1]:
+            return None
+        return reply[1].decode()
+
+
+def _ignore(*_: Any) -> None:
+    pass
+
+
+def quiescent(table: dict[str, dict[str, int]]) -> bool:
+    """Whether every message sent has been consumed, from a :meth:`Module.system_counts` table."""
+    return all(
+        row["sent"] == row["accepted"] and row["consumed"] == row["delivered"]
+        for row in table.values()
+    )

@@ -1,0 +1,87 @@
+"""Recording of bus traffic: every data message and presence event, with timestamps.
+
+File format (``.ipclog``): the magic line ``SYNDICATE-IPC-LOG 1\\n``, then one
+msgpack array per event: ``[time, kind, sender, topic, receivers, header,
+payload]``, where ``time`` is central's wall clock (seconds since the epoch),
+``kind`` one of ``pub``, ``query``, ``resp``, ``error``, ``connect``,
+``disconnect``, and ``header``/``payload`` the message's own bytes. Read it
+with :func:`read_recording`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+from ipc.protocol import HEADER
+from ipc.schema import lookup, spec_of
+
+MAGIC = b"SYNDICATE-IPC-LOG 1\n"
+
+
+class Recorder:
+    """Appends events to a recording file (buffered; flushed on close)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._file = self.path.open("wb")
+        self._file.write(MAGIC)
+        self._packer = msgpack.Packer(use_bin_type=True)
+        self.count = 0
+
+    def write(
+        self, kind: str, sender: str, topic: str, receivers: list[str],
+        header: bytes = b"", payload: bytes = b"",
+    ) -> None:
+        self._file.write(
+            self._packer.pack([time.time(), kind, sender, topic, receivers, header, payload])
+        )
+        self.count += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+
+@dataclass(slots=True)
+class Record:
+    """One recorded event."""
+
+    time: float
+    kind: str
+    sender: str
+    topic: str
+    receivers: list[str]
+    header: bytes
+    payload: bytes
+
+    @property
+    def seq(self) -> int | None:
+        return HEADER.unpack(self.header)[0] if len(self.header) == HEADER.size else None
+
+    @property
+    def sent_at(self) -> float | None:
+        return HEADER.unpack(self.header)[1] if len(self.header) == HEADER.size else None
+
+    def message(self) -> Any:
+        """Decode the payload with the declared message type (None if the type is unknown here)."""
+        cls = lookup(self.topic)
+        return spec_of(cls).decode(self.payload) if cls is not None and self.payload else None
+
+
+def read_recording(path: str | Path) -> Iterator[Record]:
+    """Iterate over the events of a recording.
+
+    Raises:
+        ValueError: the file is not a recording (the message names the file).
+    """
+    with Path(path).open("rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise ValueError(f"{path}: not a bus recording (no {MAGIC!r} header)")
+        for row in msgpack.Unpacker(f, raw=False):
+            yield Record(*row)
