@@ -41,12 +41,16 @@ class Central:
     """The broker.
 
     Args:
-        address: where to listen (see :func:`ipc.central_address`); a TCP port
-            of 0 picks a free one (read :attr:`address` after).
+        address: where to listen (see :func:`ipc.central_address`); central
+            also takes the derived outbound endpoint (:func:`ipc.protocol.endpoints`).
+            A TCP port of 0 picks a free pair (read :attr:`address` after).
         record: a file to record every data message and presence event to.
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
         liveness: seconds without a heartbeat before a module is declared gone.
+
+    Raises:
+        zmq.ZMQError: the address is in use.
     """
 
     def __init__(
@@ -58,19 +62,21 @@ class Central:
         liveness: float = P.LIVENESS_S,
     ) -> None:
         self._ctx = context or zmq.Context.instance()
-        self._sock = self._ctx.socket(zmq.ROUTER)
-        self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
-        self._sock.setsockopt(zmq.SNDHWM, _HWM)
-        self._sock.setsockopt(zmq.RCVHWM, _HWM)
-        requested = central_address(address)
-        self._sock.bind(requested)
-        self.address: str = self._sock.getsockopt_string(zmq.LAST_ENDPOINT) or requested
+        self._in = self._ctx.socket(zmq.PULL)
+        self._out = self._ctx.socket(zmq.XPUB)
+        for sock in (self._in, self._out):
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.setsockopt(zmq.SNDHWM, _HWM)
+            sock.setsockopt(zmq.RCVHWM, _HWM)
+        # A full receiver makes send() fail (counted) instead of a silent drop.
+        self._out.setsockopt(zmq.XPUB_NODROP, 1)
+        self.address = self._bind(central_address(address))
         self.liveness = liveness
         self._recorder = Recorder(record) if record else None
 
-        self._names: dict[bytes, bytes] = {}  # socket identity -> module name
-        self._ids: dict[bytes, bytes] = {}  # module name -> socket identity
+        self._names: dict[bytes, bytes] = {}  # identity -> module name
+        self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name
+        self._ids: dict[bytes, bytes] = {}  # module name -> identity
         self._subs: dict[bytes, list[bytes]] = {}  # topic -> identities, in subscription order
         self._last_seen: dict[bytes, float] = {}
         self._accepted: Counter[bytes] = Counter()
@@ -92,27 +98,62 @@ class Central:
             P.BYE: self._on_bye,
         }
 
+    def _bind(self, address: str) -> str:
+        if address.startswith("tcp://") and address.endswith(":0"):
+            # Pick a free port pair: the inbound port and the one after it.
+            host = address[len("tcp://") : -2]
+            for _ in range(50):
+                port = self._in.bind_to_random_port(f"tcp://{host}")
+                try:
+                    self._out.bind(f"tcp://{host}:{port + 1}")
+                    return f"tcp://{host}:{port}"
+                except zmq.ZMQError:
+                    self._in.unbind(f"tcp://{host}:{port}")
+            raise zmq.ZMQError(zmq.EADDRINUSE, f"no free port pair on {host}")
+        inbound, outbound = P.endpoints(address)
+        self._in.bind(inbound)
+        try:
+            self._out.bind(outbound)
+        except zmq.ZMQError:
+            self._in.close(0)
+            self._out.close(0)
+            raise
+        return address
+
     # ----------------------------------------------------------- running
 
     def run(self) -> None:
         """Serve until :meth:`stop` is called (or the process is signalled)."""
-        sock = self._sock
+        inbound, on_frame = self._in, self._on_frame
+        poller = zmq.Poller()
+        poller.register(self._in, zmq.POLLIN)
+        poller.register(self._out, zmq.POLLIN)  # subscription notices: read and discard
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
         try:
             while not self._stop.is_set():
-                if sock.poll(int(P.SWEEP_PERIOD_S * 1000)):
+                ready = dict(poller.poll(int(P.SWEEP_PERIOD_S * 1000)))
+                if self._out in ready:
+                    self._drain_subscriptions()
+                if inbound in ready:
                     for _ in range(10_000):
                         try:
-                            frames = sock.recv_multipart(zmq.NOBLOCK)
+                            frame = inbound.recv(zmq.NOBLOCK)
                         except zmq.Again:
                             break
-                        self._on_frames(frames)
+                        on_frame(frame)
                 now = time.monotonic()
                 if now >= next_sweep:
                     self._sweep(now)
                     next_sweep = now + P.SWEEP_PERIOD_S
         finally:
             self._close()
+
+    def _drain_subscriptions(self) -> None:
+        while True:
+            try:
+                self._out.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return
 
     def start(self) -> Central:
         """Serve from a background thread (for the one-process placement and tests)."""
@@ -133,7 +174,8 @@ class Central:
         self.stop()
 
     def _close(self) -> None:
-        self._sock.close(0)
+        self._in.close(0)
+        self._out.close(0)
         if self._recorder is not None:
             self._recorder.close()
 
@@ -144,76 +186,77 @@ class Central:
 
     # ---------------------------------------------------------- frames
 
-    def _on_frames(self, frames: list[bytes]) -> None:
-        ident = frames[0]
-        kind = frames[1] if len(frames) > 1 else b""
+    def _on_frame(self, frame: bytes) -> None:
+        kind = frame[:1]
+        ident = frame[1 : P.PREFIX]
         try:
+            if len(frame) < P.PREFIX:
+                raise ValueError(f"frame of {len(frame)} bytes is too short")
             if kind == P.BEAT:
-                (main,) = frames[2:]
-                if main in self._names:
-                    self._last_seen[main] = time.monotonic()
+                if ident in self._names:
+                    self._last_seen[ident] = time.monotonic()
                 return
             if kind == P.HELLO:
-                self._on_hello(ident, *frames[2:])
+                self._on_hello(ident, frame[P.PREFIX :])
                 return
             if ident not in self._names:
-                raise ValueError("frames from a module that has not said hello")
+                raise ValueError("frame from a module that has not said hello")
             handler = self._handlers.get(kind)
             if handler is None:
-                raise ValueError(f"unknown frame kind {kind[:8]!r}")
+                raise ValueError(f"unknown frame kind {kind!r}")
             self._last_seen[ident] = time.monotonic()
-            handler(ident, frames[2:])
-        except (ValueError, TypeError, struct.error, UnicodeDecodeError) as exc:
+            handler(ident, frame)
+        except (ValueError, TypeError, struct.error, UnicodeDecodeError,
+                msgpack.UnpackException) as exc:
             self._count_bad(ident, exc)
 
     def _count_bad(self, ident: bytes, exc: Exception) -> None:
-        sender = self._names.get(ident, b"").decode(errors="replace") or f"<{ident.hex()[:16]}>"
+        sender = self._names.get(ident, b"").decode(errors="replace") or f"<{ident.hex()}>"
         self.bad[sender] += 1
         n = self.bad[sender]
         if n <= _LOG_FIRST or n % 1000 == 0:
-            log.warning("central: malformed frames from %s dropped (%s; %d so far)", sender, exc, n)
+            log.warning("central: malformed frame from %s dropped (%s; %d so far)", sender, exc, n)
 
-    def _send(self, dest: bytes, frames: list[bytes]) -> bool:
+    def _send(self, frame: bytes) -> bool:
         try:
-            self._sock.send_multipart([dest, *frames], zmq.NOBLOCK)
+            self._out.send(frame, zmq.NOBLOCK)
             return True
         except zmq.Again:
-            reason = "its queue is full"
-        except zmq.ZMQError as exc:
-            if exc.errno != zmq.EHOSTUNREACH:
-                raise
-            reason = "it is gone"
-        name = self._names.get(dest, dest).decode(errors="replace")
-        self.dropped[name] += 1
-        if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
-            log.warning("central: message to %s dropped (%s)", name, reason)
-        return False
+            dest = frame[: P.IDENT_LEN]
+            name = self._names.get(dest, dest.hex().encode()).decode(errors="replace")
+            self.dropped[name] += 1
+            if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
+                log.warning("central: message to %s dropped (its queue is full)", name)
+            return False
 
-    def _deliver(self, dest: bytes, frames: list[bytes]) -> bool:
-        if self._send(dest, frames):
-            self._delivered[dest] += 1
+    def _deliver(self, frame: bytes) -> bool:
+        if self._send(frame):
+            self._delivered[frame[: P.IDENT_LEN]] += 1
             return True
         return False
 
-    def _on_hello(self, ident: bytes, name: bytes, info: bytes) -> None:
-        name.decode()
-        if not name:
-            raise ValueError("empty module name")
-        msgpack.unpackb(info)
-        holder = self._ids.get(name)
+    def _broadcast(self, kind: bytes, body: bytes) -> None:
+        self._send(P.BROADCAST + kind + body)
+
+    def _on_hello(self, ident: bytes, body: bytes) -> None:
+        name, _info = msgpack.unpackb(body)
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"bad module name {name!r}")
+        name_b = name.encode()
+        holder = self._ids.get(name_b)
         if holder is not None and holder != ident:
-            self._send(ident, [P.REFUSE, b"module name '%s' is already in use" % name])
+            self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
             return
         if holder is None:
-            for other in self._names:
-                self._send(other, [P.CONNECT, name])
-            self._names[ident], self._ids[name] = name, ident
-            self._record("connect", name, b"", [])
-            log.info("central: %s connected", name.decode())
+            self._broadcast(P.CONNECT, name_b)
+            self._names[ident], self._ids[name_b] = name_b, ident
+            self._peer_fields[ident] = P.short(name_b, "module name")
+            self._record("connect", name_b, b"", [])
+            log.info("central: %s connected", name)
         self._last_seen[ident] = time.monotonic()
-        self._send(ident, [P.WELCOME, msgpack.packb([n.decode() for n in self._ids])])
+        self._send(ident + P.WELCOME + msgpack.packb([n.decode() for n in self._ids]))
 
-    def _on_bye(self, ident: bytes, rest: list[bytes]) -> None:
+    def _on_bye(self, ident: bytes, frame: bytes) -> None:
         self._remove(ident, "left")
 
     def _remove(self, ident: bytes, why: str) -> None:
@@ -221,6 +264,7 @@ class Central:
         if name is None:
             return
         del self._ids[name]
+        del self._peer_fields[ident]
         self._last_seen.pop(ident, None)
         for idents in self._subs.values():
             if ident in idents:
@@ -228,8 +272,7 @@ class Central:
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
-        for other in self._names:
-            self._send(other, [P.DISCONNECT, name])
+        self._broadcast(P.DISCONNECT, name)
         self._record("disconnect", name, b"", [])
         log.info("central: %s disconnected (%s)", name.decode(), why)
 
@@ -238,33 +281,36 @@ class Central:
             if now - seen > self.liveness:
                 self._remove(ident, f"no heartbeat for {self.liveness} s")
 
-    def _on_sub(self, ident: bytes, rest: list[bytes]) -> None:
-        (topic,) = rest
-        idents = self._subs.setdefault(topic, [])
+    def _on_sub(self, ident: bytes, frame: bytes) -> None:
+        idents = self._subs.setdefault(frame[P.PREFIX :], [])
         if ident not in idents:
             idents.append(ident)
 
-    def _on_unsub(self, ident: bytes, rest: list[bytes]) -> None:
-        (topic,) = rest
-        idents = self._subs.get(topic, [])
+    def _on_unsub(self, ident: bytes, frame: bytes) -> None:
+        idents = self._subs.get(frame[P.PREFIX :], [])
         if ident in idents:
             idents.remove(ident)
 
-    def _on_pub(self, ident: bytes, rest: list[bytes]) -> None:
-        topic, header, payload = rest
-        if len(header) != P.HEADER.size:
-            raise ValueError("bad header")
-        self._accepted[ident] += 1
-        sender = self._names[ident]
-        frames = [P.PUB, topic, sender, header, payload]
-        receivers = [dest for dest in self._subs.get(topic, ()) if self._deliver(dest, frames)]
-        self._record("pub", sender, topic, receivers, header, payload)
+    def _forward(
+        self, kind: bytes, ident: bytes, frame: bytes, dests: list[bytes], start: int, end: int
+    ) -> list[bytes]:
+        """Deliver a data frame to ``dests`` with the sender in its peer field
+        (``start``/``end``: where the frame's peer field is)."""
+        body = kind + frame[P.PREFIX : start] + self._peer_fields[ident] + frame[end:]
+        return [d for d in dests if self._deliver(d + body)]
 
-    def _on_query(self, ident: bytes, rest: list[bytes]) -> None:
-        topic, target, header, payload = rest
-        _, _, qid = P.unpack_header(header)
+    def _on_pub(self, ident: bytes, frame: bytes) -> None:
         self._accepted[ident] += 1
-        asker = self._names[ident]
+        start, end, topic = P.peer_span(frame)
+        receivers = self._subs.get(topic)
+        got = self._forward(P.PUB, ident, frame, receivers, start, end) if receivers else []
+        if self._recorder is not None:
+            self._record("pub", self._names[ident], topic, got, frame)
+
+    def _on_query(self, ident: bytes, frame: bytes) -> None:
+        start, end, topic = P.peer_span(frame)
+        target = frame[start + 1 : end]
+        self._accepted[ident] += 1
         handlers = self._subs.get(topic, [])
         if target:
             dest = self._ids.get(target)
@@ -278,26 +324,23 @@ class Central:
             dest = handlers[0] if handlers else None
             error = "" if dest else f"query {topic.decode()!r}: no module handles it"
         if error:
-            self._deliver(ident, [P.ERROR, qid.to_bytes(8, "little", signed=True), error.encode()])
-            self._record("error", asker, topic, [ident], header, error.encode())
+            qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
+            self._deliver(ident + P.ERROR + qid_b + error.encode())
+            self._record("error", b"central", topic, [ident], frame)
             return
         assert dest is not None
-        delivered = self._deliver(dest, [P.QUERY, topic, asker, header, payload])
-        self._record("query", asker, topic, [dest] if delivered else [], header, payload)
+        got = self._forward(P.QUERY, ident, frame, [dest], start, end)
+        self._record("query", self._names[ident], topic, got, frame)
 
-    def _on_resp(self, ident: bytes, rest: list[bytes]) -> None:
-        asker, header, topic, payload = rest
-        if len(header) != P.HEADER.size:
-            raise ValueError("bad header")
+    def _on_resp(self, ident: bytes, frame: bytes) -> None:
+        start, end, topic = P.peer_span(frame)
         self._accepted[ident] += 1
-        responder = self._names[ident]
-        dest = self._ids.get(asker)
-        ok = dest is not None and self._deliver(dest, [P.RESP, responder, header, topic, payload])
-        self._record("resp", responder, topic, [dest] if ok and dest else [], header, payload)
+        dest = self._ids.get(frame[start + 1 : end])
+        got = self._forward(P.RESP, ident, frame, [dest], start, end) if dest else []
+        self._record("resp", self._names[ident], topic, got, frame)
 
-    def _on_idle(self, ident: bytes, rest: list[bytes]) -> None:
-        (raw,) = rest
-        sent, consumed = msgpack.unpackb(raw)
+    def _on_idle(self, ident: bytes, frame: bytes) -> None:
+        sent, consumed = msgpack.unpackb(frame[P.PREFIX :])
         self._reported[ident] = (int(sent), int(consumed))
 
     def counts_table(self) -> dict[str, dict[str, int]]:
@@ -313,27 +356,25 @@ class Central:
             }
         return table
 
-    def _on_counts(self, ident: bytes, rest: list[bytes]) -> None:
-        self._send(ident, [P.COUNTS, msgpack.packb(self.counts_table())])
+    def _on_counts(self, ident: bytes, frame: bytes) -> None:
+        self._send(ident + P.COUNTS + msgpack.packb(self.counts_table()))
 
-    def _on_who(self, ident: bytes, rest: list[bytes]) -> None:
-        (topic,) = rest
+    def _on_who(self, ident: bytes, frame: bytes) -> None:
+        topic = frame[P.PREFIX :]
         handlers = self._subs.get(topic)
         name = self._names.get(handlers[0], b"") if handlers else b""
-        self._send(ident, [P.WHO, topic, name])
+        self._send(ident + P.WHO + msgpack.packb([topic.decode(), name.decode()]))
 
     def _record(
-        self,
-        kind: str,
-        sender: bytes,
-        topic: bytes,
-        receivers: list[bytes],
-        header: bytes = b"",
-        payload: bytes = b"",
+        self, kind: str, sender: bytes, topic: bytes, receivers: list[bytes], frame: bytes = b""
     ) -> None:
         if self._recorder is None:
             return
         names = [self._names.get(r, r).decode(errors="replace") for r in receivers]
+        header, payload = b"", b""
+        if frame:
+            header = frame[P.PREFIX : P.PREFIX + P.HEADER.size]
+            payload = P.parse_data(frame)[5]
         self._recorder.write(kind, sender.decode(), topic.decode(), names, header, payload)
 
 

@@ -115,19 +115,19 @@ class _Subscription:
 class _Heartbeat(threading.Thread):
     """Sends a heartbeat to central from its own socket, so a busy handler never starves it."""
 
-    def __init__(self, ctx: zmq.Context, address: str, identity: bytes) -> None:
+    def __init__(self, ctx: zmq.Context, inbound: str, identity: bytes) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
-        self._ctx, self._address, self._identity = ctx, address, identity
+        self._ctx, self._inbound, self._frame = ctx, inbound, P.BEAT + identity
         self._stop_event = threading.Event()
 
     def run(self) -> None:
-        sock = self._ctx.socket(zmq.DEALER)
+        sock = self._ctx.socket(zmq.PUSH)
         sock.setsockopt(zmq.LINGER, 0)
-        sock.connect(self._address)
+        sock.connect(self._inbound)
         try:
             while not self._stop_event.is_set():
                 try:
-                    sock.send_multipart([P.BEAT, self._identity], zmq.NOBLOCK)
+                    sock.send(self._frame, zmq.NOBLOCK)
                 except zmq.Again:
                     pass
                 self._stop_event.wait(P.HEARTBEAT_PERIOD_S)
@@ -177,12 +177,16 @@ class Module:
         self.strict = strict
         self._ctx = context or zmq.Context.instance()
         self._identity = uuid.uuid4().bytes
-        self._sock = self._ctx.socket(zmq.DEALER)
-        self._sock.setsockopt(zmq.IDENTITY, self._identity)
-        self._sock.setsockopt(zmq.LINGER, 500)
-        self._sock.setsockopt(zmq.SNDHWM, _HWM)
+        inbound, outbound = P.endpoints(self.address)
+        self._push = self._ctx.socket(zmq.PUSH)
+        self._push.setsockopt(zmq.LINGER, 500)
+        self._push.setsockopt(zmq.SNDHWM, _HWM)
+        self._push.setsockopt(zmq.SNDTIMEO, 5000)
+        self._sock = self._ctx.socket(zmq.SUB)
+        self._sock.setsockopt(zmq.LINGER, 0)
         self._sock.setsockopt(zmq.RCVHWM, _HWM)
-        self._sock.setsockopt(zmq.SNDTIMEO, 5000)
+        self._sock.setsockopt(zmq.SUBSCRIBE, self._identity)
+        self._sock.setsockopt(zmq.SUBSCRIBE, P.BROADCAST)
         self._poller = zmq.Poller()
         self._poller.register(self._sock, zmq.POLLIN)
         self._readers: dict[Any, Callable[[Any], None]] = {}
@@ -192,7 +196,7 @@ class Module:
         self._timers = TimerQueue()
         self._pending: dict[int, PendingQuery] = {}
         self._events: deque[Callable[[], None]] = deque()
-        self._control: dict[bytes, list[bytes]] = {}
+        self._replies: dict[bytes, bytes] = {}
         self._connect_handlers: list[Callable[[str], None]] = []
         self._disconnect_handlers: list[Callable[[str], None]] = []
         self._peers: set[str] = set()
@@ -204,9 +208,10 @@ class Module:
         self._stopped = False
         self._closed = False
 
-        self._sock.connect(self.address)
+        self._sock.connect(outbound)
+        self._push.connect(inbound)
         self._register(connect_timeout)
-        self._heartbeat = _Heartbeat(self._ctx, self.address, self._identity)
+        self._heartbeat = _Heartbeat(self._ctx, inbound, self._identity)
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
         if attach is not None:
@@ -216,24 +221,35 @@ class Module:
 
     def _register(self, timeout: float) -> None:
         info = {"pid": os.getpid(), "host": socket.gethostname()}
-        self._sock.send_multipart([P.HELLO, self.name.encode(), msgpack.packb(info)])
+        hello = P.HELLO + self._identity + msgpack.packb([self.name, info])
         deadline = time.monotonic() + timeout
         while True:
+            # Repeat HELLO until central's answer gets through: our subscription
+            # to central's outbound socket takes a moment to reach it.
+            self._push.send(hello)
             remaining = deadline - time.monotonic()
-            if remaining <= 0 or not self._sock.poll(int(remaining * 1000) + 1):
-                self._sock.close(0)
+            if remaining <= 0:
+                self._close_sockets()
                 raise ConnectError(
                     f"module {self.name!r}: central at {self.address} did not answer within "
                     f"{timeout} s (is it running? start it with 'syndicate central')"
                 )
-            frames = self._sock.recv_multipart()
-            if frames[0] == P.WELCOME:
-                self._peers = set(msgpack.unpackb(frames[1])) - {self.name}
-                return
-            if frames[0] == P.REFUSE:
-                self._sock.close(0)
-                raise ConnectError(f"module {self.name!r}: central refused: {frames[1].decode()}")
-            self._on_frames(frames)  # anything else that raced ahead
+            wait = min(remaining, P.HELLO_RETRY_S)
+            while self._sock.poll(int(wait * 1000) + 1):
+                frame = self._sock.recv()
+                kind = frame[P.IDENT_LEN : P.PREFIX]
+                if kind == P.WELCOME:
+                    self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
+                    return
+                if kind == P.REFUSE:
+                    self._close_sockets()
+                    reason = frame[P.PREFIX :].decode(errors="replace")
+                    raise ConnectError(f"module {self.name!r}: central refused: {reason}")
+                self._on_frame(frame)  # presence of others, racing ahead
+
+    def _close_sockets(self) -> None:
+        self._push.close(0)
+        self._sock.close(0)
 
     def close(self) -> None:
         """Leave the bus: tell central, stop the heartbeat, close the sockets. Idempotent."""
@@ -242,10 +258,11 @@ class Module:
         self._closed = True
         self._heartbeat.stop()
         try:
-            self._sock.send_multipart([P.BYE], zmq.NOBLOCK)
+            self._push.send(P.BYE + self._identity, zmq.NOBLOCK)
         except zmq.ZMQError:
             pass
-        self._sock.close()
+        self._push.close()
+        self._sock.close(0)
 
     def __enter__(self) -> Module:
         return self
@@ -255,15 +272,18 @@ class Module:
 
     # ------------------------------------------------------------- messaging
 
-    def _send(self, frames: list[bytes]) -> None:
+    def _send(self, frame: bytes) -> None:
         if self._closed:
             raise IpcError(f"module {self.name!r} is closed")
         try:
-            self._sock.send_multipart(frames, copy=False)
+            self._push.send(frame)
         except zmq.Again:
             raise IpcError(
                 f"module {self.name!r}: central at {self.address} is not taking messages"
             ) from None
+
+    def _control(self, kind: bytes, body: bytes = b"") -> None:
+        self._send(kind + self._identity + body)
 
     def _header(self, query_id: int = 0) -> bytes:
         self._seq += 1
@@ -309,7 +329,7 @@ class Module:
         self._inbox.configure(spec.topic, sub.queue_length, sub.priority)
         self._inbox.configure(spec.topic + b"?", None, sub.priority)
         if first:
-            self._send([P.SUB, spec.topic])
+            self._control(P.SUB, spec.topic)
 
     def unsubscribe(self, msg_type: type, handler: Handler | None = None) -> None:
         """Remove ``handler`` (or every handler) for ``msg_type``; messages still queued are dropped
@@ -326,7 +346,7 @@ class Module:
             del self._subs[spec.topic]
             self._inbox.forget(spec.topic)
             self._inbox.forget(spec.topic + b"?")
-            self._send([P.UNSUB, spec.topic])
+            self._control(P.UNSUB, spec.topic)
 
     def publish(self, msg: Any) -> None:
         """Send ``msg`` to every module subscribed to its type (checked against the type first).
@@ -336,7 +356,7 @@ class Module:
         """
         spec = spec_of(msg)
         payload = spec.encode(msg)
-        self._send([P.PUB, spec.topic, self._header(), payload])
+        self._send(P.PUB + self._identity + self._header() + spec.topic_field + b"\x00" + payload)
 
     def query_notify(
         self,
@@ -363,8 +383,10 @@ class Module:
         deadline = None if timeout is None else time.monotonic() + timeout
         pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
         self._pending[qid] = pending
-        target = (to or "").encode()
-        self._send([P.QUERY, spec.topic, target, self._header(qid), payload])
+        header = self._header(qid)
+        self._send(P.data_frame(
+            P.QUERY, self._identity, header, spec.topic_field, (to or "").encode(), payload
+        ))
         return pending
 
     def query(self, msg: Any, *, to: str | None = None, timeout: float = 5.0) -> Any:
@@ -414,7 +436,10 @@ class Module:
         spec = spec_of(reply)
         payload = spec.encode(reply)
         env.responded = True
-        self._send([P.RESP, env.sender.encode(), self._header(env.query_id), spec.topic, payload])
+        header = self._header(env.query_id)
+        self._send(P.data_frame(
+            P.RESP, self._identity, header, spec.topic_field, env.sender.encode(), payload
+        ))
 
     # -------------------------------------------------------------- the loop
 
@@ -442,21 +467,28 @@ class Module:
     def _step(self, timeout: float | None, until: PendingQuery | None = None) -> int:
         n = self._timers.fire_due(self.clock.now())
         n += self._run_ready(until)
-        if n == 0 and not self._stopped:
+        if n == 0 and not self._stopped and not (until is not None and until.done):
             wait = self._wait_time(timeout)
-            ready = dict(self._poller.poll(None if wait is None else wait * 1000))
-            if ready.pop(self._sock, 0):
+            if until is None and not self._inbox and not self._events:
+                # Going idle: everything received so far is consumed; say so, for
+                # quiescence detection (only when the counts changed).
+                self._report_idle()
+            ms = None if wait is None else wait * 1000
+            if self._readers:
+                ready = dict(self._poller.poll(ms))
+                if ready.pop(self._sock, 0):
+                    self._drain()
+                for source in ready:
+                    handler = self._readers.get(source)
+                    if handler is not None:
+                        self._call(handler, source)
+                        n += 1
+            elif self._sock.poll(ms):
                 self._drain()
-            for source in ready:
-                handler = self._readers.get(source)
-                if handler is not None:
-                    self._call(handler, source)
-                    n += 1
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
-        self._expire_queries()
-        if not self._inbox and not self._events:
-            self._report_idle()
+        if self._pending:
+            self._expire_queries()
         return n
 
     def _wait_time(self, timeout: float | None) -> float | None:
@@ -473,13 +505,13 @@ class Module:
         return wait
 
     def _drain(self, limit: int = 10_000) -> None:
-        sock = self._sock
+        recv, on_frame = self._sock.recv, self._on_frame
         for _ in range(limit):
             try:
-                frames = sock.recv_multipart(zmq.NOBLOCK)
+                frame = recv(zmq.NOBLOCK)
             except zmq.Again:
                 break
-            self._on_frames(frames)
+            on_frame(frame)
         if self._inbox.canonical:
             self._inbox.sort_canonical()
 
@@ -504,43 +536,42 @@ class Module:
                 break
         return n
 
-    def _on_frames(self, frames: list[bytes]) -> None:
-        kind = frames[0] if frames else b""
+    def _on_frame(self, frame: bytes) -> None:
+        kind = frame[P.IDENT_LEN : P.PREFIX]
         try:
             if kind == P.PUB or kind == P.QUERY:
-                topic, peer, header, payload = frames[1:]
-                seq, sent_at, qid = P.unpack_header(header)
+                seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
                 self._received += 1
                 key = topic if kind == P.PUB else topic + b"?"
                 self._inbox.push(
                     Incoming(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
                 )
             elif kind == P.RESP:
-                peer, header, topic, payload = frames[1:]
-                seq, sent_at, qid = P.unpack_header(header)
+                seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
                 self._received += 1
                 self._on_reply(peer.decode(), seq, sent_at, qid, topic, payload)
             elif kind == P.ERROR:
-                qid = int.from_bytes(frames[1], "little", signed=True)
+                qid = int.from_bytes(frame[P.PREFIX : P.PREFIX + 8], "little", signed=True)
+                text = frame[P.PREFIX + 8 :].decode()
                 self._received += 1
-                self._on_query_error(qid, QueryError(frames[2].decode()))
-            elif kind == P.CONNECT:
-                name = frames[1].decode()
-                self._peers.add(name)
-                for h in list(self._connect_handlers):
+                self._on_query_error(qid, QueryError(text))
+            elif kind == P.CONNECT or kind == P.DISCONNECT:
+                name = frame[P.PREFIX :].decode()
+                handlers = self._connect_handlers
+                if kind == P.CONNECT:
+                    self._peers.add(name)
+                else:
+                    self._peers.discard(name)
+                    handlers = self._disconnect_handlers
+                for h in list(handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
-            elif kind == P.DISCONNECT:
-                name = frames[1].decode()
-                self._peers.discard(name)
-                for h in list(self._disconnect_handlers):
-                    self._events.append(lambda h=h, name=name: self._call(h, name))
-            elif kind in (P.COUNTS, P.WHO, P.WELCOME):
-                self._control[kind] = frames[1:]
+            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE):
+                self._replies[kind] = frame[P.PREFIX :]
             else:
                 raise ValueError(f"unknown frame kind {kind!r}")
         except (ValueError, UnicodeDecodeError, P.HEADER_ERROR) as exc:
             self._bad += 1
-            log.warning("%s: malformed frames from central dropped (%s)", self.name, exc)
+            log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
 
     def _on_reply(
         self, peer: str, seq: int, sent_at: float, qid: int, topic: bytes, payload: bytes
@@ -587,15 +618,15 @@ class Module:
 
     def _expire_queries(self) -> None:
         now = time.monotonic()
-        for qid, p in list(self._pending.items()):
-            if p.deadline is not None and now >= p.deadline:
-                del self._pending[qid]
-                p.done = True
-                asked = p.target or "the first handler"
-                p.error = QueryTimeout(
-                    f"no reply to query {p.name!r} from module {asked!r} (asked by {self.name!r})"
-                )
-                self._fail_pending(p)
+        expired = [q for q, p in self._pending.items() if p.deadline and now >= p.deadline]
+        for qid in expired:
+            p = self._pending.pop(qid)
+            p.done = True
+            asked = p.target or "the first handler"
+            p.error = QueryTimeout(
+                f"no reply to query {p.name!r} from module {asked!r} (asked by {self.name!r})"
+            )
+            self._fail_pending(p)
 
     def _dispatch(self, item: Incoming) -> None:
         is_query = item.kind == P.QUERY
@@ -707,24 +738,22 @@ class Module:
         )
 
     def _report_idle(self) -> None:
-        c = self.counts
-        now = (c.sent, c.consumed)
+        now = (self._sent, self._handled + self._inbox.dropped + self._bad)
         if now != self._reported:
             self._reported = now
-            self._sock.send_multipart([P.IDLE, msgpack.packb(list(now))])
+            self._control(P.IDLE, msgpack.packb(list(now)))
 
-    def _control_query(self, frames: list[bytes], timeout: float) -> list[bytes] | None:
-        kind = frames[0]
-        self._control.pop(kind, None)
-        self._send(frames)
+    def _ask_central(self, kind: bytes, body: bytes, timeout: float) -> bytes | None:
+        self._replies.pop(kind, None)
+        self._control(kind, body)
         deadline = time.monotonic() + timeout
-        while kind not in self._control:
+        while kind not in self._replies:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return None
             if self._sock.poll(int(remaining * 1000) + 1):
                 self._drain()
-        return self._control.pop(kind)
+        return self._replies.pop(kind)
 
     def system_counts(self, timeout: float = 2.0) -> dict[str, dict[str, int]]:
         """Ask central for every module's counts, as of its last idle report.
@@ -735,17 +764,18 @@ class Module:
             ``accepted``/``delivered`` what central counted from and to it.
             See :func:`ipc.quiescent`.
         """
-        reply = self._control_query([P.COUNTS], timeout)
+        reply = self._ask_central(P.COUNTS, b"", timeout)
         if reply is None:
             raise IpcError(f"central at {self.address} did not answer a counts request")
-        return msgpack.unpackb(reply[0])
+        return msgpack.unpackb(reply)
 
     def who_handles(self, name: str, timeout: float = 0.5) -> str | None:
         """The module central would route a query of message ``name`` to, or None."""
-        reply = self._control_query([P.WHO, name.encode()], timeout)
-        if not reply or not reply[1]:
+        reply = self._ask_central(P.WHO, name.encode(), timeout)
+        if reply is None:
             return None
-        return reply[1].decode()
+        _, handler = msgpack.unpackb(reply)
+        return handler or None
 
 
 def _ignore(*_: Any) -> None:

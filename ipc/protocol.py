@@ -1,33 +1,41 @@
-"""The bus protocol in one place: frame kinds, the message header, and the bus's own messages.
+"""The bus protocol in one place: endpoints, frames, the message header, the bus's own messages.
 
-Every module talks to central over one ZeroMQ DEALER socket (central is a
-ROUTER). Frames, module -> central:
+Transport. Central listens on two ZeroMQ endpoints derived from its one
+address (:func:`endpoints`): modules PUSH frames to central's PULL
+(``inbound``), and central sends to modules on an XPUB (``outbound``) where
+every frame starts with the receiver's 16-byte identity; each module's SUB
+socket subscribes to its own identity and to :data:`BROADCAST`. Every frame
+is one ZeroMQ frame (multipart costs pyzmq about a microsecond a part).
 
-============  ==================================================  =========================
-kind          frames after the kind                               meaning
-============  ==================================================  =========================
-``HELLO``     name, info (msgpack dict)                           register under a name
-``BYE``       -                                                   leaving cleanly
-``SUB``       topic                                               subscribe
-``UNSUB``     topic                                               unsubscribe
-``PUB``       topic, header, payload                              publish
-``QUERY``     topic, target name (empty: any handler), header,    ask; the reply goes only
-              payload                                             to the asker
-``RESP``      asker name, header, reply topic, payload            answer a query
-``IDLE``      msgpack [sent, consumed]                            counts when going idle
-``COUNTS``    -                                                   ask for everyone's counts
-``WHO``       topic                                               who would handle a query
-``BEAT``      the module's socket identity                        heartbeat (own socket)
-============  ==================================================  =========================
+Frames, module -> central: ``kind (1) + identity (16) + body``; central ->
+module: ``identity (16) + kind (1) + body``.
+
+================  ==========================================  ============================
+kind              body                                        meaning
+================  ==========================================  ============================
+``HELLO``         msgpack [name, info]                        register (repeated until
+                                                              ``WELCOME``: slow joiners)
+``BYE``           -                                           leaving cleanly
+``SUB``/``UNSUB`` topic                                       (un)subscribe
+``PUB``           data body, peer = empty                     publish
+``QUERY``         data body, peer = target (empty: any)       ask one handler
+``RESP``          data body, peer = asker                     answer a query
+``IDLE``          msgpack [sent, consumed]                    counts, when going idle
+``COUNTS``        -                                           ask for everyone's counts
+``WHO``           topic                                       who would handle a query
+``BEAT``          -                                           heartbeat (own socket)
+================  ==========================================  ============================
 
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
-(reason), ``PUB`` (topic, sender, header, payload), ``QUERY`` (topic, asker,
-header, payload), ``RESP`` (responder, header, reply topic, payload),
-``ERROR`` (query id, text), ``CONNECT`` / ``DISCONNECT`` (name), ``COUNTS``
-(msgpack table), ``WHO`` (topic, name or empty).
+(reason), ``PUB``/``QUERY``/``RESP`` (data body, peer = sender, asker,
+responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
+``DISCONNECT`` (name; to :data:`BROADCAST`), ``COUNTS`` (msgpack table),
+``WHO`` (msgpack [topic, name or ""]).
 
-Only ``PUB``, ``QUERY``, ``RESP`` (and ``ERROR``, a reply from central) are data messages: they are the ones
-counted for quiescence, recorded, and subject to queue lengths and priorities.
+A data body is ``header (24) + len (1) + topic + len (1) + peer + payload``;
+central forwards it by swapping the peer field, never decoding the payload.
+Only ``PUB``, ``QUERY``, ``RESP`` and ``ERROR`` are data messages: the ones
+counted for quiescence and recorded.
 """
 
 from __future__ import annotations
@@ -54,28 +62,88 @@ ERROR = b"E"
 CONNECT = b"C"
 DISCONNECT = b"D"
 
-DATA_KINDS = (PUB, QUERY, RESP)
+IDENT_LEN = 16
+BROADCAST = b"\xff" * IDENT_LEN
+PREFIX = 1 + IDENT_LEN  # kind + identity, in either order
 
 # Header of every data message: sequence number (per sender), send time
 # (wall clock, seconds since the epoch), query id (0: not a query).
 HEADER = struct.Struct("<Qdq")
 HEADER_ERROR = struct.error
+_TOPIC_AT = PREFIX + HEADER.size
 
 HEARTBEAT_PERIOD_S = 0.2
 # A module silent this long is reported disconnected; with the sweep period
 # below that makes "within one second" with margin.
 LIVENESS_S = 0.7
 SWEEP_PERIOD_S = 0.1
+HELLO_RETRY_S = 0.05
+
+
+def endpoints(address: str) -> tuple[str, str]:
+    """The (inbound, outbound) endpoints of central at ``address``.
+
+    TCP uses the port and the next one; Unix sockets and inproc names get a
+    ``.out`` suffix for the outbound side.
+    """
+    if address.startswith("tcp://"):
+        host, _, port = address[len("tcp://") :].rpartition(":")
+        if not port.isdigit():
+            raise ValueError(f"central address {address!r}: expected tcp://HOST:PORT")
+        return address, f"tcp://{host}:{int(port) + 1}"
+    return address, address + ".out"
+
+
+def short(field: bytes, what: str) -> bytes:
+    """A length-prefixed field (topics and names are at most 255 bytes)."""
+    if len(field) > 255:
+        raise ValueError(f"{what} {field[:40]!r}... is longer than 255 bytes")
+    return bytes((len(field),)) + field
+
+
+def data_frame(
+    kind: bytes, ident: bytes, header: bytes, topic_field: bytes, peer: bytes, payload: bytes
+) -> bytes:
+    """A data frame from a module (``topic_field`` already length-prefixed)."""
+    return b"".join((kind, ident, header, topic_field, short(peer, "module name"), payload))
+
+
+def parse_data(frame: bytes) -> tuple[int, float, int, bytes, bytes, bytes]:
+    """Split a data frame (either direction) into seq, sent_at, query id, topic, peer, payload.
+
+    Raises:
+        ValueError: the frame is truncated or its lengths do not add up.
+    """
+    t_end, p_end, topic = peer_span(frame)
+    seq, sent_at, qid = HEADER.unpack_from(frame, PREFIX)
+    return seq, sent_at, qid, topic, frame[t_end + 1 : p_end], frame[p_end:]
+
+
+def peer_span(frame: bytes) -> tuple[int, int, bytes]:
+    """Where a data frame's peer field starts and ends, and its topic.
+
+    Raises:
+        ValueError: the frame is truncated or its lengths do not add up.
+    """
+    if len(frame) < _TOPIC_AT + 2:
+        raise ValueError(f"data frame of {len(frame)} bytes is too short")
+    t_end = _TOPIC_AT + 1 + frame[_TOPIC_AT]
+    if t_end >= len(frame):
+        raise ValueError("data frame truncated in its topic")
+    p_end = t_end + 1 + frame[t_end]
+    if p_end > len(frame):
+        raise ValueError("data frame truncated in its peer name")
+    return t_end, p_end, frame[_TOPIC_AT + 1 : t_end]
+
+
+def query_id(frame: bytes) -> int:
+    """The query id in a data frame's header."""
+    return HEADER.unpack_from(frame, PREFIX)[2]
 
 
 def pack_header(seq: int, sent_at: float, query_id: int) -> bytes:
     """Pack a data-message header."""
     return HEADER.pack(seq, sent_at, query_id)
-
-
-def unpack_header(raw: bytes) -> tuple[int, float, int]:
-    """Unpack a data-message header; raises struct.error if it is malformed."""
-    return HEADER.unpack(raw)
 
 
 @dataclass(slots=True, frozen=True)

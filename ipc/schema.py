@@ -229,41 +229,85 @@ class MessageSpec:
         self.cls = cls
         self.priority = priority
         self.topic = name.encode()
+        if not 0 < len(self.topic) <= 255:
+            raise TypeError(f"message name {name!r} must be 1 to 255 bytes long")
+        self.topic_field = bytes((len(self.topic),)) + self.topic
         hints = typing.get_type_hints(cls)
         self.fields = [f.name for f in dataclasses.fields(cls)]
         self.codecs = [_codec_for(hints[f], f"{name}.{f}") for f in self.fields]
         self.layout = tuple((f, c.name) for f, c in zip(self.fields, self.codecs))
-        self._pairs = list(zip(self.fields, self.codecs))
-
-    def to_list(self, obj: Any, path: str | None = None) -> list[Any]:
-        """Check ``obj`` field by field and return its wire list."""
-        base = path or self.name
-        return [c.to_wire(getattr(obj, f), f"{base}.{f}") for f, c in self._pairs]
-
-    def from_list(self, data: Any, path: str | None = None) -> Any:
-        """Build an instance from a wire list, checking every field."""
-        base = path or self.name
-        if not isinstance(data, list) or len(data) != len(self._pairs):
-            n = len(data) if isinstance(data, list) else type(data).__name__
-            raise MessageError(f"{base}: expected {len(self._pairs)} fields, got {n}")
-        obj = object.__new__(self.cls)
-        for (f, c), v in zip(self._pairs, data):
-            object.__setattr__(obj, f, c.from_wire(v, f"{base}.{f}"))
-        return obj
+        self.to_list, self.from_list = _compile(self)
 
     def encode(self, obj: Any) -> bytes:
         """Check ``obj`` and pack it to bytes."""
         if type(obj) is not self.cls:
             raise MessageError(f"{self.name}: expected a {self.cls.__name__}, got {type(obj)!r}")
-        return msgpack.packb(self.to_list(obj), use_bin_type=True)
+        return _pack(self.to_list(obj))
 
     def decode(self, payload: bytes) -> Any:
         """Unpack and check a payload; raise :class:`MessageError` if it does not fit."""
         try:
-            data = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+            data = _unpack(payload)
         except Exception as exc:  # msgpack raises several unrelated types
             raise MessageError(f"{self.name}: undecodable payload ({exc})") from None
         return self.from_list(data)
+
+
+def _pack(data: Any) -> bytes:
+    return msgpack.packb(data, use_bin_type=True)
+
+
+def _unpack(payload: bytes) -> Any:
+    return msgpack.unpackb(payload, raw=False, strict_map_key=False)
+
+
+def _compile(spec: MessageSpec) -> tuple[Callable[..., list[Any]], Callable[..., Any]]:
+    """Generate the checking encoder and decoder of a message type (as dataclasses does
+    for ``__init__``): one function each, with a fast path for exact scalar types, which
+    makes a small message about three times cheaper than a loop over codec objects."""
+    env: dict[str, Any] = {
+        "cls": spec.cls, "NAME": spec.name, "N": len(spec.fields), "_bad": _bad_length,
+        "_new": object.__new__, "_set": object.__setattr__,
+    }
+    enc = ["def to_list(obj, path=None):"]
+    dec = [
+        "def from_list(data, path=None):",
+        "    if type(data) is not list or len(data) != N:",
+        "        _bad(data, path or NAME, N)",
+    ]
+    names = []
+    for i, (f, c) in enumerate(zip(spec.fields, spec.codecs)):
+        env[f"c{i}"] = c
+        v = f"v{i}"
+        names.append(v)
+        where = f"(path or NAME) + {'.' + f!r}"
+        enc.append(f"    {v} = obj.{f}")
+        if isinstance(c, _Scalar):
+            env[f"t{i}"] = c.kind
+            enc.append(f"    if type({v}) is not t{i}: {v} = c{i}.to_wire({v}, {where})")
+            dec_line = f"    if type({v}) is not t{i}: {v} = c{i}.from_wire({v}, {where})"
+        elif isinstance(c, _Any):
+            dec_line = ""
+        else:
+            enc.append(f"    {v} = c{i}.to_wire({v}, {where})")
+            dec_line = f"    {v} = c{i}.from_wire({v}, {where})"
+        if dec_line:
+            dec.append(dec_line)
+    enc.append(f"    return [{', '.join(names)}]")
+    if names:
+        dec.insert(3, f"    {', '.join(names)}, = data")
+    dec.append("    obj = _new(cls)")
+    frozen = spec.cls.__dataclass_params__.frozen  # type: ignore[attr-defined]
+    for f, v in zip(spec.fields, names):
+        dec.append(f"    _set(obj, {f!r}, {v})" if frozen else f"    obj.{f} = {v}")
+    dec.append("    return obj")
+    exec("\n".join(enc) + "\n\n" + "\n".join(dec), env)  # noqa: S102 - generated from field names
+    return env["to_list"], env["from_list"]
+
+
+def _bad_length(data: Any, where: str, n: int) -> typing.NoReturn:
+    got = f"{len(data)} fields" if isinstance(data, list) else type(data).__name__
+    raise MessageError(f"{where}: expected a list of {n} fields, got {got}")
 
 
 def message(name: str | None = None, *, priority: int = 0) -> Callable[[type[T]], type[T]]:
