@@ -176,6 +176,10 @@ class Central:
     def _close(self) -> None:
         self._in.close(0)
         self._out.close(0)
+        if self.address.startswith("ipc://"):
+            # libzmq leaves Unix socket files behind; they are ours to remove.
+            for endpoint in P.endpoints(self.address):
+                Path(endpoint[len("ipc://") :]).unlink(missing_ok=True)
         if self._recorder is not None:
             self._recorder.close()
 
@@ -193,6 +197,9 @@ class Central:
             if len(frame) < P.PREFIX:
                 raise ValueError(f"frame of {len(frame)} bytes is too short")
             if kind == P.BEAT:
+                if len(frame) != P.PREFIX:
+                    raise ValueError("heartbeat of the wrong length")
+                # A beat from an unknown id is benign: a module central gave up on.
                 if ident in self._names:
                     self._last_seen[ident] = time.monotonic()
                 return

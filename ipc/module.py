@@ -223,6 +223,7 @@ class Module:
         info = {"pid": os.getpid(), "host": socket.gethostname()}
         hello = P.HELLO + self._identity + msgpack.packb([self.name, info])
         deadline = time.monotonic() + timeout
+        refused_until: float | None = None
         while True:
             # Repeat HELLO until central's answer gets through: our subscription
             # to central's outbound socket takes a moment to reach it.
@@ -242,6 +243,13 @@ class Module:
                     self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
                     return
                 if kind == P.REFUSE:
+                    # The holder of the name may be leaving (its goodbye is on another
+                    # socket and can arrive after our hello) or dead and not yet swept:
+                    # keep asking for one liveness period before believing it.
+                    now = time.monotonic()
+                    refused_until = refused_until or now + P.LIVENESS_S + 3 * P.SWEEP_PERIOD_S
+                    if now < refused_until and now < deadline:
+                        break
                     self._close_sockets()
                     reason = frame[P.PREFIX :].decode(errors="replace")
                     raise ConnectError(f"module {self.name!r}: central refused: {reason}")

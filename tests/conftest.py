@@ -1,0 +1,104 @@
+"""Fixtures shared by every suite: central brokers and child processes that always get cleaned up."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Processes:
+    """Starts child processes and guarantees they are gone at teardown (terminate, then kill)."""
+
+    def __init__(self) -> None:
+        self.children: list[subprocess.Popen] = []
+
+    def start(self, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
+        full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+        proc = subprocess.Popen(
+            [sys.executable, *args], env=full_env, cwd=ROOT,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        self.children.append(proc)
+        return proc
+
+    def stop_all(self) -> None:
+        for p in self.children:
+            if p.poll() is None:
+                p.terminate()
+        deadline = time.monotonic() + 5
+        for p in self.children:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            for stream in (p.stdin, p.stdout, p.stderr):
+                if stream:
+                    stream.close()
+
+
+@pytest.fixture
+def procs() -> Iterator[Processes]:
+    p = Processes()
+    try:
+        yield p
+    finally:
+        p.stop_all()
+
+
+@pytest.fixture
+def sock_dir() -> Iterator[Path]:
+    # Unix socket paths are limited to ~100 bytes: pytest's tmp_path can be longer.
+    d = Path("/tmp") / f"syn-{uuid.uuid4().hex[:10]}"
+    d.mkdir()
+    try:
+        yield d
+    finally:
+        for f in d.iterdir():
+            f.unlink()
+        d.rmdir()
+
+
+@pytest.fixture
+def central_proc(procs: Processes, sock_dir: Path) -> str:
+    """Central in its own process, on a Unix socket; returns its address."""
+    address = f"ipc://{sock_dir}/central"
+    proc = procs.start("-m", "ipc.central", "--address", address)
+    line = proc.stdout.readline()
+    assert line.startswith("central: listening at"), (line, proc.stderr.read())
+    return address
+
+
+@pytest.fixture
+def central_thread(sock_dir: Path) -> Iterator[tuple[object, str]]:
+    """Central in a thread of this process (its counters are inspectable), on a Unix socket."""
+    import ipc
+
+    address = f"ipc://{sock_dir}/central"
+    central = ipc.Central(address).start()
+    try:
+        yield central, address
+    finally:
+        central.stop()
+
+
+def wait_until(cond: Callable[[], bool], timeout: float = 5.0, step: Callable[[], object] | None = None) -> bool:
+    """Poll ``cond`` (running ``step`` between polls) until true or ``timeout`` wall seconds pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        if step is not None:
+            step()
+        else:
+            time.sleep(0.01)
+    return cond()

@@ -1,0 +1,111 @@
+"""Hostile input: random frames at central and at a module are counted and logged, never fatal."""
+
+from __future__ import annotations
+
+import uuid
+
+import msgpack
+import zmq
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import ipc
+from ipc import protocol as P
+from tests.conftest import wait_until
+from tests.ipc.msgs import Ping, Pong
+
+_SETTINGS = settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+
+
+def raw_push(address: str) -> zmq.Socket:
+    s = zmq.Context.instance().socket(zmq.PUSH)
+    s.setsockopt(zmq.LINGER, 2000)  # deliver what was sent before close
+    s.connect(P.endpoints(address)[0])
+    return s
+
+
+@_SETTINGS
+@given(frames=st.lists(st.binary(max_size=80), min_size=1, max_size=20))
+def test_random_frames_at_central(central_thread, frames: list[bytes]) -> None:
+    central, address = central_thread
+    before = sum(central.bad.values())
+    push = raw_push(address)
+    # Also well-formed kinds with garbage after them, from an unregistered and a registered id.
+    ident = uuid.uuid4().bytes
+    for f in frames:
+        push.send(f)
+        push.send(P.PUB + ident + f)
+    push.close()
+    # Central still routes: a query round trip through it succeeds.
+    with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
+        b.subscribe(Ping, lambda m, e: Pong(m.n))
+        reply: list[Pong] = []
+        a.query_notify(Ping(3), lambda r, e: reply.append(r))
+        assert wait_until(lambda: reply == [Pong(3)], step=lambda: (b.listen(0.01), a.listen(0.01)))
+    # Each PUB from the unregistered id is bad; the raw frames nearly always are too.
+    # (They come on another socket than the round trip's, so they may be counted after it.)
+    assert wait_until(lambda: sum(central.bad.values()) - before >= len(frames))
+
+
+@_SETTINGS
+@given(payload=st.binary(max_size=60))
+def test_random_payloads_through_central_at_a_module(central_thread, payload: bytes) -> None:
+    central, address = central_thread
+    with ipc.Module("victim", address) as victim:
+        got: list[Ping] = []
+        victim.subscribe(Ping, lambda m, e: got.append(m))
+        victim.listen(0.02)
+        # A registered raw sender whose payloads are not what test.Ping declares.
+        push = raw_push(address)
+        ident = uuid.uuid4().bytes
+        push.send(P.HELLO + ident + msgpack.packb(["vandal", {}]))
+        topic = ipc.spec_of(Ping).topic_field
+        push.send(P.data_frame(P.PUB, ident, P.pack_header(1, 0.0, 0), topic, b"", payload))
+        good = ipc.spec_of(Ping).encode(Ping(1))
+        push.send(P.data_frame(P.PUB, ident, P.pack_header(2, 0.0, 0), topic, b"", good))
+        push.send(P.BYE + ident)
+        push.close()
+        assert wait_until(lambda: victim.counts.received == 2, step=lambda: victim.listen(0.02))
+        victim.listen(0)
+    c = victim.counts
+    try:
+        ipc.spec_of(Ping).decode(payload)
+        valid = True
+    except ipc.MessageError:
+        valid = False
+    assert c.bad == (0 if valid else 1)
+    assert len(got) == (2 if valid else 1) and got[-1] == Ping(1)
+
+
+@_SETTINGS
+@given(frames=st.lists(st.binary(max_size=80), min_size=1, max_size=10))
+def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> None:
+    # A stand-in central that welcomes the module, then sends it garbage.
+    ctx = zmq.Context.instance()
+    pull, xpub = ctx.socket(zmq.PULL), ctx.socket(zmq.XPUB)
+    address = f"ipc://{sock_dir}/fake-{uuid.uuid4().hex[:6]}"
+    inbound, outbound = P.endpoints(address)
+    pull.bind(inbound)
+    xpub.bind(outbound)
+    import threading
+
+    def fake_central() -> None:
+        hello = pull.recv()
+        ident = hello[1 : P.PREFIX]
+        xpub.send(ident + P.WELCOME + msgpack.packb(["victim"]))
+        while pull.poll(50):  # HELLO retries
+            pull.recv()
+        for f in frames:
+            xpub.send(ident + f)
+        xpub.send(ident + P.CONNECT + b"friend")
+
+    th = threading.Thread(target=fake_central)
+    th.start()
+    victim = ipc.Module("victim", address)
+    th.join()
+    assert wait_until(lambda: victim.is_connected("friend"), step=lambda: victim.listen(0.02))
+    victim.close()
+    pull.close(0)
+    xpub.close(0)
