@@ -17,7 +17,6 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -27,7 +26,7 @@ import zmq
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import ipc  # noqa: E402
+import ipc
 
 
 @ipc.message("bench.Pose")
@@ -54,8 +53,8 @@ def _raw_sub(addr: str, n: int, ready, out) -> None:
     s.bind(addr)
     ready.send(True)
     first = None
-    for i in range(n):
-        topic, payload = s.recv_multipart()
+    for _i in range(n):
+        _topic, payload = s.recv_multipart()
         msgpack.unpackb(payload)
         if first is None:
             first = time.perf_counter()
@@ -251,17 +250,24 @@ def main() -> None:
         # Interleave floor and ours, so drift in machine load hits both alike.
         raw_rates.append(raw_pubsub(args.messages))
         bus_rates.append(bus_pubsub(args.messages))
-        print(f"round {r + 1}: raw pub/sub {raw_rates[-1]:,.0f} msg/s, "
-              f"bus pub/sub {bus_rates[-1]:,.0f} msg/s", flush=True)
+        print(
+            f"round {r + 1}: raw pub/sub {raw_rates[-1]:,.0f} msg/s, "
+            f"bus pub/sub {bus_rates[-1]:,.0f} msg/s",
+            flush=True,
+        )
     raw, ours = [], []
     for r in range(args.rtt_rounds):
         raw += raw_rtt(args.queries)
         ours += bus_query_rtt(args.queries)
-        print(f"round {r + 1}: raw round trip p50 {_pct(raw, 0.5):.0f} us; "
-              f"bus query p50 {_pct(ours, 0.5):.0f} us (pooled so far)", flush=True)
+        print(
+            f"round {r + 1}: raw round trip p50 {_pct(raw, 0.5):.0f} us; "
+            f"bus query p50 {_pct(ours, 0.5):.0f} us (pooled so far)",
+            flush=True,
+        )
     raw_p50, bus_p50, bus_p99 = _pct(raw, 0.5), _pct(ours, 0.5), _pct(ours, 0.99)
-    print(f"raw round trip p50 {raw_p50:.0f} us; bus query p50 {bus_p50:.0f} us, "
-          f"p99 {bus_p99:.0f} us")
+    print(
+        f"raw round trip p50 {raw_p50:.0f} us; bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
+    )
     raw_rate = max(raw_rates) if raw_rates else float("nan")
     bus_rate = max(bus_rates) if bus_rates else float("nan")
     result = {

@@ -7,7 +7,7 @@ quiescence detection, and traffic recording. See ``docs/ipc.md``.
 """
 
 from ipc.address import DEFAULT_ADDRESS, ENV_VAR, central_address
-from ipc.central import Central
+from ipc.broker import Central
 from ipc.clock import Clock, SimClock, WallClock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.module import Envelope, Module, PendingQuery, quiescent

@@ -102,7 +102,8 @@ class Inbox:
                 continue
             head = q.items[0]
             key = (
-                (-q.priority, head.peer, head.seq) if self.canonical
+                (-q.priority, head.peer, head.seq)
+                if self.canonical
                 else (-q.priority, head.arrival)
             )
             if best is None or key < best_key:

@@ -26,6 +26,7 @@ seconds: they detect failures, which is a wall-clock matter.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import logging
 import os
@@ -126,10 +127,8 @@ class _Heartbeat(threading.Thread):
         sock.connect(self._inbound)
         try:
             while not self._stop_event.is_set():
-                try:
+                with contextlib.suppress(zmq.Again):
                     sock.send(self._frame, zmq.NOBLOCK)
-                except zmq.Again:
-                    pass
                 self._stop_event.wait(P.HEARTBEAT_PERIOD_S)
         finally:
             sock.close()
@@ -265,10 +264,8 @@ class Module:
             return
         self._closed = True
         self._heartbeat.stop()
-        try:
+        with contextlib.suppress(zmq.ZMQError):
             self._push.send(P.BYE + self._identity, zmq.NOBLOCK)
-        except zmq.ZMQError:
-            pass
         self._push.close()
         self._sock.close(0)
 
@@ -392,9 +389,11 @@ class Module:
         pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
         self._pending[qid] = pending
         header = self._header(qid)
-        self._send(P.data_frame(
-            P.QUERY, self._identity, header, spec.topic_field, (to or "").encode(), payload
-        ))
+        self._send(
+            P.data_frame(
+                P.QUERY, self._identity, header, spec.topic_field, (to or "").encode(), payload
+            )
+        )
         return pending
 
     def query(self, msg: Any, *, to: str | None = None, timeout: float = 5.0) -> Any:
@@ -445,9 +444,11 @@ class Module:
         payload = spec.encode(reply)
         env.responded = True
         header = self._header(env.query_id)
-        self._send(P.data_frame(
-            P.RESP, self._identity, header, spec.topic_field, env.sender.encode(), payload
-        ))
+        self._send(
+            P.data_frame(
+                P.RESP, self._identity, header, spec.topic_field, env.sender.encode(), payload
+            )
+        )
 
     # -------------------------------------------------------------- the loop
 
@@ -741,7 +742,11 @@ class Module:
     def counts(self) -> Counts:
         """What this module has sent, received, handled, dropped and rejected."""
         return Counts(
-            self._sent, self._received, self._handled, self._inbox.dropped, self._bad,
+            self._sent,
+            self._received,
+            self._handled,
+            self._inbox.dropped,
+            self._bad,
             self._errors,
         )
 

@@ -35,8 +35,13 @@ class Recorder:
         self.count = 0
 
     def write(
-        self, kind: str, sender: str, topic: str, receivers: list[str],
-        header: bytes = b"", payload: bytes = b"",
+        self,
+        kind: str,
+        sender: str,
+        topic: str,
+        receivers: list[str],
+        header: bytes = b"",
+        payload: bytes = b"",
     ) -> None:
         self._file.write(
             self._packer.pack([time.time(), kind, sender, topic, receivers, header, payload])

@@ -266,8 +266,12 @@ def _compile(spec: MessageSpec) -> tuple[Callable[..., list[Any]], Callable[...,
     for ``__init__``): one function each, with a fast path for exact scalar types, which
     makes a small message about three times cheaper than a loop over codec objects."""
     env: dict[str, Any] = {
-        "cls": spec.cls, "NAME": spec.name, "N": len(spec.fields), "_bad": _bad_length,
-        "_new": object.__new__, "_set": object.__setattr__,
+        "cls": spec.cls,
+        "NAME": spec.name,
+        "N": len(spec.fields),
+        "_bad": _bad_length,
+        "_new": object.__new__,
+        "_set": object.__setattr__,
     }
     enc = ["def to_list(obj, path=None):"]
     dec = [
@@ -301,7 +305,7 @@ def _compile(spec: MessageSpec) -> tuple[Callable[..., list[Any]], Callable[...,
     for f, v in zip(spec.fields, names):
         dec.append(f"    _set(obj, {f!r}, {v})" if frozen else f"    obj.{f} = {v}")
     dec.append("    return obj")
-    exec("\n".join(enc) + "\n\n" + "\n".join(dec), env)  # noqa: S102 - generated from field names
+    exec("\n".join(enc) + "\n\n" + "\n".join(dec), env)
     return env["to_list"], env["from_list"]
 
 

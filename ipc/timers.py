@@ -39,8 +39,12 @@ class TimerQueue:
         self._ids = itertools.count()
 
     def add(
-        self, now: float, interval: float, handler: Callable[[Timer, float], None],
-        count: int | None, delay: float | None = None,
+        self,
+        now: float,
+        interval: float,
+        handler: Callable[[Timer, float], None],
+        count: int | None,
+        delay: float | None = None,
     ) -> Timer:
         if interval < 0 or (delay is not None and delay < 0):
             raise ValueError(f"timer interval must be >= 0 s, got {interval}")
@@ -61,7 +65,7 @@ class TimerQueue:
         n = 0
         heap = self._heap
         while heap and heap[0][0] <= now:
-            deadline, order, t = heapq.heappop(heap)
+            deadline, _order, t = heapq.heappop(heap)
             if not t.active:
                 continue
             t.fired += 1

@@ -1,4 +1,4 @@
-"""Fixtures shared by every suite: central brokers and child processes that always get cleaned up."""
+"""Fixtures shared by every suite: central brokers and child processes, always cleaned up."""
 
 from __future__ import annotations
 
@@ -24,8 +24,13 @@ class Processes:
     def start(self, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
         full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         proc = subprocess.Popen(
-            [sys.executable, *args], env=full_env, cwd=ROOT,
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            [sys.executable, *args],
+            env=full_env,
+            cwd=ROOT,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         self.children.append(proc)
         return proc
@@ -91,8 +96,10 @@ def central_thread(sock_dir: Path) -> Iterator[tuple[object, str]]:
         central.stop()
 
 
-def wait_until(cond: Callable[[], bool], timeout: float = 5.0, step: Callable[[], object] | None = None) -> bool:
-    """Poll ``cond`` (running ``step`` between polls) until true or ``timeout`` wall seconds pass."""
+def wait_until(
+    cond: Callable[[], bool], timeout: float = 5.0, step: Callable[[], object] | None = None
+) -> bool:
+    """Poll ``cond`` (running ``step`` between polls) until true or ``timeout`` s pass."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if cond():

@@ -23,6 +23,7 @@ def main() -> None:
     role, name = sys.argv[1], sys.argv[2]
     bus = ipc.Module(name)
     if role == "echo":
+
         def on_ping(msg: Ping, env: ipc.Envelope) -> Pong | None:
             if env.is_query:
                 return Pong(msg.n * 2, by=name)
@@ -43,6 +44,7 @@ def main() -> None:
 
         bus.subscribe(Ping, on_slow)
     elif role == "late":
+
         def on_late(msg: Ping, env: ipc.Envelope) -> None:
             bus.call_later(0.3, lambda t, now: bus.respond(env, Pong(msg.n, by=name)))
 

@@ -52,7 +52,7 @@ def test_random_frames_at_central(central_thread, frames: list[bytes]) -> None:
 @_SETTINGS
 @given(payload=st.binary(max_size=60))
 def test_random_payloads_through_central_at_a_module(central_thread, payload: bytes) -> None:
-    central, address = central_thread
+    _central, address = central_thread
     with ipc.Module("victim", address) as victim:
         got: list[Ping] = []
         victim.subscribe(Ping, lambda m, e: got.append(m))

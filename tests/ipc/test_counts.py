@@ -10,7 +10,9 @@ from tests.ipc.test_query import start_peer
 
 def test_a_chain_across_processes_becomes_quiescent_only_when_done(central_proc, procs) -> None:
     # origin --Hop--> relay (held: not listening yet) --Done--> sink
-    hold = procs.start("tests/ipc/peer.py", "hold", "relay", env={"SYNDICATE_CENTRAL": central_proc})
+    hold = procs.start(
+        "tests/ipc/peer.py", "hold", "relay", env={"SYNDICATE_CENTRAL": central_proc}
+    )
     assert hold.stdout.readline().strip() == "subscribed"
     start_peer(procs, central_proc, "sink", "sink")
     with ipc.Module("origin", central_proc) as bus:

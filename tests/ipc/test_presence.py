@@ -21,7 +21,9 @@ def test_connect_and_disconnect_events(central_proc, procs) -> None:
         assert wait_until(lambda: ("connect", "visitor") in events, step=lambda: bus.listen(0.05))
         assert bus.is_connected("visitor") and "visitor" in bus.peers
         peer.terminate()  # clean exit: the module says goodbye
-        assert wait_until(lambda: ("disconnect", "visitor") in events, step=lambda: bus.listen(0.05))
+        assert wait_until(
+            lambda: ("disconnect", "visitor") in events, step=lambda: bus.listen(0.05)
+        )
         assert not bus.is_connected("visitor")
 
 
@@ -61,7 +63,7 @@ def test_a_name_in_use_is_refused(central_thread) -> None:
 
 
 def test_no_central_gives_a_clear_error(sock_dir) -> None:
-    with pytest.raises(ipc.ConnectError, match="did not answer within 0.3 s"):
+    with pytest.raises(ipc.ConnectError, match=r"did not answer within 0\.3 s"):
         ipc.Module("lonely", f"ipc://{sock_dir}/nobody", connect_timeout=0.3)
 
 

@@ -13,7 +13,7 @@ from tests.ipc.msgs import Done, Hop, Ping, Point
 
 @pytest.fixture
 def pair(central_thread):
-    central, address = central_thread
+    _central, address = central_thread
     a = ipc.Module("a", address, strict=True)
     b = ipc.Module("b", address, strict=True)
     try:

@@ -90,7 +90,9 @@ def test_query_goes_to_one_handler_not_all(central_proc, procs) -> None:
 def test_timeout_names_the_message_and_the_module(central_proc, procs) -> None:
     start_peer(procs, central_proc, "slow", "sleepy", "3")
     with ipc.Module("client", central_proc) as bus:
-        with pytest.raises(ipc.QueryTimeout, match=r"'test\.Ping' from module 'sleepy' within 0\.3"):
+        with pytest.raises(
+            ipc.QueryTimeout, match=r"'test\.Ping' from module 'sleepy' within 0\.3"
+        ):
             bus.query(Ping(1), timeout=0.3)
 
 

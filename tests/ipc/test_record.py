@@ -6,7 +6,7 @@ import pytest
 
 import ipc
 from tests.conftest import wait_until
-from tests.ipc.msgs import Ping, Pong, Point
+from tests.ipc.msgs import Ping, Point, Pong
 
 
 def test_recording_holds_every_message_in_order(sock_dir) -> None:
@@ -27,6 +27,7 @@ def test_recording_holds_every_message_in_order(sock_dir) -> None:
             for _ in range(5):
                 b.listen(0.02)
                 a.listen(0.02)
+        assert wait_until(lambda: central.modules == [])  # both goodbyes are in
     finally:
         central.stop()
     records = list(ipc.read_recording(path))

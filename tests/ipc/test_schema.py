@@ -13,9 +13,17 @@ from tests.ipc.msgs import Mode, Ping, Point, Rich
 
 def rich() -> Rich:
     return Rich(
-        name="r", count=3, ratio=0.5, flag=True, blob=b"\x00\x01",
-        path=[Point(0, 0), Point(1.5, -2)], tags=("a", "b"), pair=(1, "x"),
-        table={"k": 1.0}, mode=Mode.MOVING, maybe=None,
+        name="r",
+        count=3,
+        ratio=0.5,
+        flag=True,
+        blob=b"\x00\x01",
+        path=[Point(0, 0), Point(1.5, -2)],
+        tags=("a", "b"),
+        pair=(1, "x"),
+        table={"k": 1.0},
+        mode=Mode.MOVING,
+        maybe=None,
     )
 
 

@@ -60,9 +60,8 @@ def test_address_from_the_environment(sock_dir, monkeypatch: pytest.MonkeyPatch)
     address = f"ipc://{sock_dir}/env"
     monkeypatch.setenv(ipc.ENV_VAR, address)
     assert ipc.central_address() == address
-    with ipc.Central():
-        with ipc.Module("envy") as m:
-            assert m.address == address
+    with ipc.Central(), ipc.Module("envy") as m:
+        assert m.address == address
 
 
 def test_default_address_is_loopback(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,0 +1,388 @@
+"""Central: the broker every module connects to.
+
+Run it as its own process (``syndicate central`` or ``python -m ipc.central``,
+whose entry point is :mod:`ipc.central`)
+or, for the one-process placement, in a thread (:meth:`Central.start`).
+
+Central routes data messages (publish to subscribers, query to one handler,
+reply to the asker only), tracks presence by heartbeat (a module that dies is
+reported disconnected within a second), counts what it accepts from and
+delivers to each module (for quiescence detection), and can record all
+traffic. It never decodes payloads: that is the receivers' job, so its cost
+per message does not grow with message size or type. Malformed frames are
+counted and logged with their sender, and dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import msgpack
+import zmq
+
+from ipc import protocol as P
+from ipc.address import central_address
+from ipc.record import Recorder
+
+log = logging.getLogger("ipc.central")
+
+_HWM = 100_000
+_LOG_FIRST = 10  # malformed frames logged per sender before going quiet (still counted)
+
+
+class Central:
+    """The broker.
+
+    Args:
+        address: where to listen (see :func:`ipc.central_address`); central
+            also takes the derived outbound endpoint (:func:`ipc.protocol.endpoints`).
+            A TCP port of 0 picks a free pair (read :attr:`address` after).
+        record: a file to record every data message and presence event to.
+        context: the ZeroMQ context (default: the process-wide instance;
+            ``inproc://`` modules must share it).
+        liveness: seconds without a heartbeat before a module is declared gone.
+
+    Raises:
+        zmq.ZMQError: the address is in use.
+    """
+
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        record: str | Path | None = None,
+        context: zmq.Context | None = None,
+        liveness: float = P.LIVENESS_S,
+    ) -> None:
+        self._ctx = context or zmq.Context.instance()
+        self._in = self._ctx.socket(zmq.PULL)
+        self._out = self._ctx.socket(zmq.XPUB)
+        for sock in (self._in, self._out):
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.setsockopt(zmq.SNDHWM, _HWM)
+            sock.setsockopt(zmq.RCVHWM, _HWM)
+        # A full receiver makes send() fail (counted) instead of a silent drop.
+        self._out.setsockopt(zmq.XPUB_NODROP, 1)
+        self.address = self._bind(central_address(address))
+        self.liveness = liveness
+        self._recorder = Recorder(record) if record else None
+
+        self._names: dict[bytes, bytes] = {}  # identity -> module name
+        self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name
+        self._ids: dict[bytes, bytes] = {}  # module name -> identity
+        self._subs: dict[bytes, list[bytes]] = {}  # topic -> identities, in subscription order
+        self._last_seen: dict[bytes, float] = {}
+        self._accepted: Counter[bytes] = Counter()
+        self._delivered: Counter[bytes] = Counter()
+        self._reported: dict[bytes, tuple[int, int]] = {}
+        self.bad: Counter[str] = Counter()  # malformed frames by sender
+        self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._handlers = {
+            P.PUB: self._on_pub,
+            P.QUERY: self._on_query,
+            P.RESP: self._on_resp,
+            P.SUB: self._on_sub,
+            P.UNSUB: self._on_unsub,
+            P.IDLE: self._on_idle,
+            P.COUNTS: self._on_counts,
+            P.WHO: self._on_who,
+            P.BYE: self._on_bye,
+        }
+
+    def _bind(self, address: str) -> str:
+        if address.startswith("tcp://") and address.endswith(":0"):
+            # Pick a free port pair: the inbound port and the one after it.
+            host = address[len("tcp://") : -2]
+            for _ in range(50):
+                port = self._in.bind_to_random_port(f"tcp://{host}")
+                try:
+                    self._out.bind(f"tcp://{host}:{port + 1}")
+                    return f"tcp://{host}:{port}"
+                except zmq.ZMQError:
+                    self._in.unbind(f"tcp://{host}:{port}")
+            raise zmq.ZMQError(zmq.EADDRINUSE, f"no free port pair on {host}")
+        inbound, outbound = P.endpoints(address)
+        self._in.bind(inbound)
+        try:
+            self._out.bind(outbound)
+        except zmq.ZMQError:
+            self._in.close(0)
+            self._out.close(0)
+            raise
+        return address
+
+    # ----------------------------------------------------------- running
+
+    def run(self) -> None:
+        """Serve until :meth:`stop` is called (or the process is signalled)."""
+        inbound, on_frame = self._in, self._on_frame
+        poller = zmq.Poller()
+        poller.register(self._in, zmq.POLLIN)
+        poller.register(self._out, zmq.POLLIN)  # subscription notices: read and discard
+        next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
+        try:
+            while not self._stop.is_set():
+                ready = dict(poller.poll(int(P.SWEEP_PERIOD_S * 1000)))
+                if self._out in ready:
+                    self._drain_subscriptions()
+                if inbound in ready:
+                    for _ in range(10_000):
+                        try:
+                            frame = inbound.recv(zmq.NOBLOCK)
+                        except zmq.Again:
+                            break
+                        on_frame(frame)
+                now = time.monotonic()
+                if now >= next_sweep:
+                    self._sweep(now)
+                    next_sweep = now + P.SWEEP_PERIOD_S
+        finally:
+            self._close()
+
+    def _drain_subscriptions(self) -> None:
+        while True:
+            try:
+                self._out.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+
+    def start(self) -> Central:
+        """Serve from a background thread (for the one-process placement and tests)."""
+        self._thread = threading.Thread(target=self.run, name="ipc-central", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop serving; with :meth:`start`, waits for the thread to end."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+
+    def __enter__(self) -> Central:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _close(self) -> None:
+        self._in.close(0)
+        self._out.close(0)
+        if self.address.startswith("ipc://"):
+            # libzmq leaves Unix socket files behind; they are ours to remove.
+            for endpoint in P.endpoints(self.address):
+                Path(endpoint[len("ipc://") :]).unlink(missing_ok=True)
+        if self._recorder is not None:
+            self._recorder.close()
+
+    @property
+    def modules(self) -> list[str]:
+        """Names of the connected modules."""
+        return sorted(n.decode() for n in self._ids)
+
+    # ---------------------------------------------------------- frames
+
+    def _on_frame(self, frame: bytes) -> None:
+        kind = frame[:1]
+        ident = frame[1 : P.PREFIX]
+        try:
+            if len(frame) < P.PREFIX:
+                raise ValueError(f"frame of {len(frame)} bytes is too short")
+            if kind == P.BEAT:
+                if len(frame) != P.PREFIX:
+                    raise ValueError("heartbeat of the wrong length")
+                # A beat from an unknown id is benign: a module central gave up on.
+                if ident in self._names:
+                    self._last_seen[ident] = time.monotonic()
+                return
+            if kind == P.HELLO:
+                self._on_hello(ident, frame[P.PREFIX :])
+                return
+            if ident not in self._names:
+                raise ValueError("frame from a module that has not said hello")
+            handler = self._handlers.get(kind)
+            if handler is None:
+                raise ValueError(f"unknown frame kind {kind!r}")
+            self._last_seen[ident] = time.monotonic()
+            handler(ident, frame)
+        except (
+            ValueError,
+            TypeError,
+            struct.error,
+            UnicodeDecodeError,
+            msgpack.UnpackException,
+        ) as exc:
+            self._count_bad(ident, exc)
+
+    def _count_bad(self, ident: bytes, exc: Exception) -> None:
+        sender = self._names.get(ident, b"").decode(errors="replace") or f"<{ident.hex()}>"
+        self.bad[sender] += 1
+        n = self.bad[sender]
+        if n <= _LOG_FIRST or n % 1000 == 0:
+            log.warning("central: malformed frame from %s dropped (%s; %d so far)", sender, exc, n)
+
+    def _send(self, frame: bytes) -> bool:
+        try:
+            self._out.send(frame, zmq.NOBLOCK)
+            return True
+        except zmq.Again:
+            dest = frame[: P.IDENT_LEN]
+            name = self._names.get(dest, dest.hex().encode()).decode(errors="replace")
+            self.dropped[name] += 1
+            if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
+                log.warning("central: message to %s dropped (its queue is full)", name)
+            return False
+
+    def _deliver(self, frame: bytes) -> bool:
+        if self._send(frame):
+            self._delivered[frame[: P.IDENT_LEN]] += 1
+            return True
+        return False
+
+    def _broadcast(self, kind: bytes, body: bytes) -> None:
+        self._send(P.BROADCAST + kind + body)
+
+    def _on_hello(self, ident: bytes, body: bytes) -> None:
+        name, _info = msgpack.unpackb(body)
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"bad module name {name!r}")
+        name_b = name.encode()
+        holder = self._ids.get(name_b)
+        if holder is not None and holder != ident:
+            self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
+            return
+        if holder is None:
+            self._broadcast(P.CONNECT, name_b)
+            self._names[ident], self._ids[name_b] = name_b, ident
+            self._peer_fields[ident] = P.short(name_b, "module name")
+            self._record("connect", name_b, b"", [])
+            log.info("central: %s connected", name)
+        self._last_seen[ident] = time.monotonic()
+        self._send(ident + P.WELCOME + msgpack.packb([n.decode() for n in self._ids]))
+
+    def _on_bye(self, ident: bytes, frame: bytes) -> None:
+        self._remove(ident, "left")
+
+    def _remove(self, ident: bytes, why: str) -> None:
+        name = self._names.pop(ident, None)
+        if name is None:
+            return
+        del self._ids[name]
+        del self._peer_fields[ident]
+        self._last_seen.pop(ident, None)
+        for idents in self._subs.values():
+            if ident in idents:
+                idents.remove(ident)
+        for counter in (self._accepted, self._delivered):
+            counter.pop(ident, None)
+        self._reported.pop(ident, None)
+        self._broadcast(P.DISCONNECT, name)
+        self._record("disconnect", name, b"", [])
+        log.info("central: %s disconnected (%s)", name.decode(), why)
+
+    def _sweep(self, now: float) -> None:
+        for ident, seen in list(self._last_seen.items()):
+            if now - seen > self.liveness:
+                self._remove(ident, f"no heartbeat for {self.liveness} s")
+
+    def _on_sub(self, ident: bytes, frame: bytes) -> None:
+        idents = self._subs.setdefault(frame[P.PREFIX :], [])
+        if ident not in idents:
+            idents.append(ident)
+
+    def _on_unsub(self, ident: bytes, frame: bytes) -> None:
+        idents = self._subs.get(frame[P.PREFIX :], [])
+        if ident in idents:
+            idents.remove(ident)
+
+    def _forward(
+        self, kind: bytes, ident: bytes, frame: bytes, dests: list[bytes], start: int, end: int
+    ) -> list[bytes]:
+        """Deliver a data frame to ``dests`` with the sender in its peer field
+        (``start``/``end``: where the frame's peer field is)."""
+        body = kind + frame[P.PREFIX : start] + self._peer_fields[ident] + frame[end:]
+        return [d for d in dests if self._deliver(d + body)]
+
+    def _on_pub(self, ident: bytes, frame: bytes) -> None:
+        self._accepted[ident] += 1
+        start, end, topic = P.peer_span(frame)
+        receivers = self._subs.get(topic)
+        got = self._forward(P.PUB, ident, frame, receivers, start, end) if receivers else []
+        if self._recorder is not None:
+            self._record("pub", self._names[ident], topic, got, frame)
+
+    def _on_query(self, ident: bytes, frame: bytes) -> None:
+        start, end, topic = P.peer_span(frame)
+        target = frame[start + 1 : end]
+        self._accepted[ident] += 1
+        handlers = self._subs.get(topic, [])
+        if target:
+            dest = self._ids.get(target)
+            if dest is None:
+                error = f"query {topic.decode()!r}: module {target.decode()!r} is not connected"
+            elif dest not in handlers:
+                error = f"query {topic.decode()!r}: module {target.decode()!r} does not handle it"
+            else:
+                error = ""
+        else:
+            dest = handlers[0] if handlers else None
+            error = "" if dest else f"query {topic.decode()!r}: no module handles it"
+        if error:
+            qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
+            self._deliver(ident + P.ERROR + qid_b + error.encode())
+            self._record("error", b"central", topic, [ident], frame)
+            return
+        assert dest is not None
+        got = self._forward(P.QUERY, ident, frame, [dest], start, end)
+        self._record("query", self._names[ident], topic, got, frame)
+
+    def _on_resp(self, ident: bytes, frame: bytes) -> None:
+        start, end, topic = P.peer_span(frame)
+        self._accepted[ident] += 1
+        dest = self._ids.get(frame[start + 1 : end])
+        got = self._forward(P.RESP, ident, frame, [dest], start, end) if dest else []
+        self._record("resp", self._names[ident], topic, got, frame)
+
+    def _on_idle(self, ident: bytes, frame: bytes) -> None:
+        sent, consumed = msgpack.unpackb(frame[P.PREFIX :])
+        self._reported[ident] = (int(sent), int(consumed))
+
+    def counts_table(self) -> dict[str, dict[str, int]]:
+        """Per module: what it reported (sent, consumed) and what central counted."""
+        table = {}
+        for ident, name in self._names.items():
+            sent, consumed = self._reported.get(ident, (0, 0))
+            table[name.decode()] = {
+                "sent": sent,
+                "consumed": consumed,
+                "accepted": self._accepted[ident],
+                "delivered": self._delivered[ident],
+            }
+        return table
+
+    def _on_counts(self, ident: bytes, frame: bytes) -> None:
+        self._send(ident + P.COUNTS + msgpack.packb(self.counts_table()))
+
+    def _on_who(self, ident: bytes, frame: bytes) -> None:
+        topic = frame[P.PREFIX :]
+        handlers = self._subs.get(topic)
+        name = self._names.get(handlers[0], b"") if handlers else b""
+        self._send(ident + P.WHO + msgpack.packb([topic.decode(), name.decode()]))
+
+    def _record(
+        self, kind: str, sender: bytes, topic: bytes, receivers: list[bytes], frame: bytes = b""
+    ) -> None:
+        if self._recorder is None:
+            return
+        names = [self._names.get(r, r).decode(errors="replace") for r in receivers]
+        header, payload = b"", b""
+        if frame:
+            header = frame[P.PREFIX : P.PREFIX + P.HEADER.size]
+            payload = P.parse_data(frame)[5]
+        self._recorder.write(kind, sender.decode(), topic.decode(), names, header, payload)

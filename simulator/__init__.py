@@ -1,0 +1,4 @@
+"""simulator: the pymunk 2D world of robots and parts.
+
+Under construction: see the project's issues. Nothing is exported yet.
+"""
