@@ -313,6 +313,9 @@ class Central:
         self._accepted[ident] += 1
         start, end, topic = P.peer_span(frame)
         receivers = self._subs.get(topic)
+        if receivers and end > start + 1:  # directed: only the named module
+            dest = self._ids.get(frame[start + 1 : end])
+            receivers = [dest] if dest in receivers else []
         got = self._forward(P.PUB, ident, frame, receivers, start, end) if receivers else []
         if self._recorder is not None:
             self._record("pub", self._names[ident], topic, got, frame)

@@ -353,15 +353,30 @@ class Module:
             self._inbox.forget(spec.topic + b"?")
             self._control(P.UNSUB, spec.topic)
 
-    def publish(self, msg: Any) -> None:
+    def publish(self, msg: Any, *, to: str | None = None) -> None:
         """Send ``msg`` to every module subscribed to its type (checked against the type first).
+
+        Args:
+            msg: the message.
+            to: deliver only to this module (if it subscribes to the type);
+                an extension of IPC for point-to-point traffic such as the
+                executive's messages to one agent.
 
         Raises:
             MessageError: a field does not match its declared type.
         """
         spec = spec_of(msg)
         payload = spec.encode(msg)
-        self._send(P.PUB + self._identity + self._header() + spec.topic_field + b"\x00" + payload)
+        if to is None:
+            self._send(
+                P.PUB + self._identity + self._header() + spec.topic_field + b"\x00" + payload
+            )
+        else:
+            self._send(
+                P.data_frame(
+                    P.PUB, self._identity, self._header(), spec.topic_field, to.encode(), payload
+                )
+            )
 
     def query_notify(
         self,

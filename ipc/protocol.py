@@ -17,7 +17,8 @@ kind              body                                        meaning
                                                               ``WELCOME``: slow joiners)
 ``BYE``           -                                           leaving cleanly
 ``SUB``/``UNSUB`` topic                                       (un)subscribe
-``PUB``           data body, peer = empty                     publish
+``PUB``           data body, peer = empty, or the one         publish
+                  receiver
 ``QUERY``         data body, peer = target (empty: any)       ask one handler
 ``RESP``          data body, peer = asker                     answer a query
 ``IDLE``          msgpack [sent, consumed]                    counts, when going idle

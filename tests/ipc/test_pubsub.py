@@ -174,3 +174,25 @@ def test_canonical_order_sorts_by_sender_then_sequence(central_thread) -> None:
         time.sleep(0.2)
         rx.listen(0)
         assert order == [("a-sender", 3), ("z-sender", 1), ("z-sender", 2)]
+
+
+def test_directed_publish_reaches_only_the_named_module(central_thread) -> None:
+    _, address = central_thread
+    with (
+        ipc.Module("tx", address) as tx,
+        ipc.Module("rx1", address) as rx1,
+        ipc.Module("rx2", address) as rx2,
+    ):
+        got: dict[str, list[int]] = {"rx1": [], "rx2": []}
+        rx1.subscribe(Ping, lambda m, e: got["rx1"].append(m.n))
+        rx2.subscribe(Ping, lambda m, e: got["rx2"].append(m.n))
+        settle(tx, rx1, rx2)
+        tx.publish(Ping(1), to="rx2")
+        tx.publish(Ping(2))
+        tx.publish(Ping(3), to="nobody")
+        assert wait_until(
+            lambda: len(got["rx1"]) == 1 and len(got["rx2"]) == 2,
+            step=lambda: (rx1.listen(0.02), rx2.listen(0.02)),
+        )
+        settle(rx1, rx2)
+        assert got == {"rx1": [2], "rx2": [1, 2]}
