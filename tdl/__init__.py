@@ -1,4 +1,69 @@
-"""tdl: the task-description executive (task trees, constraints, monitors, exceptions).
+"""tdl: a task-description executive in the spirit of TDL (Simmons and Apfelbaum, 1998).
 
-Under construction: see the project's issues. Nothing is exported yet.
+Task trees of goals, commands, monitors and exception handlers, with TDL's
+four-interval life cycle, temporal constraints, termination, suspension,
+exceptions with handler search, and spawning of tasks on other agents over
+the bus. See ``docs/tdl.md``.
 """
+
+from tdl.constraints import (
+    CHILD,
+    PREVIOUS,
+    THIS,
+    Event,
+    achieved,
+    event,
+    expanded,
+    handled,
+    started,
+)
+from tdl.context import Continuation, TaskContext
+from tdl.errors import (
+    AgentUnavailable,
+    ConstraintCycle,
+    ConstraintError,
+    RemoteFailure,
+    TaskError,
+    TaskException,
+    TdlError,
+    UnhandledFailure,
+    UnknownTask,
+)
+from tdl.executive import Executive
+from tdl.node import Node
+from tdl.tasks import Kind, TaskCall, TaskDef, command, find_task, goal, handler, monitor
+from tdl.retry import retry
+
+__all__ = [
+    "CHILD",
+    "PREVIOUS",
+    "THIS",
+    "AgentUnavailable",
+    "ConstraintCycle",
+    "ConstraintError",
+    "Continuation",
+    "Event",
+    "Executive",
+    "Kind",
+    "Node",
+    "RemoteFailure",
+    "TaskCall",
+    "TaskContext",
+    "TaskDef",
+    "TaskError",
+    "TaskException",
+    "TdlError",
+    "UnhandledFailure",
+    "UnknownTask",
+    "achieved",
+    "command",
+    "event",
+    "expanded",
+    "find_task",
+    "goal",
+    "handled",
+    "handler",
+    "monitor",
+    "retry",
+    "started",
+]

@@ -1,0 +1,216 @@
+"""What a task body gets as ``ctx``: spawning, constraints, waiting, failing, and its node.
+
+A body is ``def body(ctx, *args)``. If it is a generator it may ``yield``
+what it waits for, without blocking the agenda (TDL's postpone/resume, in
+Python's own form)::
+
+    child = yield move(1.0)              # spawn and wait until achieved; its result
+    results = yield [a(), b()]           # spawn both, wait for both
+    yield ctx.sleep(0.5)                 # seconds on the executive's clock
+    reply = yield ctx.query(GetPose("r1"), to="simulator")   # a bus query
+    yield achieved("grab")               # an event of another task
+
+A plain (non-generator) command can also ``ctx.postpone()`` and be
+completed later by whoever holds the continuation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from tdl.constraints import THIS, merge, normalize
+from tdl.errors import ConstraintError, TaskException, TdlError
+
+if TYPE_CHECKING:
+    from tdl.executive import Executive
+    from tdl.node import Node
+    from tdl.tasks import TaskCall
+
+
+@dataclass(frozen=True, slots=True)
+class Sleep:
+    """Yielded by a body: resume after ``seconds`` of the executive's clock."""
+
+    seconds: float
+
+
+@dataclass(frozen=True, slots=True)
+class Query:
+    """Yielded by a body: send a bus query; resume with the reply (or fail on error)."""
+
+    message: Any
+    to: str | None
+    timeout: float
+
+
+@dataclass(eq=False)
+class Continuation:
+    """A postponed command's resume handle: call :meth:`complete` or :meth:`fail` once."""
+
+    executive: Executive
+    node: Node
+    finished: bool = False
+
+    def complete(self, result: Any = None) -> None:
+        """Complete the command with ``result`` (TDL's resume)."""
+        self._once()
+        self.executive.complete(self, result)
+
+    def fail(self, exc: TaskException) -> None:
+        """Fail the command with a task exception."""
+        self._once()
+        self.executive.fail_task(self, exc)
+
+    def _once(self) -> None:
+        if self.finished:
+            raise TdlError(f"the continuation of {self.node!r} was already used")
+        self.finished = True
+
+
+class TaskContext:
+    """The running task's view of the executive."""
+
+    __slots__ = ("_blocks", "continuation", "executive", "node", "waits")
+
+    def __init__(self, executive: Executive, node: Node) -> None:
+        self.executive = executive
+        self.node = node
+        self._blocks: dict[str, Any] = {}
+        self.waits: list[Node] = []
+        self.continuation: Continuation | None = None
+
+    # ------------------------------------------------------------ spawning
+
+    def spawn(self, call: TaskCall, **constraints: Any) -> Node:
+        """Spawn a child task with constraints (see :mod:`tdl.constraints`); returns its node.
+
+        Raises:
+            ConstraintError: a constraint is malformed or names an unknown task.
+        """
+        kw = normalize(constraints) if constraints else {}
+        if self._blocks:
+            kw = merge(self._blocks, kw)
+        if kw.get("wait"):
+            if not self.node.task.is_generator:
+                raise ConstraintError(
+                    f"wait=True in {self.node.short_name}: only a generator body can wait; "
+                    f"write 'yield task(...)' (or yield the node) in a generator body"
+                )
+            node = self.executive._spawn(self.node, call, kw, self)
+            self.waits.append(node)
+            return node
+        return self.executive._spawn(self.node, call, kw, self)
+
+    @contextmanager
+    def constraints(self, **constraints: Any) -> Iterator[None]:
+        """Apply constraints to every spawn in the block (TDL's ``WITH (...) { ... }``)."""
+        outer = self._blocks
+        self._blocks = merge(outer, normalize(constraints))
+        try:
+            yield
+        finally:
+            self._blocks = outer
+
+    def constrain(self, ref: Any, **constraints: Any) -> None:
+        """Constrain a task already spawned (TDL's stand-alone ``ref constraint;``)."""
+        node = self.executive._resolve(self.node, ref, self.node.last_child, self, "constrain")
+        if node is None:
+            raise ConstraintError(f"constrain: no task {ref!r}")
+        self.executive.constrain(node, **constraints)
+
+    def add_handler(self, handler: TaskCall) -> None:
+        """Attach an exception handler to this task (tried before those attached earlier)."""
+        kw = normalize({"handlers": handler})
+        if self.node.handlers is None:
+            self.node.handlers = []
+        self.node.handlers.insert(0, kw["handlers"][0])
+
+    # ------------------------------------------------------------- waiting
+
+    def sleep(self, seconds: float) -> Sleep:
+        """Yield this to wait ``seconds`` on the executive's clock."""
+        if seconds < 0:
+            raise ValueError(f"sleep: seconds must be >= 0, got {seconds}")
+        return Sleep(seconds)
+
+    def query(self, message: Any, *, to: str | None = None, timeout: float = 5.0) -> Query:
+        """Yield this to send a bus query and resume with the reply."""
+        return Query(message, to, timeout)
+
+    def postpone(self) -> Continuation:
+        """Return without completing: the command completes when the continuation says so."""
+        if self.continuation is None:
+            self.continuation = Continuation(self.executive, self.node)
+        return self.continuation
+
+    # ------------------------------------------------------ ending, control
+
+    def fail(self, exc: TaskException) -> None:
+        """Fail this task with a task exception (TDL's FAIL); same as ``raise exc``."""
+        if not isinstance(exc, TaskException):
+            raise TypeError(f"fail takes a TaskException, got {exc!r}")
+        raise exc
+
+    def terminate(self, ref: Any = THIS) -> None:
+        """Terminate a task (default: this one) and its subtree (TDL's TERMINATE)."""
+        node = self.executive._resolve(self.node, ref, self.node.last_child, self, "terminate")
+        if ref is THIS:
+            node = self.node
+        if node is not None:
+            self.executive._agenda.append((self.executive._terminate, (node,)))
+
+    def trigger(self) -> None:
+        """In a monitor activation: the watched condition happened (TDL's TRIGGER)."""
+        self.executive._trigger(self.node)
+
+    # ------------------------------------------------------------ handlers
+
+    @property
+    def exception(self) -> TaskException | None:
+        """In an exception handler: the exception being handled."""
+        f = self.node.failure
+        return f.exception if f is not None else None
+
+    @property
+    def failed(self) -> Node | None:
+        """In an exception handler: the node that failed."""
+        f = self.node.failure
+        return f.node if f is not None else None
+
+    def bypass(self) -> None:
+        """In an exception handler: pass the exception on to the next handler up (TDL's FAIL;)."""
+        from tdl.executive import _Bypass
+
+        raise _Bypass()
+
+    def retry(self) -> Node:
+        """In an exception handler: spawn the failed task again in its place.
+
+        The new node takes over what waited on the failed one, its label and
+        its handlers (whose activation counts carry over).
+        """
+        return self.executive._retry(self.node)
+
+    # ------------------------------------------------------------- reading
+
+    @property
+    def args(self) -> tuple[Any, ...]:
+        return self.node.call.args
+
+    @property
+    def agent(self) -> str:
+        """The name of the agent running this task."""
+        return self.executive.agent
+
+    @property
+    def activation(self) -> int:
+        """In a monitor activation: which one (1, 2, ...)."""
+        parent = self.node.parent
+        return parent.activations if parent is not None else 0
+
+    def now(self) -> float:
+        """The executive's clock (wall or simulated seconds)."""
+        return self.executive.clock.now()

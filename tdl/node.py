@@ -1,0 +1,168 @@
+"""A node of the task tree: one spawned task, its four intervals and its children.
+
+Nodes are made by the executive; users get them back from ``ctx.spawn`` and
+read them (``state``, ``achieved``, ``children``...), or pass them as refs in
+constraints. Finished nodes stay in the tree for inspection unless the
+executive was made with ``persist=False``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from tdl import lifecycle as L
+
+if TYPE_CHECKING:
+    from tdl.errors import TaskException
+    from tdl.tasks import Kind, TaskCall, TaskDef
+
+
+class Node:
+    """One task in the tree."""
+
+    __slots__ = (
+        "activations",
+        "blocks",
+        "body",
+        "call",
+        "children",
+        "constraints",
+        "done",
+        "exception",
+        "exp_pending",
+        "failure",
+        "in_exp",
+        "exec_pending",
+        "failed",
+        "handler_uses",
+        "handlers",
+        "id",
+        "kind",
+        "label",
+        "labels",
+        "last_child",
+        "parent",
+        "remote",
+        "result",
+        "served",
+        "settled",
+        "state",
+        "suspended",
+        "task",
+        "term_pending",
+        "timers",
+        "times",
+        "triggers",
+        "waiters",
+    )
+
+    def __init__(
+        self, node_id: int, call: TaskCall, parent: Node | None, label: str | None
+    ) -> None:
+        self.id = node_id
+        self.call = call
+        self.task: TaskDef = call.task
+        self.kind: Kind = call.task.kind
+        self.parent = parent
+        self.label = label
+        self.children: list[Node] = []
+        self.labels: dict[str, Node] | None = None
+        self.last_child: Node | None = None
+        self.state = [L.PENDING, L.PENDING, L.PENDING, L.ALIVE]
+        self.blocks = [0, 0, 0]
+        self.exp_pending = 1  # the body (goals), or nothing to expand (others: set at start)
+        self.exec_pending = 1  # own expansion (goals) / own body (commands)
+        self.term_pending = 0
+        self.waiters: dict[int, list[Any]] | None = None
+        self.handlers: list[Any] | None = None
+        self.handler_uses: dict[int, int] | None = None
+        self.constraints: dict[str, Any] | None = None
+        self.body: Any = None
+        self.result: Any = None
+        self.exception: TaskException | None = None
+        self.failed = False
+        self.failure: Any = None  # exception handlers: the failure being handled
+        self.in_exp = False  # counted in the parent's pending expansion
+        self.settled = False
+        self.done = False
+        self.suspended = 0
+        self.remote: Any = None  # a stand-in for a task running on another agent
+        self.served: Any = None  # a root run here for another agent
+        self.timers: list[Any] | None = None
+        self.times: list[float] | None = None
+        self.activations = 0
+        self.triggers = 0
+
+    # ------------------------------------------------------------ reading
+
+    @property
+    def name(self) -> str:
+        """The task's name."""
+        return self.task.name
+
+    @property
+    def short_name(self) -> str:
+        """The task's name without its module."""
+        return self.task.name.rsplit(".", 1)[-1]
+
+    def interval_state(self, interval: str) -> str:
+        """TDL's name of one interval's state, e.g. ``node.interval_state("execution")``."""
+        i = L.parse_interval(interval)
+        return L.state_name(i, self.state[i])
+
+    @property
+    def status(self) -> str:
+        """One word: pending, handling, expanding, achieving, achieved, failed, terminated..."""
+        if self.failed:
+            return "failed"
+        if self.state[L.TERMINATION] == L.TERMINATED:
+            return "terminated"
+        if self.state[L.TERMINATION] == L.TERMINATING:
+            return "terminating"
+        if self.state[L.EXECUTION] == L.DONE:
+            return "achieved"
+        for i in (L.EXECUTION, L.EXPANSION, L.HANDLING):
+            if self.state[i] == L.RUNNING:
+                return ("handling", "expanding", "achieving")[i]
+        if self.suspended:
+            return "suspended"
+        if self.state[L.HANDLING] == L.DONE:
+            return "handled"
+        return "pending"
+
+    @property
+    def achieved(self) -> bool:
+        return self.state[L.EXECUTION] == L.DONE
+
+    @property
+    def terminated(self) -> bool:
+        return self.state[L.TERMINATION] == L.TERMINATED
+
+    @property
+    def root(self) -> Node:
+        """The root of this node's tree."""
+        n = self
+        while n.parent is not None:
+            n = n.parent
+        return n
+
+    def path(self) -> list[str]:
+        """Names from the root to this node."""
+        chain: list[str] = []
+        n: Node | None = self
+        while n is not None:
+            chain.append(n.short_name + (f"[{n.label}]" if n.label else ""))
+            n = n.parent
+        return chain[::-1]
+
+    def walk(self):
+        """This node and its descendants, depth first."""
+        stack = [self]
+        while stack:
+            n = stack.pop()
+            yield n
+            stack.extend(reversed(n.children))
+
+    def __repr__(self) -> str:
+        label = f" {self.label!r}" if self.label else ""
+        return f"<{self.kind.value} {self.short_name}#{self.id}{label} {self.status}>"
