@@ -31,8 +31,8 @@ from tdl.errors import (
 )
 from tdl.executive import Executive
 from tdl.node import Node
-from tdl.tasks import Kind, TaskCall, TaskDef, command, find_task, goal, handler, monitor
 from tdl.retry import retry
+from tdl.tasks import Kind, TaskCall, TaskDef, command, find_task, goal, handler, monitor
 
 __all__ = [
     "CHILD",

@@ -11,6 +11,7 @@ Two families:
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, ClassVar
 
 
@@ -67,7 +68,7 @@ class TaskException(Exception):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        own = tuple(n for n in cls.__dict__.get("__annotations__", {}) if n != "fields")
+        own = tuple(n for n in inspect.get_annotations(cls) if n != "fields")
         cls.fields = tuple(dict.fromkeys((*cls.fields, *own)))
         _EXCEPTIONS[exception_name(cls)] = cls
 

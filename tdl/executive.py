@@ -505,7 +505,7 @@ class Executive:
                 continue
             seen.add(id(n))
             for callbacks in n.waiters.values():
-                for fn, args in callbacks:
+                for _fn, args in callbacks:
                     if args and isinstance(args[0], Node):
                         stack.append(args[0])
         return False
@@ -513,16 +513,21 @@ class Executive:
     # ============================================================ intervals
 
     def _emit(self, node: Node, interval: int, point: int) -> None:
+        for listener in self._listeners:  # the event first, then what it causes
+            listener(node, interval, point)
         waiters = node.waiters
         if waiters:
             callbacks = waiters.pop(interval * 3 + point, None)
             if callbacks:
                 for fn, args in callbacks:
                     fn(*args)
-        for listener in self._listeners:
-            listener(node, interval, point)
 
-    def _unblock(self, node: Node, interval: int) -> None:
+    def _unblock(self, node: Node, interval: int, now: bool = False) -> None:
+        """One condition of an interval is met; at zero the interval is enabled and starts.
+
+        It starts from the agenda (so that a chain of tasks released one by
+        the other never recurses), or ``now`` for the steps within one node.
+        """
         blocks = node.blocks
         blocks[interval] -= 1
         if (
@@ -535,8 +540,10 @@ class Executive:
             self._emit(node, interval, L.ENABLED)
             if node.remote is not None:
                 node.remote.enabled(interval)  # the remote agent starts it
-            else:
+            elif now:
                 self._start(node, interval)
+            else:
+                self._agenda.append((self._start, (node, interval)))
 
     def _start(self, node: Node, interval: int) -> None:
         if node.state[interval] != L.READY or node.blocks[interval] or node.state[T] != L.ALIVE:
@@ -547,9 +554,9 @@ class Executive:
         if interval == H:
             node.state[H] = L.DONE
             self._emit(node, H, L.COMPLETED)
-            self._unblock(node, E)
+            self._unblock(node, E, now=True)
             if kind in _GOAL_LIKE:
-                self._unblock(node, X)
+                self._unblock(node, X, now=True)
         elif interval == E:
             if kind in _GOAL_LIKE:
                 self._run_body(node)
@@ -577,10 +584,10 @@ class Executive:
         if node.kind in _GOAL_LIKE:
             node.exec_pending -= 1
             if node.constraints and node.constraints.get("expand_first"):
-                self._unblock(node, X)
+                self._unblock(node, X, now=True)
             self._check_execution(node)
         else:
-            self._unblock(node, X)
+            self._unblock(node, X, now=True)
 
     def _check_expansion(self, node: Node) -> None:
         if (
