@@ -116,7 +116,9 @@ class TaskContext:
 
     def constrain(self, ref: Any, **constraints: Any) -> None:
         """Constrain a task already spawned (TDL's stand-alone ``ref constraint;``)."""
-        node = self.executive._resolve(self.node, ref, self.node.last_child, self, "constrain")
+        node = self.executive._resolve(
+            self.node, ref, self.node.last_child, self, "constrain", scope=self.node
+        )
         if node is None:
             raise ConstraintError(f"constrain: no task {ref!r}")
         self.executive.constrain(node, **constraints)
@@ -156,9 +158,12 @@ class TaskContext:
 
     def terminate(self, ref: Any = THIS) -> None:
         """Terminate a task (default: this one) and its subtree (TDL's TERMINATE)."""
-        node = self.executive._resolve(self.node, ref, self.node.last_child, self, "terminate")
         if ref is THIS:
-            node = self.node
+            node: Node | None = self.node
+        else:
+            node = self.executive._resolve(
+                self.node, ref, self.node.last_child, self, "terminate", scope=self.node
+            )
         if node is not None:
             self.executive._agenda.append((self.executive._terminate, (node,)))
 

@@ -323,8 +323,16 @@ class Executive:
         return node
 
     def _resolve(
-        self, node: Node, ref: Any, previous: Node | None, ctx: TaskContext | None, key: str
+        self,
+        node: Node,
+        ref: Any,
+        previous: Node | None,
+        ctx: TaskContext | None,
+        key: str,
+        scope: Node | None = None,
     ) -> Node | None:
+        """The node a ref names, for a constraint of ``node`` (labels are looked up in
+        ``scope``, by default the spawning task, then its ancestors)."""
         if isinstance(ref, Node):
             return ref
         if ref is PREVIOUS:
@@ -334,7 +342,7 @@ class Executive:
         if ref is CHILD:
             return node
         if isinstance(ref, str):
-            scope = node.parent
+            scope = scope or node.parent
             while scope is not None:
                 if scope.labels and ref in scope.labels and scope.labels[ref] is not node:
                     return scope.labels[ref]
@@ -342,7 +350,8 @@ class Executive:
             for root in self.roots:
                 if root.label == ref and root is not node:
                     return root
-            where = node.parent.short_name if node.parent else "the top level"
+            home = scope or node.parent
+            where = home.short_name if home is not None else "the top level"
             raise ConstraintError(f"{key}: no task labelled {ref!r} in {where} or above")
         raise ConstraintError(f"{key}: cannot refer to {ref!r}")
 
@@ -884,14 +893,10 @@ class Executive:
             if parent.term_pending == 0:
                 self._finish_termination(parent)
         after = node.constraints.get("on_terminate") if node.constraints else None
+        if after is not None:  # before telling the parent, so that it waits for this too
+            alive = parent is not None and parent.state[T] == L.ALIVE and not parent.done
+            self._spawn(parent if alive else None, after, {}, None)
         self._node_done(node)
-        if after is not None:
-            home = (
-                parent
-                if parent is not None and parent.state[T] == L.ALIVE and not parent.done
-                else None
-            )
-            self._spawn(home, after, {}, None)
 
     def _release(self, node: Node) -> None:
         """Fire the waiters of events that will never happen now."""
@@ -975,6 +980,7 @@ class Executive:
             n = n.parent
         root = failure.node.root
         if root.served is not None:
+            root.failed = True
             self._settle(failure)
             root.served.pass_up(failure)  # the spawning agent searches on, from its stand-in
             self._abandon(root, failure.exception)
@@ -986,8 +992,10 @@ class Executive:
         log.error(
             "%s: unhandled %r in %s", self.agent, failure.exception, " > ".join(failure.chain)
         )
+        root = failure.node.root
+        root.failed = True  # first: settling must not let the root complete as achieved
         self._settle(failure)
-        self._abandon(failure.node.root, failure.exception)
+        self._abandon(root, failure.exception)
 
     def _abandon(self, root: Node, exc: TaskException) -> None:
         """A tree whose failure nobody handled: stop all of it; the root is failed."""
