@@ -1,7 +1,8 @@
-"""Monitors: period, maximum activations, maximum triggers, activate at / in; each activation a node."""
+"""Monitors: period, maximum activations and triggers, activate at / in; activations as nodes."""
 
 from __future__ import annotations
 
+import itertools
 import time
 
 from tdl import Executive, achieved, command, goal, monitor
@@ -28,7 +29,7 @@ def test_max_activations_and_period() -> None:
     root = ex.run(poll())
     print(ex.dump())
     assert [a for a, _ in SEEN] == [1, 2, 3, 4]
-    gaps = [b - a for (_, a), (_, b) in zip(SEEN, SEEN[1:])]
+    gaps = [b - a for (_, a), (_, b) in itertools.pairwise(SEEN)]
     assert all(g >= 0.025 for g in gaps)
     assert root.achieved and len(root.children) == 4
     assert [c.label for c in root.children] == [f"activation[{i}]" for i in range(1, 5)]
