@@ -113,12 +113,13 @@ class Served:
     def report(self, interval: int, point: int) -> None:
         node = self.node
         if interval == T:
-            if not node.failed:
+            if node.state[T] == L.TERMINATED and not node.failed:
                 self.link.send(self.spawner, Report(self.ref, "terminated"))
             self.link.served.pop(self.ref, None)
             return
-        if node.state[T] != L.ALIVE and point == L.COMPLETED and node.state[interval] != L.DONE:
-            return  # released by termination, not a real completion
+        state = node.state[interval]
+        if state == L.CUT or (point == L.COMPLETED and state != L.DONE):
+            return  # released (terminated or failed), not a real event
         result = b""
         if interval == X and point == L.COMPLETED:
             try:
