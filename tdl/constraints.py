@@ -47,23 +47,27 @@ what waited on it does not wait forever.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from typing import Any
 
 from tdl import lifecycle as L
 from tdl.errors import ConstraintError
+from tdl.node import Node
 
 
-class Tag(enum.Enum):
-    """Relative references, as TDL's tags."""
+class Tag:
+    """A relative reference, as TDL's tags (a plain object: it is hashed on every spawn)."""
 
-    THIS = "this"
-    CHILD = "child"
-    PREVIOUS = "previous"
+    __slots__ = ("name",)
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __repr__(self) -> str:
+        return self.name.upper()
 
 
-THIS, CHILD, PREVIOUS = Tag.THIS, Tag.CHILD, Tag.PREVIOUS
+THIS, CHILD, PREVIOUS = Tag("this"), Tag("child"), Tag("previous")
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,13 +134,38 @@ KNOWN = (
 )
 
 
+_CACHE: dict[tuple[tuple[str, Any], ...], dict[str, Any]] = {}
+
+
 def normalize(kw: dict[str, Any]) -> dict[str, Any]:
     """Check constraint keywords and put them in canonical form.
+
+    The result must not be modified: for keywords whose values are tags,
+    labels or numbers (the common case, e.g. ``serial=PREVIOUS`` in a loop)
+    the same checked dict is returned again.
 
     Raises:
         ConstraintError: an unknown keyword or a value of the wrong kind (the
             message names the keyword).
     """
+    key = tuple(kw.items())
+    try:
+        cached = _CACHE.get(key)
+    except TypeError:  # unhashable values (lists, nodes with __eq__...): no caching
+        cached, key = None, None
+    if cached is not None:
+        return cached
+    out = _normalize(kw)
+    if (
+        key is not None
+        and all(isinstance(v, Tag | str | int | float) for v in kw.values())
+        and len(_CACHE) < 4096
+    ):
+        _CACHE[key] = out
+    return out
+
+
+def _normalize(kw: dict[str, Any]) -> dict[str, Any]:
     from tdl.tasks import Kind, TaskCall
 
     out: dict[str, Any] = {}
@@ -208,6 +237,4 @@ def merge(outer: dict[str, Any], inner: dict[str, Any]) -> dict[str, Any]:
 
 
 def _is_ref(r: Any) -> bool:
-    from tdl.node import Node
-
     return isinstance(r, Node | Tag | str)

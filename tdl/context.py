@@ -30,6 +30,9 @@ if TYPE_CHECKING:
     from tdl.tasks import TaskCall
 
 
+_NO_CONSTRAINTS: dict[str, Any] = {}
+
+
 @dataclass(frozen=True, slots=True)
 class Sleep:
     """Yielded by a body: resume after ``seconds`` of the executive's clock."""
@@ -78,8 +81,8 @@ class TaskContext:
     def __init__(self, executive: Executive, node: Node) -> None:
         self.executive = executive
         self.node = node
-        self._blocks: dict[str, Any] = {}
-        self.waits: list[Node] = []
+        self._blocks: dict[str, Any] = _NO_CONSTRAINTS  # replaced, never changed in place
+        self.waits: list[Node] | None = None
         self.continuation: Continuation | None = None
 
     # ------------------------------------------------------------ spawning
@@ -100,6 +103,8 @@ class TaskContext:
                     f"write 'yield task(...)' (or yield the node) in a generator body"
                 )
             node = self.executive._spawn(self.node, call, kw, self)
+            if self.waits is None:
+                self.waits = []
             self.waits.append(node)
             return node
         return self.executive._spawn(self.node, call, kw, self)

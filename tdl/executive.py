@@ -54,6 +54,14 @@ from tdl.tasks import Kind, TaskCall, TaskDef
 log = logging.getLogger("tdl")
 
 H, E, X, T = L.HANDLING, L.EXPANSION, L.EXECUTION, L.TERMINATION
+_HANDLING_AND_EXPANSION = (1 << (X * 3)) - 1  # the bits of their events in ``node.awaited``
+# ordering constraint -> (the interval it holds, the interval of the other task it waits for)
+_ORDERING = {
+    "serial": (H, X),
+    "sequential_handling": (H, H),
+    "sequential_expansion": (E, E),
+    "sequential_execution": (X, X),
+}
 _ACTIVE_AT = 1  # waiter code offsets: interval * 3 + point
 _GOAL_LIKE = (Kind.GOAL, Kind.HANDLER)
 
@@ -113,6 +121,10 @@ class Executive:
         self._listeners: list[Callable[[Node, int, int], None]] = []
         self._timers = TimerQueue() if bus is None else None
         self._remote: Any = None
+        # Bound once: a bound method made per use is one more object for the GC.
+        self._start_cb = self._start
+        self._unblock_cb = self._unblock
+        self._fresh: list[Node] | None = None  # spawned, handling not yet released
         if bus is not None:
             from tdl.remote import RemoteLink
 
@@ -285,7 +297,10 @@ class Executive:
         previous = None
         if parent is not None:
             previous = parent.last_child
-            parent.children.append(node)
+            if parent.children:
+                parent.children.append(node)
+            else:
+                parent.children = [node]
             parent.last_child = node
             if label:
                 if parent.labels is None:
@@ -306,7 +321,12 @@ class Executive:
         blocks[H] += 1  # released from the agenda: the spawning body finishes first
         blocks[E] += 1  # own handling
         blocks[X] += 1  # own prerequisite: handling (goals) or expansion (others)
-        if parent is not None and parent.state[X] != L.RUNNING and parent.state[X] != L.DONE:
+        if (
+            parent is not None
+            and parent.state[X] != L.RUNNING
+            and parent.state[X] != L.DONE
+            and kind is not Kind.HANDLER  # its node may have failed: it must run regardless
+        ):
             blocks[X] += 1  # the parent's execution has to start first
         if kind in _GOAL_LIKE:
             node.exp_pending = 1
@@ -319,8 +339,18 @@ class Executive:
             if self._remote is None:
                 raise ConstraintError(f"on={agent!r}: this executive has no bus to reach agents")
             self._remote.stand_in(node, agent)
-        self._agenda.append((self._unblock, (node, H)))
+        # The spawning body finishes first: handling is released from the agenda,
+        # for all the children a body spawns in one batch (one agenda entry).
+        if self._fresh is None:
+            self._fresh = []
+            self._agenda.append((self._release_fresh, ()))
+        self._fresh.append(node)
         return node
+
+    def _release_fresh(self) -> None:
+        fresh, self._fresh = self._fresh, None
+        for node in fresh or ():
+            self._unblock(node, H, now=True)
 
     def _resolve(
         self,
@@ -358,19 +388,20 @@ class Executive:
     def _apply(
         self, node: Node, kw: dict[str, Any], previous: Node | None, ctx: TaskContext | None
     ) -> None:
-        for key, interval, t_interval in (
-            ("serial", H, X),
-            ("sequential_handling", H, H),
-            ("sequential_expansion", E, E),
-            ("sequential_execution", X, X),
-        ):
-            for ref in kw.get(key, ()):
+        for key, value in kw.items():
+            ordering = _ORDERING.get(key)
+            if ordering is None:
+                continue
+            interval, t_interval = ordering
+            for ref in value:
                 target = self._resolve(node, ref, previous, ctx, key)
                 if target is None:
                     continue  # PREVIOUS of the first spawn: nothing to wait for
                 if target is node:
                     raise ConstraintCycle(f"{key}: {node.short_name} cannot wait on itself")
                 self._block_on(node, interval, target, t_interval, L.COMPLETED)
+        if len(kw) == 1 and next(iter(kw)) in _ORDERING:
+            return  # the common case (serial=PREVIOUS...): nothing else to look at
         d_interval = kw.get("disable_interval", H)
         until = kw.get("disable_until")
         if until is not None:
@@ -456,7 +487,7 @@ class Executive:
         if self._happened(target, t_interval, point):
             return
         node.blocks[interval] += 1
-        self._add_waiter(target, t_interval * 3 + point, self._unblock, node, interval)
+        self._add_waiter(target, t_interval * 3 + point, self._unblock_cb, node, interval)
 
     def _on_event(self, target: Node | None, ev: Event, fn: Callable[..., Any], *args: Any) -> None:
         if target is None:
@@ -473,9 +504,29 @@ class Executive:
         self._node_timer(node, delay, *release)
 
     def _add_waiter(self, target: Node, code: int, fn: Callable[..., Any], *args: Any) -> None:
-        if target.waiters is None:
-            target.waiters = {}
-        target.waiters.setdefault(code, []).append((fn, args))
+        """Call ``fn(*args)`` when event ``code`` (interval * 3 + point) of ``target`` happens.
+
+        ``node.waiters`` is a flat list ``[code, fn, args, code, fn, args, ...]``:
+        one container per node instead of a dict of lists of pairs, because a large
+        tree is otherwise dominated by the cyclic GC rescanning those small objects.
+        """
+        w = target.waiters
+        if w is None:
+            target.waiters = [code, fn, args]
+        else:
+            w += (code, fn, args)
+        target.awaited |= 1 << code
+
+    def _take_waiters(self, node: Node, code: int) -> list[tuple[Any, tuple[Any, ...]]]:
+        """Remove and return the (fn, args) waiting on event ``code`` of ``node``."""
+        w = node.waiters
+        if not w or code not in w[::3]:
+            return []
+        hits = [(w[j + 1], w[j + 2]) for j in range(0, len(w), 3) if w[j] == code]
+        rest = [x for j in range(0, len(w), 3) if w[j] != code for x in w[j : j + 3]]
+        node.waiters = rest or None
+        node.awaited &= ~(1 << code)
+        return hits
 
     def constrain(self, node: Node, ref_scope: Node | None = None, **constraints: Any) -> None:
         """Add constraints to a task already spawned (TDL's stand-alone constraint statement).
@@ -513,23 +564,23 @@ class Executive:
             if id(n) in seen or not n.waiters:
                 continue
             seen.add(id(n))
-            for callbacks in n.waiters.values():
-                for _fn, args in callbacks:
-                    if args and isinstance(args[0], Node):
-                        stack.append(args[0])
+            for args in n.waiters[2::3]:
+                if args and isinstance(args[0], Node):
+                    stack.append(args[0])
         return False
 
     # ============================================================ intervals
 
     def _emit(self, node: Node, interval: int, point: int) -> None:
+        """An event happened: tell the listeners, then run what waited for it.
+
+        Callers on the hot path check ``node.waiters or self._listeners`` first.
+        """
         for listener in self._listeners:  # the event first, then what it causes
             listener(node, interval, point)
-        waiters = node.waiters
-        if waiters:
-            callbacks = waiters.pop(interval * 3 + point, None)
-            if callbacks:
-                for fn, args in callbacks:
-                    fn(*args)
+        if node.waiters:
+            for fn, args in self._take_waiters(node, interval * 3 + point):
+                fn(*args)
 
     def _unblock(self, node: Node, interval: int, now: bool = False) -> None:
         """One condition of an interval is met; at zero the interval is enabled and starts.
@@ -546,23 +597,39 @@ class Executive:
             and node.state[T] == L.ALIVE
         ):
             node.state[interval] = L.READY
-            self._emit(node, interval, L.ENABLED)
+            if self._listeners or node.awaited >> (interval * 3 + L.ENABLED) & 1:
+                self._emit(node, interval, L.ENABLED)
             if node.remote is not None:
                 node.remote.enabled(interval)  # the remote agent starts it
             elif now:
                 self._start(node, interval)
             else:
-                self._agenda.append((self._start, (node, interval)))
+                self._agenda.append((self._start_cb, (node, interval)))
 
     def _start(self, node: Node, interval: int) -> None:
         if node.state[interval] != L.READY or node.blocks[interval] or node.state[T] != L.ALIVE:
             return
         node.state[interval] = L.RUNNING
-        self._emit(node, interval, L.ACTIVE)
+        if self._listeners or node.awaited >> (interval * 3 + L.ACTIVE) & 1:
+            self._emit(node, interval, L.ACTIVE)
         kind = node.kind
         if interval == H:
             node.state[H] = L.DONE
-            self._emit(node, H, L.COMPLETED)
+            heard = self._listeners or node.awaited & _HANDLING_AND_EXPANSION
+            if heard:
+                self._emit(node, H, L.COMPLETED)
+            elif kind is Kind.COMMAND and node.blocks[E] == 1:
+                # Fast path (most leaves): nothing waits on this node's events and its
+                # expansion waits only for its handling, so it is instant: skip the steps.
+                node.blocks[E] = 0
+                node.state[E] = L.DONE
+                parent = node.parent
+                if parent is not None and node.in_exp:
+                    node.in_exp = False
+                    parent.exp_pending -= 1
+                    self._check_expansion(parent)
+                self._unblock(node, X, now=True)
+                return
             self._unblock(node, E, now=True)
             if kind in _GOAL_LIKE:
                 self._unblock(node, X, now=True)
@@ -584,7 +651,8 @@ class Executive:
 
     def _finish_expansion(self, node: Node) -> None:
         node.state[E] = L.DONE
-        self._emit(node, E, L.COMPLETED)
+        if self._listeners or node.awaited >> (E * 3 + L.COMPLETED) & 1:
+            self._emit(node, E, L.COMPLETED)
         parent = node.parent
         if parent is not None and node.in_exp:
             node.in_exp = False
@@ -618,7 +686,8 @@ class Executive:
 
     def _finish_execution(self, node: Node) -> None:
         node.state[X] = L.DONE
-        self._emit(node, X, L.COMPLETED)
+        if self._listeners or node.awaited >> (X * 3 + L.COMPLETED) & 1:
+            self._emit(node, X, L.COMPLETED)
         self._node_done(node)
 
     def _node_done(self, node: Node) -> None:
@@ -705,7 +774,7 @@ class Executive:
 
     def _wait_on(self, node: Node, ctx: TaskContext, waited: Any) -> None:
         if ctx.waits:
-            extra, ctx.waits = ctx.waits, []
+            extra, ctx.waits = ctx.waits, None
             waited = [*extra, waited] if waited is not None else extra
         resume = self._advance
         if waited is None:
@@ -854,7 +923,8 @@ class Executive:
         if node.failed:  # terminated while awaiting its handler: that settles it
             node.settled = True
         node.state[T] = L.TERMINATING
-        self._emit(node, T, L.ACTIVE)
+        if self._listeners or node.awaited >> (T * 3 + L.ACTIVE) & 1:
+            self._emit(node, T, L.ACTIVE)
         self._stop_body(node)
         live = [c for c in node.children if not c.done]
         node.term_pending = len(live)
@@ -885,7 +955,8 @@ class Executive:
         for i in L.WORKING:
             if node.state[i] != L.DONE:
                 node.state[i] = L.CUT
-        self._emit(node, T, L.COMPLETED)
+        if self._listeners or node.awaited >> (T * 3 + L.COMPLETED) & 1:
+            self._emit(node, T, L.COMPLETED)
         self._release(node)
         parent = node.parent
         if parent is not None and parent.state[T] == L.TERMINATING:
@@ -900,12 +971,13 @@ class Executive:
 
     def _release(self, node: Node) -> None:
         """Fire the waiters of events that will never happen now."""
-        waiters = node.waiters
+        w = node.waiters
         node.waiters = None
-        if waiters:
-            for code in sorted(waiters):
-                for fn, args in waiters[code]:
-                    fn(*args)
+        node.awaited = 0
+        if w:
+            entries = sorted(range(0, len(w), 3), key=lambda j: w[j])  # in event order
+            for j in entries:
+                w[j + 1](*w[j + 2])
 
     def _remote_terminated(self, node: Node) -> None:
         node.term_pending -= 1
@@ -1020,8 +1092,17 @@ class Executive:
             return
         node.settled = True
         if failure.replaced_by is not None:
-            failure.replaced_by.waiters = node.waiters
+            # What waited on the failed node waits on its replacement now, or is
+            # released at once if the replacement got there already.
+            new, w = failure.replaced_by, node.waiters or []
             node.waiters = None
+            node.awaited = 0
+            for j in range(0, len(w), 3):
+                code, fn, args = w[j], w[j + 1], w[j + 2]
+                if self._happened(new, code // 3, code % 3):
+                    fn(*args)
+                else:
+                    self._add_waiter(new, code, fn, *args)
         else:
             self._release(node)
         self._node_done(node)

@@ -8,6 +8,7 @@ executive was made with ``persist=False``.
 
 from __future__ import annotations
 
+import array
 from typing import TYPE_CHECKING, Any
 
 from tdl import lifecycle as L
@@ -17,11 +18,16 @@ if TYPE_CHECKING:
     from tdl.tasks import Kind, TaskCall, TaskDef
 
 
+_NO_BLOCKS = array.array("i", (0, 0, 0))
+assert L.PENDING == 0 and L.ALIVE == 0
+
+
 class Node:
     """One task in the tree."""
 
     __slots__ = (
         "activations",
+        "awaited",
         "blocks",
         "body",
         "call",
@@ -65,15 +71,18 @@ class Node:
         self.kind: Kind = call.task.kind
         self.parent = parent
         self.label = label
-        self.children: list[Node] = []
+        # Few containers per node, and untracked ones where possible: a tree of
+        # ten thousand nodes is otherwise rescanned by the cyclic GC again and again.
+        self.children: list[Node] | tuple[()] = ()  # a list from the first child on
         self.labels: dict[str, Node] | None = None
         self.last_child: Node | None = None
-        self.state = [L.PENDING, L.PENDING, L.PENDING, L.ALIVE]
-        self.blocks = [0, 0, 0]
+        self.state = bytearray(4)  # per interval; all start at 0 (pending / alive)
+        self.blocks = _NO_BLOCKS.__copy__()
         self.exp_pending = 1  # the body (goals), or nothing to expand (others: set at start)
         self.exec_pending = 1  # own expansion (goals) / own body (commands)
         self.term_pending = 0
-        self.waiters: dict[int, list[Any]] | None = None
+        self.waiters: list[Any] | None = None  # see Executive._add_waiter
+        self.awaited = 0  # bit (interval * 3 + point) set: something waits on that event
         self.handlers: list[Any] | None = None
         self.handler_uses: dict[int, int] | None = None
         self.constraints: dict[str, Any] | None = None
