@@ -32,7 +32,7 @@ import logging
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ipc import WallClock
@@ -74,6 +74,10 @@ class Failure:
     exception: TaskException
     tried: set[int]
     replaced_by: Node | None = None
+    # Ancestors between the failed node and the handler's node: held from
+    # completing while the handler runs, so that nothing above moves on early.
+    holds: list[Node] = field(default_factory=list)
+    settled: bool = False
 
     @property
     def chain(self) -> list[str]:
@@ -695,6 +699,8 @@ class Executive:
         if node.done:
             return
         node.done = True
+        if node.failure is not None:  # a handler is finished: the failure it took is dealt with
+            self._agenda.append((self._settle, (node.failure,)))
         if node.timers:
             for t in node.timers:
                 t.cancel()
@@ -848,8 +854,6 @@ class Executive:
         if node.failed or node.state[T] != L.ALIVE:
             return
         if node.kind in _GOAL_LIKE:
-            if node.kind is Kind.HANDLER:
-                self._handler_body_done(node)
             node.exp_pending -= 1
             self._check_expansion(node)
         elif node.kind is Kind.COMMAND:
@@ -1046,6 +1050,7 @@ class Executive:
                         continue
                     n.handler_uses[key] = n.handler_uses.get(key, 0) + 1
                     failure.tried.add(key)
+                    self._hold(failure, n)
                     hnode = self._spawn(n, h, {}, None)
                     hnode.failure = failure  # read by ctx.exception / ctx.failed
                     return
@@ -1085,8 +1090,29 @@ class Executive:
         self._release(root)
         self._node_done(root)
 
+    def _hold(self, failure: Failure, attached: Node) -> None:
+        self._unhold(failure)
+        a = failure.node.parent
+        while a is not None and a is not attached:
+            a.exec_pending += 1
+            failure.holds.append(a)
+            a = a.parent
+
+    def _unhold(self, failure: Failure) -> None:
+        holds, failure.holds = failure.holds, []
+        for a in holds:
+            a.exec_pending -= 1
+            self._check_execution(a)
+
     def _settle(self, failure: Failure) -> None:
-        """The failure has been dealt with: the failed node is finished."""
+        """The failure has been dealt with: the failed node is finished; what it held goes on."""
+        if failure.settled:
+            return
+        failure.settled = True
+        self._settle_node(failure)
+        self._unhold(failure)
+
+    def _settle_node(self, failure: Failure) -> None:
         node = failure.node
         if node.settled:
             return
@@ -1106,11 +1132,6 @@ class Executive:
         else:
             self._release(node)
         self._node_done(node)
-
-    def _handler_body_done(self, hnode: Node) -> None:
-        # The handler's body has run: the failure it took is dealt with.
-        if hnode.failure is not None:
-            self._agenda.append((self._settle, (hnode.failure,)))
 
     def _bypass(self, hnode: Node) -> None:
         failure = hnode.failure

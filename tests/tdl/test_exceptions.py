@@ -207,3 +207,36 @@ def test_task_exception_fields() -> None:
         Blocked()
     with pytest.raises(TypeError, match="has no field 'speed'"):
         Blocked(1.0, speed=2)
+
+
+@handler(MoveFailure)
+def slow_recovery(ctx):
+    yield ok("recovering")
+    yield ctx.sleep(0.1)
+    LOG.append("recovered")
+
+
+@goal
+def inner_goal(ctx):
+    ctx.spawn(fails(MoveFailure(0.3)), label="f")
+
+
+@goal
+def holder(ctx):
+    yield ctx.spawn(inner_goal(), label="inner")
+    LOG.append("holder moves on")
+
+
+def test_ancestors_wait_for_the_handler_before_completing() -> None:
+    # The failing task's own parent (inner) would otherwise be finished at once: its only
+    # child failed. It must not let 'holder' move on before the handler has recovered.
+    LOG.clear()
+    ex = Executive()
+    tr = Trace(ex)
+    root = ex.run(holder(), handlers=[slow_recovery()])
+    print(LOG)
+    assert LOG == ["fails", "recovering", "recovered", "holder moves on"]
+    assert tr.before(
+        ("slow_recovery", "execution", "completed"), ("inner", "execution", "completed")
+    )
+    assert root.achieved
