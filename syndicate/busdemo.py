@@ -100,9 +100,11 @@ def run_demo(seconds: float = 3.0, robots: int = 3, rate_hz: float = 20.0) -> di
 
             bus.subscribe(Pose, on_pose, queue_length=1)
             deadline = time.monotonic() + 10
-            while not all(bus.is_connected(n) for n in names):
+            # A robot is ready once it publishes (it subscribes to queries before that).
+            while not all(n in latest for n in names):
                 if time.monotonic() > deadline:
-                    raise RuntimeError("robots did not connect within 10 s")
+                    missing = sorted(set(names) - set(latest))
+                    raise RuntimeError(f"robots {missing} did not start within 10 s")
                 bus.listen(0.05)
             print(f"leader: {robots} robots connected; watching for {seconds:.0f} s", flush=True)
             rtts: list[float] = []

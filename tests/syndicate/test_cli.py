@@ -1,0 +1,37 @@
+"""The syndicate command line: the demo runs and reports; bad options get a clear error."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from tests.conftest import ROOT
+
+
+def syndicate(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "syndicate.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_demo_runs_across_processes_and_saves_its_report(tmp_path) -> None:
+    report = tmp_path / "report.json"
+    r = syndicate("demo", "--seconds", "1", "--robots", "2", "--report", str(report))
+    assert r.returncode == 0, r.stdout + r.stderr
+    data = json.loads(report.read_text())
+    print(data)
+    assert data["robots"] == 2 and data["processes"] == 4  # central, two robots, the leader
+    assert data["poses_handled"] > 0 and data["queries"] > 0
+    assert 0 < data["poses_handled"] <= data["poses_sent"]
+
+
+def test_bad_options_name_the_option() -> None:
+    r = syndicate("demo", "--pose-rate", "0")
+    assert r.returncode == 2 and "--pose-rate must be > 0, got '0'" in r.stderr
+    r = syndicate("demo", "--robots", "many")
+    assert r.returncode == 2 and "--robots must be a number, got 'many'" in r.stderr
