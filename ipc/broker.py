@@ -80,6 +80,7 @@ class Central:
         self._accepted: Counter[bytes] = Counter()
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
+        self._quiet_waiters: list[tuple[bytes, bytes]] = []
         self.bad: Counter[str] = Counter()  # malformed frames by sender
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
@@ -93,6 +94,7 @@ class Central:
             P.IDLE: self._on_idle,
             P.COUNTS: self._on_counts,
             P.WHO: self._on_who,
+            P.QUIET: self._on_quiet,
             P.BYE: self._on_bye,
         }
 
@@ -143,6 +145,10 @@ class Central:
                 if now >= next_sweep:
                     self._sweep(now)
                     next_sweep = now + P.SWEEP_PERIOD_S
+                if self._quiet_waiters and self.quiescent():
+                    waiters, self._quiet_waiters = self._quiet_waiters, []
+                    for ident, token in waiters:
+                        self._send(ident + P.QUIET + token)
         finally:
             self._close()
 
@@ -368,6 +374,19 @@ class Central:
                 "delivered": self._delivered[ident],
             }
         return table
+
+    def quiescent(self) -> bool:
+        """Whether every module's last idle report balances what central counted for it:
+        all it sent has arrived here, all delivered to it has been consumed."""
+        reported, accepted, delivered = self._reported, self._accepted, self._delivered
+        for ident in self._names:
+            sent, consumed = reported.get(ident, (0, 0))
+            if sent != accepted[ident] or consumed != delivered[ident]:
+                return False
+        return True
+
+    def _on_quiet(self, ident: bytes, frame: bytes) -> None:
+        self._quiet_waiters.append((ident, frame[P.PREFIX :]))
 
     def _on_counts(self, ident: bytes, frame: bytes) -> None:
         self._send(ident + P.COUNTS + msgpack.packb(self.counts_table()))

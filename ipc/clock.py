@@ -11,7 +11,7 @@ Two clocks:
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from ipc.protocol import ClockTick
 
@@ -47,15 +47,21 @@ class SimClock:
     """Simulated time, advanced by ClockTick messages on the bus.
 
     Attach it to a module with ``Module(..., clock=SimClock())``: the module
-    subscribes it to ``ipc.ClockTick`` (queue length 1, highest priority).
-    Before the first tick ``now()`` is 0.0.
+    subscribes it to ``ipc.ClockTick`` (queue length 1). Before the first
+    tick ``now()`` is 0.0.
+
+    Args:
+        message: another message type to take the time from (it needs ``time``
+            and ``step`` fields), e.g. the simulator's pose snapshot for a
+            controller that needs nothing else; the clock then subscribes to it.
     """
 
     simulated = True
 
-    def __init__(self) -> None:
+    def __init__(self, message: type = ClockTick) -> None:
         self._now = 0.0
         self.step = -1
+        self.message = message
 
     def now(self) -> float:
         return self._now
@@ -65,9 +71,9 @@ class SimClock:
 
     def attach(self, module: Module) -> None:
         """Subscribe this clock to the ticks on ``module``'s bus."""
-        module.subscribe(ClockTick, self._on_tick, queue_length=1)
+        module.subscribe(self.message, self._on_tick, queue_length=1)
 
-    def _on_tick(self, tick: ClockTick, env: Envelope) -> None:
+    def _on_tick(self, tick: Any, env: Envelope) -> None:
         # Time never runs backwards, even if a stale tick slips through.
         if tick.time >= self._now:
             self._now = tick.time

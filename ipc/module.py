@@ -204,6 +204,7 @@ class Module:
         self._query_ids = itertools.count(1)
         self._sent = self._received = self._handled = self._bad = self._errors = 0
         self._reported: tuple[int, int] | None = None
+        self._quiet_token = 0
         self._stopped = False
         self._closed = False
 
@@ -589,7 +590,7 @@ class Module:
                     handlers = self._disconnect_handlers
                 for h in list(handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
-            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE):
+            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET):
                 self._replies[kind] = frame[P.PREFIX :]
             else:
                 raise ValueError(f"unknown frame kind {kind!r}")
@@ -796,6 +797,46 @@ class Module:
         if reply is None:
             raise IpcError(f"central at {self.address} did not answer a counts request")
         return msgpack.unpackb(reply)
+
+    def await_quiet(self, timeout: float = 5.0) -> int:
+        """Wait until the whole system is quiescent, servicing this module's handlers meanwhile.
+
+        Quiescent: every module has consumed every data message delivered to it
+        and central has received every one they sent, by their idle reports
+        (termination detection by counting; see :func:`quiescent`). This is the
+        barrier of the simulator's lockstep mode: it holds only if modules send
+        only in reaction to messages (their timers on a simulated clock).
+
+        Returns:
+            How many events this module handled while waiting.
+
+        Raises:
+            IpcError: not quiescent within ``timeout`` wall seconds; the text names
+                the modules whose counts do not balance.
+        """
+        self._quiet_token += 1
+        token = msgpack.packb(self._quiet_token)
+        self._replies.pop(P.QUIET, None)
+        self._reported = None  # report now, even if unchanged
+        self._report_idle()
+        self._control(P.QUIET, token)
+        deadline = time.monotonic() + timeout
+        n = 0
+        while self._replies.get(P.QUIET) != token:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                table = self.system_counts()
+                late = sorted(
+                    name
+                    for name, row in table.items()
+                    if row["sent"] != row["accepted"] or row["consumed"] != row["delivered"]
+                )
+                raise IpcError(
+                    f"{self.name}: the system is not quiescent after {timeout} s; "
+                    f"waiting for {', '.join(late) or 'central'} ({table})"
+                )
+            n += self._step(min(remaining, 0.05))
+        return n
 
     def who_handles(self, name: str, timeout: float = 0.5) -> str | None:
         """The module central would route a query of message ``name`` to, or None."""

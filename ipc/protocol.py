@@ -24,6 +24,8 @@ kind              body                                        meaning
 ``IDLE``          msgpack [sent, consumed]                    counts, when going idle
 ``COUNTS``        -                                           ask for everyone's counts
 ``WHO``           topic                                       who would handle a query
+``QUIET``         msgpack token                               answer when the system is
+                                                              quiescent (lockstep barrier)
 ``BEAT``          -                                           heartbeat (own socket)
 ================  ==========================================  ============================
 
@@ -31,7 +33,8 @@ central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
 (reason), ``PUB``/``QUERY``/``RESP`` (data body, peer = sender, asker,
 responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
 ``DISCONNECT`` (name; to :data:`BROADCAST`), ``COUNTS`` (msgpack table),
-``WHO`` (msgpack [topic, name or ""]).
+``WHO`` (msgpack [topic, name or ""]), ``QUIET`` (the token, once every
+module's reported counts balance central's).
 
 A data body is ``header (24) + len (1) + topic + len (1) + peer + payload``;
 central forwards it by swapping the peer field, never decoding the payload.
@@ -56,6 +59,7 @@ RESP = b"R"
 IDLE = b"I"
 COUNTS = b"K"
 WHO = b"O"
+QUIET = b"Z"
 BEAT = b"B"
 WELCOME = b"W"
 REFUSE = b"F"

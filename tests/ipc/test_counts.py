@@ -58,3 +58,30 @@ def test_local_counts_add_up(central_thread) -> None:
         print(c)
         assert c.received == 10 and c.handled == 2 and c.dropped == 8 and c.consumed == 10
         assert a.counts.sent == 10
+
+
+def test_await_quiet_returns_once_a_chain_of_reactions_has_finished(central_proc, procs) -> None:
+    # origin --Hop--> relay process --Done--> origin: the barrier waits for the whole chain.
+    start_peer(procs, central_proc, "relay", "relay")
+    with ipc.Module("origin", central_proc) as bus:
+        done: list[int] = []
+        bus.subscribe(Done, lambda m, e: done.append(m.n))
+        bus.listen(0.1)
+        for step in range(20):
+            bus.publish(Hop(step))
+            bus.await_quiet(timeout=5)
+            # Quiescent means the relay's answer has been handled here already.
+            assert done == list(range(step + 1))
+
+
+def test_await_quiet_names_the_module_that_holds_it_up(central_proc, procs) -> None:
+    hold = procs.start(
+        "tests/ipc/peer.py", "hold", "stuck", env={"SYNDICATE_CENTRAL": central_proc}
+    )
+    assert hold.stdout.readline().strip() == "subscribed"
+    with ipc.Module("origin", central_proc) as bus:
+        bus.publish(Hop(1))
+        import pytest
+
+        with pytest.raises(ipc.IpcError, match="not quiescent after 0.5 s; waiting for stuck"):
+            bus.await_quiet(timeout=0.5)
