@@ -83,5 +83,5 @@ def test_await_quiet_names_the_module_that_holds_it_up(central_proc, procs) -> N
         bus.publish(Hop(1))
         import pytest
 
-        with pytest.raises(ipc.IpcError, match="not quiescent after 0.5 s; waiting for stuck"):
+        with pytest.raises(ipc.IpcError, match=r"not quiescent after 0\.5 s; waiting for stuck"):
             bus.await_quiet(timeout=0.5)

@@ -1,0 +1,171 @@
+"""The simulator's messages on the bus, in one place.
+
+Published each step: :class:`Poses` (every robot's pose; subscribe with
+queue length 1) and, in lockstep, ``ipc.ClockTick``. Published on change:
+:class:`WorldState` (as ``sim.WorldChanged``), :class:`CollisionEvent`,
+:class:`ContactEvent`. Received: :class:`VelocityCommand` (a robot's body
+twist, held until the next). Queries: :class:`GrabRequest` ->
+:class:`GrabResult`, :class:`ReleaseRequest` -> :class:`ReleaseResult`,
+:class:`LiftRequest` -> :class:`LiftResult`, :class:`WorldQuery` ->
+:class:`WorldState`, :class:`AllowContact` -> :class:`Ack`,
+:class:`StopRequest` -> :class:`Ack`. Start-up: each component publishes
+:class:`Ready` once subscribed; a lockstep simulator waits for all it was told to.
+
+Units: m, rad, s; ``stamp`` fields are wall-clock send times (epoch seconds).
+"""
+
+from __future__ import annotations
+
+import ipc
+
+
+@ipc.message("sim.RobotPose")
+class RobotPose:
+    name: str
+    x: float
+    y: float
+    theta: float
+
+
+@ipc.message("sim.Poses")
+class Poses:
+    """Every robot's pose at simulated ``time`` (the state at the start of ``step``)."""
+
+    time: float
+    step: int
+    robots: list[RobotPose]
+    stamp: float = 0.0
+
+
+@ipc.message("sim.Velocity")
+class VelocityCommand:
+    """A body twist for one robot (m/s, m/s, rad/s), computed from the poses of ``step``."""
+
+    robot: str
+    vx: float
+    vy: float
+    omega: float
+    step: int = -1
+    stamp: float = 0.0
+
+
+@ipc.message("sim.RobotState")
+class RobotState:
+    name: str
+    kind: str
+    x: float
+    y: float
+    theta: float
+    lift_up: bool
+    holding: list[str]
+
+
+@ipc.message("sim.PartState")
+class PartState:
+    name: str
+    kind: str
+    x: float
+    y: float
+    theta: float
+    holders: list[str]
+    disagreement: float  # m, now: the spread of the poses its holders imply
+
+
+@ipc.message("sim.WorldState")
+class WorldState:
+    time: float
+    step: int
+    robots: list[RobotState]
+    parts: list[PartState]
+    max_disagreement: float = 0.0  # m, over the run so far
+    collisions: int = 0  # unintended contacts so far
+
+
+@ipc.message("sim.WorldChanged")
+class WorldChanged:
+    state: WorldState
+    why: str
+
+
+@ipc.message("sim.WorldQuery")
+class WorldQuery:
+    pass
+
+
+@ipc.message("sim.Grab")
+class GrabRequest:
+    robot: str
+    part: str = ""  # empty: any part under the tool
+
+
+@ipc.message("sim.GrabResult")
+class GrabResult:
+    ok: bool
+    robot: str
+    part: str
+    reason: str = ""
+
+
+@ipc.message("sim.Release")
+class ReleaseRequest:
+    robot: str
+    part: str = ""  # empty: everything it holds
+
+
+@ipc.message("sim.ReleaseResult")
+class ReleaseResult:
+    robot: str
+    released: list[str]
+
+
+@ipc.message("sim.Lift")
+class LiftRequest:
+    robot: str
+    up: bool
+
+
+@ipc.message("sim.LiftResult")
+class LiftResult:
+    ok: bool
+    reason: str = ""
+
+
+@ipc.message("sim.AllowContact")
+class AllowContact:
+    a: str
+    b: str
+    allowed: bool = True
+
+
+@ipc.message("sim.Stop")
+class StopRequest:
+    pass
+
+
+@ipc.message("sim.Ack")
+class Ack:
+    ok: bool = True
+
+
+@ipc.message("sim.Collision")
+class CollisionEvent:
+    a: str
+    b: str
+    x: float
+    y: float
+    time: float
+
+
+@ipc.message("sim.Contact")
+class ContactEvent:
+    robot: str  # the sensor's robot
+    part: str
+    x: float
+    y: float
+    touching: bool
+    time: float
+
+
+@ipc.message("sim.Ready")
+class Ready:
+    name: str

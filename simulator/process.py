@@ -1,0 +1,222 @@
+"""The simulator as a bus module, in its own process or embedded.
+
+Two clock modes:
+
+- ``lockstep``: the simulator owns time. Each step it publishes the poses and
+  a ``ClockTick``, then waits until the whole system is quiescent (every
+  reaction to that step, however many hops, has been handled: see
+  :meth:`ipc.Module.await_quiet`), then integrates the commanded twists over
+  the step. Deterministic, and as fast as the machine allows. A process that
+  holds a step up longer than the quiet timeout is named in the error.
+- ``realtime``: integrates the latest commands over real elapsed time and
+  publishes poses at the pose rate, as the paper's simulator did. Latency is real.
+
+Run: ``python -m simulator --scenario FILE [--mode lockstep] [--wait-for a,b]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable
+
+import ipc
+from simulator import messages as M
+from simulator.model import DataError, load_scenario
+from simulator.world import World
+
+log = logging.getLogger("simulator")
+
+
+class Simulator:
+    """Serves a :class:`World` on the bus.
+
+    Args:
+        bus: the module to serve on (its name is the simulator's).
+        world: the world to simulate.
+        mode: ``lockstep`` or ``realtime``.
+        quiet_timeout: lockstep: wall seconds a step may take before the
+            processes holding it up are reported.
+    """
+
+    def __init__(self, bus: ipc.Module, world: World, mode: str = "lockstep",
+                 quiet_timeout: float = 10.0) -> None:
+        if mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode must be 'lockstep' or 'realtime', got {mode!r}")
+        self.bus, self.world, self.mode = bus, world, mode
+        self.step = world.scenario.step
+        self.quiet_timeout = quiet_timeout
+        self.stopped = False
+        self.ready: set[str] = set()
+        self.commands = 0
+        self.late_commands = 0  # lockstep: commands computed from an earlier step's poses
+        bus.subscribe(M.VelocityCommand, self._on_velocity)
+        bus.subscribe(M.GrabRequest, self._on_grab)
+        bus.subscribe(M.ReleaseRequest, self._on_release)
+        bus.subscribe(M.LiftRequest, self._on_lift)
+        bus.subscribe(M.WorldQuery, lambda q, e: self.state())
+        bus.subscribe(M.AllowContact, self._on_allow)
+        bus.subscribe(M.StopRequest, self._on_stop)
+        bus.subscribe(M.Ready, lambda m, e: self.ready.add(m.name))
+
+    # ------------------------------------------------------------- handlers
+
+    def _on_velocity(self, cmd: M.VelocityCommand, env: ipc.Envelope) -> None:
+        if cmd.robot not in self.world.robots:
+            log.warning("velocity for unknown robot %r from %s", cmd.robot, env.sender)
+            return
+        self.commands += 1
+        if self.mode == "lockstep" and cmd.step != self.world.steps:
+            self.late_commands += 1
+        self.world.command(cmd.robot, cmd.vx, cmd.vy, cmd.omega, cmd.step)
+
+    def _on_grab(self, q: M.GrabRequest, env: ipc.Envelope) -> M.GrabResult:
+        if q.robot not in self.world.robots:
+            return M.GrabResult(False, q.robot, q.part, f"no robot named {q.robot!r}")
+        ok, part, reason = self.world.grab(q.robot, q.part or None)
+        if ok:
+            self._changed(f"{q.robot} grabbed {part}")
+        return M.GrabResult(ok, q.robot, part, reason)
+
+    def _on_release(self, q: M.ReleaseRequest, env: ipc.Envelope) -> M.ReleaseResult:
+        released = self.world.release(q.robot, q.part or None) \
+            if q.robot in self.world.robots else []
+        if released:
+            self._changed(f"{q.robot} released {', '.join(released)}")
+        return M.ReleaseResult(q.robot, released)
+
+    def _on_lift(self, q: M.LiftRequest, env: ipc.Envelope) -> M.LiftResult:
+        try:
+            self.world.set_lift(q.robot, q.up)
+        except (KeyError, ValueError) as exc:
+            return M.LiftResult(False, str(exc).strip('"'))
+        self._changed(f"{q.robot} lift {'up' if q.up else 'down'}")
+        return M.LiftResult(True)
+
+    def _on_allow(self, q: M.AllowContact, env: ipc.Envelope) -> M.Ack:
+        self.world.allow_contact(q.a, q.b, q.allowed)
+        return M.Ack()
+
+    def _on_stop(self, q: M.StopRequest, env: ipc.Envelope) -> M.Ack:
+        self.stopped = True
+        return M.Ack()
+
+    # -------------------------------------------------------------- state
+
+    def state(self) -> M.WorldState:
+        w = self.world
+        robots = [M.RobotState(r.name, r.kind.name, r.pose.x, r.pose.y, r.pose.theta, r.lift_up,
+                               list(r.holding)) for r in w.robots.values()]
+        parts = [M.PartState(p.name, p.kind, p.pose.x, p.pose.y, p.pose.theta, list(p.holders),
+                             p.disagreement) for p in w.parts.values()]
+        return M.WorldState(w.time, w.steps, robots, parts, w.max_disagreement(),
+                            len(w.collisions))
+
+    def _changed(self, why: str) -> None:
+        self.bus.publish(M.WorldChanged(self.state(), why))
+
+    def poses(self) -> M.Poses:
+        w = self.world
+        return M.Poses(w.time, w.steps,
+                       [M.RobotPose(n, p.x, p.y, p.theta) for n, p in w.poses()], time.time())
+
+    def _advance(self, dt: float) -> None:
+        collisions, contacts = self.world.advance(dt)
+        t = self.world.time
+        for c in collisions:
+            log.info("collision %s / %s at (%.3f, %.3f)", c.a, c.b, c.x, c.y)
+            self.bus.publish(M.CollisionEvent(c.a, c.b, c.x, c.y, t))
+        for c in contacts:
+            self.bus.publish(M.ContactEvent(c.robot, c.part, c.x, c.y, c.touching, t))
+
+    # -------------------------------------------------------------- loops
+
+    def wait_ready(self, names: set[str], timeout: float = 30.0) -> None:
+        """Wait until every named component has published ``sim.Ready``.
+
+        Raises:
+            TimeoutError: naming the components that did not.
+        """
+        deadline = time.monotonic() + timeout
+        while not names <= self.ready:
+            if time.monotonic() > deadline:
+                missing = ", ".join(sorted(names - self.ready))
+                raise TimeoutError(f"simulator: not ready within {timeout} s: {missing}")
+            self.bus.listen(0.05)
+
+    def run(self, duration: float = math.inf, until: Callable[[], bool] | None = None,
+            on_step: Callable[[Simulator], None] | None = None) -> None:
+        """Simulate ``duration`` seconds (or until stopped, or ``until()``)."""
+        if self.mode == "lockstep":
+            self._run_lockstep(duration, until, on_step)
+        else:
+            self._run_realtime(duration, until, on_step)
+
+    def _run_lockstep(self, duration: float, until: Callable[[], bool] | None,
+                      on_step: Callable[[Simulator], None] | None) -> None:
+        w, bus, dt = self.world, self.bus, self.step
+        while not self.stopped and w.time < duration - 1e-9 and not (until and until()):
+            bus.publish(ipc.ClockTick(w.time, w.steps))
+            bus.publish(self.poses())
+            bus.await_quiet(self.quiet_timeout)
+            if on_step is not None:
+                on_step(self)
+            self._advance(dt)
+        bus.publish(ipc.ClockTick(w.time, w.steps))
+        bus.publish(self.poses())
+
+    def _run_realtime(self, duration: float, until: Callable[[], bool] | None,
+                      on_step: Callable[[Simulator], None] | None) -> None:
+        w, bus = self.world, self.bus
+        period = 1.0 / w.scenario.pose_rate
+        start = last = time.monotonic()
+        next_pub = start
+        while not self.stopped and w.time < duration and not (until and until()):
+            now = time.monotonic()
+            if now >= next_pub:
+                bus.publish(ipc.ClockTick(w.time, w.steps))
+                bus.publish(self.poses())
+                next_pub += period
+                if on_step is not None:
+                    on_step(self)
+            bus.listen(max(0.0, min(next_pub - time.monotonic(), 0.002)))
+            now = time.monotonic()
+            self._advance(now - last)  # the commands in force, over real elapsed time
+            last = now
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="simulator", description="Run the simulator on the bus.")
+    ap.add_argument("--scenario", required=True, help="scenario file (JSON)")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--duration", type=float, default=math.inf, help="simulated seconds")
+    ap.add_argument("--name", default="simulator", help="module name on the bus")
+    ap.add_argument("--wait-for", default="", help="components (comma-separated) to wait for")
+    ap.add_argument("--quiet-timeout", type=float, default=10.0)
+    ap.add_argument("--central", default=None)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    try:
+        world = World(load_scenario(args.scenario))
+    except DataError as exc:
+        print(f"simulator: {exc}", file=sys.stderr)
+        return 2
+    bus = ipc.Module(args.name, args.central)
+    try:
+        sim = Simulator(bus, world, args.mode, args.quiet_timeout)
+        names = {n for n in args.wait_for.split(",") if n}
+        sim.wait_ready(names)
+        print("simulator: running", flush=True)
+        sim.run(args.duration)
+        print(f"simulator: stopped at t={world.time:.3f} s after {world.steps} steps", flush=True)
+    except KeyboardInterrupt:
+        pass
+    except (TimeoutError, ipc.IpcError) as exc:
+        print(f"simulator: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        bus.close()
+    return 0

@@ -1,0 +1,357 @@
+"""The simulated world: robots and parts as pymunk shapes, grabbing, lifts, contacts, collisions.
+
+Motion is not pymunk's: each robot's pose comes from its pose source (by
+default the exact integral of its commanded body twist, see
+:mod:`simulator.geometry`), and held parts move rigidly with their holders.
+pymunk holds the shapes and answers the overlap queries, with collision
+layers as shape filters:
+
+==============  ==========================================  ===============================
+layer           what                                        touches
+==============  ==========================================  ===============================
+base            robot bases                                 bases, parts on the floor
+floor part      parts nobody holds                          bases, held parts
+held part       parts being carried                         parts, raised tooling
+raised tooling  arms, grippers, fingers with the lift up    held parts
+lowered         fingers with the lift down                  nothing (passes under spars)
+sensor          the rib-catcher's target                    parts (contact events, not
+                                                            collisions)
+==============  ==========================================  ===============================
+
+A robot and the part it holds never collide; pairs can also be declared as
+intended (:meth:`World.allow_contact`, e.g. a rib against its post). Every
+other new overlap is a collision event: who, and where.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import pymunk
+from shapely.geometry import Polygon
+
+from simulator.geometry import Pose, integrate
+from simulator.model import PartSpec, RobotKind, RobotSpec, Scenario, Shape
+
+BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR = 1, 2, 4, 8, 16
+_MASKS = {
+    BASE: BASE | FLOOR_PART,
+    FLOOR_PART: BASE | HELD_PART | SENSOR,
+    HELD_PART: FLOOR_PART | HELD_PART | TOOLING | SENSOR,
+    TOOLING: HELD_PART,
+    SENSOR: FLOOR_PART | HELD_PART,
+}
+_LOWERED = pymunk.ShapeFilter(categories=0, mask=0)
+
+
+def _filter(layer: int) -> pymunk.ShapeFilter:
+    return pymunk.ShapeFilter(categories=layer, mask=_MASKS[layer])
+
+
+class PoseSource(Protocol):
+    """Where a simulated robot's pose comes from (pluggable: see the real/sim switch)."""
+
+    def advance(self, robot: SimRobot, dt: float) -> Pose: ...
+
+
+class CommandedVelocity:
+    """The default source: the exact integral of the robot's commanded body twist."""
+
+    def advance(self, robot: SimRobot, dt: float) -> Pose:
+        vx, vy, w = robot.twist
+        return integrate(robot.pose, vx, vy, w, dt)
+
+
+@dataclass(eq=False)
+class SimRobot:
+    name: str
+    kind: RobotKind
+    pose: Pose
+    body: pymunk.Body
+    bases: list[pymunk.Shape]
+    tooling: list[pymunk.Shape]
+    twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    command_step: int = -1
+    lift_up: bool = True
+    holding: list[str] = field(default_factory=list)
+    source: PoseSource = field(default_factory=CommandedVelocity)
+
+
+@dataclass(eq=False)
+class SimPart:
+    name: str
+    kind: str
+    spec: PartSpec
+    pose: Pose
+    body: pymunk.Body
+    shapes: list[pymunk.Shape]
+    holders: dict[str, Pose] = field(default_factory=dict)  # robot -> part pose in its frame
+    disagreement: float = 0.0  # m: largest spread of the poses its holders imply, now
+    max_disagreement: float = 0.0
+
+
+@dataclass(frozen=True)
+class Collision:
+    """An unintended contact: two bodies' names and a point (m)."""
+
+    a: str
+    b: str
+    x: float
+    y: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A sensor touching a part (``touching``) or leaving it."""
+
+    robot: str
+    part: str
+    x: float
+    y: float
+    touching: bool
+
+
+class World:
+    """The world of a scenario, advanced step by step."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.space = pymunk.Space()
+        self.time = 0.0
+        self.steps = 0
+        self.robots: dict[str, SimRobot] = {}
+        self.parts: dict[str, SimPart] = {}
+        self._owner: dict[pymunk.Shape, str] = {}
+        self._allowed: set[frozenset[str]] = set()
+        self._touching: dict[frozenset[str], tuple[float, float]] = {}
+        self._sensing: set[tuple[str, str]] = set()
+        self.collisions: list[Collision] = []
+        for r in scenario.robots:
+            self._add_robot(r)
+        for p in scenario.parts:
+            self._add_part(p)
+        self._touching = self._overlaps()[0]  # what overlaps at the start is not news
+
+    # ----------------------------------------------------------- building
+
+    def _shape(self, body: pymunk.Body, s: Shape) -> pymunk.Shape:
+        if s.kind == "circle":
+            shape = pymunk.Circle(body, s.radius, s.center)
+        else:
+            shape = pymunk.Poly(body, s.vertices())
+        self.space.add(shape)
+        return shape
+
+    def _place(self, body: pymunk.Body, pose: Pose) -> None:
+        body.position = (pose.x, pose.y)
+        body.angle = pose.theta
+        self.space.reindex_shapes_for_body(body)
+
+    def _add_robot(self, spec: RobotSpec) -> None:
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.space.add(body)
+        bases = [self._shape(body, s) for s in spec.kind.footprint]
+        tooling = [self._shape(body, s) for s in (*spec.kind.arm, spec.kind.tool)]
+        robot = SimRobot(spec.name, spec.kind, spec.pose, body, bases, tooling)
+        for s in bases:
+            s.filter = _filter(BASE)
+            self._owner[s] = spec.name
+        for s in tooling:
+            self._owner[s] = spec.name
+        self.robots[spec.name] = robot
+        self._set_tooling_layer(robot)
+        self._place(body, spec.pose)
+
+    def _add_part(self, spec: PartSpec) -> None:
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.space.add(body)
+        shapes = [self._shape(body, s) for s in spec.shapes]
+        for s in shapes:
+            s.filter = _filter(FLOOR_PART)
+            self._owner[s] = spec.name
+        self.parts[spec.name] = SimPart(spec.name, spec.kind, spec, spec.pose, body, shapes)
+        self._place(body, spec.pose)
+
+    def _set_tooling_layer(self, robot: SimRobot) -> None:
+        if robot.kind.tooling == "target":
+            layer = _filter(SENSOR)
+        elif robot.kind.lift and not robot.lift_up:
+            layer = _LOWERED
+        else:
+            layer = _filter(TOOLING)
+        for s in robot.tooling:
+            s.filter = layer
+
+    # ------------------------------------------------------------ commands
+
+    def command(self, robot: str, vx: float, vy: float, omega: float, step: int = -1) -> None:
+        """Set a robot's body twist (m/s, m/s, rad/s), held until the next command."""
+        r = self._robot(robot)
+        r.twist = (vx, vy, omega)
+        r.command_step = step
+
+    def _robot(self, name: str) -> SimRobot:
+        try:
+            return self.robots[name]
+        except KeyError:
+            raise KeyError(f"no robot {name!r} in the world "
+                           f"(robots: {', '.join(sorted(self.robots))})") from None
+
+    def tool_polygon(self, robot: str) -> Polygon:
+        """The robot's tool (what it grabs with) in the world frame, as a shapely polygon."""
+        r = self._robot(robot)
+        return Polygon([r.pose.apply(*v) for v in r.kind.tool.vertices()])
+
+    def part_polygon(self, part: str) -> Polygon:
+        p = self.parts[part]
+        polys = [Polygon([p.pose.apply(*v) for v in s.vertices()]) for s in p.spec.shapes]
+        out = polys[0]
+        for q in polys[1:]:
+            out = out.union(q)
+        return out
+
+    def grab(self, robot: str, part: str | None = None) -> tuple[bool, str, str]:
+        """Pick up ``part`` (or any part) if it intersects the robot's tool.
+
+        The part's pose relative to the robot is taken now (re-anchored at every
+        grab, the paper's defense against stale positions). Several robots may
+        hold one part.
+
+        Returns:
+            (ok, part name, reason if not ok).
+        """
+        r = self._robot(robot)
+        tool = self.tool_polygon(robot)
+        candidates = [part] if part else sorted(self.parts)
+        if part and part not in self.parts:
+            return False, part, f"no part named {part!r}"
+        best: tuple[float, str] | None = None
+        for name in candidates:
+            poly = self.part_polygon(name)
+            if tool.intersects(poly):
+                p = self.parts[name]
+                p.holders[robot] = r.pose.relative(p.pose)
+                if name not in r.holding:
+                    r.holding.append(name)
+                for s in p.shapes:
+                    s.filter = _filter(HELD_PART)
+                return True, name, ""
+            gap = tool.distance(poly)
+            if best is None or gap < best[0]:
+                best = (gap, name)
+        if part:
+            return False, part, (f"the tool of {robot} does not touch {part} "
+                                 f"(gap {best[0] * 1000:.0f} mm)" if best else "")
+        where = f"; nearest is {best[1]} at {best[0] * 1000:.0f} mm" if best else ""
+        return False, "", f"no part under the tool of {robot}{where}"
+
+    def release(self, robot: str, part: str | None = None) -> list[str]:
+        """Let go of ``part`` (or everything held); returns what was released."""
+        r = self._robot(robot)
+        names = [part] if part else list(r.holding)
+        released = []
+        for name in names:
+            if name in r.holding:
+                r.holding.remove(name)
+                p = self.parts[name]
+                p.holders.pop(robot, None)
+                if not p.holders:
+                    for s in p.shapes:
+                        s.filter = _filter(FLOOR_PART)
+                released.append(name)
+        return released
+
+    def set_lift(self, robot: str, up: bool) -> None:
+        """Raise or lower a robot's lift. Lowering sets down what it holds (it stays where it is).
+
+        Raises:
+            ValueError: the robot has no lift.
+        """
+        r = self._robot(robot)
+        if not r.kind.lift:
+            raise ValueError(f"{robot} ({r.kind.name}) has no lift")
+        if not up:
+            self.release(robot)
+        r.lift_up = up
+        self._set_tooling_layer(r)
+
+    def allow_contact(self, a: str, b: str, allowed: bool = True) -> None:
+        """Declare contact between ``a`` and ``b`` intended (or not any more)."""
+        pair = frozenset((a, b))
+        (self._allowed.add if allowed else self._allowed.discard)(pair)
+
+    # ------------------------------------------------------------ stepping
+
+    def advance(self, dt: float) -> tuple[list[Collision], list[Contact]]:
+        """Move everything ``dt`` seconds on; return the new collisions and sensor contacts."""
+        for r in self.robots.values():
+            r.pose = r.source.advance(r, dt)
+            self._place(r.body, r.pose)
+        for p in self.parts.values():
+            if p.holders:
+                implied = [self.robots[h].pose.compose(g) for h, g in p.holders.items()]
+                p.pose = implied[0]
+                p.disagreement = max(p.pose.distance(q) for q in implied)
+                p.max_disagreement = max(p.max_disagreement, p.disagreement)
+                self._place(p.body, p.pose)
+        self.time += dt
+        self.steps += 1
+        touching, sensing = self._overlaps()
+        new = [Collision(*sorted(pair), *pt) for pair, pt in touching.items()
+               if pair not in self._touching]
+        new.sort(key=lambda c: (c.a, c.b))
+        self._touching = touching
+        contacts = [Contact(r, p, *pt, True) for (r, p), pt in sorted(sensing.items())
+                    if (r, p) not in self._sensing]
+        contacts += [Contact(r, p, 0.0, 0.0, False) for r, p in sorted(self._sensing)
+                     if (r, p) not in sensing]
+        self._sensing = set(sensing)
+        self.collisions.extend(new)
+        return new, contacts
+
+    def _overlaps(self) -> tuple[dict[frozenset[str], tuple[float, float]],
+                                 dict[tuple[str, str], tuple[float, float]]]:
+        touching: dict[frozenset[str], tuple[float, float]] = {}
+        sensing: dict[tuple[str, str], tuple[float, float]] = {}
+        for shape, owner in self._owner.items():
+            if shape.filter.categories == 0:
+                continue
+            for hit in self.space.shape_query(shape):
+                other = self._owner.get(hit.shape)
+                if other is None or other == owner:
+                    continue
+                pts = hit.contact_point_set.points
+                pt = (pts[0].point_a.x, pts[0].point_a.y) if pts else (0.0, 0.0)
+                if shape.filter.categories == SENSOR:
+                    sensing.setdefault((owner, other), pt)
+                    continue
+                if hit.shape.filter.categories == SENSOR:
+                    continue
+                pair = frozenset((owner, other))
+                if pair in self._allowed or self._holds(owner, other):
+                    continue
+                touching.setdefault(pair, pt)
+        return touching, sensing
+
+    def _holds(self, a: str, b: str) -> bool:
+        """Whether one of a, b is a robot holding the other, or both hold the same part."""
+        ra, rb = self.robots.get(a), self.robots.get(b)
+        if ra is not None and b in ra.holding or rb is not None and a in rb.holding:
+            return True
+        return False
+
+    # ------------------------------------------------------------ reading
+
+    def poses(self) -> Iterable[tuple[str, Pose]]:
+        return ((n, r.pose) for n, r in self.robots.items())
+
+    def max_disagreement(self) -> float:
+        """The largest spread between the part poses its holders imply, over the run (m)."""
+        return max((p.max_disagreement for p in self.parts.values()), default=0.0)
+
+
+def degrees(rad: float) -> float:
+    return math.degrees(rad)
