@@ -1,4 +1,62 @@
-"""behaviors: closed-loop behaviors, the robot controller and the group motion primitives.
+"""behaviors: the behavioral layer, the robot controller and the motion primitives.
 
-Under construction: see the project's issues. Nothing is exported yet.
+- :mod:`behaviors.controller`: velocity modes for omnidirectional bases (line,
+  rotation in place, rotation about a point, finalization, jump detection).
+- :mod:`behaviors.blocks`: closed-loop behavior blocks, one process per robot.
+- :mod:`behaviors.plans`: motion profiles and plans; group limits; the pole of a motion.
+- :mod:`behaviors.tasks`: every behavior and the group primitives as TDL tasks.
 """
+
+from behaviors.blocks import Behaviors
+from behaviors.controller import Controller
+from behaviors.plans import (
+    LinePlan,
+    Profile,
+    RotateAboutPlan,
+    RotatePlan,
+    pole,
+    rotation_limits,
+    translation_limits,
+)
+from behaviors.tasks import (
+    BehaviorFailed,
+    follow,
+    grab,
+    group_move,
+    group_rotate,
+    group_translate,
+    hold,
+    lift,
+    move_to,
+    move_until_contact,
+    release,
+    rotate,
+    rotate_about,
+    translate,
+)
+
+__all__ = [
+    "BehaviorFailed",
+    "Behaviors",
+    "Controller",
+    "LinePlan",
+    "Profile",
+    "RotateAboutPlan",
+    "RotatePlan",
+    "follow",
+    "grab",
+    "group_move",
+    "group_rotate",
+    "group_translate",
+    "hold",
+    "lift",
+    "move_to",
+    "move_until_contact",
+    "pole",
+    "release",
+    "rotate",
+    "rotate_about",
+    "rotation_limits",
+    "translate",
+    "translation_limits",
+]

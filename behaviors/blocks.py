@@ -1,0 +1,244 @@
+"""Behavior blocks: closed loops with the controller and the world, one process per robot.
+
+A :class:`~behaviors.messages.BehaviorRequest` (a bus query) starts a block;
+the reply, a :class:`~behaviors.messages.BehaviorResult`, is sent when the
+block ends: success, failure with a reason, or timeout (on the bus clock).
+One block runs at a time per robot; a new request preempts the running one.
+
+Blocks: ``move_to`` (a straight line with the heading held, then a rotation
+in place: the paper's taxi-cab moves), ``translate``, ``rotate``,
+``rotate_about``, ``follow`` (a group member's share of a group primitive),
+``move_until_contact``, ``grab``, ``release``, ``lift``, ``hold``, ``stop``.
+After a motion, the result carries the controller's final error: the pose is
+re-sampled when the action completes, as the paper's executive did.
+
+Run: ``python -m behaviors.blocks --scenario FILE --robot NAME``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+from typing import Any
+
+import ipc
+from behaviors import messages as M
+from simulator import messages as S
+from simulator.model import load_scenario
+
+_MOTIONS = ("translate", "rotate", "rotate_about", "follow", "move_to", "move_until_contact",
+            "stop")
+
+
+class _Running:
+    """The block in progress: its request, how to answer, and its steps."""
+
+    def __init__(self, req: M.BehaviorRequest, env: ipc.Envelope, started: float) -> None:
+        self.req, self.env, self.started = req, env, started
+        self.goals: list[M.Goal] = []  # still to send, in order (move_to has two)
+        self.goal_id = -1
+        self.timer: ipc.Timer | None = None
+        self.done = False
+
+
+class Behaviors:
+    """The behavioral layer of one robot.
+
+    Args:
+        bus: its module.
+        robot: the robot's name.
+        simulator: the simulator's (or the robot driver's) module name.
+    """
+
+    def __init__(self, bus: ipc.Module, robot: str, simulator: str = "simulator") -> None:
+        self.bus, self.robot, self.simulator = bus, robot, simulator
+        self.controller = f"{robot}.controller"
+        self.running: _Running | None = None
+        self._ids = itertools.count(1)
+        bus.subscribe(M.BehaviorRequest, self._on_request)
+        bus.subscribe(M.GoalStatus, self._on_status)
+        bus.subscribe(S.ContactEvent, self._on_contact)
+
+    # ------------------------------------------------------------ requests
+
+    def _on_request(self, req: M.BehaviorRequest, env: ipc.Envelope) -> None:
+        if not env.is_query:
+            return
+        if req.robot != self.robot:
+            self.bus.respond(env, self._result(req, False, f"this is {self.robot}'s behaviors"))
+            return
+        if self.running is not None:
+            self._finish(False, f"preempted by {req.behavior}")
+        run = self.running = _Running(req, env, self.bus.clock.now())
+        run.timer = self.bus.call_later(req.timeout, lambda t, now: self._timeout(run))
+        try:
+            self._start(run)
+        except (KeyError, ValueError) as exc:
+            self._finish(False, f"bad request: {exc}")
+
+    def _start(self, run: _Running) -> None:
+        req, a = run.req, run.req.args
+        b = req.behavior
+        if b in _MOTIONS:
+            run.goals = self._goals(b, a, req.text or {})
+            self._next_goal(run)
+        elif b == "grab":
+            self.bus.query_notify(S.GrabRequest(self.robot, req.part), self._on_grabbed,
+                                  to=self.simulator, on_error=self._on_query_error)
+        elif b == "release":
+            self.bus.query_notify(S.ReleaseRequest(self.robot, req.part), self._on_released,
+                                  to=self.simulator, on_error=self._on_query_error)
+        elif b == "lift":
+            self.bus.query_notify(S.LiftRequest(self.robot, bool(a["up"])), self._on_lifted,
+                                  to=self.simulator, on_error=self._on_query_error)
+        elif b == "hold":
+            self.bus.call_later(float(a["seconds"]), lambda t, now: self._finish(True) if
+                                self.running is run else None)
+        else:
+            raise ValueError(f"unknown behavior {b!r}")
+
+    def _goals(self, b: str, a: dict[str, float], text: dict[str, str]) -> list[M.Goal]:
+        r = self.robot
+        if b == "move_to":
+            # Taxi-cab: translate with the heading held, then turn in place.
+            return [M.Goal(0, r, "pose_line", x=a["x"], y=a["y"]),
+                    M.Goal(0, r, "pose_rotate", theta=a["theta"])]
+        if b == "translate":
+            return [M.Goal(0, r, "line", dx=a["dx"], dy=a["dy"])]
+        if b == "move_until_contact":
+            return [M.Goal(0, r, "line", dx=a["dx"], dy=a["dy"], vmax=a.get("speed", 0.0))]
+        if b == "rotate":
+            return [M.Goal(0, r, "rotate", angle=a["angle"])]
+        if b == "rotate_about":
+            return [M.Goal(0, r, "rotate_about", px=a["px"], py=a["py"], angle=a["angle"],
+                           track=text.get("track", "plan"))]
+        if b == "follow":
+            return [M.Goal(0, r, text["mode"], dx=a.get("dx", 0.0), dy=a.get("dy", 0.0),
+                           angle=a.get("angle", 0.0), px=a.get("px", 0.0),
+                           py=a.get("py", 0.0), vmax=a["vmax"], amax=a["amax"],
+                           start_time=a["start_time"])]
+        return [M.Goal(0, r, "stop")]
+
+    def _next_goal(self, run: _Running) -> None:
+        g = run.goals.pop(0)
+        g.id = next(self._ids)
+        if g.mode in ("pose_line", "pose_rotate"):
+            # Relative to where the robot is when this leg starts: ask the world.
+            self.bus.query_notify(S.WorldQuery(), lambda st, e: self._send_leg(run, g, st),
+                                  to=self.simulator, on_error=self._on_query_error)
+            return
+        run.goal_id = g.id
+        self.bus.publish(g, to=self.controller)
+
+    def _send_leg(self, run: _Running, g: M.Goal, state: S.WorldState) -> None:
+        if self.running is not run:
+            return
+        me = next(r for r in state.robots if r.name == self.robot)
+        if g.mode == "pose_line":
+            g.mode, g.dx, g.dy = "line", g.x - me.x, g.y - me.y
+        else:
+            g.mode, g.angle = "rotate", math.atan2(math.sin(g.theta - me.theta),
+                                                    math.cos(g.theta - me.theta))
+        run.goal_id = g.id
+        self.bus.publish(g, to=self.controller)
+
+    # -------------------------------------------------------------- events
+
+    def _on_status(self, st: M.GoalStatus, env: ipc.Envelope) -> None:
+        run = self.running
+        if run is None or st.robot != self.robot or st.id != run.goal_id:
+            return
+        if st.state == "active":
+            return
+        if st.state != "succeeded":
+            self._finish(False, st.reason or f"the controller reports {st.state}")
+            return
+        if run.req.behavior == "move_until_contact" and not run.done:
+            dist = math.hypot(run.req.args["dx"], run.req.args["dy"])
+            self._finish(False, f"no contact within {dist:.3f} m")
+            return
+        if run.goals:
+            self._next_goal(run)
+            return
+        self._finish(True, error_m=st.error_m, error_rad=st.error_rad, jumped=st.jumped)
+
+    def _on_contact(self, c: S.ContactEvent, env: ipc.Envelope) -> None:
+        run = self.running
+        if run is None or run.req.behavior != "move_until_contact" or not c.touching:
+            return
+        text = run.req.text or {}
+        if c.robot != text.get("sensor", self.robot):
+            return
+        if run.req.part and c.part != run.req.part:
+            return
+        self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
+        self._finish(True, part=c.part, x=c.x, y=c.y)
+
+    def _on_grabbed(self, r: S.GrabResult, env: ipc.Envelope) -> None:
+        self._finish(r.ok, r.reason, part=r.part)
+
+    def _on_released(self, r: S.ReleaseResult, env: ipc.Envelope) -> None:
+        part = self.running.req.part if self.running else ""
+        if part and part not in r.released:
+            self._finish(False, f"{self.robot} does not hold {part}")
+        else:
+            self._finish(True, part=",".join(r.released))
+
+    def _on_lifted(self, r: S.LiftResult, env: ipc.Envelope) -> None:
+        self._finish(r.ok, r.reason)
+
+    def _on_query_error(self, exc: ipc.QueryError) -> None:
+        self._finish(False, str(exc))
+
+    def _timeout(self, run: _Running) -> None:
+        if self.running is run:
+            if run.req.behavior in _MOTIONS:
+                self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
+            self._finish(False, f"timed out after {run.req.timeout} s", timeout=True)
+
+    # -------------------------------------------------------------- ending
+
+    def _result(self, req: M.BehaviorRequest, ok: bool, reason: str = "",
+                **kw: Any) -> M.BehaviorResult:
+        return M.BehaviorResult(ok, req.robot, req.behavior, reason, **kw)
+
+    def _finish(self, ok: bool, reason: str = "", timeout: bool = False, **kw: Any) -> None:
+        run = self.running
+        if run is None or run.done:
+            return
+        run.done = True
+        self.running = None
+        if run.timer is not None:
+            run.timer.cancel()
+        elapsed = self.bus.clock.now() - run.started
+        self.bus.respond(run.env, self._result(run.req, ok, reason, elapsed=elapsed, **kw))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="behaviors.blocks")
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--robot", required=True)
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--central", default=None)
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    if not any(r.name == args.robot for r in scenario.robots):
+        print(f"behaviors: no robot {args.robot!r} in {args.scenario}", file=sys.stderr)
+        return 2
+    clock = ipc.SimClock() if args.mode == "lockstep" else None
+    bus = ipc.Module(f"{args.robot}.behaviors", args.central, clock=clock)
+    Behaviors(bus, args.robot)
+    bus.publish(S.Ready(bus.name))
+    try:
+        bus.dispatch()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""The robot controller: velocity modes for an omnidirectional base, one per robot.
+
+Each time the poses arrive (every control step), the controller computes the
+body twist for its robot and sends it to the simulator (or a physical robot):
+
+- following a plan (line, rotation in place, rotation about a point, and
+  group members' shares): the twist that reaches the plan's next pose, which
+  respects the plan's velocity and acceleration limits;
+- finalization: straight to the goal, within the robot's limits;
+- velocity tracking of a curved motion (``track="velocity"``): constant
+  rate about the point, the angle to go watched; a jump across the goal
+  (from (-90, 0) to (0, 90) degrees, the goal at 0) switches to finalization.
+
+Goal status is published when a goal starts and ends. Run:
+``python -m behaviors.controller --scenario FILE --robot NAME``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import ipc
+from behaviors import messages as M
+from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
+from simulator.geometry import Pose, twist_to, wrap
+from simulator.messages import Poses, Ready, VelocityCommand
+from simulator.model import RobotKind, load_scenario
+
+DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
+DONE_RAD = 1e-4
+
+
+class Controller:
+    """Drives one robot.
+
+    Args:
+        bus: its module (give it ``SimClock(Poses)`` in lockstep).
+        robot: the robot's name.
+        kind: its kind (limits).
+        step: the control period (s): one lockstep step.
+    """
+
+    def __init__(self, bus: ipc.Module, robot: str, kind: RobotKind, step: float) -> None:
+        self.bus, self.robot, self.kind, self.step = bus, robot, kind, step
+        self.goal: M.Goal | None = None
+        self.plan: Plan | None = None
+        self.start: Pose | None = None
+        self.start_time = 0.0
+        self.finalizing = False
+        self.jumped = False
+        self.prev_togo: float | None = None
+        self.moving = False
+        self.pose_ages: list[float] = []
+        bus.subscribe(Poses, self._on_poses, queue_length=1)
+        bus.subscribe(M.Goal, self._on_goal)
+
+    # --------------------------------------------------------------- goals
+
+    def _on_goal(self, goal: M.Goal, env: ipc.Envelope) -> None:
+        if goal.robot != self.robot:
+            return
+        if self.goal is not None:
+            self._status("preempted", reason=f"replaced by goal {goal.id}")
+        self.goal, self.plan, self.start = goal, None, None
+        self.finalizing, self.jumped, self.prev_togo = goal.mode == "pose", False, None
+        if goal.mode == "stop":
+            self._status("succeeded")
+            self.goal = None
+            self._send(0.0, 0.0, 0.0, -1)
+
+    def _make_plan(self, g: M.Goal) -> Plan | None:
+        k = self.kind
+        if g.mode == "line":
+            return LinePlan(g.dx, g.dy, Profile(math.hypot(g.dx, g.dy),
+                                                g.vmax or k.max_speed, g.amax or k.max_accel))
+        if g.mode == "rotate":
+            return RotatePlan(Profile(g.angle, g.vmax or k.max_turn_rate,
+                                      g.amax or k.max_turn_accel))
+        if g.mode == "rotate_about":
+            assert self.start is not None
+            r = math.hypot(self.start.x - g.px, self.start.y - g.py)
+            w = g.vmax or min(k.max_turn_rate, k.max_speed / r if r > 1e-9 else math.inf)
+            a = g.amax or min(k.max_turn_accel, k.max_accel / r if r > 1e-9 else math.inf)
+            return RotateAboutPlan(g.px, g.py, Profile(g.angle, w, a))
+        return None
+
+    def _goal_pose(self) -> Pose:
+        g = self.goal
+        assert g is not None and self.start is not None
+        if g.mode == "pose":
+            return Pose(g.x, g.y, g.theta)
+        assert self.plan is not None
+        return self.plan.pose(self.start, self.plan.profile.duration)
+
+    def _status(self, state: str, error_m: float = 0.0, error_rad: float = 0.0,
+                reason: str = "") -> None:
+        g = self.goal
+        if g is not None:
+            self.bus.publish(M.GoalStatus(g.id, self.robot, state, error_m, error_rad,
+                                          self.jumped, reason, self.bus.clock.now()))
+
+    # ------------------------------------------------------------- control
+
+    def _on_poses(self, poses: Poses, env: ipc.Envelope) -> None:
+        pose = next((Pose(r.x, r.y, r.theta) for r in poses.robots if r.name == self.robot), None)
+        if pose is None:
+            return
+        self.pose_ages.append(time.time() - poses.stamp)
+        g = self.goal
+        if g is None:
+            return
+        t_next = poses.time + self.step
+        if self.start is None:
+            if g.start_time >= 0 and t_next <= g.start_time + 1e-9:
+                return  # not yet: the group starts together
+            self.start = pose
+            self.start_time = g.start_time if g.start_time >= 0 else poses.time
+            self.plan = self._make_plan(g)
+            self._status("active")
+        goal_pose = self._goal_pose()
+        err, err_rad = pose.distance(goal_pose), abs(pose.angle_to(goal_pose))
+        if err <= DONE_M and err_rad <= DONE_RAD:
+            self._status("succeeded", err, err_rad)
+            self.goal = None
+            self._send(0.0, 0.0, 0.0, poses.step)
+            return
+        if g.track == "velocity" and g.mode == "rotate_about" and not self.finalizing:
+            twist = self._velocity_mode(pose, goal_pose, g)
+        elif self.finalizing or self.plan is None:
+            twist = self._limited(twist_to(pose, goal_pose, self.step))
+        else:
+            tau = min(t_next - self.start_time, self.plan.profile.duration)
+            target = self.plan.pose(self.start, tau)
+            twist = twist_to(pose, target, self.step)
+        self._send(*twist, poses.step)
+
+    def _velocity_mode(self, pose: Pose, goal_pose: Pose, g: M.Goal) -> tuple[float, float, float]:
+        """Constant-rate rotation about the point, watching the angle to go for a jump."""
+        assert self.start is not None
+        sign = math.copysign(1.0, g.angle)
+        now = math.atan2(pose.y - g.py, pose.x - g.px)
+        goal = math.atan2(goal_pose.y - g.py, goal_pose.x - g.px)
+        togo = sign * wrap(goal - now)  # > 0: still to go; the goal is at 0
+        prev, self.prev_togo = self.prev_togo, togo
+        half = math.pi / 2
+        if prev is not None and 0 < prev < half and -half < togo <= 0:
+            self.jumped, self.finalizing = True, True  # it jumped across the goal
+            return self._limited(twist_to(pose, goal_pose, self.step))
+        rate = g.vmax or self.kind.max_turn_rate
+        # The twist of a rotation about (px, py) at `rate`, in the body frame.
+        rel = pose.relative(Pose(g.px, g.py, pose.theta))
+        w = sign * rate
+        return (w * rel.y, -w * rel.x, w)
+
+    def _limited(self, twist: tuple[float, float, float]) -> tuple[float, float, float]:
+        vx, vy, w = twist
+        scale = max(math.hypot(vx, vy) / self.kind.max_speed,
+                    abs(w) / self.kind.max_turn_rate, 1.0)
+        return vx / scale, vy / scale, w / scale
+
+    def _send(self, vx: float, vy: float, w: float, step: int) -> None:
+        moving = bool(vx or vy or w)
+        if not moving and not self.moving:
+            return  # already still: nothing to say
+        self.moving = moving
+        self.bus.publish(VelocityCommand(self.robot, vx, vy, w, step, time.time()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="behaviors.controller")
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--robot", required=True)
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--central", default=None)
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    spec = next((r for r in scenario.robots if r.name == args.robot), None)
+    if spec is None:
+        print(f"controller: no robot {args.robot!r} in {args.scenario}", file=sys.stderr)
+        return 2
+    clock = ipc.SimClock(Poses) if args.mode == "lockstep" else None
+    bus = ipc.Module(f"{args.robot}.controller", args.central, clock=clock)
+    Controller(bus, args.robot, spec.kind, scenario.step)
+    bus.publish(Ready(bus.name))
+    try:
+        bus.dispatch()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

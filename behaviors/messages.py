@@ -1,0 +1,91 @@
+"""The behavioral layer's messages, in one place.
+
+Executive -> behaviors (a query; the reply comes when the behavior ends, a
+delayed response): :class:`BehaviorRequest` -> :class:`BehaviorResult`.
+Behaviors -> controller (to one robot's controller): :class:`Goal`.
+Controller -> everyone: :class:`GoalStatus`.
+
+Units: m, rad, s. Times are on the bus clock (simulated time in lockstep).
+"""
+
+from __future__ import annotations
+
+import ipc
+
+
+@ipc.message("ctl.Goal")
+class Goal:
+    """A motion for one robot's controller.
+
+    ``mode``: ``line`` (by dx, dy, heading held), ``rotate`` (in place by
+    ``angle``), ``rotate_about`` (about (px, py) by ``angle``), ``pose``
+    (finalization: straight to (x, y, theta)), ``stop``.
+    ``vmax``/``amax``: the profile's limits (m/s or rad/s; 0: the robot's own).
+    ``start_time``: when the plan starts on the bus clock (< 0: at once);
+    group members get the same one. ``track``: ``plan`` (follow the profile
+    exactly) or ``velocity`` (the paper's curved-motion mode: constant rate,
+    the angle to go watched for a jump across the goal).
+    """
+
+    id: int
+    robot: str
+    mode: str
+    dx: float = 0.0
+    dy: float = 0.0
+    angle: float = 0.0
+    px: float = 0.0
+    py: float = 0.0
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    vmax: float = 0.0
+    amax: float = 0.0
+    start_time: float = -1.0
+    track: str = "plan"
+    stamp: float = 0.0
+
+
+@ipc.message("ctl.GoalStatus")
+class GoalStatus:
+    """``state``: active | succeeded | failed | preempted. Errors: distance and heading
+    from the goal when it ended; ``jumped``: a curved motion jumped across its goal and
+    was finalized."""
+
+    id: int
+    robot: str
+    state: str
+    error_m: float = 0.0
+    error_rad: float = 0.0
+    jumped: bool = False
+    reason: str = ""
+    time: float = 0.0
+
+
+@ipc.message("beh.Request")
+class BehaviorRequest:
+    """Run a behavior block on ``robot``: ``move_to`` (x, y, theta), ``translate`` (dx, dy),
+    ``rotate`` (angle), ``rotate_about`` (px, py, angle), ``follow`` (a group member's share:
+    a Goal's fields), ``move_until_contact`` (dx, dy; ``part``, ``sensor``), ``grab``
+    (``part``), ``release`` (``part``), ``lift`` (up), ``hold`` (seconds), ``stop``."""
+
+    robot: str
+    behavior: str
+    args: dict[str, float]
+    part: str = ""
+    text: dict[str, str] | None = None
+    timeout: float = 60.0  # s on the bus clock
+
+
+@ipc.message("beh.Result")
+class BehaviorResult:
+    ok: bool
+    robot: str
+    behavior: str
+    reason: str = ""
+    error_m: float = 0.0
+    error_rad: float = 0.0
+    jumped: bool = False
+    part: str = ""
+    x: float = 0.0  # where a contact happened, for move_until_contact
+    y: float = 0.0
+    elapsed: float = 0.0

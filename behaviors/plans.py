@@ -1,0 +1,160 @@
+"""Motion plans: where a robot should be at each time, within its velocity and acceleration limits.
+
+A plan is a trapezoidal (or triangular) profile of one scalar, a distance
+along a line or an angle about a point, mapped to poses from the robot's
+start pose. The controller tracks the plan exactly: every control step it
+commands the constant twist that reaches the plan's pose at the next step
+(:func:`simulator.geometry.twist_to`), so in lockstep the robot is *on* the
+plan at every step, and between steps it moves on the same line or circle.
+
+Members of a group share one profile and one start time (the group
+primitives compute them from every member's limits), so the group stays rigid
+during the motion, not only at its ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from simulator.geometry import Pose
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A trapezoidal profile of one scalar from 0 to ``total`` (sign included).
+
+    Args:
+        total: the distance (m) or angle (rad) to cover; negative goes backwards.
+        vmax: the largest rate (> 0).
+        amax: the largest acceleration (> 0).
+    """
+
+    total: float
+    vmax: float
+    amax: float
+
+    def __post_init__(self) -> None:
+        if self.vmax <= 0 or self.amax <= 0:
+            raise ValueError(f"profile limits must be > 0, got vmax={self.vmax}, amax={self.amax}")
+
+    @property
+    def _peak(self) -> float:
+        return min(self.vmax, math.sqrt(abs(self.total) * self.amax))
+
+    @property
+    def duration(self) -> float:
+        """Seconds from start to stop."""
+        d = abs(self.total)
+        if d == 0:
+            return 0.0
+        v = self._peak
+        return d / v + v / self.amax
+
+    def at(self, t: float) -> float:
+        """The scalar at ``t`` seconds after the start (clamped to [0, duration])."""
+        d, sign = abs(self.total), math.copysign(1.0, self.total)
+        if d == 0 or t <= 0:
+            return 0.0
+        T = self.duration
+        if t >= T:
+            return self.total
+        v, a = self._peak, self.amax
+        ta = v / a
+        if t < ta:
+            s = 0.5 * a * t * t
+        elif t <= T - ta:
+            s = 0.5 * a * ta * ta + v * (t - ta)
+        else:
+            r = T - t
+            s = d - 0.5 * a * r * r
+        return sign * s
+
+
+@dataclass(frozen=True)
+class LinePlan:
+    """Straight line by (dx, dy) in the world frame, heading held."""
+
+    dx: float
+    dy: float
+    profile: Profile
+
+    def pose(self, start: Pose, t: float) -> Pose:
+        length = math.hypot(self.dx, self.dy)
+        f = self.profile.at(t) / length if length else 0.0
+        return Pose(start.x + f * self.dx, start.y + f * self.dy, start.theta)
+
+
+@dataclass(frozen=True)
+class RotatePlan:
+    """Rotation in place by ``profile.total`` radians."""
+
+    profile: Profile
+
+    def pose(self, start: Pose, t: float) -> Pose:
+        return Pose(start.x, start.y, start.theta + self.profile.at(t))
+
+
+@dataclass(frozen=True)
+class RotateAboutPlan:
+    """Rotation about the point (px, py) by ``profile.total`` radians: the base
+    translates on the circle and turns at the same rate, so everything rigidly
+    attached to it rotates about the point."""
+
+    px: float
+    py: float
+    profile: Profile
+
+    def pose(self, start: Pose, t: float) -> Pose:
+        return start.rotated_about(self.px, self.py, self.profile.at(t))
+
+
+Plan = LinePlan | RotatePlan | RotateAboutPlan
+
+
+def rotation_limits(members: list[tuple[float, float, float, float, float]]) -> tuple[float, float]:
+    """The angular rate and acceleration a group may rotate with about a point.
+
+    Args:
+        members: per member (r, max_speed, max_accel, max_turn_rate, max_turn_accel),
+            r its distance to the point (m).
+
+    Returns:
+        (omega, alpha): omega is at most every member's max turn rate and
+        satisfies V_max >= omega * r for every member; alpha likewise with
+        the accelerations.
+
+    Raises:
+        ValueError: no members.
+    """
+    if not members:
+        raise ValueError("a group needs at least one member")
+    omega = min(min(w, v / r if r > 1e-9 else math.inf) for r, v, _a, w, _al in members)
+    alpha = min(min(al, a / r if r > 1e-9 else math.inf) for r, _v, a, _w, al in members)
+    return omega, alpha
+
+
+def translation_limits(members: list[tuple[float, float]]) -> tuple[float, float]:
+    """(speed, accel) a group may translate with: the smallest of its members' (max_speed,
+    max_accel)."""
+    if not members:
+        raise ValueError("a group needs at least one member")
+    return min(v for v, _ in members), min(a for _, a in members)
+
+
+def pole(initial: Pose, final: Pose) -> tuple[float, float, float] | None:
+    """The fixed point and angle of the rigid motion taking ``initial`` to ``final``.
+
+    Returns:
+        (px, py, angle), or None for a pure translation (no pole).
+    """
+    angle = math.atan2(math.sin(final.theta - initial.theta), math.cos(final.theta - initial.theta))
+    if abs(angle) < 1e-9:
+        return None
+    # final = R(angle) (initial - p) + p  =>  (I - R) p = final - R initial
+    c, s = math.cos(angle), math.sin(angle)
+    bx = final.x - (c * initial.x - s * initial.y)
+    by = final.y - (s * initial.x + c * initial.y)
+    a11, a12, a21, a22 = 1 - c, s, -s, 1 - c
+    det = a11 * a22 - a12 * a21
+    return (a22 * bx - a12 * by) / det, (-a21 * bx + a11 * by) / det, angle

@@ -1,0 +1,206 @@
+"""Every behavior and motion primitive as a TDL command (or goal), for task trees.
+
+Spawn them like any task, locally or on a robot's agent (``on=``)::
+
+    yield move_to("spar-carrier-1", 2.0, 1.0, 0.0)
+    yield group_rotate(["spar-carrier-1", "spar-carrier-2"], px=1.0, py=1.0, angle=math.pi / 2)
+
+A command asks the robot's behavioral process (``<robot>.behaviors``) and
+completes when the behavior ends; a failure raises :class:`BehaviorFailed`
+(a task exception, for handlers) with the behavior's reason. The executive
+must run on a bus module.
+
+Group primitives compute one motion profile for all members from every
+member's limits (for a rotation about p: omega at most each member's max turn
+rate and with V_max >= omega * r), pick one start time a little ahead on the
+bus clock, and give each member its share; the members start together and
+stay rigid throughout.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from behaviors.messages import BehaviorRequest, BehaviorResult
+from behaviors.plans import Profile, pole, rotation_limits, translation_limits
+from simulator.geometry import Pose
+from simulator.messages import WorldQuery, WorldState
+from simulator.model import RobotKind, load_kinds
+from tdl import TaskException, command, goal
+
+GROUP_LEAD_S = 0.1  # the group starts this long after its plan is made (bus clock)
+_KINDS: dict[str, RobotKind] = {}
+
+
+class BehaviorFailed(TaskException):
+    """A behavior block ended without success."""
+
+    robot: str
+    behavior: str
+    reason: str
+    timeout: bool = False
+
+
+def _kinds() -> dict[str, RobotKind]:
+    if not _KINDS:
+        _KINDS.update(load_kinds())
+    return _KINDS
+
+
+def _behave(ctx: Any, robot: str, behavior: str, args: dict[str, float] | None = None,
+            part: str = "", text: dict[str, str] | None = None, timeout: float = 60.0):
+    """Run one behavior block and return its result (a generator: ``yield from``)."""
+    req = BehaviorRequest(robot, behavior, {k: float(v) for k, v in (args or {}).items()},
+                          part, text, timeout)
+    # The bus query's own timeout is wall time and only a safety net: the block
+    # times out on the bus clock, which may run faster or slower than the wall.
+    reply: BehaviorResult = yield ctx.query(req, to=f"{robot}.behaviors",
+                                            timeout=max(120.0, 4 * timeout))
+    if not reply.ok:
+        raise BehaviorFailed(robot, behavior, reply.reason, reply.reason.startswith("timed out"))
+    return reply
+
+
+@command
+def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 60.0):
+    """Straight to (x, y) with the heading held, then turn in place to ``theta`` (rad)."""
+    return (yield from _behave(ctx, robot, "move_to", {"x": x, "y": y, "theta": theta},
+                               timeout=timeout))
+
+
+@command
+def translate(ctx, robot: str, dx: float, dy: float, timeout: float = 60.0):
+    """A straight line by (dx, dy) m in the world frame, heading held."""
+    return (yield from _behave(ctx, robot, "translate", {"dx": dx, "dy": dy}, timeout=timeout))
+
+
+@command
+def rotate(ctx, robot: str, angle: float, timeout: float = 60.0):
+    """Rotation in place by ``angle`` rad."""
+    return (yield from _behave(ctx, robot, "rotate", {"angle": angle}, timeout=timeout))
+
+
+@command
+def rotate_about(ctx, robot: str, px: float, py: float, angle: float, track: str = "plan",
+                 timeout: float = 60.0):
+    """Rotation about the point (px, py) by ``angle`` rad (``track="velocity"``: the paper's
+    constant-rate mode with jump detection)."""
+    return (yield from _behave(ctx, robot, "rotate_about", {"px": px, "py": py, "angle": angle},
+                               text={"track": track}, timeout=timeout))
+
+
+@command
+def move_until_contact(ctx, robot: str, dx: float, dy: float, part: str = "",
+                       sensor: str = "", speed: float = 0.0, timeout: float = 60.0):
+    """Move by at most (dx, dy) until ``sensor``'s contact sensor (default: the robot's)
+    touches ``part`` (default: any)."""
+    return (yield from _behave(ctx, robot, "move_until_contact",
+                               {"dx": dx, "dy": dy, "speed": speed}, part,
+                               {"sensor": sensor or robot}, timeout))
+
+
+@command
+def grab(ctx, robot: str, part: str = "", timeout: float = 10.0):
+    """Pick up ``part`` (or any part) under the robot's tool."""
+    return (yield from _behave(ctx, robot, "grab", part=part, timeout=timeout))
+
+
+@command
+def release(ctx, robot: str, part: str = "", timeout: float = 10.0):
+    return (yield from _behave(ctx, robot, "release", part=part, timeout=timeout))
+
+
+@command
+def lift(ctx, robot: str, up: bool, timeout: float = 10.0):
+    """Raise (``up``) or lower the robot's lift; lowering sets down what it holds."""
+    return (yield from _behave(ctx, robot, "lift", {"up": 1.0 if up else 0.0}, timeout=timeout))
+
+
+@command
+def hold(ctx, robot: str, seconds: float):
+    """Stay put for ``seconds`` (bus clock)."""
+    return (yield from _behave(ctx, robot, "hold", {"seconds": seconds},
+                               timeout=seconds + 10.0))
+
+
+@command
+def follow(ctx, robot: str, mode: str, args: dict[str, float], timeout: float = 120.0):
+    """A group member's share of a group primitive (a shared profile and start time)."""
+    return (yield from _behave(ctx, robot, "follow", args, text={"mode": mode},
+                               timeout=timeout))
+
+
+# ------------------------------------------------------------- groups
+
+
+def _members(state: WorldState, robots: list[str]) -> list[tuple[Pose, RobotKind]]:
+    by_name = {r.name: r for r in state.robots}
+    missing = [r for r in robots if r not in by_name]
+    if missing:
+        raise ValueError(f"no robots {missing} in the world")
+    kinds = _kinds()
+    return [(Pose(by_name[r].x, by_name[r].y, by_name[r].theta), kinds[by_name[r].kind])
+            for r in robots]
+
+
+@goal
+def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float = 120.0):
+    """Every member moves by (dx, dy) with the same velocity profile, starting together."""
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    members = _members(state, robots)
+    v, a = translation_limits([(k.max_speed, k.max_accel) for _, k in members])
+    start = ctx.now() + GROUP_LEAD_S
+    for r in robots:
+        ctx.spawn(follow(r, "line", {"dx": dx, "dy": dy, "vmax": v, "amax": a,
+                                     "start_time": start}, timeout))
+    return {"vmax": v, "amax": a, "duration": Profile(math.hypot(dx, dy), v, a).duration}
+
+
+@goal
+def group_rotate(ctx, robots: list[str], px: float, py: float, angle: float,
+                 timeout: float = 120.0):
+    """Every member rotates about (px, py) by ``angle`` with one angular profile: omega is at
+    most every member's max turn rate and V_max >= omega * r for each; likewise the
+    acceleration."""
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    members = _members(state, robots)
+    w, a = rotation_limits([(math.hypot(p.x - px, p.y - py), k.max_speed, k.max_accel,
+                             k.max_turn_rate, k.max_turn_accel) for p, k in members])
+    start = ctx.now() + GROUP_LEAD_S
+    for r in robots:
+        ctx.spawn(follow(r, "rotate_about", {"px": px, "py": py, "angle": angle, "vmax": w,
+                                             "amax": a, "start_time": start}, timeout))
+    return {"omega": w, "alpha": a, "duration": Profile(angle, w, a).duration}
+
+
+@goal
+def group_move(ctx, robots: list[str], initial: tuple[float, float, float],
+               final: tuple[float, float, float], method: str = "pole",
+               timeout: float = 120.0):
+    """Move the group rigidly so that the frame ``initial`` (x, y, theta) goes to ``final``.
+
+    ``method="pole"``: a single rotation about the displacement's pole (no
+    translation); ``"centroid"``: rotation about the members' centroid, then a
+    translation. Both reach the same end state.
+    """
+    if method not in ("pole", "centroid"):
+        raise ValueError(f"group_move: method must be 'pole' or 'centroid', got {method!r}")
+    a, b = Pose(*initial), Pose(*final)
+    fixed = pole(a, b)
+    if fixed is None:
+        yield group_translate(robots, b.x - a.x, b.y - a.y, timeout)
+        return "translation"
+    px, py, angle = fixed
+    if method == "pole":
+        yield group_rotate(robots, px, py, angle, timeout)
+        return "pole"
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    members = _members(state, robots)
+    cx = sum(p.x for p, _ in members) / len(members)
+    cy = sum(p.y for p, _ in members) / len(members)
+    yield group_rotate(robots, cx, cy, angle, timeout)
+    # The centroid does not move in that rotation; the rest of the motion is a translation.
+    moved = Pose(cx, cy, 0.0).rotated_about(px, py, angle)
+    yield group_translate(robots, moved.x - cx, moved.y - cy, timeout)
+    return "centroid"
