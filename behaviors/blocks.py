@@ -28,8 +28,15 @@ from behaviors import messages as M
 from simulator import messages as S
 from simulator.model import load_scenario
 
-_MOTIONS = ("translate", "rotate", "rotate_about", "follow", "move_to", "move_until_contact",
-            "stop")
+_MOTIONS = (
+    "translate",
+    "rotate",
+    "rotate_about",
+    "follow",
+    "move_to",
+    "move_until_contact",
+    "stop",
+)
 
 
 class _Running:
@@ -85,17 +92,31 @@ class Behaviors:
             run.goals = self._goals(b, a, req.text or {})
             self._next_goal(run)
         elif b == "grab":
-            self.bus.query_notify(S.GrabRequest(self.robot, req.part), self._on_grabbed,
-                                  to=self.simulator, on_error=self._on_query_error)
+            self.bus.query_notify(
+                S.GrabRequest(self.robot, req.part),
+                self._on_grabbed,
+                to=self.simulator,
+                on_error=self._on_query_error,
+            )
         elif b == "release":
-            self.bus.query_notify(S.ReleaseRequest(self.robot, req.part), self._on_released,
-                                  to=self.simulator, on_error=self._on_query_error)
+            self.bus.query_notify(
+                S.ReleaseRequest(self.robot, req.part),
+                self._on_released,
+                to=self.simulator,
+                on_error=self._on_query_error,
+            )
         elif b == "lift":
-            self.bus.query_notify(S.LiftRequest(self.robot, bool(a["up"])), self._on_lifted,
-                                  to=self.simulator, on_error=self._on_query_error)
+            self.bus.query_notify(
+                S.LiftRequest(self.robot, bool(a["up"])),
+                self._on_lifted,
+                to=self.simulator,
+                on_error=self._on_query_error,
+            )
         elif b == "hold":
-            self.bus.call_later(float(a["seconds"]), lambda t, now: self._finish(True) if
-                                self.running is run else None)
+            self.bus.call_later(
+                float(a["seconds"]),
+                lambda t, now: self._finish(True) if self.running is run else None,
+            )
         else:
             raise ValueError(f"unknown behavior {b!r}")
 
@@ -103,8 +124,10 @@ class Behaviors:
         r = self.robot
         if b == "move_to":
             # Taxi-cab: translate with the heading held, then turn in place.
-            return [M.Goal(0, r, "pose_line", x=a["x"], y=a["y"]),
-                    M.Goal(0, r, "pose_rotate", theta=a["theta"])]
+            return [
+                M.Goal(0, r, "pose_line", x=a["x"], y=a["y"]),
+                M.Goal(0, r, "pose_rotate", theta=a["theta"]),
+            ]
         if b == "translate":
             return [M.Goal(0, r, "line", dx=a["dx"], dy=a["dy"])]
         if b == "move_until_contact":
@@ -112,13 +135,33 @@ class Behaviors:
         if b == "rotate":
             return [M.Goal(0, r, "rotate", angle=a["angle"])]
         if b == "rotate_about":
-            return [M.Goal(0, r, "rotate_about", px=a["px"], py=a["py"], angle=a["angle"],
-                           track=text.get("track", "plan"))]
+            return [
+                M.Goal(
+                    0,
+                    r,
+                    "rotate_about",
+                    px=a["px"],
+                    py=a["py"],
+                    angle=a["angle"],
+                    track=text.get("track", "plan"),
+                )
+            ]
         if b == "follow":
-            return [M.Goal(0, r, text["mode"], dx=a.get("dx", 0.0), dy=a.get("dy", 0.0),
-                           angle=a.get("angle", 0.0), px=a.get("px", 0.0),
-                           py=a.get("py", 0.0), vmax=a["vmax"], amax=a["amax"],
-                           start_time=a["start_time"])]
+            return [
+                M.Goal(
+                    0,
+                    r,
+                    text["mode"],
+                    dx=a.get("dx", 0.0),
+                    dy=a.get("dy", 0.0),
+                    angle=a.get("angle", 0.0),
+                    px=a.get("px", 0.0),
+                    py=a.get("py", 0.0),
+                    vmax=a["vmax"],
+                    amax=a["amax"],
+                    start_time=a["start_time"],
+                )
+            ]
         return [M.Goal(0, r, "stop")]
 
     def _next_goal(self, run: _Running) -> None:
@@ -126,8 +169,12 @@ class Behaviors:
         g.id = next(self._ids)
         if g.mode in ("pose_line", "pose_rotate"):
             # Relative to where the robot is when this leg starts: ask the world.
-            self.bus.query_notify(S.WorldQuery(), lambda st, e: self._send_leg(run, g, st),
-                                  to=self.simulator, on_error=self._on_query_error)
+            self.bus.query_notify(
+                S.WorldQuery(),
+                lambda st, e: self._send_leg(run, g, st),
+                to=self.simulator,
+                on_error=self._on_query_error,
+            )
             return
         run.goal_id = g.id
         self.bus.publish(g, to=self.controller)
@@ -139,8 +186,10 @@ class Behaviors:
         if g.mode == "pose_line":
             g.mode, g.dx, g.dy = "line", g.x - me.x, g.y - me.y
         else:
-            g.mode, g.angle = "rotate", math.atan2(math.sin(g.theta - me.theta),
-                                                    math.cos(g.theta - me.theta))
+            g.mode, g.angle = (
+                "rotate",
+                math.atan2(math.sin(g.theta - me.theta), math.cos(g.theta - me.theta)),
+            )
         run.goal_id = g.id
         self.bus.publish(g, to=self.controller)
 
@@ -200,8 +249,9 @@ class Behaviors:
 
     # -------------------------------------------------------------- ending
 
-    def _result(self, req: M.BehaviorRequest, ok: bool, reason: str = "",
-                **kw: Any) -> M.BehaviorResult:
+    def _result(
+        self, req: M.BehaviorRequest, ok: bool, reason: str = "", **kw: Any
+    ) -> M.BehaviorResult:
         return M.BehaviorResult(ok, req.robot, req.behavior, reason, **kw)
 
     def _finish(self, ok: bool, reason: str = "", timeout: bool = False, **kw: Any) -> None:
@@ -230,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     clock = ipc.SimClock() if args.mode == "lockstep" else None
     bus = ipc.Module(f"{args.robot}.behaviors", args.central, clock=clock)
     Behaviors(bus, args.robot)
-    bus.publish(S.Ready(bus.name))
+    S.answer_ready(bus)
     try:
         bus.dispatch()
     except KeyboardInterrupt:

@@ -26,7 +26,7 @@ import ipc
 from behaviors import messages as M
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, twist_to, wrap
-from simulator.messages import Poses, Ready, VelocityCommand
+from simulator.messages import Poses, VelocityCommand, answer_ready
 from simulator.model import RobotKind, load_scenario
 
 DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
@@ -74,11 +74,15 @@ class Controller:
     def _make_plan(self, g: M.Goal) -> Plan | None:
         k = self.kind
         if g.mode == "line":
-            return LinePlan(g.dx, g.dy, Profile(math.hypot(g.dx, g.dy),
-                                                g.vmax or k.max_speed, g.amax or k.max_accel))
+            return LinePlan(
+                g.dx,
+                g.dy,
+                Profile(math.hypot(g.dx, g.dy), g.vmax or k.max_speed, g.amax or k.max_accel),
+            )
         if g.mode == "rotate":
-            return RotatePlan(Profile(g.angle, g.vmax or k.max_turn_rate,
-                                      g.amax or k.max_turn_accel))
+            return RotatePlan(
+                Profile(g.angle, g.vmax or k.max_turn_rate, g.amax or k.max_turn_accel)
+            )
         if g.mode == "rotate_about":
             assert self.start is not None
             r = math.hypot(self.start.x - g.px, self.start.y - g.py)
@@ -95,12 +99,23 @@ class Controller:
         assert self.plan is not None
         return self.plan.pose(self.start, self.plan.profile.duration)
 
-    def _status(self, state: str, error_m: float = 0.0, error_rad: float = 0.0,
-                reason: str = "") -> None:
+    def _status(
+        self, state: str, error_m: float = 0.0, error_rad: float = 0.0, reason: str = ""
+    ) -> None:
         g = self.goal
         if g is not None:
-            self.bus.publish(M.GoalStatus(g.id, self.robot, state, error_m, error_rad,
-                                          self.jumped, reason, self.bus.clock.now()))
+            self.bus.publish(
+                M.GoalStatus(
+                    g.id,
+                    self.robot,
+                    state,
+                    error_m,
+                    error_rad,
+                    self.jumped,
+                    reason,
+                    self.bus.clock.now(),
+                )
+            )
 
     # ------------------------------------------------------------- control
 
@@ -157,8 +172,7 @@ class Controller:
 
     def _limited(self, twist: tuple[float, float, float]) -> tuple[float, float, float]:
         vx, vy, w = twist
-        scale = max(math.hypot(vx, vy) / self.kind.max_speed,
-                    abs(w) / self.kind.max_turn_rate, 1.0)
+        scale = max(math.hypot(vx, vy) / self.kind.max_speed, abs(w) / self.kind.max_turn_rate, 1.0)
         return vx / scale, vy / scale, w / scale
 
     def _send(self, vx: float, vy: float, w: float, step: int) -> None:
@@ -184,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     clock = ipc.SimClock(Poses) if args.mode == "lockstep" else None
     bus = ipc.Module(f"{args.robot}.controller", args.central, clock=clock)
     Controller(bus, args.robot, spec.kind, scenario.step)
-    bus.publish(Ready(bus.name))
+    answer_ready(bus)
     try:
         bus.dispatch()
     except KeyboardInterrupt:

@@ -11,15 +11,19 @@ import sys
 import ipc
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
-from simulator.messages import Poses, Ready
+from simulator.messages import Poses, answer_ready
 from simulator.model import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="behaviors.robot")
     ap.add_argument("--scenario", required=True)
-    ap.add_argument("--robot", required=True, action="append",
-                    help="a robot to serve (repeat for several in this process)")
+    ap.add_argument(
+        "--robot",
+        required=True,
+        action="append",
+        help="a robot to serve (repeat for several in this process)",
+    )
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
@@ -32,15 +36,17 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"robot: no robot {name!r} in {args.scenario}", file=sys.stderr)
                 return 2
             lock = args.mode == "lockstep"
-            ctl = ipc.Module(f"{name}.controller", args.central,
-                             clock=ipc.SimClock(Poses) if lock else None)
-            beh = ipc.Module(f"{name}.behaviors", args.central,
-                             clock=ipc.SimClock() if lock else None)
+            ctl = ipc.Module(
+                f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
+            )
+            beh = ipc.Module(
+                f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
+            )
             Controller(ctl, name, specs[name].kind, scenario.step)
             Behaviors(beh, name)
             modules += [ctl, beh]
         for m in modules:
-            m.publish(Ready(m.name))
+            answer_ready(m)
         ipc.serve(modules)
     except KeyboardInterrupt:
         pass

@@ -48,15 +48,24 @@ def _kinds() -> dict[str, RobotKind]:
     return _KINDS
 
 
-def _behave(ctx: Any, robot: str, behavior: str, args: dict[str, float] | None = None,
-            part: str = "", text: dict[str, str] | None = None, timeout: float = 60.0):
+def _behave(
+    ctx: Any,
+    robot: str,
+    behavior: str,
+    args: dict[str, float] | None = None,
+    part: str = "",
+    text: dict[str, str] | None = None,
+    timeout: float = 60.0,
+):
     """Run one behavior block and return its result (a generator: ``yield from``)."""
-    req = BehaviorRequest(robot, behavior, {k: float(v) for k, v in (args or {}).items()},
-                          part, text, timeout)
+    req = BehaviorRequest(
+        robot, behavior, {k: float(v) for k, v in (args or {}).items()}, part, text, timeout
+    )
     # The bus query's own timeout is wall time and only a safety net: the block
     # times out on the bus clock, which may run faster or slower than the wall.
-    reply: BehaviorResult = yield ctx.query(req, to=f"{robot}.behaviors",
-                                            timeout=max(120.0, 4 * timeout))
+    reply: BehaviorResult = yield ctx.query(
+        req, to=f"{robot}.behaviors", timeout=max(120.0, 4 * timeout)
+    )
     if not reply.ok:
         raise BehaviorFailed(robot, behavior, reply.reason, reply.reason.startswith("timed out"))
     return reply
@@ -65,8 +74,9 @@ def _behave(ctx: Any, robot: str, behavior: str, args: dict[str, float] | None =
 @command
 def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 60.0):
     """Straight to (x, y) with the heading held, then turn in place to ``theta`` (rad)."""
-    return (yield from _behave(ctx, robot, "move_to", {"x": x, "y": y, "theta": theta},
-                               timeout=timeout))
+    return (
+        yield from _behave(ctx, robot, "move_to", {"x": x, "y": y, "theta": theta}, timeout=timeout)
+    )
 
 
 @command
@@ -82,22 +92,47 @@ def rotate(ctx, robot: str, angle: float, timeout: float = 60.0):
 
 
 @command
-def rotate_about(ctx, robot: str, px: float, py: float, angle: float, track: str = "plan",
-                 timeout: float = 60.0):
+def rotate_about(
+    ctx, robot: str, px: float, py: float, angle: float, track: str = "plan", timeout: float = 60.0
+):
     """Rotation about the point (px, py) by ``angle`` rad (``track="velocity"``: the paper's
     constant-rate mode with jump detection)."""
-    return (yield from _behave(ctx, robot, "rotate_about", {"px": px, "py": py, "angle": angle},
-                               text={"track": track}, timeout=timeout))
+    return (
+        yield from _behave(
+            ctx,
+            robot,
+            "rotate_about",
+            {"px": px, "py": py, "angle": angle},
+            text={"track": track},
+            timeout=timeout,
+        )
+    )
 
 
 @command
-def move_until_contact(ctx, robot: str, dx: float, dy: float, part: str = "",
-                       sensor: str = "", speed: float = 0.0, timeout: float = 60.0):
+def move_until_contact(
+    ctx,
+    robot: str,
+    dx: float,
+    dy: float,
+    part: str = "",
+    sensor: str = "",
+    speed: float = 0.0,
+    timeout: float = 60.0,
+):
     """Move by at most (dx, dy) until ``sensor``'s contact sensor (default: the robot's)
     touches ``part`` (default: any)."""
-    return (yield from _behave(ctx, robot, "move_until_contact",
-                               {"dx": dx, "dy": dy, "speed": speed}, part,
-                               {"sensor": sensor or robot}, timeout))
+    return (
+        yield from _behave(
+            ctx,
+            robot,
+            "move_until_contact",
+            {"dx": dx, "dy": dy, "speed": speed},
+            part,
+            {"sensor": sensor or robot},
+            timeout,
+        )
+    )
 
 
 @command
@@ -120,15 +155,13 @@ def lift(ctx, robot: str, up: bool, timeout: float = 10.0):
 @command
 def hold(ctx, robot: str, seconds: float):
     """Stay put for ``seconds`` (bus clock)."""
-    return (yield from _behave(ctx, robot, "hold", {"seconds": seconds},
-                               timeout=seconds + 10.0))
+    return (yield from _behave(ctx, robot, "hold", {"seconds": seconds}, timeout=seconds + 10.0))
 
 
 @command
 def follow(ctx, robot: str, mode: str, args: dict[str, float], timeout: float = 120.0):
     """A group member's share of a group primitive (a shared profile and start time)."""
-    return (yield from _behave(ctx, robot, "follow", args, text={"mode": mode},
-                               timeout=timeout))
+    return (yield from _behave(ctx, robot, "follow", args, text={"mode": mode}, timeout=timeout))
 
 
 # ------------------------------------------------------------- groups
@@ -140,8 +173,9 @@ def _members(state: WorldState, robots: list[str]) -> list[tuple[Pose, RobotKind
     if missing:
         raise ValueError(f"no robots {missing} in the world")
     kinds = _kinds()
-    return [(Pose(by_name[r].x, by_name[r].y, by_name[r].theta), kinds[by_name[r].kind])
-            for r in robots]
+    return [
+        (Pose(by_name[r].x, by_name[r].y, by_name[r].theta), kinds[by_name[r].kind]) for r in robots
+    ]
 
 
 @goal
@@ -152,32 +186,57 @@ def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float
     v, a = translation_limits([(k.max_speed, k.max_accel) for _, k in members])
     start = ctx.now() + GROUP_LEAD_S
     for r in robots:
-        ctx.spawn(follow(r, "line", {"dx": dx, "dy": dy, "vmax": v, "amax": a,
-                                     "start_time": start}, timeout))
+        ctx.spawn(
+            follow(
+                r, "line", {"dx": dx, "dy": dy, "vmax": v, "amax": a, "start_time": start}, timeout
+            )
+        )
     return {"vmax": v, "amax": a, "duration": Profile(math.hypot(dx, dy), v, a).duration}
 
 
 @goal
-def group_rotate(ctx, robots: list[str], px: float, py: float, angle: float,
-                 timeout: float = 120.0):
+def group_rotate(
+    ctx, robots: list[str], px: float, py: float, angle: float, timeout: float = 120.0
+):
     """Every member rotates about (px, py) by ``angle`` with one angular profile: omega is at
     most every member's max turn rate and V_max >= omega * r for each; likewise the
     acceleration."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     members = _members(state, robots)
-    w, a = rotation_limits([(math.hypot(p.x - px, p.y - py), k.max_speed, k.max_accel,
-                             k.max_turn_rate, k.max_turn_accel) for p, k in members])
+    w, a = rotation_limits(
+        [
+            (
+                math.hypot(p.x - px, p.y - py),
+                k.max_speed,
+                k.max_accel,
+                k.max_turn_rate,
+                k.max_turn_accel,
+            )
+            for p, k in members
+        ]
+    )
     start = ctx.now() + GROUP_LEAD_S
     for r in robots:
-        ctx.spawn(follow(r, "rotate_about", {"px": px, "py": py, "angle": angle, "vmax": w,
-                                             "amax": a, "start_time": start}, timeout))
+        ctx.spawn(
+            follow(
+                r,
+                "rotate_about",
+                {"px": px, "py": py, "angle": angle, "vmax": w, "amax": a, "start_time": start},
+                timeout,
+            )
+        )
     return {"omega": w, "alpha": a, "duration": Profile(angle, w, a).duration}
 
 
 @goal
-def group_move(ctx, robots: list[str], initial: tuple[float, float, float],
-               final: tuple[float, float, float], method: str = "pole",
-               timeout: float = 120.0):
+def group_move(
+    ctx,
+    robots: list[str],
+    initial: tuple[float, float, float],
+    final: tuple[float, float, float],
+    method: str = "pole",
+    timeout: float = 120.0,
+):
     """Move the group rigidly so that the frame ``initial`` (x, y, theta) goes to ``final``.
 
     ``method="pole"``: a single rotation about the displacement's pole (no

@@ -33,8 +33,11 @@ class Pose:
     def compose(self, other: Pose) -> Pose:
         """This pose followed by ``other`` given in this pose's frame."""
         c, s = math.cos(self.theta), math.sin(self.theta)
-        return Pose(self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y,
-                    self.theta + other.theta)
+        return Pose(
+            self.x + c * other.x - s * other.y,
+            self.y + s * other.x + c * other.y,
+            self.theta + other.theta,
+        )
 
     def inverse(self) -> Pose:
         c, s = math.cos(self.theta), math.sin(self.theta)

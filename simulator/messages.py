@@ -8,8 +8,9 @@ twist, held until the next). Queries: :class:`GrabRequest` ->
 :class:`GrabResult`, :class:`ReleaseRequest` -> :class:`ReleaseResult`,
 :class:`LiftRequest` -> :class:`LiftResult`, :class:`WorldQuery` ->
 :class:`WorldState`, :class:`AllowContact` -> :class:`Ack`,
-:class:`StopRequest` -> :class:`Ack`. Start-up: each component publishes
-:class:`Ready` once subscribed; a lockstep simulator waits for all it was told to.
+:class:`StopRequest` -> :class:`Ack`. Start-up: a simulator told to wait for components asks each
+(:class:`ReadyCheck`, a query) until it answers :class:`Ready`; a component
+answers once it is set up (:func:`answer_ready`).
 
 Units: m, rad, s; ``stamp`` fields are wall-clock send times (epoch seconds).
 """
@@ -166,6 +167,16 @@ class ContactEvent:
     time: float
 
 
+@ipc.message("sim.ReadyCheck")
+class ReadyCheck:
+    """Asked of each component by a simulator about to start; answered with :class:`Ready`."""
+
+
 @ipc.message("sim.Ready")
 class Ready:
     name: str
+
+
+def answer_ready(bus: ipc.Module) -> None:
+    """Make ``bus`` answer the simulator's ready check (call it once set up)."""
+    bus.subscribe(ReadyCheck, lambda q, env: Ready(bus.name))

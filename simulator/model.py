@@ -41,8 +41,13 @@ class Shape:
             w, h = self.size[0] / 2, self.size[1] / 2
             return [(cx - w, cy - h), (cx + w, cy - h), (cx + w, cy + h), (cx - w, cy + h)]
         if self.kind == "circle":
-            return [(cx + self.radius * math.cos(2 * math.pi * i / 24),
-                     cy + self.radius * math.sin(2 * math.pi * i / 24)) for i in range(24)]
+            return [
+                (
+                    cx + self.radius * math.cos(2 * math.pi * i / 24),
+                    cy + self.radius * math.sin(2 * math.pi * i / 24),
+                )
+                for i in range(24)
+            ]
         return list(self.points)
 
 
@@ -109,8 +114,9 @@ class _Reader:
             return default
         return obj[key]
 
-    def number(self, obj: Any, key: str, where: str, *, positive: bool = False,
-               default: Any = ...) -> float:
+    def number(
+        self, obj: Any, key: str, where: str, *, positive: bool = False, default: Any = ...
+    ) -> float:
         v = self.get(obj, key, where, default)
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise self.fail(f"{where}.{key}", "a number", v)
@@ -118,10 +124,15 @@ class _Reader:
             raise self.fail(f"{where}.{key}", "a number > 0", v)
         return float(v)
 
-    def pair(self, obj: Any, key: str, where: str, *, positive: bool = False) -> tuple[float, float]:
+    def pair(
+        self, obj: Any, key: str, where: str, *, positive: bool = False
+    ) -> tuple[float, float]:
         v = self.get(obj, key, where)
-        ok = isinstance(v, list) and len(v) == 2 and all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        ok = (
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        )
         if not ok or (positive and min(v) <= 0):
             raise self.fail(f"{where}.{key}", "[number, number]" + (" > 0" if positive else ""), v)
         return float(v[0]), float(v[1])
@@ -135,19 +146,27 @@ class _Reader:
     def shape(self, obj: Any, where: str) -> Shape:
         if not isinstance(obj, dict) or len(obj) != 1:
             raise self.fail(where, 'one of {"box": ...}, {"circle": ...}, {"polygon": ...}', obj)
-        (kind, body), = obj.items()
+        ((kind, body),) = obj.items()
         w = f"{where}.{kind}"
         if kind == "box":
-            return Shape("box", self.pair(body, "center_m", w),
-                         size=self.pair(body, "size_m", w, positive=True))
+            return Shape(
+                "box",
+                self.pair(body, "center_m", w),
+                size=self.pair(body, "size_m", w, positive=True),
+            )
         if kind == "circle":
-            return Shape("circle", self.pair(body, "center_m", w),
-                         radius=self.number(body, "radius_m", w, positive=True))
+            return Shape(
+                "circle",
+                self.pair(body, "center_m", w),
+                radius=self.number(body, "radius_m", w, positive=True),
+            )
         if kind == "polygon":
             pts = self.get(body, "points_m", w)
             if not isinstance(pts, list) or len(pts) < 3:
                 raise self.fail(f"{w}.points_m", "a list of at least 3 [x, y] points", pts)
-            points = tuple(self.pair({"p": p}, "p", f"{w}.points_m[{i}]") for i, p in enumerate(pts))
+            points = tuple(
+                self.pair({"p": p}, "p", f"{w}.points_m[{i}]") for i, p in enumerate(pts)
+            )
             return Shape("polygon", points=points)
         raise self.fail(where, "a box, a circle or a polygon", kind)
 
@@ -158,8 +177,11 @@ class _Reader:
         return tuple(self.shape(s, f"{where}.{key}[{i}]") for i, s in enumerate(v))
 
     def pose(self, obj: Any, where: str) -> Pose:
-        return Pose(self.number(obj, "x_m", where), self.number(obj, "y_m", where),
-                    math.radians(self.number(obj, "theta_deg", where, default=0.0)))
+        return Pose(
+            self.number(obj, "x_m", where),
+            self.number(obj, "y_m", where),
+            math.radians(self.number(obj, "theta_deg", where, default=0.0)),
+        )
 
 
 def _load_json(path: Path) -> Any:
@@ -200,8 +222,9 @@ def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
     return kinds
 
 
-def parse_scenario(doc: Any, source: str = "<memory>",
-                   kinds: dict[str, RobotKind] | None = None) -> Scenario:
+def parse_scenario(
+    doc: Any, source: str = "<memory>", kinds: dict[str, RobotKind] | None = None
+) -> Scenario:
     """A scenario from a JSON document (already parsed): see :func:`load_scenario`."""
     kinds = kinds if kinds is not None else load_kinds()
     r = _Reader(source)
@@ -226,11 +249,18 @@ def parse_scenario(doc: Any, source: str = "<memory>",
         if name in names:
             raise r.fail(f"{w}.name", "a name not used before", name)
         names.add(name)
-        parts.append(PartSpec(name, r.text(pd, "kind", w), r.shapes(pd, "shapes", w),
-                              r.pose(r.get(pd, "pose", w), f"{w}.pose")))
+        parts.append(
+            PartSpec(
+                name,
+                r.text(pd, "kind", w),
+                r.shapes(pd, "shapes", w),
+                r.pose(r.get(pd, "pose", w), f"{w}.pose"),
+            )
+        )
     settings = r.get(doc, "settings", "document", {})
     return Scenario(
-        robots, parts,
+        robots,
+        parts,
         step=r.number(settings, "step_s", "settings", positive=True, default=0.02),
         pose_rate=r.number(settings, "pose_rate_hz", "settings", positive=True, default=50.0),
         source=source,

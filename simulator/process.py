@@ -42,8 +42,9 @@ class Simulator:
             processes holding it up are reported.
     """
 
-    def __init__(self, bus: ipc.Module, world: World, mode: str = "lockstep",
-                 quiet_timeout: float = 10.0) -> None:
+    def __init__(
+        self, bus: ipc.Module, world: World, mode: str = "lockstep", quiet_timeout: float = 10.0
+    ) -> None:
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime', got {mode!r}")
         self.bus, self.world, self.mode = bus, world, mode
@@ -60,7 +61,6 @@ class Simulator:
         bus.subscribe(M.WorldQuery, lambda q, e: self.state())
         bus.subscribe(M.AllowContact, self._on_allow)
         bus.subscribe(M.StopRequest, self._on_stop)
-        bus.subscribe(M.Ready, lambda m, e: self.ready.add(m.name))
 
     # ------------------------------------------------------------- handlers
 
@@ -82,8 +82,9 @@ class Simulator:
         return M.GrabResult(ok, q.robot, part, reason)
 
     def _on_release(self, q: M.ReleaseRequest, env: ipc.Envelope) -> M.ReleaseResult:
-        released = self.world.release(q.robot, q.part or None) \
-            if q.robot in self.world.robots else []
+        released = (
+            self.world.release(q.robot, q.part or None) if q.robot in self.world.robots else []
+        )
         if released:
             self._changed(f"{q.robot} released {', '.join(released)}")
         return M.ReleaseResult(q.robot, released)
@@ -108,20 +109,28 @@ class Simulator:
 
     def state(self) -> M.WorldState:
         w = self.world
-        robots = [M.RobotState(r.name, r.kind.name, r.pose.x, r.pose.y, r.pose.theta, r.lift_up,
-                               list(r.holding)) for r in w.robots.values()]
-        parts = [M.PartState(p.name, p.kind, p.pose.x, p.pose.y, p.pose.theta, list(p.holders),
-                             p.disagreement) for p in w.parts.values()]
-        return M.WorldState(w.time, w.steps, robots, parts, w.max_disagreement(),
-                            len(w.collisions))
+        robots = [
+            M.RobotState(
+                r.name, r.kind.name, r.pose.x, r.pose.y, r.pose.theta, r.lift_up, list(r.holding)
+            )
+            for r in w.robots.values()
+        ]
+        parts = [
+            M.PartState(
+                p.name, p.kind, p.pose.x, p.pose.y, p.pose.theta, list(p.holders), p.disagreement
+            )
+            for p in w.parts.values()
+        ]
+        return M.WorldState(w.time, w.steps, robots, parts, w.max_disagreement(), len(w.collisions))
 
     def _changed(self, why: str) -> None:
         self.bus.publish(M.WorldChanged(self.state(), why))
 
     def poses(self) -> M.Poses:
         w = self.world
-        return M.Poses(w.time, w.steps,
-                       [M.RobotPose(n, p.x, p.y, p.theta) for n, p in w.poses()], time.time())
+        return M.Poses(
+            w.time, w.steps, [M.RobotPose(n, p.x, p.y, p.theta) for n, p in w.poses()], time.time()
+        )
 
     def _advance(self, dt: float) -> None:
         collisions, contacts = self.world.advance(dt)
@@ -135,28 +144,30 @@ class Simulator:
     # -------------------------------------------------------------- loops
 
     def wait_ready(self, names: set[str], timeout: float = 30.0) -> None:
-        """Wait until every named component has published ``sim.Ready``.
+        """Wait until every named component answers the ready check (see :func:`wait_ready`);
+        in lockstep, then until the start-up traffic has settled."""
+        self.ready |= wait_ready(self.bus, names, timeout)
+        if self.mode == "lockstep":
+            self.bus.await_quiet(self.quiet_timeout)  # start-up traffic done before step 0
 
-        Raises:
-            TimeoutError: naming the components that did not.
-        """
-        deadline = time.monotonic() + timeout
-        while not names <= self.ready:
-            if time.monotonic() > deadline:
-                missing = ", ".join(sorted(names - self.ready))
-                raise TimeoutError(f"simulator: not ready within {timeout} s: {missing}")
-            self.bus.listen(0.05)
-
-    def run(self, duration: float = math.inf, until: Callable[[], bool] | None = None,
-            on_step: Callable[[Simulator], None] | None = None) -> None:
+    def run(
+        self,
+        duration: float = math.inf,
+        until: Callable[[], bool] | None = None,
+        on_step: Callable[[Simulator], None] | None = None,
+    ) -> None:
         """Simulate ``duration`` seconds (or until stopped, or ``until()``)."""
         if self.mode == "lockstep":
             self._run_lockstep(duration, until, on_step)
         else:
             self._run_realtime(duration, until, on_step)
 
-    def _run_lockstep(self, duration: float, until: Callable[[], bool] | None,
-                      on_step: Callable[[Simulator], None] | None) -> None:
+    def _run_lockstep(
+        self,
+        duration: float,
+        until: Callable[[], bool] | None,
+        on_step: Callable[[Simulator], None] | None,
+    ) -> None:
         w, bus, dt = self.world, self.bus, self.step
         while not self.stopped and w.time < duration - 1e-9 and not (until and until()):
             bus.publish(ipc.ClockTick(w.time, w.steps))
@@ -168,8 +179,12 @@ class Simulator:
         bus.publish(ipc.ClockTick(w.time, w.steps))
         bus.publish(self.poses())
 
-    def _run_realtime(self, duration: float, until: Callable[[], bool] | None,
-                      on_step: Callable[[Simulator], None] | None) -> None:
+    def _run_realtime(
+        self,
+        duration: float,
+        until: Callable[[], bool] | None,
+        on_step: Callable[[Simulator], None] | None,
+    ) -> None:
         w, bus = self.world, self.bus
         period = 1.0 / w.scenario.pose_rate
         start = last = time.monotonic()
@@ -186,6 +201,40 @@ class Simulator:
             now = time.monotonic()
             self._advance(now - last)  # the commands in force, over real elapsed time
             last = now
+
+
+def wait_ready(bus: ipc.Module, names: set[str], timeout: float = 30.0) -> set[str]:
+    """Ask each named module the ready check until all have answered.
+
+    A module is asked once it is connected, and again while it answers that it
+    does not handle the check yet (it is still setting up).
+
+    Raises:
+        TimeoutError: naming the modules that did not answer in ``timeout`` wall seconds.
+    """
+    ready: set[str] = set()
+    asking: set[str] = set()
+    deadline = time.monotonic() + timeout
+
+    def ask(name: str) -> None:
+        asking.add(name)
+        bus.query_notify(
+            M.ReadyCheck(),
+            lambda r, e: ready.add(r.name),
+            to=name,
+            timeout=1.0,
+            on_error=lambda exc: asking.discard(name),
+        )
+
+    while not names <= ready:
+        if time.monotonic() > deadline:
+            missing = ", ".join(sorted(names - ready))
+            raise TimeoutError(f"{bus.name}: not ready within {timeout} s: {missing}")
+        for name in names - ready - asking:
+            if bus.is_connected(name):
+                ask(name)
+        bus.listen(0.05)
+    return ready
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -197,8 +197,9 @@ class World:
         try:
             return self.robots[name]
         except KeyError:
-            raise KeyError(f"no robot {name!r} in the world "
-                           f"(robots: {', '.join(sorted(self.robots))})") from None
+            raise KeyError(
+                f"no robot {name!r} in the world (robots: {', '.join(sorted(self.robots))})"
+            ) from None
 
     def tool_polygon(self, robot: str) -> Polygon:
         """The robot's tool (what it grabs with) in the world frame, as a shapely polygon."""
@@ -243,8 +244,15 @@ class World:
             if best is None or gap < best[0]:
                 best = (gap, name)
         if part:
-            return False, part, (f"the tool of {robot} does not touch {part} "
-                                 f"(gap {best[0] * 1000:.0f} mm)" if best else "")
+            return (
+                False,
+                part,
+                (
+                    f"the tool of {robot} does not touch {part} (gap {best[0] * 1000:.0f} mm)"
+                    if best
+                    else ""
+                ),
+            )
         where = f"; nearest is {best[1]} at {best[0] * 1000:.0f} mm" if best else ""
         return False, "", f"no part under the tool of {robot}{where}"
 
@@ -300,20 +308,32 @@ class World:
         self.time += dt
         self.steps += 1
         touching, sensing = self._overlaps()
-        new = [Collision(*sorted(pair), *pt) for pair, pt in touching.items()
-               if pair not in self._touching]
+        new = [
+            Collision(*sorted(pair), *pt)
+            for pair, pt in touching.items()
+            if pair not in self._touching
+        ]
         new.sort(key=lambda c: (c.a, c.b))
         self._touching = touching
-        contacts = [Contact(r, p, *pt, True) for (r, p), pt in sorted(sensing.items())
-                    if (r, p) not in self._sensing]
-        contacts += [Contact(r, p, 0.0, 0.0, False) for r, p in sorted(self._sensing)
-                     if (r, p) not in sensing]
+        contacts = [
+            Contact(r, p, *pt, True)
+            for (r, p), pt in sorted(sensing.items())
+            if (r, p) not in self._sensing
+        ]
+        contacts += [
+            Contact(r, p, 0.0, 0.0, False)
+            for r, p in sorted(self._sensing)
+            if (r, p) not in sensing
+        ]
         self._sensing = set(sensing)
         self.collisions.extend(new)
         return new, contacts
 
-    def _overlaps(self) -> tuple[dict[frozenset[str], tuple[float, float]],
-                                 dict[tuple[str, str], tuple[float, float]]]:
+    def _overlaps(
+        self,
+    ) -> tuple[
+        dict[frozenset[str], tuple[float, float]], dict[tuple[str, str], tuple[float, float]]
+    ]:
         touching: dict[frozenset[str], tuple[float, float]] = {}
         sensing: dict[tuple[str, str], tuple[float, float]] = {}
         for shape, owner in self._owner.items():
@@ -339,7 +359,7 @@ class World:
     def _holds(self, a: str, b: str) -> bool:
         """Whether one of a, b is a robot holding the other, or both hold the same part."""
         ra, rb = self.robots.get(a), self.robots.get(b)
-        if ra is not None and b in ra.holding or rb is not None and a in rb.holding:
+        if (ra is not None and b in ra.holding) or (rb is not None and a in rb.holding):
             return True
         return False
 
