@@ -137,7 +137,14 @@ class Controller:
             self._status("active")
         goal_pose = self._goal_pose()
         err, err_rad = pose.distance(goal_pose), abs(pose.angle_to(goal_pose))
-        if err <= DONE_M and err_rad <= DONE_RAD:
+        # A plan is done when its time is up (it lands on the goal then), not when the
+        # robot merely passes near the goal on the way.
+        plan_over = (
+            self.plan is None
+            or self.finalizing
+            or poses.time >= self.start_time + self.plan.profile.duration - 1e-9
+        )
+        if plan_over and err <= DONE_M and err_rad <= DONE_RAD:
             self._status("succeeded", err, err_rad)
             self.goal = None
             self._send(0.0, 0.0, 0.0, poses.step)

@@ -26,7 +26,7 @@ class DataError(ValueError):
 
 @dataclass(frozen=True)
 class Shape:
-    """A box (``size`` = width along x, height along y) or a circle, or a polygon, in a body frame."""
+    """A box (``size``: along x, along y), a circle or a polygon, in a body frame."""
 
     kind: str  # box | circle | polygon
     center: tuple[float, float] = (0.0, 0.0)

@@ -61,6 +61,7 @@ class Simulator:
         bus.subscribe(M.WorldQuery, lambda q, e: self.state())
         bus.subscribe(M.AllowContact, self._on_allow)
         bus.subscribe(M.StopRequest, self._on_stop)
+        M.answer_ready(bus)  # others may ask before the clock starts
 
     # ------------------------------------------------------------- handlers
 

@@ -12,8 +12,10 @@ layer           what                                        touches
 base            robot bases                                 bases, parts on the floor
 floor part      parts nobody holds                          bases, held parts
 held part       parts being carried                         parts, raised tooling
-raised tooling  arms, grippers, fingers with the lift up    held parts
+raised tooling  arms, grippers, fingers with the lift up    held and placed parts
 lowered         fingers with the lift down                  nothing (passes under spars)
+placed part     set down at height by a lowered lift        raised tooling, sensors
+                (a rib in the ladder), not dropped
 sensor          the rib-catcher's target                    parts (contact events, not
                                                             collisions)
 ==============  ==========================================  ===============================
@@ -36,13 +38,14 @@ from shapely.geometry import Polygon
 from simulator.geometry import Pose, integrate
 from simulator.model import PartSpec, RobotKind, RobotSpec, Scenario, Shape
 
-BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR = 1, 2, 4, 8, 16
+BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR, PLACED = 1, 2, 4, 8, 16, 32
 _MASKS = {
     BASE: BASE | FLOOR_PART,
     FLOOR_PART: BASE | HELD_PART | SENSOR,
     HELD_PART: FLOOR_PART | HELD_PART | TOOLING | SENSOR,
-    TOOLING: HELD_PART,
-    SENSOR: FLOOR_PART | HELD_PART,
+    TOOLING: HELD_PART | PLACED,
+    SENSOR: FLOOR_PART | HELD_PART | PLACED,
+    PLACED: TOOLING | SENSOR,
 }
 _LOWERED = pymunk.ShapeFilter(categories=0, mask=0)
 
@@ -256,8 +259,12 @@ class World:
         where = f"; nearest is {best[1]} at {best[0] * 1000:.0f} mm" if best else ""
         return False, "", f"no part under the tool of {robot}{where}"
 
-    def release(self, robot: str, part: str | None = None) -> list[str]:
-        """Let go of ``part`` (or everything held); returns what was released."""
+    def release(self, robot: str, part: str | None = None, placed: bool = False) -> list[str]:
+        """Let go of ``part`` (or everything held); returns what was released.
+
+        A released part lies on the floor, unless ``placed`` (set down at height,
+        as a lowered lift does: bases then pass under it).
+        """
         r = self._robot(robot)
         names = [part] if part else list(r.holding)
         released = []
@@ -268,7 +275,7 @@ class World:
                 p.holders.pop(robot, None)
                 if not p.holders:
                     for s in p.shapes:
-                        s.filter = _filter(FLOOR_PART)
+                        s.filter = _filter(PLACED if placed else FLOOR_PART)
                 released.append(name)
         return released
 
@@ -282,7 +289,7 @@ class World:
         if not r.kind.lift:
             raise ValueError(f"{robot} ({r.kind.name}) has no lift")
         if not up:
-            self.release(robot)
+            self.release(robot, placed=True)
         r.lift_up = up
         self._set_tooling_layer(r)
 
@@ -359,9 +366,7 @@ class World:
     def _holds(self, a: str, b: str) -> bool:
         """Whether one of a, b is a robot holding the other, or both hold the same part."""
         ra, rb = self.robots.get(a), self.robots.get(b)
-        if (ra is not None and b in ra.holding) or (rb is not None and a in rb.holding):
-            return True
-        return False
+        return (ra is not None and b in ra.holding) or (rb is not None and a in rb.holding)
 
     # ------------------------------------------------------------ reading
 

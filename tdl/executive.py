@@ -166,11 +166,16 @@ class Executive:
         root = self.spawn(call, **constraints) if call is not None else None
         done = (lambda: root.done) if root is not None else self.idle
         self.run_until(done, timeout=timeout)
-        if root is not None and root.failed:
+        if root is not None:
+            self.raise_failure(root)
+        return root
+
+    def raise_failure(self, root: Node) -> None:
+        """Raise :class:`UnhandledFailure` if the tree of ``root`` failed with no handler."""
+        if root.failed:
             failure = next((f for f in self.failures if f.node.root is root), None)
             if failure is not None:
                 raise UnhandledFailure(failure.exception, failure.chain)
-        return root
 
     def run_until(self, condition: Callable[[], bool], *, timeout: float | None = None) -> None:
         """Run the agenda, timers and (with a bus) messages until ``condition()`` is true."""

@@ -86,11 +86,7 @@ class Rig:
         self.bus.subscribe(S.Poses, lambda m, e: self.poses.append(m))
         self.bus.subscribe(S.CollisionEvent, lambda m, e: self.collisions.append(m))
         self.bus.subscribe(S.ContactEvent, lambda m, e: self.contacts.append(m))
-        wait_ready(self.bus, set(components), timeout=30)
-        deadline = time.monotonic() + 30
-        while not self.bus.is_connected("simulator"):
-            assert time.monotonic() < deadline, f"no simulator: {self.sim.stderr.read()}"
-            self.bus.listen(0.05)
+        wait_ready(self.bus, {*components, "simulator"}, timeout=30)
 
     def start(self) -> None:
         """Say the test is ready: the simulator starts stepping."""
@@ -102,6 +98,7 @@ class Rig:
         root = self.executive.spawn(call)
         self.start()
         self.executive.run_until(lambda: root.done, timeout=timeout)
+        self.executive.raise_failure(root)
         return root
 
     def world(self) -> S.WorldState:
