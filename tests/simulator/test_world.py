@@ -1,0 +1,75 @@
+"""The world on its own (no bus): exact integration, holders, disagreement, layers."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from simulator import Pose, World, integrate, parse_scenario, twist_to
+
+
+def world(robots, parts=()) -> World:
+    return World(parse_scenario({"robots": list(robots), "parts": list(parts)}))
+
+
+def r(name, kind, x, y, th=0.0):
+    return {"name": name, "kind": kind, "pose": {"x_m": x, "y_m": y, "theta_deg": th}}
+
+
+def box(name, x, y, w, h, kind="spar"):
+    return {
+        "name": name,
+        "kind": kind,
+        "pose": {"x_m": x, "y_m": y},
+        "shapes": [{"box": {"center_m": [0, 0], "size_m": [w, h]}}],
+    }
+
+
+def test_a_constant_twist_moves_on_the_exact_arc() -> None:
+    w = world([r("a", "rib-carrier", 1.0, 0.0, 90.0)])
+    # About the origin at 0.5 rad/s: body twist (v, 0, w) with v = w * r, r = 1.
+    w.command("a", 0.5, 0.0, 0.5)
+    for _ in range(100):
+        w.advance(0.02)
+    p = w.robots["a"].pose
+    assert math.hypot(p.x, p.y) == pytest.approx(1.0, abs=1e-12)
+    assert math.atan2(p.y, p.x) == pytest.approx(1.0, abs=1e-12)
+    # ...and twist_to is its exact inverse
+    a, b = Pose(0.3, -0.2, 1.0), Pose(-1.0, 2.0, -2.5)
+    q = integrate(a, *twist_to(a, b, 0.7), 0.7)
+    assert abs(q.x - b.x) < 1e-12 and abs(q.y - b.y) < 1e-12
+
+
+def test_several_holders_and_their_disagreement_is_measured() -> None:
+    w = world(
+        [r("c1", "spar-carrier", -0.6, -0.39, 90.0), r("c2", "spar-carrier", 0.6, -0.39, 90.0)],
+        [box("spar", 0, 0, 2.0, 0.1)],
+    )
+    assert w.grab("c1", "spar")[0] and w.grab("c2", "spar")[0]
+    assert set(w.parts["spar"].holders) == {"c1", "c2"}
+    w.command("c1", 0.0, 0.0, 0.0)
+    w.command("c2", 0.1, 0.0, 0.0)  # pulls ahead: 1 cm over 0.1 s
+    for _ in range(5):
+        w.advance(0.02)
+    part = w.parts["spar"]
+    assert part.disagreement == pytest.approx(0.01, abs=1e-9)
+    assert w.max_disagreement() == part.max_disagreement
+    assert w.release("c1") == ["spar"] and list(part.holders) == ["c2"]
+
+
+def test_held_parts_do_not_collide_with_their_holders_but_bases_collide() -> None:
+    w = world(
+        [r("c1", "spar-carrier", -0.6, -0.39, 90.0), r("b", "spar-carrier", 3.0, -0.39, 90.0)],
+        [box("spar", 0, 0, 2.0, 0.1)],
+    )
+    assert w.grab("c1", "spar")[0]
+    w.command("b", 0.0, 1.0, 0.0)  # body +y is world -x: b drives sideways toward c1
+    hits = []
+    for _ in range(200):
+        hits += w.advance(0.02)[0]
+    print(hits)
+    pairs = {(c.a, c.b) for c in hits}
+    assert ("b", "spar") in pairs  # b's raised gripper meets the held spar first
+    assert ("b", "c1") in pairs  # then the bases
+    assert ("c1", "spar") not in pairs  # a holder never collides with what it holds
