@@ -32,7 +32,8 @@ def test_the_robot_kinds_load_with_their_units_converted() -> None:
         ({"robots": []}, "robots: expected a non-empty list"),
         (
             {"robots": [{"name": "a", "kind": "submarine", "pose": {"x_m": 0, "y_m": 0}}]},
-            "robots[0].kind: expected one of rib-carrier, rib-catcher, spar-carrier, got 'submarine'",
+            "robots[0].kind: expected one of rib-carrier, rib-catcher, spar-carrier, "
+            "got 'submarine'",
         ),
         (
             {
