@@ -1,0 +1,275 @@
+"""The launcher: starts the bus, the simulator and each robot's processes, and supervises them.
+
+Placement is configuration: ``separate`` (a controller process and a
+behaviors process per robot, the paper's layout), ``per-robot`` (one process
+per robot), ``one`` (every robot's components in one process). The caller is
+one more module on the bus (``client``), with a TDL executive on the
+simulation's clock; the simulator starts stepping once every component and
+the caller are ready (:meth:`Stack.start`), so lockstep runs are
+deterministic.
+
+Supervision: a child that exits while the stack runs is named in a
+:class:`ChildDied` error. Shutdown (also on error or Ctrl-C) stops every
+child within five seconds (terminate, then kill) and removes the sockets.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import ipc
+from simulator import messages as S
+from simulator.process import wait_ready
+from tdl import Executive
+
+PLACEMENTS = ("separate", "per-robot", "one")
+MODES = ("lockstep", "realtime")
+
+
+class ChildDied(RuntimeError):
+    """A process of the stack exited while the stack was running."""
+
+    def __init__(self, name: str, code: int, stderr: str) -> None:
+        self.name, self.code = name, code
+        tail = stderr.strip().splitlines()[-5:]
+        super().__init__(
+            f"process {name!r} exited with code {code}" + (": " + " | ".join(tail) if tail else "")
+        )
+
+
+class Stack:
+    """Central, the simulator and the robots' components, as child processes.
+
+    Args:
+        scenario: a scenario document (dict) or the path of a scenario file.
+        mode: ``lockstep`` or ``realtime``.
+        placement: see the module docstring.
+        client: the caller's module name on the bus.
+        quiet_timeout: lockstep: wall seconds a step may take before the
+            processes holding it up are named.
+    """
+
+    def __init__(
+        self,
+        scenario: dict | str | Path,
+        *,
+        mode: str = "lockstep",
+        placement: str = "separate",
+        client: str = "client",
+        quiet_timeout: float = 10.0,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        if placement not in PLACEMENTS:
+            raise ValueError(
+                f"placement: expected one of {', '.join(PLACEMENTS)}, got {placement!r}"
+            )
+        self.mode, self.placement, self.client = mode, placement, client
+        self.quiet_timeout = quiet_timeout
+        self.dir = Path(tempfile.mkdtemp(prefix="syn-"))
+        if isinstance(scenario, dict):
+            self.scenario_file = self.dir / "scenario.json"
+            self.scenario_file.write_text(json.dumps(scenario))
+            doc = scenario
+        else:
+            self.scenario_file = Path(scenario)
+            doc = json.loads(self.scenario_file.read_text())
+        self.robots = [r["name"] for r in doc["robots"]]
+        self.address = f"ipc://{self.dir}/central"
+        self.children: dict[str, subprocess.Popen] = {}
+        self.bus: ipc.Module | None = None
+        self.executive: Executive | None = None
+        self._started = False
+
+    # ----------------------------------------------------------- processes
+
+    def _spawn(self, name: str, *args: str) -> subprocess.Popen:
+        # Output to a log file per child: a pipe nobody reads would block a chatty child.
+        env = {**os.environ, ipc.ENV_VAR: self.address}
+        with (self.dir / f"{name}.log").open("w") as log:
+            proc = subprocess.Popen(
+                [sys.executable, *args],
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+        self.children[name] = proc
+        return proc
+
+    def log(self, name: str) -> str:
+        """What a child has printed so far."""
+        try:
+            return (self.dir / f"{name}.log").read_text()
+        except OSError:
+            return ""
+
+    @property
+    def components(self) -> list[str]:
+        return [f"{n}.{part}" for n in self.robots for part in ("controller", "behaviors")]
+
+    def launch(self) -> Stack:
+        """Start every process and wait until each is ready (not yet stepping)."""
+        try:
+            central = self._spawn("central", "-m", "ipc.central", "--address", self.address)
+            deadline = time.monotonic() + 10
+            while "central: listening" not in self.log("central"):
+                if central.poll() is not None or time.monotonic() > deadline:
+                    raise ChildDied("central", central.poll() or -1, self.log("central"))
+                time.sleep(0.01)
+            sc, mode = str(self.scenario_file), ["--mode", self.mode]
+            if self.placement == "separate":
+                for n in self.robots:
+                    self._spawn(
+                        f"{n}.controller",
+                        "-m",
+                        "behaviors.controller",
+                        "--scenario",
+                        sc,
+                        "--robot",
+                        n,
+                        *mode,
+                    )
+                    self._spawn(
+                        f"{n}.behaviors",
+                        "-m",
+                        "behaviors.blocks",
+                        "--scenario",
+                        sc,
+                        "--robot",
+                        n,
+                        *mode,
+                    )
+            elif self.placement == "per-robot":
+                for n in self.robots:
+                    self._spawn(n, "-m", "behaviors.robot", "--scenario", sc, "--robot", n, *mode)
+            else:
+                robots = [a for n in self.robots for a in ("--robot", n)]
+                self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
+            self._spawn(
+                "simulator",
+                "-m",
+                "simulator",
+                "--scenario",
+                sc,
+                *mode,
+                "--wait-for",
+                ",".join([*self.components, self.client]),
+                "--quiet-timeout",
+                str(self.quiet_timeout),
+            )
+            clock = ipc.SimClock() if self.mode == "lockstep" else None
+            self.bus = ipc.Module(self.client, self.address, clock=clock)
+            self.executive = Executive(self.bus)
+            deadline = time.monotonic() + 30
+            while True:
+                self.check()
+                try:
+                    wait_ready(
+                        self.bus,
+                        {*self.components, "simulator"},
+                        timeout=min(1.0, max(0.1, deadline - time.monotonic())),
+                    )
+                    break
+                except TimeoutError:
+                    if time.monotonic() > deadline:
+                        raise
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def check(self) -> None:
+        """Raise :class:`ChildDied` if a child has exited (the simulator may, once stopped)."""
+        for name, proc in self.children.items():
+            code = proc.poll()
+            if code is not None and not (name == "simulator" and code == 0 and self._started):
+                raise ChildDied(name, code, self.log(name))
+
+    @property
+    def pids(self) -> dict[str, int]:
+        return {n: p.pid for n, p in self.children.items()}
+
+    # ------------------------------------------------------------- running
+
+    def start(self) -> None:
+        """The caller is ready: the simulator starts its clock."""
+        assert self.bus is not None and self.executive is not None
+        self.executive.step(0)
+        S.answer_ready(self.bus)
+        self._started = True
+
+    def run(self, call: Any, timeout: float = 600.0) -> Any:
+        """Spawn a task on the caller's executive, start the clock, and run it to the end.
+
+        Raises:
+            tdl.UnhandledFailure: the task failed.
+            ChildDied: a process of the stack died meanwhile.
+        """
+        assert self.executive is not None
+        root = self.executive.spawn(call)
+        if not self._started:
+            self.start()
+        deadline = time.monotonic() + timeout
+        last_check = 0.0
+        while not root.done:
+            self.executive.step(0.02)
+            now = time.monotonic()
+            if now - last_check > 0.25:
+                self.check()
+                last_check = now
+            if now > deadline:
+                raise TimeoutError(f"not done after {timeout} s:\n{self.executive.dump()}")
+        self.executive.raise_failure(root)
+        return root
+
+    def world(self) -> S.WorldState:
+        assert self.bus is not None
+        return self.bus.query(S.WorldQuery(), to="simulator", timeout=10)
+
+    # ------------------------------------------------------------ stopping
+
+    def close(self) -> None:
+        """Stop the simulator, then every child (terminate; kill after 5 s); remove sockets."""
+        try:
+            if self.bus is not None and self.bus.is_connected("simulator"):
+                try:
+                    self.bus.query(S.StopRequest(), to="simulator", timeout=2)
+                except ipc.IpcError:
+                    pass
+        finally:
+            if self.bus is not None:
+                self.bus.close()
+                self.bus = None
+            stop_all(self.children.values())
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+    def __enter__(self) -> Stack:
+        return self.launch()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def stop_all(children: Any, grace: float = 5.0) -> None:
+    """Terminate the processes, kill what is left after ``grace`` seconds, and reap them all."""
+    procs = list(children)
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    deadline = time.monotonic() + grace
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.05, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
