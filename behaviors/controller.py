@@ -56,6 +56,20 @@ class Controller:
         self.pose_ages: list[float] = []
         bus.subscribe(Poses, self._on_poses, queue_length=1)
         bus.subscribe(M.Goal, self._on_goal)
+        bus.subscribe(M.ControllerStatsQuery, lambda q, e: self.stats())
+
+    def stats(self) -> M.ControllerStats:
+        """Pose-age statistics: how stale poses were on arrival here (wall ms)."""
+        ages = sorted(a * 1000 for a in self.pose_ages)
+        if not ages:
+            return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0)
+        return M.ControllerStats(
+            self.robot,
+            len(ages),
+            ages[len(ages) // 2],
+            ages[min(len(ages) - 1, int(0.99 * len(ages)))],
+            ages[-1],
+        )
 
     # --------------------------------------------------------------- goals
 

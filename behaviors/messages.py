@@ -61,6 +61,22 @@ class GoalStatus:
     time: float = 0.0
 
 
+@ipc.message("ctl.StatsQuery")
+class ControllerStatsQuery:
+    pass
+
+
+@ipc.message("ctl.Stats")
+class ControllerStats:
+    """How old the poses were when they reached the controller (wall ms)."""
+
+    robot: str
+    samples: int
+    pose_age_ms_p50: float
+    pose_age_ms_p99: float
+    pose_age_ms_max: float
+
+
 @ipc.message("beh.Request")
 class BehaviorRequest:
     """Run a behavior block on ``robot``: ``move_to`` (x, y, theta), ``translate`` (dx, dy),

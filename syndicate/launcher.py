@@ -15,6 +15,7 @@ child within five seconds (terminate, then kill) and removes the sockets.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -55,6 +56,8 @@ class Stack:
         client: the caller's module name on the bus.
         quiet_timeout: lockstep: wall seconds a step may take before the
             processes holding it up are named.
+        behaviors: start each robot's behaviors process (False: controllers only,
+            ``separate`` placement; for benchmarks that drive controllers directly).
     """
 
     def __init__(
@@ -65,6 +68,7 @@ class Stack:
         placement: str = "separate",
         client: str = "client",
         quiet_timeout: float = 10.0,
+        behaviors: bool = True,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -72,7 +76,10 @@ class Stack:
             raise ValueError(
                 f"placement: expected one of {', '.join(PLACEMENTS)}, got {placement!r}"
             )
+        if not behaviors and placement != "separate":
+            raise ValueError("behaviors=False needs the 'separate' placement")
         self.mode, self.placement, self.client = mode, placement, client
+        self.with_behaviors = behaviors
         self.quiet_timeout = quiet_timeout
         self.dir = Path(tempfile.mkdtemp(prefix="syn-"))
         if isinstance(scenario, dict):
@@ -115,7 +122,8 @@ class Stack:
 
     @property
     def components(self) -> list[str]:
-        return [f"{n}.{part}" for n in self.robots for part in ("controller", "behaviors")]
+        parts = ("controller", "behaviors") if self.with_behaviors else ("controller",)
+        return [f"{n}.{part}" for n in self.robots for part in parts]
 
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
@@ -139,16 +147,17 @@ class Stack:
                         n,
                         *mode,
                     )
-                    self._spawn(
-                        f"{n}.behaviors",
-                        "-m",
-                        "behaviors.blocks",
-                        "--scenario",
-                        sc,
-                        "--robot",
-                        n,
-                        *mode,
-                    )
+                    if self.with_behaviors:
+                        self._spawn(
+                            f"{n}.behaviors",
+                            "-m",
+                            "behaviors.blocks",
+                            "--scenario",
+                            sc,
+                            "--robot",
+                            n,
+                            *mode,
+                        )
             elif self.placement == "per-robot":
                 for n in self.robots:
                     self._spawn(n, "-m", "behaviors.robot", "--scenario", sc, "--robot", n, *mode)
@@ -242,10 +251,8 @@ class Stack:
         """Stop the simulator, then every child (terminate; kill after 5 s); remove sockets."""
         try:
             if self.bus is not None and self.bus.is_connected("simulator"):
-                try:
+                with contextlib.suppress(ipc.IpcError):
                     self.bus.query(S.StopRequest(), to="simulator", timeout=2)
-                except ipc.IpcError:
-                    pass
         finally:
             if self.bus is not None:
                 self.bus.close()

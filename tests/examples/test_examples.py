@@ -27,3 +27,14 @@ def test_polygon_detours_around_the_obstacle_and_closes_the_square() -> None:
     assert out.count("done at") == 4
     assert "closed the square" in out
     assert "handler detour" in out and "achieved" in out.splitlines()[-3]
+
+
+def test_group_rotation_keeps_the_formation_rigid() -> None:
+    out = run_example("t02_group_rotation.py", timeout=170)
+    print(out)
+    assert out.count("holds the") == 4
+    line = next(x for x in out.splitlines() if x.startswith("formation:"))
+    mm = float(line.split(":")[-1].split()[0])
+    assert mm <= 1.0
+    assert "collisions: 0" in out
+    assert "heading +90.0 deg" in out
