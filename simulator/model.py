@@ -96,8 +96,9 @@ class Scenario:
     source: str = "<memory>"
 
 
-class _Reader:
-    """Walks a JSON document, checking fields and naming them in errors."""
+class Reader:
+    """Walks a JSON document, checking fields and naming them in errors (reused by the
+    system's own data files: the wing ladder, the factory floor, the roster)."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -184,7 +185,8 @@ class _Reader:
         )
 
 
-def _load_json(path: Path) -> Any:
+def load_json(path: Path) -> Any:
+    """A JSON file's document; :class:`DataError` naming the file if it cannot be read."""
     try:
         return json.loads(path.read_text())
     except OSError as exc:
@@ -198,8 +200,8 @@ def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
     if path is None:
         path = Path(str(resources.files("simulator") / "data" / "robots.json"))
     path = Path(path)
-    doc = _load_json(path)
-    r = _Reader(str(path))
+    doc = load_json(path)
+    r = Reader(str(path))
     kinds_doc = r.get(doc, "kinds", "document")
     if not isinstance(kinds_doc, dict) or not kinds_doc:
         raise r.fail("kinds", "an object of kinds", kinds_doc)
@@ -227,7 +229,7 @@ def parse_scenario(
 ) -> Scenario:
     """A scenario from a JSON document (already parsed): see :func:`load_scenario`."""
     kinds = kinds if kinds is not None else load_kinds()
-    r = _Reader(source)
+    r = Reader(source)
     robots_doc = r.get(doc, "robots", "document")
     if not isinstance(robots_doc, list) or not robots_doc:
         raise r.fail("robots", "a non-empty list", robots_doc)
@@ -275,4 +277,4 @@ def load_scenario(path: str | Path, kinds: dict[str, RobotKind] | None = None) -
         DataError: the file is unreadable or a field is wrong (named in the message).
     """
     path = Path(path)
-    return parse_scenario(_load_json(path), str(path), kinds)
+    return parse_scenario(load_json(path), str(path), kinds)

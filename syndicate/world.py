@@ -1,0 +1,313 @@
+"""The system's world: the wing ladder, the factory floor and the roster, from data files.
+
+- ``data/wing_ladder.json``: two spars with posts and five tapered ribs with
+  fastener holes; every part's frame an offset (``pose_cad``) from the CAD
+  origin, the centre of the rib at the larger end.
+- ``data/factory.json``: regions (depot, station, parking lots, corridors,
+  intersections) with the graph of their connections, the parking lots
+  (first space, direction, count), where each part lies in the depot (rotated
+  ninety degrees from its assembled orientation) and where the ladder's CAD
+  origin is in the station. No two regions may intersect.
+- ``data/roster.json``: how many robots of each kind; names derive from the
+  kind (``spar-carrier-1``); each starts in a parking space.
+
+Everything is validated on load; errors name the file and the field. The
+workspaces of the planning layer are the regions (:attr:`Factory.regions`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from shapely.geometry import Polygon
+
+from simulator.geometry import Pose
+from simulator.model import DataError, Reader, load_json
+
+REGION_KINDS = ("depot", "station", "parking", "corridor", "intersection")
+
+
+def _data(name: str) -> Path:
+    return Path(str(resources.files("syndicate") / "data" / name))
+
+
+@dataclass(frozen=True)
+class Post:
+    name: str
+    x: float  # m, CAD frame
+    y: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Spar:
+    name: str
+    length: float
+    width: float
+    pose: Pose  # in the CAD frame
+    posts: tuple[Post, ...]
+
+    def shapes(self) -> list[dict]:
+        """The spar and its posts as simulator shapes, in the spar's own frame."""
+        out = [{"box": {"center_m": [0.0, 0.0], "size_m": [self.length, self.width]}}]
+        for p in self.posts:
+            local = self.pose.relative(Pose(p.x, p.y, 0.0))
+            out.append({"circle": {"center_m": [local.x, local.y], "radius_m": p.radius}})
+        return out
+
+
+@dataclass(frozen=True)
+class Rib:
+    name: str
+    station: int
+    flipped: bool
+    length: float
+    thickness_front: float
+    thickness_rear: float
+    pose: Pose  # in the CAD frame
+    holes: tuple[tuple[float, float], ...]  # CAD frame
+
+    def shapes(self) -> list[dict]:
+        """The tapered rib (thicker at the front spar) as a simulator polygon, own frame."""
+        h, f, r = self.length / 2, self.thickness_front / 2, self.thickness_rear / 2
+        return [{"polygon": {"points_m": [[-f, -h], [f, -h], [r, h], [-r, h]]}}]
+
+
+@dataclass(frozen=True)
+class Ladder:
+    spars: tuple[Spar, ...]
+    ribs: tuple[Rib, ...]
+
+    def part(self, name: str) -> Spar | Rib:
+        for p in (*self.spars, *self.ribs):
+            if p.name == name:
+                return p
+        raise KeyError(f"no part {name!r} in the wing ladder")
+
+
+@dataclass(frozen=True)
+class Region:
+    name: str
+    kind: str
+    polygon: Polygon
+
+
+@dataclass(frozen=True)
+class ParkingLot:
+    name: str
+    first: tuple[float, float]
+    direction: tuple[float, float]
+    count: int
+    theta: float
+
+    def space(self, i: int) -> Pose:
+        if not 0 <= i < self.count:
+            raise IndexError(f"parking lot {self.name} has {self.count} spaces, not {i + 1}")
+        return Pose(
+            self.first[0] + i * self.direction[0], self.first[1] + i * self.direction[1], self.theta
+        )
+
+
+@dataclass(frozen=True)
+class Factory:
+    regions: dict[str, Region]
+    connections: tuple[tuple[str, str], ...]
+    parking: dict[str, ParkingLot]
+    depot: str
+    slots: dict[str, Pose]  # part -> pose in the depot
+    station: str
+    cad_origin: Pose  # the ladder's CAD origin, in the station
+
+    def region_of(self, x: float, y: float) -> str | None:
+        """The region a point is in (None: nowhere named)."""
+        from shapely.geometry import Point
+
+        pt = Point(x, y)
+        return next((r.name for r in self.regions.values() if r.polygon.covers(pt)), None)
+
+    def assembled(self, part: Spar | Rib) -> Pose:
+        """Where a part goes: its CAD pose placed at the station."""
+        return self.cad_origin.compose(part.pose)
+
+
+def load_ladder(path: str | Path | None = None) -> Ladder:
+    path = Path(path) if path else _data("wing_ladder.json")
+    doc, r = load_json(path), Reader(str(path))
+    spars = []
+    for i, s in enumerate(r.get(doc, "spars", "document")):
+        w = f"spars[{i}]"
+        posts = tuple(
+            Post(
+                r.text(p, "name", f"{w}.posts_cad[{j}]"),
+                r.number(p, "x_m", f"{w}.posts_cad[{j}]"),
+                r.number(p, "y_m", f"{w}.posts_cad[{j}]"),
+                r.number(p, "radius_m", f"{w}.posts_cad[{j}]", positive=True),
+            )
+            for j, p in enumerate(r.get(s, "posts_cad", w))
+        )
+        spars.append(
+            Spar(
+                r.text(s, "name", w),
+                r.number(s, "length_m", w, positive=True),
+                r.number(s, "width_m", w, positive=True),
+                r.pose(r.get(s, "pose_cad", w), f"{w}.pose_cad"),
+                posts,
+            )
+        )
+    ribs = []
+    for i, b in enumerate(r.get(doc, "ribs", "document")):
+        w = f"ribs[{i}]"
+        holes = tuple(
+            (r.number(h, "x_m", f"{w}.holes_cad[{j}]"), r.number(h, "y_m", f"{w}.holes_cad[{j}]"))
+            for j, h in enumerate(r.get(b, "holes_cad", w))
+        )
+        if len(holes) != 2:
+            raise r.fail(f"{w}.holes_cad", "two fastener holes (one at each end)", len(holes))
+        ribs.append(
+            Rib(
+                r.text(b, "name", w),
+                int(r.number(b, "station", w, positive=True)),
+                bool(r.get(b, "flipped", w, False)),
+                r.number(b, "length_m", w, positive=True),
+                r.number(b, "thickness_front_m", w, positive=True),
+                r.number(b, "thickness_rear_m", w, positive=True),
+                r.pose(r.get(b, "pose_cad", w), f"{w}.pose_cad"),
+                holes,
+            )
+        )
+    if len(spars) != 2 or len(ribs) != 5:
+        raise DataError(
+            f"{path}: a wing ladder has 2 spars and 5 ribs, got {len(spars)} and {len(ribs)}"
+        )
+    return Ladder(tuple(spars), tuple(ribs))
+
+
+def load_factory(path: str | Path | None = None, parts: list[str] | None = None) -> Factory:
+    path = Path(path) if path else _data("factory.json")
+    doc, r = load_json(path), Reader(str(path))
+    regions = {}
+    for name, g in r.get(doc, "regions", "document").items():
+        w = f"regions.{name}"
+        kind = r.text(g, "kind", w)
+        if kind not in REGION_KINDS:
+            raise r.fail(f"{w}.kind", f"one of {', '.join(REGION_KINDS)}", kind)
+        pts = [
+            r.pair({"p": p}, "p", f"{w}.polygon_m[{j}]")
+            for j, p in enumerate(r.get(g, "polygon_m", w))
+        ]
+        poly = Polygon(pts)
+        if len(pts) < 3 or not poly.is_valid or poly.area <= 0:
+            raise r.fail(f"{w}.polygon_m", "a simple polygon of 3 or more points", pts)
+        regions[name] = Region(name, kind, poly)
+    names = sorted(regions)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            overlap = regions[a].polygon.intersection(regions[b].polygon).area
+            if overlap > 1e-9:
+                raise DataError(
+                    f"{path}: regions.{a} and regions.{b} intersect "
+                    f"({overlap:.3f} m^2); no two regions may"
+                )
+    connections = []
+    for j, c in enumerate(r.get(doc, "connections", "document")):
+        if not (isinstance(c, list) and len(c) == 2 and all(x in regions for x in c)):
+            raise r.fail(f"connections[{j}]", "a pair of region names", c)
+        connections.append((c[0], c[1]))
+    lots = {}
+    for name, lot in r.get(doc, "parking_lots", "document").items():
+        w = f"parking_lots.{name}"
+        if name not in regions or regions[name].kind != "parking":
+            raise r.fail(w, "the name of a parking region", name)
+        count = r.number(lot, "count", w, positive=True)
+        lots[name] = ParkingLot(
+            name,
+            r.pair(lot, "first_m", w),
+            r.pair(lot, "direction_m", w),
+            int(count),
+            math.radians(r.number(lot, "theta_deg", w, default=0.0)),
+        )
+    depot = r.get(doc, "depot", "document")
+    slots = {k: r.pose(v, f"depot.slots.{k}") for k, v in r.get(depot, "slots", "depot").items()}
+    for part in parts or ():
+        if part not in slots:
+            raise DataError(f"{path}: depot.slots.{part}: missing (every part needs a slot)")
+    station = r.get(doc, "station", "document")
+    return Factory(
+        regions,
+        tuple(connections),
+        lots,
+        r.text(depot, "region", "depot"),
+        slots,
+        r.text(station, "region", "station"),
+        r.pose(r.get(station, "cad_origin", "station"), "station.cad_origin"),
+    )
+
+
+@dataclass(frozen=True)
+class Member:
+    name: str
+    kind: str
+    home: Pose  # its parking space
+
+
+def load_roster(factory: Factory, path: str | Path | None = None) -> list[Member]:
+    path = Path(path) if path else _data("roster.json")
+    doc, r = load_json(path), Reader(str(path))
+    lot_name = r.text(doc, "parking_lot", "document")
+    if lot_name not in factory.parking:
+        raise r.fail("parking_lot", f"one of {', '.join(sorted(factory.parking))}", lot_name)
+    lot = factory.parking[lot_name]
+    members, space = [], 0
+    for i, entry in enumerate(r.get(doc, "robots", "document")):
+        w = f"robots[{i}]"
+        kind = r.text(entry, "kind", w)
+        for n in range(int(r.number(entry, "count", w, positive=True))):
+            if space >= lot.count:
+                raise DataError(f"{path}: {w}: more robots than {lot.name}'s {lot.count} spaces")
+            members.append(Member(f"{kind}-{n + 1}", kind, lot.space(space)))
+            space += 1
+    return members
+
+
+@dataclass(frozen=True)
+class World:
+    ladder: Ladder
+    factory: Factory
+    roster: list[Member]
+
+    def scenario(self, step: float = 0.02, pose_rate: float = 50.0) -> dict[str, Any]:
+        """The simulator's scenario: robots in their parking spaces, parts in the depot."""
+
+        def pose(p: Pose) -> dict[str, float]:
+            return {"x_m": p.x, "y_m": p.y, "theta_deg": math.degrees(p.theta)}
+
+        parts = [
+            {
+                "name": p.name,
+                "kind": "spar" if isinstance(p, Spar) else "rib",
+                "shapes": p.shapes(),
+                "pose": pose(self.factory.slots[p.name]),
+            }
+            for p in (*self.ladder.spars, *self.ladder.ribs)
+        ]
+        robots = [{"name": m.name, "kind": m.kind, "pose": pose(m.home)} for m in self.roster]
+        return {
+            "robots": robots,
+            "parts": parts,
+            "settings": {"step_s": step, "pose_rate_hz": pose_rate},
+        }
+
+
+def load_world(
+    ladder: str | Path | None = None,
+    factory: str | Path | None = None,
+    roster: str | Path | None = None,
+) -> World:
+    """The ladder, the factory and the roster (the package's data files by default)."""
+    lad = load_ladder(ladder)
+    fac = load_factory(factory, [p.name for p in (*lad.spars, *lad.ribs)])
+    return World(lad, fac, load_roster(fac, roster))
