@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -25,7 +26,7 @@ def test_the_ladder_is_two_spars_and_five_tapered_ribs_from_the_cad_origin() -> 
     assert len(set(ys)) == 5  # rib centres are not on one line
     # Roughly equal spacing, one rib at each end of the spar.
     xs = [r.pose.x for r in lad.ribs]
-    gaps = [b - a for a, b in zip(xs, xs[1:])]
+    gaps = [b - a for a, b in itertools.pairwise(xs)]
     assert max(gaps) / min(gaps) < 1.2
     spar = lad.spars[0]
     assert (
