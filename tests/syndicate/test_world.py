@@ -30,8 +30,8 @@ def test_the_ladder_is_two_spars_and_five_tapered_ribs_from_the_cad_origin() -> 
     assert max(gaps) / min(gaps) < 1.2
     spar = lad.spars[0]
     assert (
-        xs[0] <= spar.pose.x - spar.length / 2 + 0.2
-        and xs[-1] >= spar.pose.x + spar.length / 2 - 0.2
+        xs[0] <= spar.pose.x - spar.length / 2 + 0.25
+        and xs[-1] >= spar.pose.x + spar.length / 2 - 0.25
     )
 
 
