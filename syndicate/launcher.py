@@ -58,6 +58,9 @@ class Stack:
             processes holding it up are named.
         behaviors: start each robot's behaviors process (False: controllers only,
             ``separate`` placement; for benchmarks that drive controllers directly).
+        executives: also start each robot's executive and the leader, which runs
+            the assembly (the faithful layout: 23 processes with the simulator).
+        report: where the leader writes the run report (JSON).
     """
 
     def __init__(
@@ -69,6 +72,8 @@ class Stack:
         client: str = "client",
         quiet_timeout: float = 10.0,
         behaviors: bool = True,
+        executives: bool = False,
+        report: str = "",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -80,6 +85,8 @@ class Stack:
             raise ValueError("behaviors=False needs the 'separate' placement")
         self.mode, self.placement, self.client = mode, placement, client
         self.with_behaviors = behaviors
+        self.with_executives = executives
+        self.report_file = report
         self.quiet_timeout = quiet_timeout
         self.dir = Path(tempfile.mkdtemp(prefix="syn-"))
         if isinstance(scenario, dict):
@@ -123,7 +130,10 @@ class Stack:
     @property
     def components(self) -> list[str]:
         parts = ("controller", "behaviors") if self.with_behaviors else ("controller",)
-        return [f"{n}.{part}" for n in self.robots for part in parts]
+        names = [f"{n}.{part}" for n in self.robots for part in parts]
+        if self.with_executives:
+            names += [*self.robots, "leader"]
+        return names
 
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
@@ -164,6 +174,13 @@ class Stack:
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
                 self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
+            if self.with_executives:
+                if self.placement != "separate":
+                    raise ValueError("executives: only the 'separate' placement so far")
+                for n in self.robots:
+                    self._spawn(n, "-m", "syndicate.agent", "--robot", n, *mode)
+                extra = ["--report", self.report_file] if self.report_file else []
+                self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
             self._spawn(
                 "simulator",
                 "-m",

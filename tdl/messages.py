@@ -2,7 +2,9 @@
 
 Between agents (each sent to one agent, with ``publish(..., to=agent)``):
 
-- :class:`SpawnTask`: allocate a task on the receiving agent (TDL's "allocate task").
+- :class:`SpawnTask`: allocate a task on the receiving agent (TDL's "allocate task"); a
+  query, answered with :class:`SpawnAck`, and asked again while the agent is still
+  setting up, so that a spawn is never lost to start-up timing.
 - :class:`Signal`: from the spawning agent to the task's agent: ``enable`` an
   interval (its constraints are satisfied on the spawning side), ``terminate``,
   ``suspend``, ``unsuspend``.
@@ -26,6 +28,13 @@ class SpawnTask:
     args: bytes  # msgpack [args, kwargs]
     label: str = ""
     suspended: bool = False
+
+
+@ipc.message("tdl.SpawnAck")
+class SpawnAck:
+    """The reply to a SpawnTask query: the task is allocated (or an error was reported)."""
+
+    ref: str
 
 
 @ipc.message("tdl.Signal")

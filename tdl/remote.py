@@ -32,7 +32,7 @@ from tdl.errors import (
     exception_class,
     exception_name,
 )
-from tdl.messages import NodeEvent, Report, Signal, SpawnTask
+from tdl.messages import NodeEvent, Report, Signal, SpawnAck, SpawnTask
 from tdl.tasks import find_task
 
 if TYPE_CHECKING:
@@ -58,25 +58,39 @@ class StandIn:
         self.link, self.node, self.agent = link, node, agent
         self.ref = f"{link.ex.agent}/{node.id}"
         self.sent = False
+        self.attempts = 0
         self.pending: list[Signal] = []
         self.suspended = False
 
     def send_spawn(self) -> None:
         call = self.node.call
-        self.sent = True
-        self.link.send(
-            self.agent,
-            SpawnTask(
-                self.ref,
-                call.task.name,
-                _pack([list(call.args), call.kwargs], "task arguments"),
-                self.node.label or "",
-                self.suspended,
-            ),
+        msg = SpawnTask(
+            self.ref,
+            call.task.name,
+            _pack([list(call.args), call.kwargs], "task arguments"),
+            self.node.label or "",
+            self.suspended,
         )
+        self.link.bus.query_notify(
+            msg, self._acked, to=self.agent, timeout=10.0, on_error=self._not_acked
+        )
+
+    def _acked(self, ack: Any, env: Any) -> None:
+        self.sent = True
+        if self.node.done or self.node.state[T] != L.ALIVE:  # ended while the spawn was in flight
+            self.link.send(self.agent, Signal(self.ref, "terminate"))
+            return
         for s in self.pending:
             self.link.send(self.agent, s)
         self.pending.clear()
+
+    def _not_acked(self, exc: Exception) -> None:
+        # Connected but not yet subscribed (it is starting up): ask again.
+        self.attempts += 1
+        if "does not handle" in str(exc) and self.attempts < 20_000 and not self.node.done:
+            self.send_spawn()
+        else:
+            self.link._lost(self, f"the spawn was not taken: {exc}")
 
     def _signal(self, what: str, interval: int = 0) -> None:
         s = Signal(self.ref, what, interval)
@@ -267,8 +281,10 @@ class RemoteLink:
 
     # -------------------------------------------------------- task's side
 
-    def _on_spawn(self, m: SpawnTask, env: Envelope) -> None:
+    def _on_spawn(self, m: SpawnTask, env: Envelope) -> SpawnAck:
         ex = self.ex
+        if m.ref in self.served:
+            return SpawnAck(m.ref)  # asked again: already allocated
         try:
             task = find_task(m.task)
         except UnknownTask:
@@ -276,7 +292,7 @@ class RemoteLink:
                 env.sender,
                 Report(m.ref, "error", exception=f"unknown task {m.task!r} on agent {ex.agent!r}"),
             )
-            return
+            return SpawnAck(m.ref)
         args, kwargs = msgpack.unpackb(m.args, raw=False)
         node = ex._spawn(None, task(*args, **kwargs), {"label": m.label} if m.label else {}, None)
         for i in L.WORKING:
@@ -286,6 +302,7 @@ class RemoteLink:
         if m.suspended:
             ex.suspend(node)
         ex._process()
+        return SpawnAck(m.ref)
 
     def _on_signal(self, s: Signal, env: Envelope) -> None:
         node = self.served.get(s.ref)

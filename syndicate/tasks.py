@@ -1,0 +1,123 @@
+"""The wing-assembly task library: TDL task trees for the leader and the robots' executives.
+
+The leader runs :func:`assemble_wing_ladder`; it spawns a task per spar and
+per rib, and motion tasks on the robots' own executives (``on=`` the robot).
+What the leader knows of the robots (names, kinds, workspaces, what they
+hold) is in :data:`LEADER` while a leader runs in this process.
+
+Implemented so far: spar retrieval. The group for a spar and its hold points
+come from the spar's length (:func:`syndicate.fleet.holds`); each carrier
+takes a hold on the spar's outer face (the posts are on the inner face),
+approaching by a collision-free route: turn in its parking space, up its own
+lane to the depot's staging row, along the row, up the lane beside the spar.
+Carriers go one at a time along the staging row, farthest hold first.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from behaviors.tasks import grab, move_to
+from simulator.geometry import Pose
+from simulator.messages import WorldQuery
+from syndicate.fleet import Fleet, holds
+from syndicate.messages import Progress
+from syndicate.world import World
+from tdl import goal
+
+GAP = 0.005  # m between a carrier's base and the spar's face when it grips
+STAGING_Y = 0.5  # m: the depot's staging row, below the parts
+
+
+@dataclass
+class LeaderState:
+    """The leader's view, shared by the tasks it runs."""
+
+    world: World
+    fleet: Fleet
+    bus: Any
+    steps: list[dict] = field(default_factory=list)
+
+    def progress(self, step: str, detail: str, state: str, sim_time: float) -> None:
+        wall = time.monotonic()
+        if state == "started":
+            self.steps.append(
+                {"step": step, "detail": detail, "sim_start": sim_time, "wall_start": wall}
+            )
+        else:
+            for s in reversed(self.steps):
+                if s["step"] == step and s["detail"] == detail and "sim_end" not in s:
+                    s.update(sim_end=sim_time, wall_end=wall, state=state)
+                    break
+        self.bus.publish(Progress(step, detail, state, sim_time, wall))
+
+
+LEADER: LeaderState | None = None
+
+
+def _leader() -> LeaderState:
+    if LEADER is None:
+        raise RuntimeError("this task runs on the leader (syndicate.leader)")
+    return LEADER
+
+
+def grip_pose(spar_pose: Pose, offset: float, posts_side: float, width: float) -> Pose:
+    """Where a carrier stands to grip a spar at ``offset`` m along it: on the face away from
+    the posts (``posts_side``: the sign of the posts' local y), facing the spar."""
+    d = width / 2 + 0.30 + GAP  # the spar-carrier's base reaches 0.30 m ahead of its centre
+    at = spar_pose.compose(Pose(offset, -posts_side * d, 0.0))
+    return Pose(at.x, at.y, spar_pose.theta + posts_side * math.pi / 2)
+
+
+@goal
+def approach(ctx, robot: str, x: float, y: float, theta: float):
+    """A carrier's route from where it is to a grip pose (runs on the robot's executive)."""
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    me = next(r for r in state.robots if r.name == robot)
+    yield move_to(robot, me.x, me.y, theta)  # turn in place first
+    yield move_to(robot, me.x, STAGING_Y, theta)  # up its own lane
+    yield move_to(robot, x, STAGING_Y, theta)  # along the staging row
+    yield move_to(robot, x, y, theta)  # up beside the spar
+
+
+@goal
+def fetch_spar(ctx, spar: str, carriers: list[str]):
+    """Spar retrieval: the carriers take their holds and grab the spar (on the leader)."""
+    lead = _leader()
+    part = lead.world.ladder.part(spar)
+    offsets = holds(part.length)
+    if len(offsets) != len(carriers):
+        raise ValueError(f"{spar} needs {len(offsets)} carriers, got {len(carriers)}")
+    slot = lead.world.factory.slots[spar]
+    posts_side = math.copysign(
+        1.0, part.pose.relative(Pose(part.posts[0].x, part.posts[0].y, 0.0)).y
+    )
+    grips = [grip_pose(slot, o, posts_side, part.width) for o in offsets]
+    # Farthest from the staging row first, so nobody blocks a lane.
+    order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - STAGING_Y))
+    lead.progress("spar retrieval", spar, "started", ctx.now())
+    for robot, i, g in order:
+        yield ctx.spawn(approach(robot, g.x, g.y, g.theta), on=robot)
+        lead.fleet.moved(robot, g.x, g.y)
+        lead.fleet.robots[robot].hold = i
+    for robot in carriers:
+        yield ctx.spawn(grab(robot, spar), on=robot)
+        lead.fleet.robots[robot].carrying = spar
+    lead.progress("spar retrieval", spar, "done", ctx.now())
+    return [r for r, _, _ in order]
+
+
+@goal
+def assemble_wing_ladder(ctx):
+    """The whole assembly (so far: retrieval of both spars)."""
+    lead = _leader()
+    # The rear spar's team first: its lane lies between the spars.
+    for spar in ("rear-spar", "front-spar"):
+        part = lead.world.ladder.part(spar)
+        team = lead.fleet.free("spar-carrier")[: len(holds(part.length))]
+        lead.fleet.claim(team)
+        yield fetch_spar(spar, team)
+    return lead.fleet.table()
