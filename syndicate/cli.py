@@ -31,16 +31,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--record", metavar="FILE", help="record all traffic to FILE")
     c.add_argument("--verbose", action="store_true", help="log connects and disconnects")
-    d = sub.add_parser("demo", help="run the demo (for now: the bus demo across processes)")
-    d.add_argument("--seconds", type=_positive(float, "--seconds"), default=3.0)
-    d.add_argument("--robots", type=_positive(int, "--robots"), default=3)
+    d = sub.add_parser("demo", help="the wing-ladder assembly as 23 processes")
     d.add_argument(
+        "--mode",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="the clock: lockstep (deterministic, fast) or realtime",
+    )
+    d.add_argument(
+        "--placement",
+        choices=("separate",),
+        default="separate",
+        help="process placement (so far the paper's: 23 processes)",
+    )
+    d.add_argument(
+        "--pose-rate",
+        type=_positive(float, "--pose-rate"),
+        default=50.0,
+        help="realtime: poses per second (Hz)",
+    )
+    d.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
+    b = sub.add_parser("bus-demo", help="a short demo of the bus across processes")
+    b.add_argument("--seconds", type=_positive(float, "--seconds"), default=3.0)
+    b.add_argument("--robots", type=_positive(int, "--robots"), default=3)
+    b.add_argument(
         "--pose-rate",
         type=_positive(float, "--pose-rate"),
         default=20.0,
         help="pose messages per second per robot (Hz)",
     )
-    d.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
+    b.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
     return parser
 
 
@@ -58,6 +78,13 @@ def main(argv: list[str] | None = None) -> int:
             forwarded.append("--verbose")
         return central_main(forwarded)
     if args.command == "demo":
+        from pathlib import Path
+
+        from syndicate.demo import run
+
+        report = str(Path(args.report).resolve()) if args.report else ""
+        return run(args.mode, args.placement, args.pose_rate, report)
+    if args.command == "bus-demo":
         from syndicate.busdemo import run_demo
 
         report = run_demo(args.seconds, args.robots, args.pose_rate)

@@ -29,6 +29,8 @@ from syndicate.world import World
 from tdl import goal
 
 GAP = 0.005  # m between a carrier's base and the spar's face when it grips
+STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
+# lie at an angle (a spar's taper) and their faces drift toward the lane along their length
 STAGING_Y = 0.5  # m: the depot's staging row, below the parts
 
 
@@ -77,10 +79,12 @@ def approach(ctx, robot: str, x: float, y: float, theta: float):
     """A carrier's route from where it is to a grip pose (runs on the robot's executive)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     me = next(r for r in state.robots if r.name == robot)
+    back = Pose(x, y, theta).compose(Pose(-STANDOFF, 0.0, 0.0))
     yield move_to(robot, me.x, me.y, theta)  # turn in place first
     yield move_to(robot, me.x, STAGING_Y, theta)  # up its own lane
-    yield move_to(robot, x, STAGING_Y, theta)  # along the staging row
-    yield move_to(robot, x, y, theta)  # up beside the spar
+    yield move_to(robot, back.x, STAGING_Y, theta)  # along the staging row
+    yield move_to(robot, back.x, back.y, theta)  # up the lane beside the spar
+    yield move_to(robot, x, y, theta)  # onto the grip
 
 
 @goal

@@ -19,9 +19,9 @@ def syndicate(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     )
 
 
-def test_demo_runs_across_processes_and_saves_its_report(tmp_path) -> None:
+def test_bus_demo_runs_across_processes_and_saves_its_report(tmp_path) -> None:
     report = tmp_path / "report.json"
-    r = syndicate("demo", "--seconds", "1", "--robots", "2", "--report", str(report))
+    r = syndicate("bus-demo", "--seconds", "1", "--robots", "2", "--report", str(report))
     assert r.returncode == 0, r.stdout + r.stderr
     data = json.loads(report.read_text())
     print(data)
@@ -33,5 +33,7 @@ def test_demo_runs_across_processes_and_saves_its_report(tmp_path) -> None:
 def test_bad_options_name_the_option() -> None:
     r = syndicate("demo", "--pose-rate", "0")
     assert r.returncode == 2 and "--pose-rate must be > 0, got '0'" in r.stderr
-    r = syndicate("demo", "--robots", "many")
+    r = syndicate("demo", "--placement", "everywhere")
+    assert r.returncode == 2 and "argument --placement: invalid choice: 'everywhere'" in r.stderr
+    r = syndicate("bus-demo", "--robots", "many")
     assert r.returncode == 2 and "--robots must be a number, got 'many'" in r.stderr

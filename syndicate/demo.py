@@ -1,0 +1,89 @@
+"""``syndicate demo``: the wing-ladder assembly as 23 processes, with a progress display.
+
+Starts central, the simulator, every robot's controller, behaviors and
+executive, and the leader (:class:`syndicate.launcher.Stack`); shows each
+step of the assembly as the leader reports it; prints the run report. A
+process that dies is named and the run stops with exit code 1; Ctrl-C stops
+every process within five seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from syndicate.launcher import ChildDied, Stack
+from syndicate.messages import Progress, Report
+from syndicate.world import load_world
+
+
+def run(
+    mode: str = "lockstep",
+    placement: str = "separate",
+    pose_rate: float = 50.0,
+    report: str = "",
+    timeout: float = 1800.0,
+    out=sys.stdout,
+) -> int:
+    """Run the demo; returns the exit code (0: the assembly succeeded)."""
+    world = load_world()
+    t0 = time.monotonic()
+    print(
+        f"syndicate: starting {7 * 3 + 2} processes ({placement}, {mode})...", file=out, flush=True
+    )
+    got: list[dict] = []
+    try:
+        with Stack(
+            world.scenario(pose_rate=pose_rate),
+            mode=mode,
+            placement=placement,
+            executives=True,
+            report=report,
+            client="launcher",
+        ) as stack:
+            assert stack.bus is not None
+            print(
+                f"syndicate: {len(stack.children)} processes up in "
+                f"{time.monotonic() - t0:.1f} s; assembling",
+                file=out,
+                flush=True,
+            )
+
+            def show(m: Progress, env: object) -> None:
+                mark = {"started": "..", "done": "ok", "failed": "!!"}.get(m.state, m.state)
+                print(
+                    f"  [{m.sim_time:8.2f} s sim | {m.wall_time - t0:6.1f} s wall] {mark} "
+                    f"{m.step}: {m.detail}",
+                    file=out,
+                    flush=True,
+                )
+
+            stack.bus.subscribe(Progress, show)
+            stack.bus.subscribe(Report, lambda m, env: got.append(json.loads(m.json)))
+            stack.start()
+            deadline = time.monotonic() + timeout
+            while not got:
+                stack.bus.listen(0.1)
+                stack.check()
+                if time.monotonic() > deadline:
+                    print(f"syndicate: no report after {timeout} s", file=sys.stderr)
+                    return 1
+    except ChildDied as exc:
+        print(f"syndicate: {exc}; stopped every process", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("syndicate: interrupted; stopped every process", file=sys.stderr)
+        return 130
+    data = got[0]
+    data["processes"] = 23
+    summary = {k: v for k, v in data.items() if k not in ("per_step", "robots")}
+    print("run report:", json.dumps(summary, indent=2), file=out)
+    for r in data["robots"]:
+        print(
+            f"  {r['name']:15} {r['workspace'] or '-':9} "
+            f"{('holds ' + r['carrying'] + ' at hold ' + str(r['hold'])) if r['carrying'] else 'free' if r['free'] else 'busy'}",
+            file=out,
+        )
+    print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
+    return 0 if data["ok"] else 1

@@ -1,0 +1,123 @@
+"""The assembly as 23 processes in lockstep (so far: spar retrieval), and its supervision."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from syndicate.fleet import holds
+from tests.conftest import ROOT
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc: no extra dependency)."""
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d.name))
+    out, stack = [], [pid]
+    while stack:
+        for c in children.get(stack.pop(), []):
+            out.append(c)
+            stack.append(c)
+    return out
+
+
+def alive(pids: list[int]) -> list[int]:
+    left = []
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            left.append(p)
+    return left
+
+
+def demo(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "syndicate.cli", "demo", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_holds_come_from_the_spar_length() -> None:
+    assert holds(3.3) == pytest.approx([-0.825, 0.825])
+    assert len(holds(5.0)) == 3 and holds(5.0)[1] == pytest.approx(0.0)
+    with pytest.raises(ValueError, match="length must be > 0"):
+        holds(0)
+
+
+@pytest.mark.timeout(300)
+def test_the_23_process_demo_retrieves_both_spars_without_a_collision(tmp_path) -> None:
+    report = tmp_path / "report.json"
+    p = demo("--report", str(report))
+    out, err = p.communicate(timeout=280)
+    print(out, err[-3000:])
+    assert p.returncode == 0
+    data = json.loads(report.read_text())
+    assert data["ok"] and data["unintended_collisions"] == 0
+    assert data["max_holder_disagreement_mm"] <= 1.0
+    table = {r["name"]: r for r in data["robots"]}
+    teams = {}
+    for r in table.values():
+        if r["carrying"]:
+            teams.setdefault(r["carrying"], set()).add(r["hold"])
+            assert r["workspace"] == "Depot1" and not r["free"]
+    assert teams == {"rear-spar": {0, 1}, "front-spar": {0, 1}}
+    assert table["spar-carrier-5"]["free"] and table["spar-carrier-5"]["workspace"] == "Parking1"
+    steps = [(s["step"], s["detail"], s["state"]) for s in data["per_step"]]
+    assert steps == [
+        ("spar retrieval", "rear-spar", "done"),
+        ("spar retrieval", "front-spar", "done"),
+    ]
+    assert "ok spar retrieval: front-spar" in out
+    # lockstep is deterministic: the simulated time of the run is fixed
+    assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
+
+
+@pytest.mark.timeout(200)
+def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
+    p = demo()
+    try:
+        deadline = time.monotonic() + 120
+        line = ""
+        while "assembling" not in line:  # all 23 are up
+            line = p.stdout.readline()
+            assert line or p.poll() is None, p.stderr.read()
+            assert time.monotonic() < deadline
+        kids = descendants(p.pid)
+        assert len(kids) >= 24  # 23 and central
+        victim = next(
+            k
+            for k in kids
+            if "spar-carrier-2" in Path(f"/proc/{k}/cmdline").read_text()
+            and "behaviors.blocks" in Path(f"/proc/{k}/cmdline").read_text()
+        )
+        os.kill(victim, signal.SIGKILL)
+        code = p.wait(timeout=60)
+        err = p.stderr.read()
+        print(err)
+        assert code == 1
+        assert "process 'spar-carrier-2.behaviors' exited with code -9" in err
+        time.sleep(0.5)
+        assert alive(kids) == []  # no orphans
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
