@@ -80,10 +80,10 @@ def run(
     summary = {k: v for k, v in data.items() if k not in ("per_step", "robots")}
     print("run report:", json.dumps(summary, indent=2), file=out)
     for r in data["robots"]:
-        print(
-            f"  {r['name']:15} {r['workspace'] or '-':9} "
-            f"{('holds ' + r['carrying'] + ' at hold ' + str(r['hold'])) if r['carrying'] else 'free' if r['free'] else 'busy'}",
-            file=out,
-        )
+        if r["carrying"]:
+            doing = f"holds {r['carrying']} at hold {r['hold']}"
+        else:
+            doing = "free" if r["free"] else "busy"
+        print(f"  {r['name']:15} {r['workspace'] or '-':9} {doing}", file=out)
     print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
     return 0 if data["ok"] else 1
