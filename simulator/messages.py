@@ -80,6 +80,7 @@ class WorldState:
     parts: list[PartState]
     max_disagreement: float = 0.0  # m, over the run so far
     collisions: int = 0  # unintended contacts so far
+    max_formation_deviation: float = 0.0  # m: largest change of holders' pairwise distances
 
 
 @ipc.message("sim.WorldChanged")

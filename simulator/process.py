@@ -122,7 +122,15 @@ class Simulator:
             )
             for p in w.parts.values()
         ]
-        return M.WorldState(w.time, w.steps, robots, parts, w.max_disagreement(), len(w.collisions))
+        return M.WorldState(
+            w.time,
+            w.steps,
+            robots,
+            parts,
+            w.max_disagreement(),
+            len(w.collisions),
+            w.max_formation_deviation(),
+        )
 
     def _changed(self, why: str) -> None:
         self.bus.publish(M.WorldChanged(self.state(), why))

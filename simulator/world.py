@@ -94,6 +94,10 @@ class SimPart:
     holders: dict[str, Pose] = field(default_factory=dict)  # robot -> part pose in its frame
     disagreement: float = 0.0  # m: largest spread of the poses its holders imply, now
     max_disagreement: float = 0.0
+    # The holders' pairwise distances when the group formed, and the largest change since:
+    # how rigid the formation carrying this part stayed.
+    spacing: dict[tuple[str, str], float] = field(default_factory=dict)
+    max_formation_deviation: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -238,6 +242,7 @@ class World:
             if tool.intersects(poly):
                 p = self.parts[name]
                 p.holders[robot] = r.pose.relative(p.pose)
+                self._respace(p)
                 if name not in r.holding:
                     r.holding.append(name)
                 for s in p.shapes:
@@ -273,11 +278,20 @@ class World:
                 r.holding.remove(name)
                 p = self.parts[name]
                 p.holders.pop(robot, None)
+                self._respace(p)
                 if not p.holders:
                     for s in p.shapes:
                         s.filter = _filter(PLACED if placed else FLOOR_PART)
                 released.append(name)
         return released
+
+    def _respace(self, p: SimPart) -> None:
+        names = sorted(p.holders)
+        p.spacing = {
+            (a, b): self.robots[a].pose.distance(self.robots[b].pose)
+            for i, a in enumerate(names)
+            for b in names[i + 1 :]
+        }
 
     def set_lift(self, robot: str, up: bool) -> None:
         """Raise or lower a robot's lift. Lowering sets down what it holds (it stays where it is).
@@ -311,6 +325,9 @@ class World:
                 p.pose = implied[0]
                 p.disagreement = max(p.pose.distance(q) for q in implied)
                 p.max_disagreement = max(p.max_disagreement, p.disagreement)
+                for (a, b), d0 in p.spacing.items():
+                    dev = abs(self.robots[a].pose.distance(self.robots[b].pose) - d0)
+                    p.max_formation_deviation = max(p.max_formation_deviation, dev)
                 self._place(p.body, p.pose)
         self.time += dt
         self.steps += 1
@@ -372,6 +389,10 @@ class World:
 
     def poses(self) -> Iterable[tuple[str, Pose]]:
         return ((n, r.pose) for n, r in self.robots.items())
+
+    def max_formation_deviation(self) -> float:
+        """The largest change of a pairwise distance between robots holding one part (m)."""
+        return max((p.max_formation_deviation for p in self.parts.values()), default=0.0)
 
     def max_disagreement(self) -> float:
         """The largest spread between the part poses its holders imply, over the run (m)."""

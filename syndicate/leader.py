@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
 import ipc
 import syndicate.tasks as tasks
 from ipc import ClockTick
+from simulator.geometry import wrap
 from simulator.messages import StopRequest, WorldQuery, answer_ready
 from syndicate.fleet import Fleet
 from syndicate.messages import Report
@@ -27,6 +29,14 @@ def report(
     lead: tasks.LeaderState, bus: ipc.Module, wall_s: float, ok: bool, error: str = ""
 ) -> dict:
     state = bus.query(WorldQuery(), to="simulator", timeout=10)
+    factory, ladder = lead.world.factory, lead.world.ladder
+    errors_mm, errors_deg = {}, {}
+    for p in state.parts:
+        if p.kind != "spar":
+            continue
+        goal = factory.assembled(ladder.part(p.name))
+        errors_mm[p.name] = round(math.hypot(p.x - goal.x, p.y - goal.y) * 1000, 6)
+        errors_deg[p.name] = round(abs(math.degrees(wrap(p.theta - goal.theta))), 6)
     return {
         "ok": ok,
         "error": error,
@@ -35,6 +45,10 @@ def report(
         "steps": state.step,
         "unintended_collisions": state.collisions,
         "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
+        "max_formation_deviation_mm": round(state.max_formation_deviation * 1000, 6),
+        "spar_errors_mm": errors_mm,
+        "spar_errors_deg": errors_deg,
+        "ribs_installed": 0,
         "per_step": lead.steps,
         "robots": lead.fleet.table(),
     }

@@ -20,8 +20,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from behaviors.tasks import grab, move_to
-from simulator.geometry import Pose
+from behaviors.tasks import grab, group_rotate, group_translate, move_to
+from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery
 from syndicate.fleet import Fleet, holds
 from syndicate.messages import Progress
@@ -115,13 +115,47 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
 
 
 @goal
-def assemble_wing_ladder(ctx):
-    """The whole assembly (so far: retrieval of both spars)."""
+def carry_spar(ctx, spar: str, team: list[str]):
+    """Carry a spar in rigid formation from the depot to its assembled pose at the station:
+    rotate about the route's pivot, up to its transit row, along it, down into place."""
     lead = _leader()
-    # The rear spar's team first: its lane lies between the spars.
+    factory = lead.world.factory
+    part = lead.world.ladder.part(spar)
+    slot, final = factory.slots[spar], factory.assembled(part)
+    (px, py), row = factory.routes[spar]
+    turn = wrap(final.theta - slot.theta)
+    lead.progress("carrying in formation", spar, "started", ctx.now())
+    yield group_rotate(team, px, py, turn)
+    turned = slot.rotated_about(px, py, turn)
+    yield group_translate(team, 0.0, row - turned.y)
+    yield group_translate(team, final.x - turned.x, 0.0)
+    yield group_translate(team, 0.0, final.y - row)
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    for r in state.robots:  # positions re-sampled after the action
+        if r.name in team:
+            lead.fleet.moved(r.name, r.x, r.y)
+    lead.progress("carrying in formation", spar, "done", ctx.now())
+
+
+@goal
+def assemble_wing_ladder(ctx):
+    """The whole assembly (so far: both spars retrieved and carried into place).
+
+    The rear spar's team goes first (its lane lies between the spars); the
+    front spar is fetched while the rear one is carried, and carried once the
+    rear one is at the station.
+    """
+    lead = _leader()
+    teams = {}
     for spar in ("rear-spar", "front-spar"):
         part = lead.world.ladder.part(spar)
-        team = lead.fleet.free("spar-carrier")[: len(holds(part.length))]
-        lead.fleet.claim(team)
-        yield fetch_spar(spar, team)
+        teams[spar] = lead.fleet.free("spar-carrier")[: len(holds(part.length))]
+        lead.fleet.claim(teams[spar])
+    fetch_rear = ctx.spawn(fetch_spar("rear-spar", teams["rear-spar"]), label="fetch-rear")
+    carry_rear = ctx.spawn(carry_spar("rear-spar", teams["rear-spar"]), serial=fetch_rear)
+    fetch_front = ctx.spawn(fetch_spar("front-spar", teams["front-spar"]), serial=fetch_rear)
+    carry_front = ctx.spawn(
+        carry_spar("front-spar", teams["front-spar"]), serial=[carry_rear, fetch_front]
+    )
+    yield [carry_rear, carry_front]
     return lead.fleet.table()

@@ -121,6 +121,7 @@ class Factory:
     slots: dict[str, Pose]  # part -> pose in the depot
     station: str
     cad_origin: Pose  # the ladder's CAD origin, in the station
+    routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
 
     def region_of(self, x: float, y: float) -> str | None:
         """The region a point is in (None: nowhere named)."""
@@ -236,6 +237,14 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         if part not in slots:
             raise DataError(f"{path}: depot.slots.{part}: missing (every part needs a slot)")
     station = r.get(doc, "station", "document")
+    routes = {}
+    for name, route in r.get(doc, "routes", "document").items():
+        if name == "comment":
+            continue
+        routes[name] = (
+            r.pair(route, "pivot_m", f"routes.{name}"),
+            r.number(route, "transit_y_m", f"routes.{name}"),
+        )
     return Factory(
         regions,
         tuple(connections),
@@ -244,6 +253,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         slots,
         r.text(station, "region", "station"),
         r.pose(r.get(station, "cad_origin", "station"), "station.cad_origin"),
+        routes,
     )
 
 

@@ -64,7 +64,7 @@ def test_holds_come_from_the_spar_length() -> None:
 
 
 @pytest.mark.timeout(300)
-def test_the_23_process_demo_retrieves_both_spars_without_a_collision(tmp_path) -> None:
+def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(tmp_path) -> None:
     report = tmp_path / "report.json"
     p = demo("--report", str(report))
     out, err = p.communicate(timeout=280)
@@ -73,12 +73,15 @@ def test_the_23_process_demo_retrieves_both_spars_without_a_collision(tmp_path) 
     data = json.loads(report.read_text())
     assert data["ok"] and data["unintended_collisions"] == 0
     assert data["max_holder_disagreement_mm"] <= 1.0
+    assert data["max_formation_deviation_mm"] <= 1.0
+    for spar in ("front-spar", "rear-spar"):  # spar positioning, within tight tolerances
+        assert data["spar_errors_mm"][spar] <= 1.0 and data["spar_errors_deg"][spar] <= 0.1
     table = {r["name"]: r for r in data["robots"]}
     teams = {}
     for r in table.values():
         if r["carrying"]:
             teams.setdefault(r["carrying"], set()).add(r["hold"])
-            assert r["workspace"] == "Depot1" and not r["free"]
+            assert r["workspace"] == "Station1" and not r["free"]
     assert teams == {"rear-spar": {0, 1}, "front-spar": {0, 1}}
     assert table["spar-carrier-5"]["free"] and table["spar-carrier-5"]["workspace"] == "Parking1"
     steps = [(s["step"], s["detail"], s["state"]) for s in data["per_step"]]
