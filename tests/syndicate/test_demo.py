@@ -84,12 +84,18 @@ def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(tm
             assert r["workspace"] == "Station1" and not r["free"]
     assert teams == {"rear-spar": {0, 1}, "front-spar": {0, 1}}
     assert table["spar-carrier-5"]["free"] and table["spar-carrier-5"]["workspace"] == "Parking1"
-    steps = [(s["step"], s["detail"], s["state"]) for s in data["per_step"]]
-    assert steps == [
-        ("spar retrieval", "rear-spar", "done"),
-        ("spar retrieval", "front-spar", "done"),
-    ]
-    assert "ok spar retrieval: front-spar" in out
+    steps = {(s["step"], s["detail"]): s for s in data["per_step"]}
+    assert set(steps) == {
+        (step, spar)
+        for step in ("spar retrieval", "carrying in formation")
+        for spar in ("front-spar", "rear-spar")
+    }
+    assert all(s["state"] == "done" for s in steps.values())
+    # The steps overlap: the front spar is fetched while the rear one is carried.
+    carry_rear = steps[("carrying in formation", "rear-spar")]
+    fetch_front = steps[("spar retrieval", "front-spar")]
+    assert fetch_front["sim_start"] < carry_rear["sim_end"]
+    assert "ok carrying in formation: front-spar" in out
     # lockstep is deterministic: the simulated time of the run is fixed
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
 
