@@ -141,12 +141,15 @@ class Controller:
         g = self.goal
         if g is None:
             return
-        t_next = poses.time + self.step
+        # The bus clock: simulated time in lockstep (taken from these very poses), the wall
+        # clock in realtime, the same clock the executives choose group start times on.
+        now = self.bus.clock.now()
+        t_next = now + self.step
         if self.start is None:
             if g.start_time >= 0 and t_next <= g.start_time + 1e-9:
                 return  # not yet: the group starts together
             self.start = pose
-            self.start_time = g.start_time if g.start_time >= 0 else poses.time
+            self.start_time = g.start_time if g.start_time >= 0 else now
             self.plan = self._make_plan(g)
             self._status("active")
         goal_pose = self._goal_pose()
@@ -156,7 +159,7 @@ class Controller:
         plan_over = (
             self.plan is None
             or self.finalizing
-            or poses.time >= self.start_time + self.plan.profile.duration - 1e-9
+            or now >= self.start_time + self.plan.profile.duration - 1e-9
         )
         if plan_over and err <= DONE_M and err_rad <= DONE_RAD:
             self._status("succeeded", err, err_rad)
