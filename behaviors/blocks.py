@@ -281,13 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     bus = ipc.Module(f"{args.robot}.behaviors", args.central, clock=clock)
     Behaviors(bus, args.robot)
     S.answer_ready(bus)
-    try:
-        bus.dispatch()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bus.close()
-    return 0
+    return ipc.run(bus)
 
 
 if __name__ == "__main__":

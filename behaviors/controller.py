@@ -223,13 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     bus = ipc.Module(f"{args.robot}.controller", args.central, clock=clock)
     Controller(bus, args.robot, spec.kind, scenario.step)
     answer_ready(bus)
-    try:
-        bus.dispatch()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bus.close()
-    return 0
+    return ipc.run(bus)
 
 
 if __name__ == "__main__":

@@ -29,31 +29,23 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     specs = {r.name: r for r in scenario.robots}
+    missing = [n for n in args.robot if n not in specs]
+    if missing:
+        print(f"robot: no robot {missing[0]!r} in {args.scenario}", file=sys.stderr)
+        return 2
+    lock = args.mode == "lockstep"
     modules: list[ipc.Module] = []
-    try:
-        for name in args.robot:
-            if name not in specs:
-                print(f"robot: no robot {name!r} in {args.scenario}", file=sys.stderr)
-                return 2
-            lock = args.mode == "lockstep"
-            ctl = ipc.Module(
-                f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
-            )
-            beh = ipc.Module(
-                f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
-            )
-            Controller(ctl, name, specs[name].kind, scenario.step)
-            Behaviors(beh, name)
-            modules += [ctl, beh]
-        for m in modules:
-            answer_ready(m)
-        ipc.serve(modules)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        for m in modules:
-            m.close()
-    return 0
+    for name in args.robot:
+        ctl = ipc.Module(
+            f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
+        )
+        beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None)
+        Controller(ctl, name, specs[name].kind, scenario.step)
+        Behaviors(beh, name)
+        modules += [ctl, beh]
+    for m in modules:
+        answer_ready(m)
+    return ipc.run(modules)
 
 
 if __name__ == "__main__":

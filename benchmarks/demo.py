@@ -12,14 +12,13 @@ import argparse
 import json
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from behaviors.messages import ControllerStatsQuery  # noqa: E402
-from syndicate.launcher import Stack  # noqa: E402
-from syndicate.messages import Report  # noqa: E402
-from syndicate.world import load_world  # noqa: E402
+from behaviors.messages import ControllerStatsQuery
+from syndicate.launcher import Stack
+from syndicate.messages import Report
+from syndicate.world import load_world
 
 
 def run(mode: str) -> tuple[dict, list]:
@@ -31,8 +30,10 @@ def run(mode: str) -> tuple[dict, list]:
         while not got:
             stack.bus.listen(0.1)
             stack.check()
-        stats = [stack.bus.query(ControllerStatsQuery(), to=f"{m.name}.controller", timeout=10)
-                 for m in world.roster]
+        stats = [
+            stack.bus.query(ControllerStatsQuery(), to=f"{m.name}.controller", timeout=10)
+            for m in world.roster
+        ]
         return got[0], stats
 
 
@@ -44,13 +45,18 @@ def main() -> None:
     for r in range(args.rounds):
         rep, _ = run("lockstep")
         lock.append(rep)
-        print(f"lockstep round {r + 1}: {rep['sim_seconds']:.2f} s simulated in "
-              f"{rep['wall_seconds']:.2f} s wall", flush=True)
+        print(
+            f"lockstep round {r + 1}: {rep['sim_seconds']:.2f} s simulated in "
+            f"{rep['wall_seconds']:.2f} s wall",
+            flush=True,
+        )
     best = min(lock, key=lambda r: r["wall_seconds"])
     rt, stats = run("realtime")
     ages = sorted(s.pose_age_ms_p99 for s in stats if s.samples)
-    print(f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
-          f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}")
+    print(
+        f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
+        f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}"
+    )
     result = {
         "lockstep_wall_s": best["wall_seconds"],
         "lockstep_sim_s": best["sim_seconds"],

@@ -14,7 +14,7 @@ from ipc.module import Envelope, Module, PendingQuery, quiescent
 from ipc.protocol import ClockTick, Counts
 from ipc.record import Record, read_recording
 from ipc.schema import MessageSpec, lookup, message, registered, spec_of
-from ipc.serve import serve
+from ipc.serve import run, serve
 from ipc.timers import Timer
 
 __all__ = [
@@ -43,6 +43,7 @@ __all__ = [
     "quiescent",
     "read_recording",
     "registered",
+    "run",
     "serve",
     "spec_of",
 ]

@@ -7,6 +7,7 @@ system) can share a process, each with its own :class:`ipc.Module`, and
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Sequence
 
 import zmq
@@ -29,3 +30,27 @@ def serve(
             continue
         waits = [w for m in modules if (w := m._wait_time(poll)) is not None]
         poller.poll(min(waits, default=poll) * 1000)
+
+
+def run(modules: Module | Sequence[Module], loop: Callable[[], None] | None = None) -> int:
+    """A process's main loop: run ``loop`` (default: dispatch the modules) until Ctrl-C or
+    SIGTERM, then close the modules (so they say goodbye). Returns the exit code (0)."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    mods = [modules] if isinstance(modules, Module) else list(modules)
+    try:
+        if loop is not None:
+            loop()
+        elif len(mods) == 1:
+            mods[0].dispatch()
+        else:
+            serve(mods)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for m in mods:
+            m.close()
+    return 0

@@ -31,13 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     bus, ex = serve(args.robot, args.mode, args.central)
-    try:
-        ex.dispatch()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bus.close()
-    return 0
+    return ipc.run(bus, ex.dispatch)
 
 
 if __name__ == "__main__":

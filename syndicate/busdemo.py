@@ -60,12 +60,7 @@ def run_robot(name: str, index: int, rate_hz: float) -> None:
 
     bus.subscribe(StatusQuery, status)
     bus.add_timer(1.0 / rate_hz, tick)
-    try:
-        bus.dispatch()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bus.close()
+    ipc.run(bus)
 
 
 def run_demo(seconds: float = 3.0, robots: int = 3, rate_hz: float = 20.0) -> dict:
