@@ -12,21 +12,18 @@ in place: the paper's taxi-cab moves), ``translate``, ``rotate``,
 After a motion, the result carries the controller's final error: the pose is
 re-sampled when the action completes, as the paper's executive did.
 
-Run: ``python -m behaviors.blocks --scenario FILE --robot NAME``.
+Run: ``python -m behaviors.run_blocks --scenario FILE --robot NAME``.
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
-import sys
 from typing import Any
 
 import ipc
 from behaviors import messages as M
 from simulator import messages as S
-from simulator.model import load_scenario
 
 _MOTIONS = (
     "translate",
@@ -264,25 +261,3 @@ class Behaviors:
             run.timer.cancel()
         elapsed = self.bus.clock.now() - run.started
         self.bus.respond(run.env, self._result(run.req, ok, reason, elapsed=elapsed, **kw))
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="behaviors.blocks")
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--robot", required=True)
-    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    ap.add_argument("--central", default=None)
-    args = ap.parse_args(argv)
-    scenario = load_scenario(args.scenario)
-    if not any(r.name == args.robot for r in scenario.robots):
-        print(f"behaviors: no robot {args.robot!r} in {args.scenario}", file=sys.stderr)
-        return 2
-    clock = ipc.SimClock() if args.mode == "lockstep" else None
-    bus = ipc.Module(f"{args.robot}.behaviors", args.central, clock=clock)
-    Behaviors(bus, args.robot)
-    S.answer_ready(bus)
-    return ipc.run(bus)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

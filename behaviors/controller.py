@@ -12,22 +12,20 @@ body twist for its robot and sends it to the simulator (or a physical robot):
   (from (-90, 0) to (0, 90) degrees, the goal at 0) switches to finalization.
 
 Goal status is published when a goal starts and ends. Run:
-``python -m behaviors.controller --scenario FILE --robot NAME``.
+``python -m behaviors.run_controller --scenario FILE --robot NAME``.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import time
 
 import ipc
 from behaviors import messages as M
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, twist_to, wrap
-from simulator.messages import Poses, VelocityCommand, answer_ready
-from simulator.model import RobotKind, load_scenario
+from simulator.messages import Poses, VelocityCommand
+from simulator.model import RobotKind
 
 DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
 DONE_RAD = 1e-4
@@ -205,26 +203,3 @@ class Controller:
             return  # already still: nothing to say
         self.moving = moving
         self.bus.publish(VelocityCommand(self.robot, vx, vy, w, step, time.time()))
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="behaviors.controller")
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--robot", required=True)
-    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    ap.add_argument("--central", default=None)
-    args = ap.parse_args(argv)
-    scenario = load_scenario(args.scenario)
-    spec = next((r for r in scenario.robots if r.name == args.robot), None)
-    if spec is None:
-        print(f"controller: no robot {args.robot!r} in {args.scenario}", file=sys.stderr)
-        return 2
-    clock = ipc.SimClock(Poses) if args.mode == "lockstep" else None
-    bus = ipc.Module(f"{args.robot}.controller", args.central, clock=clock)
-    Controller(bus, args.robot, spec.kind, scenario.step)
-    answer_ready(bus)
-    return ipc.run(bus)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

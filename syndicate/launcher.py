@@ -150,7 +150,7 @@ class Stack:
                     self._spawn(
                         f"{n}.controller",
                         "-m",
-                        "behaviors.controller",
+                        "behaviors.run_controller",
                         "--scenario",
                         sc,
                         "--robot",
@@ -161,7 +161,7 @@ class Stack:
                         self._spawn(
                             f"{n}.behaviors",
                             "-m",
-                            "behaviors.blocks",
+                            "behaviors.run_blocks",
                             "--scenario",
                             sc,
                             "--robot",

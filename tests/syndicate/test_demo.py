@@ -116,7 +116,7 @@ def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
             k
             for k in kids
             if "spar-carrier-2" in Path(f"/proc/{k}/cmdline").read_text()
-            and "behaviors.blocks" in Path(f"/proc/{k}/cmdline").read_text()
+            and "behaviors.run_blocks" in Path(f"/proc/{k}/cmdline").read_text()
         )
         os.kill(victim, signal.SIGKILL)
         code = p.wait(timeout=60)
@@ -126,6 +126,32 @@ def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
         assert "process 'spar-carrier-2.behaviors' exited with code -9" in err
         time.sleep(0.5)
         assert alive(kids) == []  # no orphans
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.timeout(200)
+def test_ctrl_c_stops_every_process_within_five_seconds() -> None:
+    p = demo()
+    try:
+        deadline = time.monotonic() + 120
+        line = ""
+        while "assembling" not in line:
+            line = p.stdout.readline()
+            assert line or p.poll() is None, p.stderr.read()
+            assert time.monotonic() < deadline
+        kids = descendants(p.pid)
+        assert len(kids) >= 24
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        code = p.wait(timeout=30)
+        took = time.monotonic() - t0
+        print(f"stopped in {took:.2f} s", p.stderr.read())
+        assert code == 130
+        assert took < 5.0
+        assert alive(kids) == []
     finally:
         if p.poll() is None:
             p.kill()
