@@ -12,7 +12,7 @@ body twist for its robot and sends it to the simulator (or a physical robot):
   (from (-90, 0) to (0, 90) degrees, the goal at 0) switches to finalization.
 
 Goal status is published when a goal starts and ends. Run:
-``python -m behaviors.run_controller --scenario FILE --robot NAME``.
+``python -m behaviors.robot --scenario FILE --robot NAME --part controller``.
 """
 
 from __future__ import annotations

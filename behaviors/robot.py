@@ -1,6 +1,11 @@
-"""One robot's controller and behaviors in one process (a placement; the code is the same).
+"""A robot's controller and behaviors as a process: both, or one of them (``--part``).
 
-Run: ``python -m behaviors.robot --scenario FILE --robot NAME [--mode lockstep]``.
+Placement is configuration, the code is the same: ``--part controller`` and
+``--part behaviors`` give the paper's layout (a process each); the default
+serves both in one process; several ``--robot`` serve several robots.
+
+Run: ``python -m behaviors.robot --scenario FILE --robot NAME [--part controller]
+[--mode lockstep]``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,12 @@ def main(argv: list[str] | None = None) -> int:
         action="append",
         help="a robot to serve (repeat for several in this process)",
     )
+    ap.add_argument(
+        "--part",
+        choices=("both", "controller", "behaviors"),
+        default="both",
+        help="which of the robot's components this process runs",
+    )
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
@@ -36,13 +47,18 @@ def main(argv: list[str] | None = None) -> int:
     lock = args.mode == "lockstep"
     modules: list[ipc.Module] = []
     for name in args.robot:
-        ctl = ipc.Module(
-            f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
-        )
-        beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None)
-        Controller(ctl, name, specs[name].kind, scenario.step)
-        Behaviors(beh, name)
-        modules += [ctl, beh]
+        if args.part in ("both", "controller"):
+            ctl = ipc.Module(
+                f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
+            )
+            Controller(ctl, name, specs[name].kind, scenario.step)
+            modules.append(ctl)
+        if args.part in ("both", "behaviors"):
+            beh = ipc.Module(
+                f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
+            )
+            Behaviors(beh, name)
+            modules.append(beh)
     for m in modules:
         answer_ready(m)
     return ipc.run(modules)

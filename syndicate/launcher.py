@@ -150,22 +150,26 @@ class Stack:
                     self._spawn(
                         f"{n}.controller",
                         "-m",
-                        "behaviors.run_controller",
+                        "behaviors.robot",
                         "--scenario",
                         sc,
                         "--robot",
                         n,
+                        "--part",
+                        "controller",
                         *mode,
                     )
                     if self.with_behaviors:
                         self._spawn(
                             f"{n}.behaviors",
                             "-m",
-                            "behaviors.run_blocks",
+                            "behaviors.robot",
                             "--scenario",
                             sc,
                             "--robot",
                             n,
+                            "--part",
+                            "behaviors",
                             *mode,
                         )
             elif self.placement == "per-robot":

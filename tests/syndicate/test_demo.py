@@ -116,7 +116,7 @@ def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
             k
             for k in kids
             if "spar-carrier-2" in Path(f"/proc/{k}/cmdline").read_text()
-            and "behaviors.run_blocks" in Path(f"/proc/{k}/cmdline").read_text()
+            and "\x00--part\x00behaviors\x00" in Path(f"/proc/{k}/cmdline").read_text()
         )
         os.kill(victim, signal.SIGKILL)
         code = p.wait(timeout=60)
