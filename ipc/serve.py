@@ -16,9 +16,15 @@ from ipc.module import Module
 
 
 def serve(
-    modules: Sequence[Module], until: Callable[[], bool] | None = None, poll: float = 0.05
+    modules: Sequence[Module],
+    until: Callable[[], bool] | None = None,
+    poll: float = 0.05,
+    tick: Callable[[], object] | None = None,
 ) -> None:
-    """Service ``modules`` until ``until()`` is true (or forever), waiting on all their sockets."""
+    """Service ``modules`` until ``until()`` is true (or forever), waiting on all their sockets.
+
+    ``tick`` is called every round (an executive's agenda, for instance).
+    """
     poller = zmq.Poller()
     for m in modules:
         poller.register(m._sock, zmq.POLLIN)
@@ -26,13 +32,19 @@ def serve(
         busy = 0
         for m in modules:
             busy += m.listen(0)
+        if tick is not None:
+            tick()
         if busy:
             continue
         waits = [w for m in modules if (w := m._wait_time(poll)) is not None]
         poller.poll(min(waits, default=poll) * 1000)
 
 
-def run(modules: Module | Sequence[Module], loop: Callable[[], None] | None = None) -> int:
+def run(
+    modules: Module | Sequence[Module],
+    loop: Callable[[], None] | None = None,
+    tick: Callable[[], object] | None = None,
+) -> int:
     """A process's main loop: run ``loop`` (default: dispatch the modules) until Ctrl-C or
     SIGTERM, then close the modules (so they say goodbye). Returns the exit code (0)."""
 
@@ -47,7 +59,7 @@ def run(modules: Module | Sequence[Module], loop: Callable[[], None] | None = No
         elif len(mods) == 1:
             mods[0].dispatch()
         else:
-            serve(mods)
+            serve(mods, tick=tick)
     except KeyboardInterrupt:
         pass
     finally:

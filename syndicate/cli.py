@@ -40,9 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument(
         "--placement",
-        choices=("separate",),
+        choices=("separate", "per-robot"),
         default="separate",
-        help="process placement (so far the paper's: 23 processes)",
+        help="separate: the paper's 23 processes; per-robot: one process per robot",
     )
     d.add_argument(
         "--pose-rate",

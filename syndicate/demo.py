@@ -29,9 +29,8 @@ def run(
     """Run the demo; returns the exit code (0: the assembly succeeded)."""
     world = load_world()
     t0 = time.monotonic()
-    print(
-        f"syndicate: starting {7 * 3 + 2} processes ({placement}, {mode})...", file=out, flush=True
-    )
+    count = 23 if placement == "separate" else 9
+    print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:
         with Stack(
@@ -76,7 +75,7 @@ def run(
         print("syndicate: interrupted; stopped every process", file=sys.stderr)
         return 130
     data = got[0]
-    data["processes"] = 23
+    data["processes"] = count
     summary = {k: v for k, v in data.items() if k not in ("per_step", "robots")}
     print("run report:", json.dumps(summary, indent=2), file=out)
     for r in data["robots"]:

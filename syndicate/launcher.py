@@ -173,16 +173,19 @@ class Stack:
                             *mode,
                         )
             elif self.placement == "per-robot":
+                # With executives, a robot's executive joins its process too.
+                runner = "syndicate.robot" if self.with_executives else "behaviors.robot"
                 for n in self.robots:
-                    self._spawn(n, "-m", "behaviors.robot", "--scenario", sc, "--robot", n, *mode)
+                    self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode)
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
                 self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
             if self.with_executives:
-                if self.placement != "separate":
-                    raise ValueError("executives: only the 'separate' placement so far")
-                for n in self.robots:
-                    self._spawn(n, "-m", "syndicate.agent", "--robot", n, *mode)
+                if self.placement == "one":
+                    raise ValueError("executives: the 'one' placement is not supported yet")
+                if self.placement == "separate":
+                    for n in self.robots:
+                        self._spawn(f"{n}.executive", "-m", "syndicate.agent", "--robot", n, *mode)
                 extra = ["--report", self.report_file] if self.report_file else []
                 self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
             self._spawn(

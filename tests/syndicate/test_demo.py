@@ -63,14 +63,24 @@ def test_holds_come_from_the_spar_length() -> None:
         holds(0)
 
 
-@pytest.mark.timeout(300)
-def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(tmp_path) -> None:
-    report = tmp_path / "report.json"
-    p = demo("--report", str(report))
+def run_demo(tmp: Path, *args: str) -> tuple[dict, str]:
+    report = tmp / "report.json"
+    p = demo("--report", str(report), *args)
     out, err = p.communicate(timeout=280)
     print(out, err[-3000:])
     assert p.returncode == 0
-    data = json.loads(report.read_text())
+    return json.loads(report.read_text()), out
+
+
+@pytest.fixture(scope="module")
+def faithful(tmp_path_factory) -> tuple[dict, str]:
+    """One run of the 23-process demo, shared by the tests that read its report."""
+    return run_demo(tmp_path_factory.mktemp("faithful"))
+
+
+@pytest.mark.timeout(300)
+def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(faithful) -> None:
+    data, out = faithful
     assert data["ok"] and data["unintended_collisions"] == 0
     assert data["max_holder_disagreement_mm"] <= 1.0
     assert data["max_formation_deviation_mm"] <= 1.0
@@ -98,6 +108,21 @@ def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(tm
     assert "ok carrying in formation: front-spar" in out
     # lockstep is deterministic: the simulated time of the run is fixed
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
+
+
+def without_wall_times(report: dict) -> dict:
+    r = {k: v for k, v in report.items() if k != "wall_seconds"}
+    r["per_step"] = [
+        {k: v for k, v in s.items() if not k.startswith("wall")} for s in report["per_step"]
+    ]
+    return r
+
+
+@pytest.mark.timeout(300)
+def test_one_process_per_robot_gives_the_same_report(faithful, tmp_path) -> None:
+    grouped, out = run_demo(tmp_path, "--placement", "per-robot")
+    assert "starting 9 processes (per-robot, lockstep)" in out
+    assert without_wall_times(grouped) == without_wall_times(faithful[0])
 
 
 @pytest.mark.timeout(200)
