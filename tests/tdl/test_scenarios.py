@@ -131,16 +131,18 @@ def side(ctx, i: int):
 
 def test_polygon_overlaps_expansion_with_execution() -> None:
     # With sequential expansion + achievement, the next side expands while the current executes.
-    results = {}
+    # (So the shape finishes sooner; asserted here on the order of events, not on wall time.)
     for overlap in (False, True):
         ex = Executive()
         tr = Trace(ex)
-        t0 = time.monotonic()
         ex.run(polygon(4, overlap))
-        results[overlap] = time.monotonic() - t0
-        overlapped = tr.index("side[1]", "expansion", "completed") < tr.index(
-            "side[0]", "execution", "completed"
-        )
-        assert overlapped == overlap
-    print(results)
-    assert results[True] < results[False]
+        for i in range(3):
+            planned_early = tr.index(f"side[{i + 1}]", "expansion", "completed") < tr.index(
+                f"side[{i}]", "execution", "completed"
+            )
+            assert planned_early == overlap
+            # either way, the sides are driven in order
+            assert tr.before(
+                (f"side[{i}]", "execution", "completed"),
+                (f"side[{i + 1}]", "execution", "completed"),
+            )
