@@ -40,9 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument(
         "--placement",
-        choices=("separate", "per-robot"),
+        choices=("separate", "per-robot", "one"),
         default="separate",
-        help="separate: the paper's 23 processes; per-robot: one process per robot",
+        help="separate: the paper's 23 processes; per-robot: one process per robot; "
+        "one: everything in one process",
     )
     d.add_argument(
         "--pose-rate",

@@ -29,7 +29,7 @@ def run(
     """Run the demo; returns the exit code (0: the assembly succeeded)."""
     world = load_world()
     t0 = time.monotonic()
-    count = 23 if placement == "separate" else 9
+    count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:

@@ -177,29 +177,42 @@ class Stack:
                 runner = "syndicate.robot" if self.with_executives else "behaviors.robot"
                 for n in self.robots:
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode)
+            elif self.with_executives:  # "one": the whole system in one process
+                extra = ["--report", self.report_file] if self.report_file else []
+                self._spawn(
+                    "system",
+                    "-m",
+                    "syndicate.allinone",
+                    "--scenario",
+                    sc,
+                    *mode,
+                    "--wait-for",
+                    self.client,
+                    *extra,
+                )
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
                 self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
-            if self.with_executives:
-                if self.placement == "one":
-                    raise ValueError("executives: the 'one' placement is not supported yet")
+            whole = self.with_executives and self.placement == "one"
+            if self.with_executives and not whole:
                 if self.placement == "separate":
                     for n in self.robots:
                         self._spawn(f"{n}.executive", "-m", "syndicate.agent", "--robot", n, *mode)
                 extra = ["--report", self.report_file] if self.report_file else []
                 self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
-            self._spawn(
-                "simulator",
-                "-m",
-                "simulator",
-                "--scenario",
-                sc,
-                *mode,
-                "--wait-for",
-                ",".join([*self.components, self.client]),
-                "--quiet-timeout",
-                str(self.quiet_timeout),
-            )
+            if not whole:
+                self._spawn(
+                    "simulator",
+                    "-m",
+                    "simulator",
+                    "--scenario",
+                    sc,
+                    *mode,
+                    "--wait-for",
+                    ",".join([*self.components, self.client]),
+                    "--quiet-timeout",
+                    str(self.quiet_timeout),
+                )
             clock = ipc.SimClock() if self.mode == "lockstep" else None
             self.bus = ipc.Module(self.client, self.address, clock=clock)
             self.executive = Executive(self.bus)
@@ -222,10 +235,12 @@ class Stack:
         return self
 
     def check(self) -> None:
-        """Raise :class:`ChildDied` if a child has exited (the simulator may, once stopped)."""
+        """Raise :class:`ChildDied` if a child has exited; the ones that end the run (the
+        simulator, the leader, the one-process system) may exit 0 once it has started."""
         for name, proc in self.children.items():
             code = proc.poll()
-            if code is not None and not (name == "simulator" and code == 0 and self._started):
+            finishes = name in ("simulator", "leader", "system") and code == 0 and self._started
+            if code is not None and not finishes:
                 raise ChildDied(name, code, self.log(name))
 
     @property

@@ -13,6 +13,7 @@ import json
 import math
 import sys
 import time
+from typing import Any
 
 import ipc
 import syndicate.tasks as tasks
@@ -54,51 +55,70 @@ def report(
     }
 
 
+class Leader:
+    """The leader on a bus module: starts the assembly at the first clock tick; when it is
+    over, publishes (and writes) the run report and stops the simulator.
+
+    Cooperative: :meth:`poll` does what is due without blocking, so the leader can
+    share a process loop with other modules (the one-process placement).
+    """
+
+    def __init__(self, bus: ipc.Module, report_file: str = "") -> None:
+        self.bus, self.report_file = bus, report_file
+        world = load_world()
+        self.executive = Executive(bus, agent_timeout=10.0)
+        tasks.LEADER = tasks.LeaderState(world, Fleet.of(world.factory, world.roster), bus)
+        self.root: Any = None
+        self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
+        self.t0 = 0.0
+        bus.subscribe(ClockTick, self._begin)
+        answer_ready(bus)
+
+    def _begin(self, tick: ClockTick, env: ipc.Envelope) -> None:
+        # The assembly starts with the clock (the first tick): deterministic, and after
+        # the launcher is listening.
+        if self.root is None:
+            self.t0 = time.monotonic()
+            self.root = self.executive.spawn(tasks.assemble_wing_ladder())
+
+    def poll(self) -> None:
+        """Run what is due; once the assembly has ended, report and stop the simulator."""
+        self.executive.step(0)
+        if self.root is None or not self.root.done or self.code is not None:
+            return
+        assert tasks.LEADER is not None
+        wall = time.monotonic() - self.t0
+        try:
+            self.executive.raise_failure(self.root)
+            data, self.code = report(tasks.LEADER, self.bus, wall, True), 0
+        except UnhandledFailure as exc:
+            data, self.code = report(tasks.LEADER, self.bus, wall, False, str(exc)), 1
+        text = json.dumps(data, indent=2)
+        if self.report_file:
+            with open(self.report_file, "w") as f:
+                f.write(text + "\n")
+        self.bus.publish(Report(text))
+        self.bus.query(StopRequest(), to="simulator", timeout=10)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="syndicate.leader")
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--report", default="")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
-    world = load_world()
     bus = ipc.Module(
         "leader", args.central, clock=ipc.SimClock() if args.mode == "lockstep" else None
     )
-    ex = Executive(bus, agent_timeout=10.0)
-    tasks.LEADER = tasks.LeaderState(world, Fleet.of(world.factory, world.roster), bus)
-    code = 0
-    started: list = []
+    leader = Leader(bus, args.report)
 
-    def begin(tick: ClockTick, env: ipc.Envelope) -> None:
-        # The assembly starts with the clock (the first tick): deterministic, and after
-        # the launcher is listening.
-        if not started:
-            started.append(ex.spawn(tasks.assemble_wing_ladder()))
+    def loop() -> None:
+        while leader.code is None:
+            bus.listen(0.05)
+            leader.poll()
 
-    try:
-        bus.subscribe(ClockTick, begin)
-        answer_ready(bus)
-        t0 = time.monotonic()
-        ex.run_until(lambda: bool(started))
-        root = started[0]
-        ex.run_until(lambda: root.done)
-        try:
-            ex.raise_failure(root)
-            data = report(tasks.LEADER, bus, time.monotonic() - t0, True)
-        except UnhandledFailure as exc:
-            code = 1
-            data = report(tasks.LEADER, bus, time.monotonic() - t0, False, str(exc))
-        text = json.dumps(data, indent=2)
-        if args.report:
-            with open(args.report, "w") as f:
-                f.write(text + "\n")
-        bus.publish(Report(text))
-        bus.query(StopRequest(), to="simulator", timeout=10)
-    except KeyboardInterrupt:
-        code = 130
-    finally:
-        bus.close()
-    return code
+    ipc.run(bus, loop)
+    return leader.code if leader.code is not None else 130
 
 
 if __name__ == "__main__":

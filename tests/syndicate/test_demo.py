@@ -119,9 +119,10 @@ def without_wall_times(report: dict) -> dict:
 
 
 @pytest.mark.timeout(300)
-def test_one_process_per_robot_gives_the_same_report(faithful, tmp_path) -> None:
-    grouped, out = run_demo(tmp_path, "--placement", "per-robot")
-    assert "starting 9 processes (per-robot, lockstep)" in out
+@pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
+def test_other_placements_give_the_same_report(faithful, tmp_path, placement, count) -> None:
+    grouped, out = run_demo(tmp_path, "--placement", placement)
+    assert f"starting {count} processes ({placement}, lockstep)" in out
     assert without_wall_times(grouped) == without_wall_times(faithful[0])
 
 

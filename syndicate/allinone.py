@@ -1,0 +1,91 @@
+"""Everything in one process: the simulator, every robot's components and the leader.
+
+Run: ``python -m syndicate.allinone --scenario FILE [--mode lockstep] [--report FILE]``.
+The components are the same as in the 23-process layout, each with its own
+bus module; the main thread serves them all in one loop, and the simulator's
+clock loop runs in a thread of its own (its lockstep barrier waits for the
+others, so it cannot share their loop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+
+import ipc
+from behaviors.blocks import Behaviors
+from behaviors.controller import Controller
+from simulator import messages as S
+from simulator.model import load_scenario
+from simulator.process import Simulator
+from simulator.world import World
+from syndicate.agent import serve as serve_agent
+from syndicate.leader import Leader
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="syndicate.allinone")
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--wait-for", default="", help="also wait for these modules (the caller)")
+    ap.add_argument("--report", default="")
+    ap.add_argument("--central", default=None)
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    lock = args.mode == "lockstep"
+    modules: list[ipc.Module] = []
+    executives = []
+    for spec in scenario.robots:
+        ctl = ipc.Module(
+            f"{spec.name}.controller", args.central, clock=ipc.SimClock(S.Poses) if lock else None
+        )
+        beh = ipc.Module(
+            f"{spec.name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
+        )
+        Controller(ctl, spec.name, spec.kind, scenario.step)
+        Behaviors(beh, spec.name)
+        S.answer_ready(ctl)
+        S.answer_ready(beh)
+        agent, ex = serve_agent(spec.name, args.mode, args.central)
+        modules += [ctl, beh, agent]
+        executives.append(ex)
+    lead_bus = ipc.Module("leader", args.central, clock=ipc.SimClock() if lock else None)
+    leader = Leader(lead_bus, args.report)
+    modules.append(lead_bus)
+
+    sim_bus = ipc.Module("simulator", args.central)
+    sim = Simulator(sim_bus, World(scenario), args.mode)
+    names = {m.name for m in modules} | {n for n in args.wait_for.split(",") if n}
+    failure: list[BaseException] = []
+
+    def clock() -> None:
+        try:
+            sim.wait_ready(names)
+            sim.run()
+        except BaseException as exc:  # reported by the main thread
+            failure.append(exc)
+        finally:
+            sim_bus.close()
+
+    thread = threading.Thread(target=clock, name="simulator-clock", daemon=True)
+    thread.start()
+
+    def tick() -> None:
+        for ex in executives:
+            ex.step(0)
+        leader.poll()
+
+    def loop() -> None:
+        ipc.serve(modules, until=lambda: leader.code is not None or bool(failure), tick=tick)
+
+    ipc.run(modules, loop)
+    thread.join(timeout=5)
+    if failure:
+        print(f"allinone: the simulator stopped: {failure[0]}", file=sys.stderr)
+        return 1
+    return leader.code if leader.code is not None else 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
