@@ -25,7 +25,7 @@ from typing import Any
 from behaviors.messages import BehaviorRequest, BehaviorResult
 from behaviors.plans import Profile, pole, rotation_limits, translation_limits
 from simulator.geometry import Pose
-from simulator.messages import WorldQuery, WorldState
+from simulator.messages import GrabRequest, GrabResult, WorldQuery, WorldState
 from simulator.model import RobotKind, load_kinds
 from tdl import TaskException, command, goal
 
@@ -139,6 +139,21 @@ def move_until_contact(
 def grab(ctx, robot: str, part: str = "", timeout: float = 10.0):
     """Pick up ``part`` (or any part) under the robot's tool."""
     return (yield from _behave(ctx, robot, "grab", part=part, timeout=timeout))
+
+
+@command
+def group_grab(ctx, robots: list[str], part: str):
+    """Several robots take one part in the same instant (all or none).
+
+    Grabbing one after the other would leave the later ones' tools touching a part
+    that is already held (a collision, in realtime, between two grabs).
+    """
+    reply: GrabResult = yield ctx.query(
+        GrabRequest(robots[0], part, list(robots[1:])), to="simulator"
+    )
+    if not reply.ok:
+        raise BehaviorFailed(reply.robot, "group_grab", reply.reason)
+    return reply
 
 
 @command

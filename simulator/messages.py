@@ -98,6 +98,9 @@ class WorldQuery:
 class GrabRequest:
     robot: str
     part: str = ""  # empty: any part under the tool
+    # A group grab: these robots take the same part in the same instant (all or none), so
+    # that none of them touches it as another's held part in between.
+    together: list[str] | None = None
 
 
 @ipc.message("sim.GrabResult")

@@ -75,12 +75,24 @@ class Simulator:
         self.world.command(cmd.robot, cmd.vx, cmd.vy, cmd.omega, cmd.step)
 
     def _on_grab(self, q: M.GrabRequest, env: ipc.Envelope) -> M.GrabResult:
-        if q.robot not in self.world.robots:
-            return M.GrabResult(False, q.robot, q.part, f"no robot named {q.robot!r}")
-        ok, part, reason = self.world.grab(q.robot, q.part or None)
-        if ok:
-            self._changed(f"{q.robot} grabbed {part}")
-        return M.GrabResult(ok, q.robot, part, reason)
+        robots = [q.robot, *(q.together or [])]
+        unknown = [r for r in robots if r not in self.world.robots]
+        if unknown:
+            return M.GrabResult(False, q.robot, q.part, f"no robot named {unknown[0]!r}")
+        if len(robots) > 1:
+            if not q.part:
+                return M.GrabResult(False, q.robot, "", "a group grab names its part")
+            # All or none: check every tool first, then attach them all in this instant.
+            for r in robots:
+                ok, _, reason = self.world.can_grab(r, q.part)
+                if not ok:
+                    return M.GrabResult(False, r, q.part, reason)
+        for r in robots:
+            ok, part, reason = self.world.grab(r, q.part or None)
+            if not ok:
+                return M.GrabResult(False, r, part, reason)
+        self._changed(f"{', '.join(robots)} grabbed {part}")
+        return M.GrabResult(True, q.robot, part, "")
 
     def _on_release(self, q: M.ReleaseRequest, env: ipc.Envelope) -> M.ReleaseResult:
         released = (

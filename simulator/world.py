@@ -221,6 +221,22 @@ class World:
             out = out.union(q)
         return out
 
+    def can_grab(self, robot: str, part: str) -> tuple[bool, str, str]:
+        """Whether ``robot``'s tool touches ``part`` (as :meth:`grab` would, taking nothing)."""
+        if part not in self.parts:
+            return False, part, f"no part named {part!r}"
+        tool, poly = self.tool_polygon(robot), self.part_polygon(part)
+        if tool.intersects(poly):
+            return True, part, ""
+        return (
+            False,
+            part,
+            (
+                f"the tool of {robot} does not touch {part} "
+                f"(gap {tool.distance(poly) * 1000:.0f} mm)"
+            ),
+        )
+
     def grab(self, robot: str, part: str | None = None) -> tuple[bool, str, str]:
         """Pick up ``part`` (or any part) if it intersects the robot's tool.
 

@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from behaviors.tasks import grab, group_rotate, group_translate, move_to
+from behaviors.tasks import group_grab, group_rotate, group_translate, move_to
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery
 from syndicate.fleet import Fleet, holds
@@ -107,8 +107,8 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
         yield ctx.spawn(approach(robot, g.x, g.y, g.theta), on=robot)
         lead.fleet.moved(robot, g.x, g.y)
         lead.fleet.robots[robot].hold = i
+    yield group_grab(carriers, spar)  # together: none touches it while another holds it
     for robot in carriers:
-        yield ctx.spawn(grab(robot, spar), on=robot)
         lead.fleet.robots[robot].carrying = spar
     lead.progress("spar retrieval", spar, "done", ctx.now())
     return [r for r, _, _ in order]

@@ -160,3 +160,26 @@ def test_a_rib_carrier_passes_under_a_held_spar_only_with_its_lift_lowered(
             frozenset(("carrier", "spar")),
             frozenset(("rib", "spar")),
         }
+
+
+def test_a_group_grab_is_all_or_none(procs, sock_dir):
+    from behaviors import group_grab
+
+    scenario = {
+        "robots": [
+            robot("c1", "spar-carrier", -0.6, -0.39, 90.0),
+            robot("c2", "spar-carrier", 0.6, -0.39, 90.0),
+            robot("far", "spar-carrier", 3.0, -2.0, 90.0),
+        ],
+        "parts": [spar("spar", 0.0, 0.0)],
+    }
+    with Rig(procs, sock_dir, scenario) as rig:
+        with pytest.raises(UnhandledFailure) as info:
+            rig.run(group_grab(["c1", "c2", "far"], "spar"))
+        assert info.value.exception.robot == "far"
+        assert "does not touch spar" in info.value.exception.reason
+        assert all(not r.holding for r in rig.world().robots)  # none took it
+        rig.run(group_grab(["c1", "c2"], "spar"))
+        world = rig.world()
+    assert {r.name for r in world.robots if r.holding == ["spar"]} == {"c1", "c2"}
+    assert rig.collisions == []
