@@ -498,7 +498,8 @@ class Module:
                 # Going idle: everything received so far is consumed; say so, for
                 # quiescence detection (only when the counts changed).
                 self._report_idle()
-            ms = None if wait is None else wait * 1000
+            # zmq takes a negative timeout as "forever": a deadline just passed is 0.
+            ms = None if wait is None else max(0.0, wait) * 1000
             if self._readers:
                 ready = dict(self._poller.poll(ms))
                 if ready.pop(self._sock, 0):

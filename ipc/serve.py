@@ -37,7 +37,7 @@ def serve(
         if busy:
             continue
         waits = [w for m in modules if (w := m._wait_time(poll)) is not None]
-        poller.poll(min(waits, default=poll) * 1000)
+        poller.poll(max(0.0, min(waits, default=poll)) * 1000)  # negative: forever, to zmq
 
 
 def run(

@@ -121,3 +121,12 @@ def test_dispatch_until_stop(central_thread) -> None:
         th.join(timeout=5)
         assert not th.is_alive()
         assert got == [1, 2, 3]
+
+
+def test_a_timeout_already_past_does_not_wait_forever(bus) -> None:
+    # A deadline computed a moment too late is negative; zmq would take it as "forever".
+    import time
+
+    t0 = time.monotonic()
+    assert bus.listen(-0.5) == 0
+    assert time.monotonic() - t0 < 5.0
