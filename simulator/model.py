@@ -83,6 +83,7 @@ class PartSpec:
     kind: str
     shapes: tuple[Shape, ...]
     pose: Pose
+    placed: bool = False  # at height (on a rack, in the ladder): bases pass under it
 
 
 @dataclass
@@ -142,6 +143,12 @@ class Reader:
         v = self.get(obj, key, where, default)
         if not isinstance(v, str) or not v:
             raise self.fail(f"{where}.{key}", "a non-empty string", v)
+        return v
+
+    def flag(self, obj: Any, key: str, where: str, default: bool = False) -> bool:
+        v = self.get(obj, key, where, default)
+        if not isinstance(v, bool):
+            raise self.fail(f"{where}.{key}", "true or false", v)
         return v
 
     def shape(self, obj: Any, where: str) -> Shape:
@@ -257,6 +264,7 @@ def parse_scenario(
                 r.text(pd, "kind", w),
                 r.shapes(pd, "shapes", w),
                 r.pose(r.get(pd, "pose", w), f"{w}.pose"),
+                r.flag(pd, "placed", w),
             )
         )
     settings = r.get(doc, "settings", "document", {})
@@ -270,7 +278,8 @@ def parse_scenario(
 
 
 def load_scenario(path: str | Path, kinds: dict[str, RobotKind] | None = None) -> Scenario:
-    """A scenario file: ``robots`` (name, kind, pose), ``parts`` (name, kind, shapes, pose),
+    """A scenario file: ``robots`` (name, kind, pose), ``parts`` (name, kind, shapes, pose,
+    optional ``placed``: at height, on a rack),
     ``settings`` (``step_s``, ``pose_rate_hz``).
 
     Raises:

@@ -12,10 +12,11 @@ layer           what                                        touches
 base            robot bases                                 bases, parts on the floor
 floor part      parts nobody holds                          bases, held parts
 held part       parts being carried                         parts, raised tooling
-raised tooling  arms, grippers, fingers with the lift up    held and placed parts
-lowered         fingers with the lift down                  nothing (passes under spars)
-placed part     set down at height by a lowered lift        raised tooling, sensors
-                (a rib in the ladder), not dropped
+raised tooling  grippers, fingers with the lift up          held and placed parts
+lowered         fingers with the lift down, the catcher's   nothing (passes under spars,
+                arm (over the parts)                        over the posts)
+placed part     at height: on a rack, or set down by a      raised tooling, sensors
+                lowered lift (a rib in the ladder)
 sensor          the rib-catcher's target                    parts (contact events, not
                                                             collisions)
 ==============  ==========================================  ===============================
@@ -177,18 +178,20 @@ class World:
         self.space.add(body)
         shapes = [self._shape(body, s) for s in spec.shapes]
         for s in shapes:
-            s.filter = _filter(FLOOR_PART)
+            s.filter = _filter(PLACED if spec.placed else FLOOR_PART)
             self._owner[s] = spec.name
         self.parts[spec.name] = SimPart(spec.name, spec.kind, spec, spec.pose, body, shapes)
         self._place(body, spec.pose)
 
     def _set_tooling_layer(self, robot: SimRobot) -> None:
         if robot.kind.tooling == "target":
-            layer = _filter(SENSOR)
-        elif robot.kind.lift and not robot.lift_up:
-            layer = _LOWERED
-        else:
-            layer = _filter(TOOLING)
+            # The arm reaches over the parts; only the target at its end comes down to
+            # the posts, as a contact sensor.
+            for s in robot.tooling[:-1]:
+                s.filter = _LOWERED
+            robot.tooling[-1].filter = _filter(SENSOR)
+            return
+        layer = _LOWERED if robot.kind.lift and not robot.lift_up else _filter(TOOLING)
         for s in robot.tooling:
             s.filter = layer
 

@@ -17,39 +17,72 @@ from typing import Any
 
 import ipc
 import syndicate.tasks as tasks
+from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
 from simulator.geometry import wrap
 from simulator.messages import StopRequest, WorldQuery, answer_ready
 from syndicate.fleet import Fleet
 from syndicate.messages import Report
+from syndicate.state import LeaderState, install
 from syndicate.world import load_world
 from tdl import Executive, UnhandledFailure
 
 
-def report(
-    lead: tasks.LeaderState, bus: ipc.Module, wall_s: float, ok: bool, error: str = ""
-) -> dict:
-    state = bus.query(WorldQuery(), to="simulator", timeout=10)
+def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
+    """Each part's placement error (mm, deg) against its assembled pose."""
     factory, ladder = lead.world.factory, lead.world.ladder
-    errors_mm, errors_deg = {}, {}
+    mm, deg = {}, {}
     for p in state.parts:
-        if p.kind != "spar":
-            continue
-        goal = factory.assembled(ladder.part(p.name))
-        errors_mm[p.name] = round(math.hypot(p.x - goal.x, p.y - goal.y) * 1000, 6)
-        errors_deg[p.name] = round(abs(math.degrees(wrap(p.theta - goal.theta))), 6)
+        if p.kind == kind:
+            goal = factory.assembled(ladder.part(p.name))
+            mm[p.name] = round(math.hypot(p.x - goal.x, p.y - goal.y) * 1000, 6)
+            deg[p.name] = round(abs(math.degrees(wrap(p.theta - goal.theta))), 6)
+    return mm, deg
+
+
+def _pose_ages(stats: list[Any]) -> dict:
+    """Pose age at the controllers (wall ms from the simulator's send to arrival)."""
+    stats = [s for s in stats if s is not None and s.samples]
+    if not stats:
+        return {}
+    return {
+        "samples": sum(s.samples for s in stats),
+        "p50": round(max(s.pose_age_ms_p50 for s in stats), 3),
+        "p99": round(max(s.pose_age_ms_p99 for s in stats), 3),
+        "max": round(max(s.pose_age_ms_max for s in stats), 3),
+    }
+
+
+def report(
+    lead: LeaderState,
+    bus: ipc.Module,
+    wall_s: float,
+    ok: bool,
+    error: str = "",
+    controller_stats: list[Any] | None = None,
+) -> dict:
+    """The run report (see docs/assembly.md for the fields)."""
+    state = bus.query(WorldQuery(), to="simulator", timeout=10)
+    spar_mm, spar_deg = _errors(lead, state, "spar")
+    rib_mm, rib_deg = _errors(lead, state, "rib")
+    installed = set(lead.installed)
     return {
         "ok": ok,
         "error": error,
         "sim_seconds": round(state.time, 6),
         "wall_seconds": round(wall_s, 3),
         "steps": state.step,
+        "ribs_installed": len(installed),
+        "rib_errors_mm": {k: v for k, v in rib_mm.items() if k in installed},
+        "rib_errors_deg": {k: v for k, v in rib_deg.items() if k in installed},
+        "spar_errors_mm": spar_mm,
+        "spar_errors_deg": spar_deg,
         "unintended_collisions": state.collisions,
-        "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
         "max_formation_deviation_mm": round(state.max_formation_deviation * 1000, 6),
-        "spar_errors_mm": errors_mm,
-        "spar_errors_deg": errors_deg,
-        "ribs_installed": 0,
+        "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
+        "shuffles": lead.shuffles,
+        "intersections": lead.traffic.stats() if lead.traffic else {},
+        "pose_age_ms": _pose_ages(controller_stats or []),
         "per_step": lead.steps,
         "robots": lead.fleet.table(),
     }
@@ -67,10 +100,12 @@ class Leader:
         self.bus, self.report_file = bus, report_file
         world = load_world()
         self.executive = Executive(bus, agent_timeout=10.0)
-        tasks.LEADER = tasks.LeaderState(world, Fleet.of(world.factory, world.roster), bus)
+        self.state = install(LeaderState(world, Fleet.of(world.factory, world.roster), bus))
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0
+        self.wall: float | None = None  # wall seconds of the assembly, once it has ended
+        self.stats: dict[str, Any] = {}  # controller -> its pose-age figures (None: no answer)
         bus.subscribe(ClockTick, self._begin)
         answer_ready(bus)
 
@@ -84,21 +119,39 @@ class Leader:
     def poll(self) -> None:
         """Run what is due; once the assembly has ended, report and stop the simulator."""
         self.executive.step(0)
-        if self.root is None or not self.root.done or self.code is not None:
+        if self.root is None or not self.root.done or self.wall is not None:
             return
-        assert tasks.LEADER is not None
-        wall = time.monotonic() - self.t0
+        # Ask every controller for its pose-age figures without blocking: in the
+        # one-process placement they answer from this very loop.
+        self.wall = time.monotonic() - self.t0
+        names = [f"{m.name}.controller" for m in self.state.world.roster]
+        for name in names:
+            self.bus.query_notify(
+                ControllerStatsQuery(),
+                lambda reply, env, n=name: self._got(n, reply, len(names)),
+                to=name,
+                timeout=10,
+                on_error=lambda exc, n=name: self._got(n, None, len(names)),
+            )
+
+    def _got(self, name: str, stats: Any, expected: int) -> None:
+        self.stats[name] = stats
+        if len(self.stats) < expected or self.code is not None:
+            return
+        got = list(self.stats.values())
+        assert self.wall is not None
         try:
             self.executive.raise_failure(self.root)
-            data, self.code = report(tasks.LEADER, self.bus, wall, True), 0
+            data, code = report(self.state, self.bus, self.wall, True, "", got), 0
         except UnhandledFailure as exc:
-            data, self.code = report(tasks.LEADER, self.bus, wall, False, str(exc)), 1
+            data, code = report(self.state, self.bus, self.wall, False, str(exc), got), 1
         text = json.dumps(data, indent=2)
         if self.report_file:
             with open(self.report_file, "w") as f:
                 f.write(text + "\n")
         self.bus.publish(Report(text))
         self.bus.query(StopRequest(), to="simulator", timeout=10)
+        self.code = code
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,9 +3,10 @@
 The leader runs :func:`assemble_wing_ladder`; it spawns a task per spar and
 per rib, and motion tasks on the robots' own executives (``on=`` the robot).
 What the leader knows of the robots (names, kinds, workspaces, what they
-hold) is in :data:`LEADER` while a leader runs in this process.
+hold) is :func:`syndicate.state.leader`, while a leader runs in this process.
+The rib steps are in :mod:`syndicate.ribs`.
 
-Implemented so far: spar retrieval. The group for a spar and its hold points
+Spar retrieval: the group for a spar and its hold points
 come from the spar's length (:func:`syndicate.fleet.holds`); each carrier
 takes a hold on the spar's outer face (the posts are on the inner face),
 approaching by a collision-free route: turn in its parking space, up its own
@@ -15,63 +16,24 @@ Carriers go one at a time along the staging row, farthest hold first.
 
 from __future__ import annotations
 
-import math
-import time
-from dataclasses import dataclass, field
-from typing import Any
-
 from behaviors.tasks import group_grab, group_rotate, group_translate, move_to
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery
-from syndicate.fleet import Fleet, holds
-from syndicate.messages import Progress
-from syndicate.world import World
+from syndicate.insertion import grip_pose, posts_side
+from syndicate.ribs import (
+    attach_catcher,
+    detach_catcher,
+    fetch_rib,
+    insert_rib,
+    shuffle_carriers,
+    stage_catcher,
+)
+from syndicate.state import leader
 from tdl import goal
 
-GAP = 0.005  # m between a carrier's base and the spar's face when it grips
 STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
 # lie at an angle (a spar's taper) and their faces drift toward the lane along their length
 STAGING_Y = 0.5  # m: the depot's staging row, below the parts
-
-
-@dataclass
-class LeaderState:
-    """The leader's view, shared by the tasks it runs."""
-
-    world: World
-    fleet: Fleet
-    bus: Any
-    steps: list[dict] = field(default_factory=list)
-
-    def progress(self, step: str, detail: str, state: str, sim_time: float) -> None:
-        wall = time.monotonic()
-        if state == "started":
-            self.steps.append(
-                {"step": step, "detail": detail, "sim_start": sim_time, "wall_start": wall}
-            )
-        else:
-            for s in reversed(self.steps):
-                if s["step"] == step and s["detail"] == detail and "sim_end" not in s:
-                    s.update(sim_end=sim_time, wall_end=wall, state=state)
-                    break
-        self.bus.publish(Progress(step, detail, state, sim_time, wall))
-
-
-LEADER: LeaderState | None = None
-
-
-def _leader() -> LeaderState:
-    if LEADER is None:
-        raise RuntimeError("this task runs on the leader (syndicate.leader)")
-    return LEADER
-
-
-def grip_pose(spar_pose: Pose, offset: float, posts_side: float, width: float) -> Pose:
-    """Where a carrier stands to grip a spar at ``offset`` m along it: on the face away from
-    the posts (``posts_side``: the sign of the posts' local y), facing the spar."""
-    d = width / 2 + 0.30 + GAP  # the spar-carrier's base reaches 0.30 m ahead of its centre
-    at = spar_pose.compose(Pose(offset, -posts_side * d, 0.0))
-    return Pose(at.x, at.y, spar_pose.theta + posts_side * math.pi / 2)
 
 
 @goal
@@ -90,16 +52,13 @@ def approach(ctx, robot: str, x: float, y: float, theta: float):
 @goal
 def fetch_spar(ctx, spar: str, carriers: list[str]):
     """Spar retrieval: the carriers take their holds and grab the spar (on the leader)."""
-    lead = _leader()
+    lead = leader()
     part = lead.world.ladder.part(spar)
-    offsets = holds(part.length)
+    offsets = lead.holds[spar]
     if len(offsets) != len(carriers):
         raise ValueError(f"{spar} needs {len(offsets)} carriers, got {len(carriers)}")
     slot = lead.world.factory.slots[spar]
-    posts_side = math.copysign(
-        1.0, part.pose.relative(Pose(part.posts[0].x, part.posts[0].y, 0.0)).y
-    )
-    grips = [grip_pose(slot, o, posts_side, part.width) for o in offsets]
+    grips = [grip_pose(slot, o, posts_side(part), part.width) for o in offsets]
     # Farthest from the staging row first, so nobody blocks a lane.
     order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - STAGING_Y))
     lead.progress("spar retrieval", spar, "started", ctx.now())
@@ -118,7 +77,7 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
 def carry_spar(ctx, spar: str, team: list[str]):
     """Carry a spar in rigid formation from the depot to its assembled pose at the station:
     rotate about the route's pivot, up to its transit row, along it, down into place."""
-    lead = _leader()
+    lead = leader()
     factory = lead.world.factory
     part = lead.world.ladder.part(spar)
     slot, final = factory.slots[spar], factory.assembled(part)
@@ -139,17 +98,18 @@ def carry_spar(ctx, spar: str, team: list[str]):
 
 @goal
 def assemble_wing_ladder(ctx):
-    """The whole assembly (so far: both spars retrieved and carried into place).
+    """The whole assembly: both spars, then the five ribs.
 
     The rear spar's team goes first (its lane lies between the spars); the
     front spar is fetched while the rear one is carried, and carried once the
-    rear one is at the station.
+    rear one is at the station. The first rib is fetched while the spars are
+    carried. Per rib, the catcher shuffles carriers out of its way and attaches
+    while the rib-carrier fetches the rib; the rib goes in once both are done.
     """
-    lead = _leader()
+    lead = leader()
     teams = {}
     for spar in ("rear-spar", "front-spar"):
-        part = lead.world.ladder.part(spar)
-        teams[spar] = lead.fleet.free("spar-carrier")[: len(holds(part.length))]
+        teams[spar] = lead.fleet.free("spar-carrier")[: len(lead.holds[spar])]
         lead.fleet.claim(teams[spar])
     fetch_rear = ctx.spawn(fetch_spar("rear-spar", teams["rear-spar"]), label="fetch-rear")
     carry_rear = ctx.spawn(carry_spar("rear-spar", teams["rear-spar"]), serial=fetch_rear)
@@ -157,5 +117,18 @@ def assemble_wing_ladder(ctx):
     carry_front = ctx.spawn(
         carry_spar("front-spar", teams["front-spar"]), serial=[carry_rear, fetch_front]
     )
-    yield [carry_rear, carry_front]
+    carrier = lead.fleet.free("rib-carrier")[0]
+    catcher = lead.catcher
+    lead.fleet.claim([carrier, catcher])
+    staged = ctx.spawn(stage_catcher(lead.rib_order[0], catcher))
+    inserted = detached = None
+    for rib in lead.rib_order:
+        fetch = ctx.spawn(fetch_rib(rib, carrier), **({"serial": inserted} if inserted else {}))
+        after = [carry_rear, carry_front, staged] if detached is None else detached
+        shuffle = ctx.spawn(shuffle_carriers(rib), serial=after)
+        attach = ctx.spawn(attach_catcher(rib, catcher), serial=shuffle)
+        inserted = ctx.spawn(insert_rib(rib, carrier, catcher), serial=[fetch, attach, carry_front])
+        detached = ctx.spawn(detach_catcher(rib, catcher), serial=inserted)
+    yield detached
+    lead.fleet.release([carrier, catcher])
     return lead.fleet.table()

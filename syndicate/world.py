@@ -29,6 +29,16 @@ from simulator.geometry import Pose
 from simulator.model import DataError, Reader, load_json
 
 REGION_KINDS = ("depot", "station", "parking", "corridor", "intersection")
+LANES = (
+    "corridor_y",  # Parking1 <-> the station, through Intersection1
+    "depot_lane_x",  # the rib-carrier's lane beside the rib racks
+    "rib_road_y",  # the rib-carrier's road from the depot to the station
+    "west_mouth_x",  # where a rib enters between the spars from -x (the flipped end rib)
+    "east_mouth_x",  # ... and from +x (the others)
+    "outer_column_x",  # up the station's far side to the rows behind the rear spar
+    "carrier_row_y",  # behind the rear spar's carriers: a shuffled carrier's row
+    "catcher_row_y",  # behind that: the rib-catcher's row
+)
 
 
 def _data(name: str) -> Path:
@@ -122,6 +132,7 @@ class Factory:
     station: str
     cad_origin: Pose  # the ladder's CAD origin, in the station
     routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
+    lanes: dict[str, float]  # the lines robots drive along (LANES), m
 
     def region_of(self, x: float, y: float) -> str | None:
         """The region a point is in (None: nowhere named)."""
@@ -245,6 +256,8 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
             r.pair(route, "pivot_m", f"routes.{name}"),
             r.number(route, "transit_y_m", f"routes.{name}"),
         )
+    lanes_doc = r.get(doc, "lanes", "document")
+    lanes = {k: r.number(lanes_doc, f"{k}_m", "lanes") for k in LANES}
     return Factory(
         regions,
         tuple(connections),
@@ -254,6 +267,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         r.text(station, "region", "station"),
         r.pose(r.get(station, "cad_origin", "station"), "station.cad_origin"),
         routes,
+        lanes,
     )
 
 
@@ -301,6 +315,7 @@ class World:
                 "kind": "spar" if isinstance(p, Spar) else "rib",
                 "shapes": p.shapes(),
                 "pose": pose(self.factory.slots[p.name]),
+                "placed": isinstance(p, Rib),  # ribs wait on racks, at height
             }
             for p in (*self.ladder.spars, *self.ladder.ribs)
         ]

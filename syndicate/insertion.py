@@ -1,0 +1,187 @@
+"""The geometry of rib insertion: where the rib-carrier, the rib-catcher and the carriers go.
+
+All of it is computed from the ladder's data (no coordinates are hard-coded):
+
+- A rib is inserted from the side of its posts it ends up on (``side`` +1:
+  the +x side, every rib but the flipped one). It travels between the spars
+  tilted by :data:`TRAVEL_TILT` (short enough in y to clear the posts), turns
+  in place to the entry angle :data:`ENTRY_TILT` at a point clear of every
+  post, slides in until its front corner is at its final place (the pivot),
+  then rotates about that corner into its pose: its rear end swings in to its
+  rear post and taps the rib-catcher's target there. Rotating about the front
+  corner only ever moves the rib away from the spars' faces and posts (tested
+  in the run: no collisions).
+- The rib-catcher attaches its target flush with the rear post, on the rib's
+  side, protruding :data:`TARGET_REACH` into the rib's place so that the tap
+  is a contact. It arrives turned by :data:`CATCHER_SWING` and rotates about
+  the end of its arm into line, perpendicular to the spar.
+- A spar-carrier is in the catcher's way when its base meets the floor the
+  catcher's base sweeps (:func:`catcher_sweep`); an alternative hold is then
+  chosen (:func:`alternative_hold`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from shapely.geometry import MultiPolygon, Polygon
+from shapely.ops import unary_union
+
+from simulator.geometry import Pose, wrap
+from simulator.model import RobotKind
+from syndicate.traffic import footprint, swept
+from syndicate.world import Factory, Ladder, Rib, Spar
+
+TRAVEL_TILT = math.radians(45.0)  # between the spars
+ENTRY_TILT = math.radians(8.0)  # when the rib slides in to its pivot
+TURN_CLEAR = 0.25  # m: the in-place turn happens this far out from the contact pose
+TARGET_REACH = 0.0015  # m: how far the target stands into the rib's place
+CATCHER_SWING = math.radians(6.0)
+CLEARANCE = 0.03  # m: the least gap between two robots' bases the planner accepts
+GAP = 0.005  # m between a carrier's base and the spar's face when it grips
+
+
+def grip_pose(spar_pose: Pose, offset: float, posts_side: float, width: float) -> Pose:
+    """Where a carrier stands to grip a spar at ``offset`` m along it: on the face away from
+    the posts (``posts_side``: the sign of the posts' local y), facing the spar."""
+    d = width / 2 + 0.30 + GAP  # the spar-carrier's base reaches 0.30 m ahead of its centre
+    at = spar_pose.compose(Pose(offset, -posts_side * d, 0.0))
+    return Pose(at.x, at.y, spar_pose.theta + posts_side * math.pi / 2)
+
+
+def posts_side(spar: Spar) -> float:
+    """+1 if the spar's posts are on its local +y face, -1 if on the -y face."""
+    p = spar.posts[0]
+    return math.copysign(1.0, spar.pose.relative(Pose(p.x, p.y, 0.0)).y)
+
+
+@dataclass(frozen=True)
+class RibPlan:
+    """Every pose of one rib's insertion, in the world frame."""
+
+    rib: str
+    side: float  # +1: inserted from +x (rib on the +x side of its posts); -1: from -x
+    final: Pose  # the rib's assembled pose (the rib-carrier's too: it holds the rib centred)
+    pivot: tuple[float, float]  # the front corner the rib rotates about
+    contact: Pose  # the rib turned by the entry tilt about the pivot
+    turn: Pose  # where it turns from the travel tilt to the entry tilt
+    travel_heading: float
+    mouth: tuple[float, float]  # where it enters between the spars
+    target: tuple[float, float]  # the catcher's target centre
+    catcher: Pose  # the catcher attached: perpendicular to the spar
+    catcher_swing: float  # the rotation about the target that brings it there
+
+
+def rib_plan(
+    rib: Rib, ladder: Ladder, factory: Factory, catcher_kind: RobotKind, swing: float = 1.0
+) -> RibPlan:
+    """The insertion of ``rib`` (``swing``: +1 or -1, the side the catcher arrives from)."""
+    side = -1.0 if rib.flipped else 1.0
+    final = factory.assembled(rib)
+    h = rib.length / 2
+    f, r = rib.thickness_front / 2, rib.thickness_rear / 2
+    pivot = final.apply(-side * f, -h)
+    contact = final.rotated_about(*pivot, -side * ENTRY_TILT)
+    along = (math.cos(final.theta) * side * TURN_CLEAR, math.sin(final.theta) * side * TURN_CLEAR)
+    turn = Pose(contact.x + along[0], contact.y + along[1], contact.theta)
+    lanes = factory.lanes
+    mouth = (lanes["east_mouth_x"] if side > 0 else lanes["west_mouth_x"], turn.y)
+    # The target: its centre beside the rear hole, its edge TARGET_REACH into the rib.
+    rear_hole = factory.cad_origin.apply(*rib.holes[1])
+    rear_spar = rear_spar_of(ladder)
+    # Facing the spar from its outer side, as a carrier gripping it does.
+    psi = wrap(factory.assembled(rear_spar).theta + posts_side(rear_spar) * math.pi / 2)
+    half = catcher_kind.tool.size[1] / 2
+    dx = -side * (r + half - TARGET_REACH)
+    target = (
+        rear_hole[0] + dx * math.cos(final.theta),
+        rear_hole[1] + dx * math.sin(final.theta),
+    )
+    reach = catcher_kind.tool.center[0]
+    catcher = Pose(target[0] - reach * math.cos(psi), target[1] - reach * math.sin(psi), psi)
+    return RibPlan(
+        rib.name,
+        side,
+        final,
+        pivot,
+        contact,
+        turn,
+        final.theta - side * TRAVEL_TILT,
+        mouth,
+        target,
+        catcher,
+        -swing * side * CATCHER_SWING,
+    )
+
+
+def rear_spar_of(ladder: Ladder) -> Spar:
+    """The spar the ribs' rear ends (local +y) meet: the one at larger CAD y."""
+    return max(ladder.spars, key=lambda s: s.pose.y)
+
+
+def catcher_start(plan: RibPlan) -> Pose:
+    """Where the catcher comes down to: turned by the swing about the target."""
+    return plan.catcher.rotated_about(*plan.target, -plan.catcher_swing)
+
+
+def catcher_sweep(plan: RibPlan, kind: RobotKind, row_y: float) -> Polygon | MultiPolygon:
+    """The floor the catcher's base covers attaching and detaching: down from its row, the
+    rotation about the target (sampled), and straight back up."""
+    start = catcher_start(plan)
+    above = Pose(start.x, row_y, start.theta)
+    turning = [
+        footprint(kind, start.rotated_about(*plan.target, plan.catcher_swing * i / 8))
+        for i in range(9)
+    ]
+    back = Pose(plan.catcher.x, row_y, plan.catcher.theta)
+    return unary_union([swept(kind, above, start), *turning, swept(kind, plan.catcher, back)])
+
+
+def in_the_way(
+    sweep: Polygon | MultiPolygon, carriers: dict[str, Pose], kind: RobotKind
+) -> list[str]:
+    """The carriers whose bases come closer than :data:`CLEARANCE` to ``sweep``."""
+    grown = sweep.buffer(CLEARANCE)
+    return sorted(n for n, p in carriers.items() if footprint(kind, p).intersects(grown))
+
+
+def alternative_hold(
+    spar: Spar,
+    spar_pose: Pose,
+    now: Polygon | MultiPolygon,
+    later: list[Polygon | MultiPolygon],
+    others: list[Pose],
+    old: float,
+    kind: RobotKind,
+    step: float = 0.01,
+    margin: float = 0.15,
+) -> float:
+    """An alternative hold (offset along the spar, m) for a carrier in the catcher's way.
+
+    It must be clear of the catcher now (``now``) and of the other carriers
+    (``others``); among those, holds clear of the catcher's later sweeps
+    (``later``) are preferred (fewer shuffles to come), then the one nearest
+    the old hold ``old``.
+
+    Raises:
+        ValueError: no hold on the spar is clear.
+    """
+    side = posts_side(spar)
+    bases = [footprint(kind, p).buffer(CLEARANCE) for p in others]
+    blocked_now = now.buffer(CLEARANCE)
+    blocked_later = unary_union(later).buffer(CLEARANCE) if later else None
+    best: tuple[int, float, float] | None = None
+    n = int((spar.length - 2 * margin) / step)
+    for i in range(n + 1):
+        off = -spar.length / 2 + margin + i * step
+        base = footprint(kind, grip_pose(spar_pose, off, side, spar.width))
+        if base.intersects(blocked_now) or any(base.intersects(b) for b in bases):
+            continue
+        future = 1 if blocked_later is not None and base.intersects(blocked_later) else 0
+        key = (future, abs(off - old), off)
+        if best is None or key < best:
+            best = key
+    if best is None:
+        raise ValueError(f"no hold on {spar.name} is clear of the rib-catcher and the carriers")
+    return best[2]

@@ -1,0 +1,266 @@
+"""The rib steps of the assembly, as TDL goals on the leader (motion spawned on the robots).
+
+Per rib: retrieval (:func:`fetch_rib`), the carrier shuffle when a
+spar-carrier is in the rib-catcher's way (:func:`shuffle_carriers`), post
+attachment (:func:`attach_catcher`), insertion (:func:`insert_rib`) and the
+catcher's detachment (:func:`detach_catcher`). :func:`install_ribs` strings
+them together with TDL constraints so that they overlap where they can: the
+catcher shuffles and attaches at the next station while the rib-carrier
+fetches the next rib. The geometry is :mod:`syndicate.insertion`.
+
+Every route is a managed :func:`syndicate.traffic.travel` (intersections are
+reserved); positions are re-sampled from the simulator after every action.
+"""
+
+from __future__ import annotations
+
+from behaviors.tasks import grab, lift, move_to, release, rotate_about
+from simulator.geometry import Pose
+from simulator.messages import AllowContact, WorldQuery
+from syndicate.insertion import (
+    alternative_hold,
+    catcher_start,
+    catcher_sweep,
+    grip_pose,
+    in_the_way,
+    posts_side,
+    rear_spar_of,
+)
+from syndicate.state import leader
+from syndicate.traffic import travel
+from tdl import TaskException, goal
+
+TOOL_CLEAR = 0.13  # m: a spar-carrier this far back from its grip pose has its gripper clear
+
+
+class RibNotSeated(TaskException):
+    """The rib reached its pose without tapping the catcher's target."""
+
+    rib: str
+
+
+class CatcherLostContact(TaskException):
+    """The catcher's target is not on the post after attaching."""
+
+    rib: str
+
+
+def _go(robot: str, route: list[Pose]):
+    lead = leader()
+    return travel(lead.traffic, lead.kinds[robot], robot, route)
+
+
+def _pose(state, robot: str) -> Pose:
+    me = next(r for r in state.robots if r.name == robot)
+    return Pose(me.x, me.y, me.theta)
+
+
+def _resample(lead, state, robots: list[str]) -> None:
+    for name in robots:
+        p = _pose(state, name)
+        lead.fleet.moved(name, p.x, p.y)
+
+
+@goal
+def fetch_rib(ctx, rib: str, carrier: str):
+    """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
+    out to the station's mouth on the rib road, tilted for travel between the spars."""
+    lead = leader()
+    lanes, slot, plan = lead.world.factory.lanes, lead.world.factory.slots[rib], lead.plans[rib]
+    lead.progress("rib retrieval", rib, "started", ctx.now())
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    here = _pose(state, carrier)
+    lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
+    yield ctx.spawn(lift(carrier, False), on=carrier)
+    yield _go(
+        carrier,
+        [
+            Pose(here.x, here.y, slot.theta),
+            Pose(lane, here.y, slot.theta),
+            Pose(lane, slot.y, slot.theta),
+            Pose(slot.x, slot.y, slot.theta),
+        ],
+    )
+    yield ctx.spawn(grab(carrier, rib), on=carrier)
+    yield ctx.spawn(lift(carrier, True), on=carrier)
+    lead.fleet.robots[carrier].carrying = rib
+    yield _go(
+        carrier,
+        [
+            Pose(lane, slot.y, slot.theta),
+            Pose(lane, road, slot.theta),
+            Pose(lane, road, plan.travel_heading),
+            Pose(plan.mouth[0], road, plan.travel_heading),
+        ],
+    )
+    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])
+    lead.progress("rib retrieval", rib, "done", ctx.now())
+
+
+def _rear_carriers(lead, state) -> dict[str, Pose]:
+    spar = rear_spar_of(lead.world.ladder).name
+    return {r.name: Pose(r.x, r.y, r.theta) for r in state.robots if spar in r.holding}
+
+
+@goal
+def shuffle_carriers(ctx, rib: str):
+    """The carrier shuffle, when a spar-carrier is in the rib-catcher's way: a free
+    carrier takes an alternative hold on the spar, then the one in the way releases it
+    and parks. Nothing happens when nobody is in the way."""
+    lead = leader()
+    world, plan = lead.world, lead.plans[rib]
+    lanes = world.factory.lanes
+    spar = rear_spar_of(world.ladder)
+    spar_pose = world.factory.assembled(spar)
+    kind = lead.kinds[next(n for n, r in lead.fleet.robots.items() if r.kind == "spar-carrier")]
+    row = lanes["catcher_row_y"]
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    holders = _rear_carriers(lead, state)
+    sweep = catcher_sweep(plan, lead.kinds[lead.catcher], row)
+    later = [
+        catcher_sweep(lead.plans[r], lead.kinds[lead.catcher], row)
+        for r in lead.rib_order[lead.rib_order.index(rib) + 1 :]
+    ]
+    for offender in in_the_way(sweep, holders, kind):
+        lead.progress("carrier shuffle", f"{offender} at {rib}", "started", ctx.now())
+        spare = lead.fleet.free("spar-carrier")
+        if not spare:
+            raise ValueError(f"{offender} is in the rib-catcher's way and no carrier is free")
+        new = spare[0]
+        lead.fleet.claim([new])
+        old_hold = lead.holds[spar.name][lead.fleet.robots[offender].hold]
+        others = [p for n, p in holders.items() if n != offender]
+        off = alternative_hold(spar, spar_pose, sweep, later, others, old_hold, kind)
+        g = grip_pose(spar_pose, off, posts_side(spar), spar.width)
+        back = g.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
+        here = _pose(state, new)
+        yield _go(
+            new,
+            [
+                Pose(here.x, here.y, g.theta),
+                Pose(here.x, lanes["corridor_y"], g.theta),
+                Pose(lanes["outer_column_x"], lanes["corridor_y"], g.theta),
+                Pose(lanes["outer_column_x"], lanes["carrier_row_y"], g.theta),
+                Pose(back.x, lanes["carrier_row_y"], g.theta),
+                back,
+            ],
+        )
+        # The gripper closing on a spar the others hold is intended contact.
+        yield ctx.query(AllowContact(new, spar.name, True), to="simulator")
+        yield ctx.spawn(move_to(new, g.x, g.y, g.theta), on=new)
+        yield ctx.spawn(grab(new, spar.name), on=new)  # re-anchors its transform to the spar
+        yield ctx.query(AllowContact(new, spar.name, False), to="simulator")
+        lead.holds[spar.name].append(off)
+        rec = lead.fleet.robots[new]
+        rec.carrying, rec.hold = spar.name, len(lead.holds[spar.name]) - 1
+        # The one in the way lets go, backs off and parks in its own space.
+        was = holders.pop(offender)
+        yield ctx.query(AllowContact(offender, spar.name, True), to="simulator")
+        yield ctx.spawn(release(offender, spar.name), on=offender)
+        clear = was.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
+        yield ctx.spawn(move_to(offender, clear.x, clear.y, clear.theta), on=offender)
+        yield ctx.query(AllowContact(offender, spar.name, False), to="simulator")
+        rec = lead.fleet.robots[offender]
+        rec.carrying, rec.hold = "", -1
+        home = lead.homes[offender]
+        yield _go(
+            offender,
+            [
+                Pose(clear.x, lanes["carrier_row_y"], clear.theta),
+                Pose(lanes["outer_column_x"], lanes["carrier_row_y"], clear.theta),
+                Pose(lanes["outer_column_x"], lanes["corridor_y"], clear.theta),
+                Pose(home.x, lanes["corridor_y"], clear.theta),
+                Pose(home.x, home.y, home.theta),
+            ],
+        )
+        lead.fleet.release([offender])
+        holders[new] = g
+        state = yield ctx.query(WorldQuery(), to="simulator")
+        _resample(lead, state, [new, offender])
+        lead.shuffles += 1
+        lead.progress("carrier shuffle", f"{offender} at {rib}", "done", ctx.now())
+
+
+def _to_row(lead, here: Pose, row: float) -> list[Pose]:
+    """Up to a row behind the ladder: from the parking lot by the corridor and the far
+    column, or straight up if already at the station."""
+    lanes = lead.world.factory.lanes
+    if here.y >= row - 1.0:
+        return [Pose(here.x, row, here.theta)]
+    return [
+        Pose(here.x, lanes["corridor_y"], here.theta),
+        Pose(lanes["outer_column_x"], lanes["corridor_y"], here.theta),
+        Pose(lanes["outer_column_x"], row, here.theta),
+    ]
+
+
+@goal
+def stage_catcher(ctx, rib: str, catcher: str):
+    """The catcher goes to its row, above where it will attach for ``rib``."""
+    lead = leader()
+    row, start = lead.world.factory.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
+    here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
+    yield _go(catcher, [*_to_row(lead, here, row), Pose(start.x, row, start.theta)])
+
+
+@goal
+def attach_catcher(ctx, rib: str, catcher: str):
+    """Post attachment: the catcher comes down behind the rear spar turned by its swing,
+    its target on the post, and rotates about the end of its arm into line, perpendicular
+    to the spar, keeping the contact."""
+    lead = leader()
+    plan = lead.plans[rib]
+    row = lead.world.factory.lanes["catcher_row_y"]
+    start = catcher_start(plan)
+    lead.progress("post attachment", rib, "started", ctx.now())
+    here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
+    yield _go(catcher, [*_to_row(lead, here, row), Pose(start.x, row, start.theta), start])
+    yield ctx.spawn(rotate_about(catcher, *plan.target, plan.catcher_swing), on=catcher)
+    spar = rear_spar_of(lead.world.ladder).name
+    if not lead.touching(catcher, spar):
+        raise CatcherLostContact(rib)
+    lead.progress("post attachment", rib, "done", ctx.now())
+
+
+@goal
+def detach_catcher(ctx, rib: str, catcher: str):
+    """Back up to the catcher's row, clear of the ladder."""
+    lead = leader()
+    k = lead.plans[rib].catcher
+    yield _go(catcher, [Pose(k.x, lead.world.factory.lanes["catcher_row_y"], k.theta)])
+
+
+@goal
+def insert_rib(ctx, rib: str, carrier: str, catcher: str):
+    """Rib insertion: in between the spars tilted, turn to the entry angle, slide in to
+    the pivot, rotate about it until the rib's edge taps the target; lower the lift (the
+    rib stays, placed) and leave under the ladder, back out to the rib road."""
+    lead = leader()
+    plan, lanes = lead.plans[rib], lead.world.factory.lanes
+    turn, contact, final = plan.turn, plan.contact, plan.final
+    lead.progress("rib insertion", rib, "started", ctx.now())
+    yield _go(
+        carrier,
+        [
+            Pose(plan.mouth[0], plan.mouth[1], plan.travel_heading),
+            Pose(turn.x, turn.y, plan.travel_heading),
+            turn,
+            contact,
+        ],
+    )
+    lead.taps.discard((catcher, rib))
+    yield ctx.spawn(rotate_about(carrier, *plan.pivot, final.theta - contact.theta), on=carrier)
+    if (catcher, rib) not in lead.taps:
+        raise RibNotSeated(rib)
+    yield ctx.spawn(lift(carrier, False), on=carrier)  # sets the rib down, in place
+    lead.fleet.robots[carrier].carrying = ""
+    lead.installed.append(rib)
+    yield _go(
+        carrier,
+        [
+            Pose(plan.mouth[0], final.y, final.theta),
+            Pose(plan.mouth[0], lanes["rib_road_y"], final.theta),
+        ],
+    )
+    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])
+    lead.progress("rib insertion", rib, "done", ctx.now())

@@ -1,0 +1,101 @@
+"""The leader's view of the assembly, shared by the tasks it runs.
+
+What it knows of the robots (the fleet table: name, kind, workspace, what
+each carries, which hold it has, whether it is free), each spar's holds, the
+rib plans, the intersections' reservations, and what it has seen of the
+world's contacts (the catcher's target on a post, a rib's tap). A leader
+process sets :data:`LEADER` (:func:`install`); the tasks find it with
+:func:`leader`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import ipc
+from simulator.messages import ContactEvent
+from simulator.model import RobotKind, load_kinds
+from syndicate.fleet import Fleet, holds
+from syndicate.insertion import RibPlan, rib_plan
+from syndicate.messages import Progress
+from syndicate.traffic import IntersectionManager
+from syndicate.world import World
+
+
+@dataclass
+class LeaderState:
+    world: World
+    fleet: Fleet
+    bus: Any
+    steps: list[dict] = field(default_factory=list)
+    kinds: dict[str, RobotKind] = field(default_factory=dict)  # robot name -> its kind
+    homes: dict[str, Any] = field(default_factory=dict)  # robot name -> its parking space
+    holds: dict[str, list[float]] = field(default_factory=dict)  # spar -> hold offsets (m)
+    plans: dict[str, RibPlan] = field(default_factory=dict)
+    rib_order: list[str] = field(default_factory=list)
+    catcher: str = ""
+    traffic: IntersectionManager | None = None
+    shuffles: int = 0
+    installed: list[str] = field(default_factory=list)
+    taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
+    touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
+
+    def __post_init__(self) -> None:
+        by_kind = load_kinds()
+        for m in self.world.roster:
+            self.kinds[m.name] = by_kind[m.kind]
+            self.homes[m.name] = m.home
+        ladder, factory = self.world.ladder, self.world.factory
+        for s in ladder.spars:
+            self.holds[s.name] = holds(s.length)
+        self.catcher = next(m.name for m in self.world.roster if m.kind == "rib-catcher")
+        # Ribs go in from the larger end: the flipped end rib from outside its posts, then
+        # each next one, so that no rib passes one already in place.
+        self.rib_order = [r.name for r in sorted(ladder.ribs, key=lambda r: r.station)]
+        for r in ladder.ribs:
+            self.plans[r.name] = rib_plan(r, ladder, factory, self.kinds[self.catcher])
+        self.traffic = IntersectionManager(
+            {n: g.polygon for n, g in factory.regions.items() if g.kind == "intersection"}
+        )
+        if isinstance(self.bus, ipc.Module):
+            self.bus.subscribe(ContactEvent, self.on_contact)
+
+    def on_contact(self, c: ContactEvent, env: Any = None) -> None:
+        key = (c.robot, c.part)
+        self.touch[key] = c.touching
+        if c.touching:
+            self.taps.add(key)
+
+    def touching(self, robot: str, part: str) -> bool:
+        return self.touch.get((robot, part), False)
+
+    def progress(self, step: str, detail: str, state: str, sim_time: float) -> None:
+        wall = time.monotonic()
+        if state == "started":
+            self.steps.append(
+                {"step": step, "detail": detail, "sim_start": sim_time, "wall_start": wall}
+            )
+        else:
+            for s in reversed(self.steps):
+                if s["step"] == step and s["detail"] == detail and "sim_end" not in s:
+                    s.update(sim_end=sim_time, wall_end=wall, state=state)
+                    break
+        self.bus.publish(Progress(step, detail, state, sim_time, wall))
+
+
+LEADER: LeaderState | None = None
+
+
+def install(state: LeaderState) -> LeaderState:
+    global LEADER
+    LEADER = state
+    return state
+
+
+def leader() -> LeaderState:
+    """The leader's state (tasks of the assembly run on the leader)."""
+    if LEADER is None:
+        raise RuntimeError("this task runs on the leader (syndicate.leader)")
+    return LEADER
