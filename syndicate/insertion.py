@@ -38,7 +38,7 @@ ENTRY_TILT = math.radians(8.0)  # when the rib slides in to its pivot
 TURN_CLEAR = 0.25  # m: the in-place turn happens this far out from the contact pose
 TARGET_REACH = 0.0015  # m: how far the target stands into the rib's place
 CATCHER_SWING = math.radians(6.0)
-CLEARANCE = 0.03  # m: the least gap between two robots' bases the planner accepts
+CLEARANCE = 0.02  # m: the least gap between two robots' bases the planner accepts
 GAP = 0.005  # m between a carrier's base and the spar's face when it grips
 
 
@@ -76,7 +76,8 @@ class RibPlan:
 def rib_plan(
     rib: Rib, ladder: Ladder, factory: Factory, catcher_kind: RobotKind, swing: float = 1.0
 ) -> RibPlan:
-    """The insertion of ``rib`` (``swing``: +1 or -1, the side the catcher arrives from)."""
+    """The insertion of ``rib``. The catcher arrives swung out toward the side the rib comes
+    from (``swing`` -1: the other side): for the flipped end rib, outside the ladder."""
     side = -1.0 if rib.flipped else 1.0
     final = factory.assembled(rib)
     h = rib.length / 2
@@ -111,7 +112,7 @@ def rib_plan(
         mouth,
         target,
         catcher,
-        -swing * side * CATCHER_SWING,
+        swing * side * CATCHER_SWING,
     )
 
 
@@ -159,10 +160,10 @@ def alternative_hold(
 ) -> float:
     """An alternative hold (offset along the spar, m) for a carrier in the catcher's way.
 
-    It must be clear of the catcher now (``now``) and of the other carriers
-    (``others``); among those, holds clear of the catcher's later sweeps
-    (``later``) are preferred (fewer shuffles to come), then the one nearest
-    the old hold ``old``.
+    It must be clear of the catcher now (``now``) and of the carriers holding the
+    spar (``others``, the one in the way included: it lets go only after). Among
+    those, holds clear of the catcher's later sweeps (``later``) are preferred
+    (fewer shuffles to come), then the one nearest the old hold ``old``.
 
     Raises:
         ValueError: no hold on the spar is clear.

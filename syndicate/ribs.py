@@ -129,7 +129,7 @@ def shuffle_carriers(ctx, rib: str):
         new = spare[0]
         lead.fleet.claim([new])
         old_hold = lead.holds[spar.name][lead.fleet.robots[offender].hold]
-        others = [p for n, p in holders.items() if n != offender]
+        others = list(holders.values())
         off = alternative_hold(spar, spar_pose, sweep, later, others, old_hold, kind)
         g = grip_pose(spar_pose, off, posts_side(spar), spar.width)
         back = g.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
@@ -181,16 +181,18 @@ def shuffle_carriers(ctx, rib: str):
         lead.progress("carrier shuffle", f"{offender} at {rib}", "done", ctx.now())
 
 
-def _to_row(lead, here: Pose, row: float) -> list[Pose]:
-    """Up to a row behind the ladder: from the parking lot by the corridor and the far
-    column, or straight up if already at the station."""
+def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
+    """Up to a row behind the ladder, facing ``heading``: from the parking lot (turning
+    there first, where there is room) by the corridor and the far column, or straight up
+    if already at the station."""
     lanes = lead.world.factory.lanes
     if here.y >= row - 1.0:
-        return [Pose(here.x, row, here.theta)]
+        return [Pose(here.x, row, heading)]
     return [
-        Pose(here.x, lanes["corridor_y"], here.theta),
-        Pose(lanes["outer_column_x"], lanes["corridor_y"], here.theta),
-        Pose(lanes["outer_column_x"], row, here.theta),
+        Pose(here.x, here.y, heading),
+        Pose(here.x, lanes["corridor_y"], heading),
+        Pose(lanes["outer_column_x"], lanes["corridor_y"], heading),
+        Pose(lanes["outer_column_x"], row, heading),
     ]
 
 
@@ -200,7 +202,7 @@ def stage_catcher(ctx, rib: str, catcher: str):
     lead = leader()
     row, start = lead.world.factory.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
     here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
-    yield _go(catcher, [*_to_row(lead, here, row), Pose(start.x, row, start.theta)])
+    yield _go(catcher, [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)])
 
 
 @goal
@@ -214,11 +216,13 @@ def attach_catcher(ctx, rib: str, catcher: str):
     start = catcher_start(plan)
     lead.progress("post attachment", rib, "started", ctx.now())
     here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
-    yield _go(catcher, [*_to_row(lead, here, row), Pose(start.x, row, start.theta), start])
+    above = Pose(start.x, row, start.theta)
+    yield _go(catcher, [*_to_row(lead, here, row, start.theta), above, start])
     yield ctx.spawn(rotate_about(catcher, *plan.target, plan.catcher_swing), on=catcher)
     spar = rear_spar_of(lead.world.ladder).name
     if not lead.touching(catcher, spar):
         raise CatcherLostContact(rib)
+    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [catcher])
     lead.progress("post attachment", rib, "done", ctx.now())
 
 
@@ -228,6 +232,7 @@ def detach_catcher(ctx, rib: str, catcher: str):
     lead = leader()
     k = lead.plans[rib].catcher
     yield _go(catcher, [Pose(k.x, lead.world.factory.lanes["catcher_row_y"], k.theta)])
+    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [catcher])
 
 
 @goal

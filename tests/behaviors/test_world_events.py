@@ -29,7 +29,7 @@ def test_grabbing_a_part_that_does_not_touch_the_tool_fails_with_a_clear_reason(
         exc = info.value.exception
         assert isinstance(exc, BehaviorFailed)
         print(exc.reason)
-        assert exc.reason == "the tool of c1 does not touch spar (gap 530 mm)"
+        assert exc.reason == "the tool of c1 does not touch spar (gap 570 mm)"
         assert all(not r.holding for r in rig.world().robots)
 
 
