@@ -60,6 +60,8 @@ class Stack:
             ``separate`` placement; for benchmarks that drive controllers directly).
         executives: also start each robot's executive and the leader, which runs
             the assembly (the faithful layout: 23 processes with the simulator).
+        leader: with ``executives``, start the leader too (False: only the robots'
+            executives, for a caller that spawns tasks on them itself).
         report: where the leader writes the run report (JSON).
     """
 
@@ -73,6 +75,7 @@ class Stack:
         quiet_timeout: float = 10.0,
         behaviors: bool = True,
         executives: bool = False,
+        leader: bool = True,
         report: str = "",
     ) -> None:
         if mode not in MODES:
@@ -83,9 +86,12 @@ class Stack:
             )
         if not behaviors and placement != "separate":
             raise ValueError("behaviors=False needs the 'separate' placement")
+        if executives and not leader and placement == "one":
+            raise ValueError("leader=False needs the 'separate' or 'per-robot' placement")
         self.mode, self.placement, self.client = mode, placement, client
         self.with_behaviors = behaviors
         self.with_executives = executives
+        self.with_leader = executives and leader
         self.report_file = report
         self.quiet_timeout = quiet_timeout
         self.dir = Path(tempfile.mkdtemp(prefix="syn-"))
@@ -132,7 +138,7 @@ class Stack:
         parts = ("controller", "behaviors") if self.with_behaviors else ("controller",)
         names = [f"{n}.{part}" for n in self.robots for part in parts]
         if self.with_executives:
-            names += [*self.robots, "leader"]
+            names += [*self.robots, *(["leader"] if self.with_leader else [])]
         return names
 
     def launch(self) -> Stack:
@@ -198,8 +204,9 @@ class Stack:
                 if self.placement == "separate":
                     for n in self.robots:
                         self._spawn(f"{n}.executive", "-m", "syndicate.agent", "--robot", n, *mode)
-                extra = ["--report", self.report_file] if self.report_file else []
-                self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
+                if self.with_leader:
+                    extra = ["--report", self.report_file] if self.report_file else []
+                    self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
             if not whole:
                 self._spawn(
                     "simulator",

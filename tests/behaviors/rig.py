@@ -22,8 +22,16 @@ class Rig(Stack):
         scenario: dict,
         placement: str = "separate",
         mode: str = "lockstep",
+        executives: bool = False,
     ) -> None:
-        super().__init__(scenario, mode=mode, placement=placement, client=TEST_MODULE)
+        super().__init__(
+            scenario,
+            mode=mode,
+            placement=placement,
+            client=TEST_MODULE,
+            executives=executives,
+            leader=False,
+        )
         self.poses: list[S.Poses] = []
         self.collisions: list[S.CollisionEvent] = []
         self.contacts: list[S.ContactEvent] = []
