@@ -35,7 +35,8 @@ class Controller:
     """Drives one robot.
 
     Args:
-        bus: its module (give it ``SimClock(Poses)`` in lockstep).
+        bus: its module (give it ``SimClock(Poses, on_demand=True)`` in lockstep). It
+            takes the poses only while it has a goal: an idle controller is not woken.
         robot: the robot's name.
         kind: its kind (limits).
         step: the control period (s): one lockstep step.
@@ -52,7 +53,7 @@ class Controller:
         self.prev_togo: float | None = None
         self.moving = False
         self.pose_ages: list[float] = []
-        bus.subscribe(Poses, self._on_poses, queue_length=1)
+        self.listening = False
         bus.subscribe(M.Goal, self._on_goal)
         bus.subscribe(M.ControllerStatsQuery, lambda q, e: self.stats())
 
@@ -80,8 +81,20 @@ class Controller:
         self.finalizing, self.jumped, self.prev_togo = goal.mode == "pose", False, None
         if goal.mode == "stop":
             self._status("succeeded")
-            self.goal = None
+            self._idle()
             self._send(0.0, 0.0, 0.0, -1)
+            return
+        if not self.listening:  # the poses (and on them, the clock) from the next step on
+            self.listening = True
+            self.bus.subscribe(Poses, self._on_poses, queue_length=1)
+            self.bus.hold_clock(True)
+
+    def _idle(self) -> None:
+        self.goal = None
+        if self.listening:
+            self.listening = False
+            self.bus.unsubscribe(Poses, self._on_poses)
+            self.bus.hold_clock(False)
 
     def _make_plan(self, g: M.Goal) -> Plan | None:
         k = self.kind
@@ -161,7 +174,7 @@ class Controller:
         )
         if plan_over and err <= DONE_M and err_rad <= DONE_RAD:
             self._status("succeeded", err, err_rad)
-            self.goal = None
+            self._idle()
             self._send(0.0, 0.0, 0.0, poses.step)
             return
         if g.track == "velocity" and g.mode == "rotate_about" and not self.finalizing:

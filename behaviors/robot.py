@@ -49,14 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.robot:
         if args.part in ("both", "controller"):
             ctl = ipc.Module(
-                f"{name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
+                f"{name}.controller", args.central, clock=ipc.lockstep_clock(lock, Poses)
             )
             Controller(ctl, name, specs[name].kind, scenario.step)
             modules.append(ctl)
         if args.part in ("both", "behaviors"):
-            beh = ipc.Module(
-                f"{name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
-            )
+            beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
             Behaviors(beh, name)
             modules.append(beh)
     for m in modules:

@@ -8,7 +8,7 @@ quiescence detection, and traffic recording. See ``docs/ipc.md``.
 
 from ipc.address import DEFAULT_ADDRESS, ENV_VAR, central_address
 from ipc.broker import Central
-from ipc.clock import Clock, SimClock, WallClock
+from ipc.clock import Clock, SimClock, WallClock, lockstep_clock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.module import Envelope, Module, PendingQuery, quiescent
 from ipc.protocol import ClockTick, Counts
@@ -38,6 +38,7 @@ __all__ = [
     "Timer",
     "WallClock",
     "central_address",
+    "lockstep_clock",
     "lookup",
     "message",
     "quiescent",

@@ -207,6 +207,12 @@ class Module:
         self._quiet_token = 0
         self._stopped = False
         self._closed = False
+        self._sim_clock = bool(getattr(self.clock, "simulated", False))
+        observe = getattr(self.clock, "observe", None)
+        self._observe: Callable[[float], None] | None = observe if self._sim_clock else None
+        self._demand_clock = bool(getattr(self.clock, "on_demand", False))
+        self._clock_holds = 0
+        self._clock_on = False
 
         self._sock.connect(outbound)
         self._push.connect(inbound)
@@ -214,7 +220,7 @@ class Module:
         self._heartbeat = _Heartbeat(self._ctx, inbound, self._identity)
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
-        if attach is not None:
+        if attach is not None and not self._demand_clock:
             attach(self)
 
     # ------------------------------------------------------------------ setup
@@ -294,7 +300,8 @@ class Module:
     def _header(self, query_id: int = 0) -> bytes:
         self._seq += 1
         self._sent += 1
-        return P.pack_header(self._seq, time.time(), query_id)
+        sim = self.clock.now() if self._sim_clock else -1.0
+        return P.pack_header(self._seq, time.time(), query_id, sim)
 
     def subscribe(
         self,
@@ -515,7 +522,27 @@ class Module:
             n += self._timers.fire_due(self.clock.now())
         if self._pending:
             self._expire_queries()
+        if self._demand_clock:
+            self._update_clock()
         return n
+
+    def hold_clock(self, hold: bool = True) -> None:
+        """Keep an on-demand simulated clock taking every tick (``hold``), or stop keeping it
+        (calls are counted: each True needs a False). Timers pending hold it anyway."""
+        self._clock_holds += 1 if hold else -1
+        if self._clock_holds < 0:
+            self._clock_holds = 0
+            raise IpcError(f"{self.name}: hold_clock(False) without a hold")
+        self._update_clock()
+
+    def _update_clock(self) -> None:
+        want = self._clock_holds > 0 or self._timers.next_deadline() is not None
+        if want != self._clock_on:
+            self._clock_on = want
+            if want:
+                self.clock.attach(self)  # type: ignore[attr-defined]
+            else:
+                self.clock.detach(self)  # type: ignore[attr-defined]
 
     def _wait_time(self, timeout: float | None) -> float | None:
         wait = timeout
@@ -568,6 +595,8 @@ class Module:
             if kind == P.PUB or kind == P.QUERY:
                 seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
                 self._received += 1
+                if self._observe is not None:
+                    self._observe(P.sim_time(frame))
                 key = topic if kind == P.PUB else topic + b"?"
                 self._inbox.push(
                     Incoming(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
@@ -575,6 +604,8 @@ class Module:
             elif kind == P.RESP:
                 seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
                 self._received += 1
+                if self._observe is not None:
+                    self._observe(P.sim_time(frame))
                 self._on_reply(peer.decode(), seq, sent_at, qid, topic, payload)
             elif kind == P.ERROR:
                 qid = int.from_bytes(frame[P.PREFIX : P.PREFIX + 8], "little", signed=True)
@@ -706,7 +737,10 @@ class Module:
             count: how many calls (None: until cancelled; 1: a one-shot).
             delay: seconds before the first call (default: ``interval``).
         """
-        return self._timers.add(self.clock.now(), interval, handler, count, delay)
+        timer = self._timers.add(self.clock.now(), interval, handler, count, delay)
+        if self._demand_clock:
+            self._update_clock()
+        return timer
 
     def call_later(self, delay: float, handler: Callable[[Timer, float], None]) -> Timer:
         """A one-shot timer: ``handler(timer, now)`` once, ``delay`` seconds from now."""

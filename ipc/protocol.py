@@ -72,8 +72,10 @@ BROADCAST = b"\xff" * IDENT_LEN
 PREFIX = 1 + IDENT_LEN  # kind + identity, in either order
 
 # Header of every data message: sequence number (per sender), send time
-# (wall clock, seconds since the epoch), query id (0: not a query).
-HEADER = struct.Struct("<Qdq")
+# (wall clock, seconds since the epoch), query id (0: not a query), and the
+# sender's simulated time (-1: its clock is the wall's), so that a receiver on
+# a simulated clock is never behind the messages it gets.
+HEADER = struct.Struct("<Qdqd")
 HEADER_ERROR = struct.error
 _TOPIC_AT = PREFIX + HEADER.size
 
@@ -120,7 +122,7 @@ def parse_data(frame: bytes) -> tuple[int, float, int, bytes, bytes, bytes]:
         ValueError: the frame is truncated or its lengths do not add up.
     """
     t_end, p_end, topic = peer_span(frame)
-    seq, sent_at, qid = HEADER.unpack_from(frame, PREFIX)
+    seq, sent_at, qid, _ = HEADER.unpack_from(frame, PREFIX)
     return seq, sent_at, qid, topic, frame[t_end + 1 : p_end], frame[p_end:]
 
 
@@ -146,9 +148,18 @@ def query_id(frame: bytes) -> int:
     return HEADER.unpack_from(frame, PREFIX)[2]
 
 
-def pack_header(seq: int, sent_at: float, query_id: int) -> bytes:
+def pack_header(seq: int, sent_at: float, query_id: int, sim_time: float = -1.0) -> bytes:
     """Pack a data-message header."""
-    return HEADER.pack(seq, sent_at, query_id)
+    return HEADER.pack(seq, sent_at, query_id, sim_time)
+
+
+_SIM_TIME = struct.Struct("<d")
+_SIM_AT = PREFIX + HEADER.size - _SIM_TIME.size
+
+
+def sim_time(frame: bytes) -> float:
+    """The sender's simulated time in a data frame's header (-1: none)."""
+    return _SIM_TIME.unpack_from(frame, _SIM_AT)[0]
 
 
 @dataclass(slots=True, frozen=True)

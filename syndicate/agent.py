@@ -17,7 +17,7 @@ from tdl import Executive
 
 def serve(robot: str, mode: str, central: str | None = None) -> tuple[ipc.Module, Executive]:
     """Make a robot's executive (module and executive), ready to dispatch."""
-    clock = ipc.SimClock() if mode == "lockstep" else None
+    clock = ipc.lockstep_clock(mode == "lockstep")
     bus = ipc.Module(robot, central, clock=clock)
     ex = Executive(bus, agent_timeout=10.0)
     answer_ready(bus)

@@ -38,11 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     executives = []
     for spec in scenario.robots:
         ctl = ipc.Module(
-            f"{spec.name}.controller", args.central, clock=ipc.SimClock(S.Poses) if lock else None
+            f"{spec.name}.controller", args.central, clock=ipc.lockstep_clock(lock, S.Poses)
         )
-        beh = ipc.Module(
-            f"{spec.name}.behaviors", args.central, clock=ipc.SimClock() if lock else None
-        )
+        beh = ipc.Module(f"{spec.name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
         Controller(ctl, spec.name, spec.kind, scenario.step)
         Behaviors(beh, spec.name)
         S.answer_ready(ctl)
@@ -50,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         agent, ex = serve_agent(spec.name, args.mode, args.central)
         modules += [ctl, beh, agent]
         executives.append(ex)
-    lead_bus = ipc.Module("leader", args.central, clock=ipc.SimClock() if lock else None)
+    lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
     leader = Leader(lead_bus, args.report)
     modules.append(lead_bus)
 

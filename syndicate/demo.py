@@ -76,6 +76,9 @@ def run(
         return 130
     data = got[0]
     data["processes"] = count
+    if report:  # the leader wrote it; the launcher adds what only it knows
+        with open(report, "w") as f:
+            f.write(json.dumps(data, indent=2) + "\n")
     summary = {k: v for k, v in data.items() if k not in ("per_step", "robots")}
     print("run report:", json.dumps(summary, indent=2), file=out)
     for r in data["robots"]:

@@ -220,7 +220,7 @@ class Stack:
                     "--quiet-timeout",
                     str(self.quiet_timeout),
                 )
-            clock = ipc.SimClock() if self.mode == "lockstep" else None
+            clock = ipc.lockstep_clock(self.mode == "lockstep")
             self.bus = ipc.Module(self.client, self.address, clock=clock)
             self.executive = Executive(self.bus)
             deadline = time.monotonic() + 30

@@ -115,6 +115,9 @@ class Leader:
         if self.root is None:
             self.t0 = time.monotonic()
             self.root = self.executive.spawn(tasks.assemble_wing_ladder())
+            # From now on the leader takes simulated time from what it receives (and
+            # ticks only while it has timers): not woken at every step.
+            self.bus.unsubscribe(ClockTick, self._begin)
 
     def poll(self) -> None:
         """Run what is due; once the assembly has ended, report and stop the simulator."""
@@ -160,9 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", default="")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
-    bus = ipc.Module(
-        "leader", args.central, clock=ipc.SimClock() if args.mode == "lockstep" else None
-    )
+    bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
     leader = Leader(bus, args.report)
 
     def loop() -> None:

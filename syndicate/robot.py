@@ -31,10 +31,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"robot: no robot {args.robot!r} in {args.scenario}", file=sys.stderr)
         return 2
     lock = args.mode == "lockstep"
-    ctl = ipc.Module(
-        f"{spec.name}.controller", args.central, clock=ipc.SimClock(Poses) if lock else None
-    )
-    beh = ipc.Module(f"{spec.name}.behaviors", args.central, clock=ipc.SimClock() if lock else None)
+    ctl = ipc.Module(f"{spec.name}.controller", args.central, clock=ipc.lockstep_clock(lock, Poses))
+    beh = ipc.Module(f"{spec.name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
     Controller(ctl, spec.name, spec.kind, scenario.step)
     Behaviors(beh, spec.name)
     agent, ex = serve_agent(spec.name, args.mode, args.central)

@@ -1,4 +1,4 @@
-"""The assembly as 23 processes in lockstep (so far: spar retrieval), and its supervision."""
+"""The whole wing-ladder assembly as 23 processes in lockstep, and its supervision."""
 
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def test_holds_come_from_the_spar_length() -> None:
 def run_demo(tmp: Path, *args: str) -> tuple[dict, str]:
     report = tmp / "report.json"
     p = demo("--report", str(report), *args)
-    out, err = p.communicate(timeout=280)
+    out, err = p.communicate(timeout=550)
     print(out, err[-3000:])
     assert p.returncode == 0
     return json.loads(report.read_text()), out
@@ -78,47 +78,67 @@ def faithful(tmp_path_factory) -> tuple[dict, str]:
     return run_demo(tmp_path_factory.mktemp("faithful"))
 
 
-@pytest.mark.timeout(300)
-def test_the_23_process_demo_brings_both_spars_into_place_without_a_collision(faithful) -> None:
+@pytest.mark.timeout(600)
+def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     data, out = faithful
-    assert data["ok"] and data["unintended_collisions"] == 0
-    assert data["max_holder_disagreement_mm"] <= 1.0
-    assert data["max_formation_deviation_mm"] <= 1.0
+    assert data["ok"] and data["processes"] == 23
+    assert data["ribs_installed"] == 5
+    ribs = {f"rib-{i}" for i in range(1, 6)}
+    assert set(data["rib_errors_mm"]) == ribs == set(data["rib_errors_deg"])
+    assert max(data["rib_errors_mm"].values()) <= 1.0
+    assert max(data["rib_errors_deg"].values()) <= 0.1
     for spar in ("front-spar", "rear-spar"):  # spar positioning, within tight tolerances
         assert data["spar_errors_mm"][spar] <= 1.0 and data["spar_errors_deg"][spar] <= 0.1
+    assert data["max_formation_deviation_mm"] <= 1.0
+    assert data["max_holder_disagreement_mm"] <= 1.0
+    assert data["unintended_collisions"] == 0
+    assert data["shuffles"] >= 1
+    # Every trip through the intersection was granted (the catcher's, the shuffled carriers').
+    assert data["intersections"]["Intersection1"]["passages"] >= 3
+    assert data["pose_age_ms"]["samples"] > 0 and data["pose_age_ms"]["p99"] > 0
+    # The fleet table at the end: the spars still held, the shuffled carriers parked.
     table = {r["name"]: r for r in data["robots"]}
-    teams = {}
+    holders: dict[str, int] = {}
     for r in table.values():
         if r["carrying"]:
-            teams.setdefault(r["carrying"], set()).add(r["hold"])
+            holders[r["carrying"]] = holders.get(r["carrying"], 0) + 1
             assert r["workspace"] == "Station1" and not r["free"]
-    assert teams == {"rear-spar": {0, 1}, "front-spar": {0, 1}}
-    assert table["spar-carrier-5"]["free"] and table["spar-carrier-5"]["workspace"] == "Parking1"
+    assert holders == {"rear-spar": 2, "front-spar": 2}
+    parked = [r for r in table.values() if r["kind"] == "spar-carrier" and not r["carrying"]]
+    assert len(parked) == 1 and parked[0]["free"] and parked[0]["workspace"] == "Parking1"
+    assert table["rib-carrier-1"]["carrying"] == "" and table["rib-carrier-1"]["free"]
     steps = {(s["step"], s["detail"]): s for s in data["per_step"]}
-    assert set(steps) == {
-        (step, spar)
-        for step in ("spar retrieval", "carrying in formation")
-        for spar in ("front-spar", "rear-spar")
-    }
     assert all(s["state"] == "done" for s in steps.values())
-    # The steps overlap: the front spar is fetched while the rear one is carried.
+    for rib in ribs:
+        for step in ("rib retrieval", "post attachment", "rib insertion"):
+            assert (step, rib) in steps
+    shuffles = [s for s in data["per_step"] if s["step"] == "carrier shuffle"]
+    assert len(shuffles) == data["shuffles"]
+    # The steps overlap: the front spar is fetched while the rear one is carried, the first
+    # rib while the spars are, and each next rib while the catcher shuffles and attaches.
     carry_rear = steps[("carrying in formation", "rear-spar")]
-    fetch_front = steps[("spar retrieval", "front-spar")]
-    assert fetch_front["sim_start"] < carry_rear["sim_end"]
-    assert "ok carrying in formation: front-spar" in out
+    assert steps[("spar retrieval", "front-spar")]["sim_start"] < carry_rear["sim_end"]
+    assert steps[("rib retrieval", "rib-1")]["sim_start"] < carry_rear["sim_end"]
+    for i in range(2, 6):
+        fetch, attach = steps[("rib retrieval", f"rib-{i}")], steps[("post attachment", f"rib-{i}")]
+        assert fetch["sim_start"] < attach["sim_end"] and attach["sim_start"] < fetch["sim_end"]
+    # Each rib is inserted after the one before it (no rib passes one in place).
+    ends = [steps[("rib insertion", f"rib-{i}")]["sim_end"] for i in range(1, 6)]
+    assert ends == sorted(ends)
+    assert "ok rib insertion: rib-5" in out
     # lockstep is deterministic: the simulated time of the run is fixed
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
 
 
 def without_wall_times(report: dict) -> dict:
-    r = {k: v for k, v in report.items() if k != "wall_seconds"}
+    r = {k: v for k, v in report.items() if k not in ("wall_seconds", "pose_age_ms", "processes")}
     r["per_step"] = [
         {k: v for k, v in s.items() if not k.startswith("wall")} for s in report["per_step"]
     ]
     return r
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 @pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
 def test_other_placements_give_the_same_report(faithful, tmp_path, placement, count) -> None:
     grouped, out = run_demo(tmp_path, "--placement", placement)
