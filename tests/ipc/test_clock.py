@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import pytest
+
 import ipc
+from tests.ipc.msgs import Ping
 
 
 def test_sim_clock_timers_fire_only_as_ticks_advance(central_thread) -> None:
@@ -47,3 +50,71 @@ def test_wall_clock_is_monotonic() -> None:
     b = c.now()
     assert b >= a
     assert c.wall_delay(a - 1) == 0.0
+
+
+def test_every_message_carries_the_senders_simulated_time(central_thread) -> None:
+    _, address = central_thread
+    sim_clock, ctl_clock = ipc.SimClock(), ipc.SimClock(on_demand=True)  # ctl: no ticks
+    with (
+        ipc.Module("sim", address, clock=sim_clock) as sim,
+        ipc.Module("ctl", address, clock=ctl_clock) as ctl,
+        ipc.Module("wall", address) as wall,
+    ):
+        got: list[float] = []
+        ctl.subscribe(Ping, lambda m, e: got.append(ctl_clock.now()))
+        sim.subscribe(ipc.ClockTick, lambda m, e: None)
+        ctl.listen(0.05)
+        # The sender is at 7.5 s (it took a tick); the receiver never saw a tick.
+        wall.publish(ipc.ClockTick(time=7.5, step=375))
+        while sim_clock.now() != 7.5:
+            sim.listen(0.05)
+        sim.publish(Ping(1))
+        while not got:
+            ctl.listen(0.05)
+        assert got == [7.5] and ctl_clock.step == -1
+        # A sender on the wall clock says nothing of simulated time.
+        wall.publish(Ping(2))
+        while len(got) < 2:
+            ctl.listen(0.05)
+        assert got == [7.5, 7.5]
+
+
+def test_an_on_demand_clock_takes_ticks_only_while_timers_are_pending(central_thread) -> None:
+    _, address = central_thread
+    clock = ipc.SimClock(on_demand=True)
+    with ipc.Module("sim", address) as sim, ipc.Module("ctl", address, clock=clock) as ctl:
+        pings: list[int] = []
+        ticks: list[int] = []
+        ctl.subscribe(Ping, lambda m, e: pings.append(m.n))
+        # (the clock's own subscription, when it has one, sees the ticks first)
+        ctl.listen(0.05)
+
+        def tick(step: int) -> None:
+            ctl.system_counts()  # central has what ctl sent (subscriptions) before this
+            before = clock.step
+            sim.publish(ipc.ClockTick(time=step * 0.1, step=step))
+            sim.publish(Ping(step))  # after the tick: once it is here, so is the tick
+            while not pings or pings[-1] != step:
+                ctl.listen(0.05)
+            if clock.step != before:
+                ticks.append(step)
+
+        for step in range(1, 4):  # no timer: the ticks are not even delivered
+            tick(step)
+        assert ticks == [] and ctl.counts.received == 3
+        fired: list[float] = []
+        ctl.call_later(0.25, lambda t, now: fired.append(now))  # due at 0.25 s
+        for step in range(4, 9):
+            tick(step)
+        print(fired, ticks)
+        assert [round(t, 6) for t in fired] == [0.4]  # the first tick past its time
+        assert ticks == [4]  # only while it was pending
+        ctl.hold_clock(True)  # held: every tick, timers or not
+        for step in range(9, 12):
+            tick(step)
+        assert ticks == [4, 9, 10, 11]
+        ctl.hold_clock(False)
+        tick(12)
+        assert ticks == [4, 9, 10, 11]
+        with pytest.raises(ipc.IpcError, match="without a hold"):
+            ctl.hold_clock(False)
