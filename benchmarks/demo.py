@@ -1,9 +1,13 @@
-"""Demo benchmark: the 23-process assembly in lockstep (wall time, real-time factor) and in
-realtime (pose age at the controllers, formation deviation of the carrying groups).
+"""Demo benchmark: the whole wing-ladder assembly (both spars, five ribs) as 23 processes.
 
-The assembly is what ``syndicate demo`` runs (so far: both spars retrieved and
-carried into place; the ribs are not implemented yet). The last line of
-output is a JSON object. Run: ``python benchmarks/demo.py``.
+- lockstep: wall time and real-time factor of the 23-process run, side by side
+  with the same run in one process (the same report, with no process hops),
+  as a ratio;
+- realtime: pose age at the controllers and the formation deviation of the
+  carrying groups, collisions and the ribs installed.
+
+The last line of output is a JSON object. Run: ``python benchmarks/demo.py``
+(about 15 minutes: the realtime run takes the assembly's 12 simulated minutes).
 """
 
 from __future__ import annotations
@@ -15,60 +19,79 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from behaviors.messages import ControllerStatsQuery
 from syndicate.launcher import Stack
-from syndicate.messages import Report
+from syndicate.messages import Progress, Report
+from syndicate.report import comparable
 from syndicate.world import load_world
 
 
-def run(mode: str) -> tuple[dict, list]:
+def run(mode: str, placement: str = "separate") -> dict:
     world = load_world()
-    with Stack(world.scenario(), mode=mode, executives=True, client="bench") as stack:
+    with Stack(
+        world.scenario(), mode=mode, placement=placement, executives=True, client="bench"
+    ) as stack:
         got: list[dict] = []
         stack.bus.subscribe(Report, lambda m, e: got.append(json.loads(m.json)))
+        stack.bus.subscribe(
+            Progress,
+            lambda m, e: (
+                m.state == "done"
+                and print(f"  {m.sim_time:7.1f} s {m.step}: {m.detail}", flush=True)
+            ),
+        )
         stack.start()
         while not got:
             stack.bus.listen(0.1)
             stack.check()
-        stats = [
-            stack.bus.query(ControllerStatsQuery(), to=f"{m.name}.controller", timeout=10)
-            for m in world.roster
-        ]
-        return got[0], stats
+        return got[0]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=1, help="lockstep rounds (the best is kept)")
+    ap.add_argument("--no-realtime", action="store_true", help="skip the realtime run")
     args = ap.parse_args()
-    lock = []
+    lock, one = [], []
     for r in range(args.rounds):
-        rep, _ = run("lockstep")
-        lock.append(rep)
-        print(
-            f"lockstep round {r + 1}: {rep['sim_seconds']:.2f} s simulated in "
-            f"{rep['wall_seconds']:.2f} s wall",
-            flush=True,
-        )
+        for placement, runs in (("separate", lock), ("one", one)):
+            print(f"lockstep round {r + 1}, {placement}:", flush=True)
+            rep = run("lockstep", placement)
+            runs.append(rep)
+            print(
+                f"lockstep round {r + 1} ({placement}): {rep['sim_seconds']:.2f} s simulated "
+                f"in {rep['wall_seconds']:.2f} s wall, {rep['ribs_installed']} ribs",
+                flush=True,
+            )
     best = min(lock, key=lambda r: r["wall_seconds"])
-    rt, stats = run("realtime")
-    ages = sorted(s.pose_age_ms_p99 for s in stats if s.samples)
-    print(
-        f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
-        f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}"
-    )
+    best_one = min(one, key=lambda r: r["wall_seconds"])
     result = {
         "lockstep_wall_s": best["wall_seconds"],
         "lockstep_sim_s": best["sim_seconds"],
         "lockstep_rtf": round(best["sim_seconds"] / best["wall_seconds"], 2),
+        "one_process_wall_s": best_one["wall_seconds"],
+        "lockstep_rtf_vs_one_process": round(best_one["wall_seconds"] / best["wall_seconds"], 2),
+        "lockstep_ribs_installed": best["ribs_installed"],
+        "lockstep_unintended_collisions": best["unintended_collisions"],
         "lockstep_max_formation_deviation_mm": best["max_formation_deviation_mm"],
-        "realtime_pose_age_ms_p99": round(max(ages), 3) if ages else None,
-        "realtime_max_formation_deviation_mm": rt["max_formation_deviation_mm"],
-        "realtime_unintended_collisions": rt["unintended_collisions"],
-        "realtime_ok": rt["ok"],
+        "lockstep_same_report_as_one_process": comparable(best) == comparable(best_one),
         "processes": 23,
-        "scope": "spar retrieval and carrying only (ribs not implemented yet)",
     }
+    if not args.no_realtime:
+        print("realtime:", flush=True)
+        rt = run("realtime")
+        print(
+            f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
+            f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}"
+        )
+        result.update(
+            realtime_pose_age_ms_p50=rt["pose_age_ms"].get("p50"),
+            realtime_pose_age_ms_p99=rt["pose_age_ms"].get("p99"),
+            realtime_max_formation_deviation_mm=rt["max_formation_deviation_mm"],
+            realtime_max_rib_error_mm=max(rt["rib_errors_mm"].values(), default=None),
+            realtime_ribs_installed=rt["ribs_installed"],
+            realtime_unintended_collisions=rt["unintended_collisions"],
+            realtime_ok=rt["ok"],
+        )
     print(json.dumps(result))
 
 

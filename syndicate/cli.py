@@ -20,6 +20,16 @@ def _positive(kind: type, name: str):
     return parse
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="syndicate", description="Syndicate multi-robot architecture: bus, executive, demo."
@@ -50,6 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive(float, "--pose-rate"),
         default=50.0,
         help="realtime: poses per second (Hz)",
+    )
+    d.add_argument(
+        "--seed",
+        type=_seed,
+        default=1,
+        help="where the parts lie in the depot, off their slots by up to 3 mm and 0.2 deg "
+        "(the same seed, the same run; default 1)",
     )
     d.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
     b = sub.add_parser("bus-demo", help="a short demo of the bus across processes")
@@ -84,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         from syndicate.demo import run
 
         report = str(Path(args.report).resolve()) if args.report else ""
-        return run(args.mode, args.placement, args.pose_rate, report)
+        return run(args.mode, args.placement, args.pose_rate, report, seed=args.seed)
     if args.command == "bus-demo":
         from syndicate.busdemo import run_demo
 

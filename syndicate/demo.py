@@ -25,8 +25,11 @@ def run(
     report: str = "",
     timeout: float = 1800.0,
     out=sys.stdout,
+    seed: int | None = 1,
 ) -> int:
-    """Run the demo; returns the exit code (0: the assembly succeeded)."""
+    """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
+    parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
+    their slots)."""
     world = load_world()
     t0 = time.monotonic()
     count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
@@ -34,7 +37,7 @@ def run(
     got: list[dict] = []
     try:
         with Stack(
-            world.scenario(pose_rate=pose_rate),
+            world.scenario(pose_rate=pose_rate, seed=seed),
             mode=mode,
             placement=placement,
             executives=True,
@@ -76,6 +79,7 @@ def run(
         return 130
     data = got[0]
     data["processes"] = count
+    data["seed"] = seed
     if report:  # the leader wrote it; the launcher adds what only it knows
         with open(report, "w") as f:
             f.write(json.dumps(data, indent=2) + "\n")

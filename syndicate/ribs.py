@@ -26,7 +26,7 @@ from syndicate.insertion import (
     posts_side,
     rear_spar_of,
 )
-from syndicate.state import leader
+from syndicate.state import leader, part_pose, robot_pose
 from syndicate.traffic import travel
 from tdl import TaskException, goal
 
@@ -50,14 +50,9 @@ def _go(robot: str, route: list[Pose]):
     return travel(lead.traffic, lead.kinds[robot], robot, route)
 
 
-def _pose(state, robot: str) -> Pose:
-    me = next(r for r in state.robots if r.name == robot)
-    return Pose(me.x, me.y, me.theta)
-
-
 def _resample(lead, state, robots: list[str]) -> None:
     for name in robots:
-        p = _pose(state, name)
+        p = robot_pose(state, name)
         lead.fleet.moved(name, p.x, p.y)
 
 
@@ -66,10 +61,10 @@ def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
     out to the station's mouth on the rib road, tilted for travel between the spars."""
     lead = leader()
-    lanes, slot, plan = lead.world.factory.lanes, lead.world.factory.slots[rib], lead.plans[rib]
+    lanes, plan = lead.world.factory.lanes, lead.plans[rib]
     lead.progress("rib retrieval", rib, "started", ctx.now())
     state = yield ctx.query(WorldQuery(), to="simulator")
-    here = _pose(state, carrier)
+    here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
     lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
     yield ctx.spawn(lift(carrier, False), on=carrier)
     yield _go(
@@ -84,13 +79,18 @@ def fetch_rib(ctx, rib: str, carrier: str):
     yield ctx.spawn(grab(carrier, rib), on=carrier)
     yield ctx.spawn(lift(carrier, True), on=carrier)
     lead.fleet.robots[carrier].carrying = rib
+    # The rib's pose on the carrier, as grabbed: every pose of the insertion is the rib's,
+    # turned into the carrier's through it.
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    grip = lead.grips[rib] = robot_pose(state, carrier).relative(part_pose(state, rib))
+    heading = plan.travel_heading - grip.theta
     yield _go(
         carrier,
         [
             Pose(lane, slot.y, slot.theta),
             Pose(lane, road, slot.theta),
-            Pose(lane, road, plan.travel_heading),
-            Pose(plan.mouth[0], road, plan.travel_heading),
+            Pose(lane, road, heading),
+            Pose(plan.mouth[0], road, heading),
         ],
     )
     _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])
@@ -133,7 +133,7 @@ def shuffle_carriers(ctx, rib: str):
         off = alternative_hold(spar, spar_pose, sweep, later, others, old_hold, kind)
         g = grip_pose(spar_pose, off, posts_side(spar), spar.width)
         back = g.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
-        here = _pose(state, new)
+        here = robot_pose(state, new)
         yield _go(
             new,
             [
@@ -201,7 +201,7 @@ def stage_catcher(ctx, rib: str, catcher: str):
     """The catcher goes to its row, above where it will attach for ``rib``."""
     lead = leader()
     row, start = lead.world.factory.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
-    here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
+    here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)])
 
 
@@ -215,7 +215,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
     row = lead.world.factory.lanes["catcher_row_y"]
     start = catcher_start(plan)
     lead.progress("post attachment", rib, "started", ctx.now())
-    here = _pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
+    here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), above, start])
     yield ctx.spawn(rotate_about(catcher, *plan.target, plan.catcher_swing), on=catcher)
@@ -242,29 +242,38 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     rib stays, placed) and leave under the ladder, back out to the rib road."""
     lead = leader()
     plan, lanes = lead.plans[rib], lead.world.factory.lanes
-    turn, contact, final = plan.turn, plan.contact, plan.final
+    back = lead.grips[rib].inverse()
+
+    def held(p: Pose) -> Pose:  # where the carrier is when the rib is at p
+        return p.compose(back)
+
+    final = plan.final
+    travel = Pose(plan.mouth[0], plan.mouth[1], plan.travel_heading)
     lead.progress("rib insertion", rib, "started", ctx.now())
     yield _go(
         carrier,
         [
-            Pose(plan.mouth[0], plan.mouth[1], plan.travel_heading),
-            Pose(turn.x, turn.y, plan.travel_heading),
-            turn,
-            contact,
+            held(travel),
+            held(Pose(plan.turn.x, plan.turn.y, plan.travel_heading)),
+            held(plan.turn),
+            held(plan.contact),
         ],
     )
     lead.taps.discard((catcher, rib))
-    yield ctx.spawn(rotate_about(carrier, *plan.pivot, final.theta - contact.theta), on=carrier)
+    yield ctx.spawn(
+        rotate_about(carrier, *plan.pivot, final.theta - plan.contact.theta), on=carrier
+    )
     if (catcher, rib) not in lead.taps:
         raise RibNotSeated(rib)
     yield ctx.spawn(lift(carrier, False), on=carrier)  # sets the rib down, in place
     lead.fleet.robots[carrier].carrying = ""
     lead.installed.append(rib)
+    out = held(final)
     yield _go(
         carrier,
         [
-            Pose(plan.mouth[0], final.y, final.theta),
-            Pose(plan.mouth[0], lanes["rib_road_y"], final.theta),
+            Pose(plan.mouth[0], out.y, out.theta),
+            Pose(plan.mouth[0], lanes["rib_road_y"], out.theta),
         ],
     )
     _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import ipc
-from simulator.messages import ContactEvent
+from simulator.geometry import Pose
+from simulator.messages import ContactEvent, WorldState
 from simulator.model import RobotKind, load_kinds
 from syndicate.fleet import Fleet, holds
 from syndicate.insertion import RibPlan, rib_plan
@@ -39,6 +40,7 @@ class LeaderState:
     traffic: IntersectionManager | None = None
     shuffles: int = 0
     installed: list[str] = field(default_factory=list)
+    grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
 
@@ -83,6 +85,21 @@ class LeaderState:
                     s.update(sim_end=sim_time, wall_end=wall, state=state)
                     break
         self.bus.publish(Progress(step, detail, state, sim_time, wall))
+
+
+def part_pose(state: WorldState, name: str) -> Pose:
+    """Where a part is, from a world state (the simulator's, or a real system's sensing)."""
+    p = next((p for p in state.parts if p.name == name), None)
+    if p is None:
+        raise KeyError(f"no part {name!r} in the world")
+    return Pose(p.x, p.y, p.theta)
+
+
+def robot_pose(state: WorldState, name: str) -> Pose:
+    r = next((r for r in state.robots if r.name == name), None)
+    if r is None:
+        raise KeyError(f"no robot {name!r} in the world")
+    return Pose(r.x, r.y, r.theta)
 
 
 LEADER: LeaderState | None = None

@@ -28,7 +28,7 @@ from syndicate.ribs import (
     shuffle_carriers,
     stage_catcher,
 )
-from syndicate.state import leader
+from syndicate.state import leader, part_pose
 from tdl import goal
 
 STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
@@ -57,7 +57,8 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
     offsets = lead.holds[spar]
     if len(offsets) != len(carriers):
         raise ValueError(f"{spar} needs {len(offsets)} carriers, got {len(carriers)}")
-    slot = lead.world.factory.slots[spar]
+    # Where the spar really lies (sensed, not its nominal slot).
+    slot = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
     grips = [grip_pose(slot, o, posts_side(part), part.width) for o in offsets]
     # Farthest from the staging row first, so nobody blocks a lane.
     order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - STAGING_Y))
@@ -80,7 +81,8 @@ def carry_spar(ctx, spar: str, team: list[str]):
     lead = leader()
     factory = lead.world.factory
     part = lead.world.ladder.part(spar)
-    slot, final = factory.slots[spar], factory.assembled(part)
+    final = factory.assembled(part)
+    slot = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
     (px, py), row = factory.routes[spar]
     turn = wrap(final.theta - slot.theta)
     lead.progress("carrying in formation", spar, "started", ctx.now())

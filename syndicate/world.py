@@ -18,6 +18,7 @@ workspaces of the planning layer are the regions (:attr:`Factory.regions`).
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -303,18 +304,43 @@ class World:
     factory: Factory
     roster: list[Member]
 
-    def scenario(self, step: float = 0.02, pose_rate: float = 50.0) -> dict[str, Any]:
-        """The simulator's scenario: robots in their parking spaces, parts in the depot."""
+    def scenario(
+        self,
+        step: float = 0.02,
+        pose_rate: float = 50.0,
+        seed: int | None = None,
+        depot_noise_m: float = 0.003,
+        depot_noise_deg: float = 0.2,
+    ) -> dict[str, Any]:
+        """The simulator's scenario: robots in their parking spaces, parts in the depot.
+
+        With a ``seed``, each part lies off its nominal slot by up to
+        ``depot_noise_m`` in x and y and ``depot_noise_deg`` in heading (uniform,
+        from a generator seeded with ``seed``), as parts loaded by hand would:
+        the leader senses where they are. The same seed gives the same world.
+        """
+        if seed is not None and (not isinstance(seed, int) or seed < 0):
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        rng = random.Random(seed) if seed is not None else None
 
         def pose(p: Pose) -> dict[str, float]:
             return {"x_m": p.x, "y_m": p.y, "theta_deg": math.degrees(p.theta)}
+
+        def slot(name: str) -> Pose:
+            p = self.factory.slots[name]
+            if rng is None:
+                return p
+            n, a = depot_noise_m, math.radians(depot_noise_deg)
+            return Pose(
+                p.x + rng.uniform(-n, n), p.y + rng.uniform(-n, n), p.theta + rng.uniform(-a, a)
+            )
 
         parts = [
             {
                 "name": p.name,
                 "kind": "spar" if isinstance(p, Spar) else "rib",
                 "shapes": p.shapes(),
-                "pose": pose(self.factory.slots[p.name]),
+                "pose": pose(slot(p.name)),
                 "placed": isinstance(p, Rib),  # ribs wait on racks, at height
             }
             for p in (*self.ladder.spars, *self.ladder.ribs)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from syndicate.fleet import holds
+from syndicate.report import comparable
 from tests.conftest import ROOT
 
 
@@ -120,8 +121,10 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     assert steps[("spar retrieval", "front-spar")]["sim_start"] < carry_rear["sim_end"]
     assert steps[("rib retrieval", "rib-1")]["sim_start"] < carry_rear["sim_end"]
     for i in range(2, 6):
-        fetch, attach = steps[("rib retrieval", f"rib-{i}")], steps[("post attachment", f"rib-{i}")]
-        assert fetch["sim_start"] < attach["sim_end"] and attach["sim_start"] < fetch["sim_end"]
+        rib = f"rib-{i}"
+        fetch, attach = steps[("rib retrieval", rib)], steps[("post attachment", rib)]
+        prep = [s for s in shuffles if s["detail"].endswith(f" at {rib}")] or [attach]
+        assert fetch["sim_start"] < attach["sim_end"] and prep[0]["sim_start"] < fetch["sim_end"]
     # Each rib is inserted after the one before it (no rib passes one in place).
     ends = [steps[("rib insertion", f"rib-{i}")]["sim_end"] for i in range(1, 6)]
     assert ends == sorted(ends)
@@ -130,20 +133,12 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
 
 
-def without_wall_times(report: dict) -> dict:
-    r = {k: v for k, v in report.items() if k not in ("wall_seconds", "pose_age_ms", "processes")}
-    r["per_step"] = [
-        {k: v for k, v in s.items() if not k.startswith("wall")} for s in report["per_step"]
-    ]
-    return r
-
-
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
 def test_other_placements_give_the_same_report(faithful, tmp_path, placement, count) -> None:
     grouped, out = run_demo(tmp_path, "--placement", placement)
     assert f"starting {count} processes ({placement}, lockstep)" in out
-    assert without_wall_times(grouped) == without_wall_times(faithful[0])
+    assert comparable(grouped) == comparable(faithful[0])
 
 
 @pytest.mark.timeout(200)

@@ -98,3 +98,21 @@ def test_bad_fields_are_named(tmp_path) -> None:
         DataError, match=r"wing_ladder\.json: ribs\[2\]\.length_m: expected a number > 0"
     ):
         load_ladder(path)
+
+
+def test_a_seed_places_the_parts_off_their_slots_the_same_way_each_time() -> None:
+    world = load_world()
+
+    def poses(seed):
+        return {p["name"]: p["pose"] for p in world.scenario(seed=seed)["parts"]}
+
+    nominal, one, again, two = poses(None), poses(1), poses(1), poses(2)
+    assert one == again and one != two
+    for name, p in one.items():
+        slot = world.factory.slots[name]
+        assert (p["x_m"], p["y_m"]) != (slot.x, slot.y)
+        assert abs(p["x_m"] - slot.x) <= 0.003 and abs(p["y_m"] - slot.y) <= 0.003
+        assert abs(p["theta_deg"] - math.degrees(slot.theta)) <= 0.2
+        assert nominal[name]["x_m"] == slot.x
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        world.scenario(seed=-3)

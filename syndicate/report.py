@@ -1,0 +1,92 @@
+"""The run report of the assembly (JSON): what the leader publishes when it is over.
+
+Fields (docs/assembly.md): ``ok``, ``error``, ``sim_seconds``, ``wall_seconds``,
+``steps``, ``ribs_installed``, ``rib_errors_mm``/``rib_errors_deg`` (per rib),
+``spar_errors_mm``/``spar_errors_deg``, ``unintended_collisions``,
+``max_formation_deviation_mm``, ``max_holder_disagreement_mm``, ``shuffles``,
+``intersections`` (passages and waits), ``pose_age_ms`` (at the controllers),
+``per_step`` (simulated and wall start and end), ``robots`` (the fleet table);
+the launcher adds ``processes``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import ipc
+from simulator.geometry import wrap
+from simulator.messages import WorldQuery
+from syndicate.state import LeaderState
+
+WALL_FIELDS = ("wall_seconds", "pose_age_ms", "processes")
+
+
+def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
+    """Each part's placement error (mm, deg) against its assembled pose."""
+    factory, ladder = lead.world.factory, lead.world.ladder
+    mm, deg = {}, {}
+    for p in state.parts:
+        if p.kind == kind:
+            goal = factory.assembled(ladder.part(p.name))
+            mm[p.name] = round(math.hypot(p.x - goal.x, p.y - goal.y) * 1000, 6)
+            deg[p.name] = round(abs(math.degrees(wrap(p.theta - goal.theta))), 6)
+    return mm, deg
+
+
+def _pose_ages(stats: list[Any]) -> dict:
+    """Pose age at the controllers (wall ms from the simulator's send to arrival)."""
+    stats = [s for s in stats if s is not None and s.samples]
+    if not stats:
+        return {}
+    return {
+        "samples": sum(s.samples for s in stats),
+        "p50": round(max(s.pose_age_ms_p50 for s in stats), 3),
+        "p99": round(max(s.pose_age_ms_p99 for s in stats), 3),
+        "max": round(max(s.pose_age_ms_max for s in stats), 3),
+    }
+
+
+def report(
+    lead: LeaderState,
+    bus: ipc.Module,
+    wall_s: float,
+    ok: bool,
+    error: str = "",
+    controller_stats: list[Any] | None = None,
+) -> dict:
+    """The run report (see docs/assembly.md for the fields)."""
+    state = bus.query(WorldQuery(), to="simulator", timeout=10)
+    spar_mm, spar_deg = _errors(lead, state, "spar")
+    rib_mm, rib_deg = _errors(lead, state, "rib")
+    installed = set(lead.installed)
+    return {
+        "ok": ok,
+        "error": error,
+        "sim_seconds": round(state.time, 6),
+        "wall_seconds": round(wall_s, 3),
+        "steps": state.step,
+        "ribs_installed": len(installed),
+        "rib_errors_mm": {k: v for k, v in rib_mm.items() if k in installed},
+        "rib_errors_deg": {k: v for k, v in rib_deg.items() if k in installed},
+        "spar_errors_mm": spar_mm,
+        "spar_errors_deg": spar_deg,
+        "unintended_collisions": state.collisions,
+        "max_formation_deviation_mm": round(state.max_formation_deviation * 1000, 6),
+        "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
+        "shuffles": lead.shuffles,
+        "intersections": lead.traffic.stats() if lead.traffic else {},
+        "pose_age_ms": _pose_ages(controller_stats or []),
+        "per_step": lead.steps,
+        "robots": lead.fleet.table(),
+    }
+
+
+def comparable(report: dict) -> dict:
+    """The report without what depends on the wall clock or the placement: two lockstep
+    runs of the same assembly give the same comparable report."""
+    r = {k: v for k, v in report.items() if k not in WALL_FIELDS}
+    r["per_step"] = [
+        {k: v for k, v in s.items() if not k.startswith("wall")} for s in report["per_step"]
+    ]
+    return r
