@@ -27,7 +27,7 @@ import zmq
 
 from ipc import protocol as P
 from ipc.address import central_address
-from ipc.record import Recorder
+from ipc.record import open_recorder
 
 log = logging.getLogger("ipc.central")
 
@@ -42,7 +42,9 @@ class Central:
         address: where to listen (see :func:`ipc.central_address`); central
             also takes the derived outbound endpoint (:func:`ipc.protocol.endpoints`).
             A TCP port of 0 picks a free pair (read :attr:`address` after).
-        record: a file to record every data message and presence event to.
+        record: a file to record every data message and presence event to: MCAP
+            if its name ends in ``.mcap`` (:mod:`ipc.mcap`), else ``.ipclog``
+            (:mod:`ipc.record`).
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
         liveness: seconds without a heartbeat before a module is declared gone.
@@ -70,7 +72,7 @@ class Central:
         self._out.setsockopt(zmq.XPUB_NODROP, 1)
         self.address = self._bind(central_address(address))
         self.liveness = liveness
-        self._recorder = Recorder(record) if record else None
+        self._recorder = open_recorder(record) if record else None
 
         self._names: dict[bytes, bytes] = {}  # identity -> module name
         self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import signal
 import sys
@@ -19,13 +20,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--address", help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)"
     )
-    parser.add_argument("--record", metavar="FILE", help="record all traffic to FILE")
+    parser.add_argument(
+        "--record", metavar="FILE", help="record all traffic to FILE (MCAP if it ends in .mcap)"
+    )
+    parser.add_argument(
+        "--types",
+        metavar="MODULES",
+        default="",
+        help="comma-separated Python modules declaring message types, imported so that the "
+        "recording can name every field (e.g. simulator.messages,behaviors.messages)",
+    )
     parser.add_argument("--verbose", action="store_true", help="log connects and disconnects")
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(asctime)s %(name)s %(message)s",
     )
+    for name in filter(None, args.types.split(",")):
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            print(f"central: --types: cannot import {name!r}: {exc}", file=sys.stderr)
+            return 2
     try:
         central = Central(args.address, record=args.record)
     except (ValueError, zmq.ZMQError) as exc:

@@ -53,6 +53,15 @@ class Recorder:
             self._file.close()
 
 
+def open_recorder(path: str | Path) -> Any:
+    """A recorder for ``path``: MCAP if it ends in ``.mcap``, else the ``.ipclog`` format."""
+    if str(path).endswith(".mcap"):
+        from ipc.mcap import McapRecorder  # only where MCAP is asked for
+
+        return McapRecorder(path)
+    return Recorder(path)
+
+
 @dataclass(slots=True)
 class Record:
     """One recorded event."""
@@ -72,6 +81,14 @@ class Record:
     @property
     def sent_at(self) -> float | None:
         return HEADER.unpack(self.header)[1] if len(self.header) == HEADER.size else None
+
+    @property
+    def sim_time(self) -> float | None:
+        """The sender's simulated time (None: it runs on the wall clock)."""
+        if len(self.header) != HEADER.size:
+            return None
+        sim = HEADER.unpack(self.header)[3]
+        return sim if sim >= 0 else None
 
     def message(self) -> Any:
         """Decode the payload with the declared message type (None if the type is unknown here)."""

@@ -1,7 +1,9 @@
 """The simulator's messages on the bus, in one place.
 
-Published each step: :class:`Poses` (every robot's pose; subscribe with
-queue length 1) and, in lockstep, ``ipc.ClockTick``. Published on change:
+Published once when the run starts: :class:`Layout` (what is in the world,
+for viewers and recordings). Published each step: :class:`Poses` (every
+robot's pose; subscribe with queue length 1) and, in lockstep,
+``ipc.ClockTick``. Published on change:
 :class:`WorldState` (as ``sim.WorldChanged``), :class:`CollisionEvent`,
 :class:`ContactEvent`. Received: :class:`VelocityCommand` (a robot's body
 twist, held until the next). Queries: :class:`GrabRequest` ->
@@ -81,6 +83,29 @@ class WorldState:
     max_disagreement: float = 0.0  # m, over the run so far
     collisions: int = 0  # unintended contacts so far
     max_formation_deviation: float = 0.0  # m: largest change of holders' pairwise distances
+
+
+@ipc.message("sim.PartShape")
+class PartShape:
+    name: str
+    kind: str
+    outlines: list[list[tuple[float, float]]]  # m, in the part's frame: one per shape
+
+
+@ipc.message("sim.RobotShape")
+class RobotShape:
+    name: str
+    kind: str
+
+
+@ipc.message("sim.Layout")
+class Layout:
+    """What is in the world (published once, when the run starts): enough, with the
+    robot kinds' data, for a viewer or a recording to draw it."""
+
+    robots: list[RobotShape]
+    parts: list[PartShape]
+    state: WorldState
 
 
 @ipc.message("sim.WorldChanged")

@@ -144,6 +144,17 @@ class Simulator:
             w.max_formation_deviation(),
         )
 
+    def layout(self) -> M.Layout:
+        w = self.world
+        return M.Layout(
+            [M.RobotShape(r.name, r.kind.name) for r in w.robots.values()],
+            [
+                M.PartShape(p.name, p.kind, [s.vertices() for s in p.spec.shapes])
+                for p in w.parts.values()
+            ],
+            self.state(),
+        )
+
     def _changed(self, why: str) -> None:
         self.bus.publish(M.WorldChanged(self.state(), why))
 
@@ -178,6 +189,7 @@ class Simulator:
         on_step: Callable[[Simulator], None] | None = None,
     ) -> None:
         """Simulate ``duration`` seconds (or until stopped, or ``until()``)."""
+        self.bus.publish(self.layout())
         if self.mode == "lockstep":
             self._run_lockstep(duration, until, on_step)
         else:

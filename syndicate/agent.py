@@ -12,6 +12,7 @@ import sys
 import ipc
 import syndicate.tasks  # noqa: F401 - defines the tasks it serves
 from simulator.messages import answer_ready
+from syndicate.state import task_events
 from tdl import Executive
 
 
@@ -19,7 +20,7 @@ def serve(robot: str, mode: str, central: str | None = None) -> tuple[ipc.Module
     """Make a robot's executive (module and executive), ready to dispatch."""
     clock = ipc.lockstep_clock(mode == "lockstep")
     bus = ipc.Module(robot, central, clock=clock)
-    ex = Executive(bus, agent_timeout=10.0)
+    ex = Executive(bus, agent_timeout=10.0, publish_events=task_events())
     answer_ready(bus)
     return bus, ex
 

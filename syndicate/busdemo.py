@@ -88,10 +88,12 @@ def run_demo(seconds: float = 3.0, robots: int = 3, rate_hz: float = 20.0) -> di
         with ipc.Module("leader", address) as bus:
             ages: list[float] = []
             latest: dict[str, Pose] = {}
+            handled: dict[str, int] = dict.fromkeys(names, 0)
 
             def on_pose(p: Pose, e: ipc.Envelope) -> None:
                 latest[p.robot] = p
                 ages.append(e.age * 1000)
+                handled[p.robot] = handled.get(p.robot, 0) + 1
 
             bus.subscribe(Pose, on_pose, queue_length=1)
             deadline = time.monotonic() + 10
@@ -117,12 +119,17 @@ def run_demo(seconds: float = 3.0, robots: int = 3, rate_hz: float = 20.0) -> di
                     )
                     print(f"  t={seconds - (end - time.monotonic()):4.1f} s  {where}", flush=True)
                     next_print += 0.5
-            statuses = [bus.query(StatusQuery(n), to=n, timeout=2.0) for n in names]
+            # Each robot's count, and what was handled of its poses when its answer came:
+            # poses it sends after answering may still arrive while the next is asked.
+            statuses, seen = [], 0
+            for n in names:
+                statuses.append(bus.query(StatusQuery(n), to=n, timeout=2.0))
+                seen += handled[n]
             report = {
                 "robots": robots,
                 "pose_rate_hz": rate_hz,
                 "poses_sent": sum(s.poses_sent for s in statuses),
-                "poses_handled": len(ages),
+                "poses_handled": seen,
                 "pose_age_ms_p50": round(statistics.median(ages), 3),
                 "pose_age_ms_max": round(max(ages), 3),
                 "queries": len(rtts),

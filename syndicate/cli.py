@@ -69,6 +69,40 @@ def build_parser() -> argparse.ArgumentParser:
         "(the same seed, the same run; default 1)",
     )
     d.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
+    d.add_argument(
+        "--record", metavar="FILE.mcap", help="record all bus traffic in MCAP (Foxglove, mcap)"
+    )
+    d.add_argument("--view", action="store_true", help="open the live viewer")
+    d.add_argument(
+        "--view-frames",
+        metavar="DIR",
+        default="syndicate-view",
+        help="where a viewer without a display writes its frames",
+    )
+    r = sub.add_parser("render", help="pictures of a recorded run: PNG, GIF, Gantt, paths")
+    r.add_argument("recording", metavar="FILE.mcap")
+    r.add_argument("--out", default="render", metavar="DIR", help="output folder")
+    r.add_argument("--snapshots", type=_positive(int, "--snapshots"), default=6)
+    r.add_argument(
+        "--every",
+        type=_positive(float, "--every"),
+        default=5.0,
+        help="simulated seconds between animation frames",
+    )
+    r.add_argument("--mp4", action="store_true", help="an MP4 instead of a GIF (needs ffmpeg)")
+    p = sub.add_parser("replay", help="play a recorded run back into the viewer or onto the bus")
+    p.add_argument("recording", metavar="FILE.mcap")
+    p.add_argument(
+        "--speed",
+        type=_positive(float, "--speed"),
+        default=1.0,
+        help="times simulated real time (default 1)",
+    )
+    p.add_argument("--publish", action="store_true", help="republish the messages on the bus")
+    p.add_argument("--no-view", action="store_true", help="do not show it (with --publish)")
+    p.add_argument("--headless", action="store_true", help="write frames, open no window")
+    p.add_argument("--frames", default="syndicate-replay", metavar="DIR")
+    p.add_argument("--central", default=None, help="the bus to publish on (with --publish)")
     b = sub.add_parser("bus-demo", help="a short demo of the bus across processes")
     b.add_argument("--seconds", type=_positive(float, "--seconds"), default=3.0)
     b.add_argument("--robots", type=_positive(int, "--robots"), default=3)
@@ -101,7 +135,28 @@ def main(argv: list[str] | None = None) -> int:
         from syndicate.demo import run
 
         report = str(Path(args.report).resolve()) if args.report else ""
-        return run(args.mode, args.placement, args.pose_rate, report, seed=args.seed)
+        record = str(Path(args.record).resolve()) if args.record else ""
+        if record and not record.endswith(".mcap"):
+            print(f"syndicate demo: --record: {args.record!r} must end in .mcap", file=sys.stderr)
+            return 2
+        view = ("--frames", str(Path(args.view_frames).resolve())) if args.view else None
+        return run(
+            args.mode,
+            args.placement,
+            args.pose_rate,
+            report,
+            seed=args.seed,
+            record=record,
+            view=view,
+        )
+    if args.command == "render":
+        from syndicate.view.render import main as render_main
+
+        return render_main(args.recording, args.out, args.snapshots, args.every, args.mp4)
+    if args.command == "replay":
+        from syndicate.view.replay import main as replay_main
+
+        return replay_main(args)
     if args.command == "bus-demo":
         from syndicate.busdemo import run_demo
 

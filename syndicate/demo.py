@@ -26,10 +26,13 @@ def run(
     timeout: float = 1800.0,
     out=sys.stdout,
     seed: int | None = 1,
+    record: str = "",
+    view: tuple[str, ...] | None = None,
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
-    their slots)."""
+    their slots). ``record``: an MCAP file for all bus traffic; ``view``: start the live
+    viewer (with these arguments)."""
     world = load_world()
     t0 = time.monotonic()
     count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
@@ -43,6 +46,9 @@ def run(
             executives=True,
             report=report,
             client="launcher",
+            record=record,
+            view=view is not None,
+            view_args=view or (),
         ) as stack:
             assert stack.bus is not None
             print(
@@ -91,5 +97,7 @@ def run(
         else:
             doing = "free" if r["free"] else "busy"
         print(f"  {r['name']:15} {r['workspace'] or '-':9} {doing}", file=out)
+    if record:
+        print(f"syndicate: recorded in {record} (syndicate render {record})", file=out)
     print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
     return 0 if data["ok"] else 1

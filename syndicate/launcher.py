@@ -29,9 +29,12 @@ from typing import Any
 import ipc
 from simulator import messages as S
 from simulator.process import wait_ready
+from syndicate.state import TASK_EVENTS_ENV
 from tdl import Executive
 
 PLACEMENTS = ("separate", "per-robot", "one")
+# Where the system's message types are declared: imported by a recording central.
+MESSAGE_MODULES = "simulator.messages,behaviors.messages,tdl.messages,syndicate.messages"
 MODES = ("lockstep", "realtime")
 
 
@@ -63,6 +66,10 @@ class Stack:
         leader: with ``executives``, start the leader too (False: only the robots'
             executives, for a caller that spawns tasks on them itself).
         report: where the leader writes the run report (JSON).
+        record: record every message to this file (MCAP if it ends in ``.mcap``,
+            see :mod:`ipc.mcap`); the executives then publish their task events.
+        view: also start the viewer (``syndicate.view.live``), which the run waits
+            for; ``view_args`` are passed to it.
     """
 
     def __init__(
@@ -77,6 +84,9 @@ class Stack:
         executives: bool = False,
         leader: bool = True,
         report: str = "",
+        record: str = "",
+        view: bool = False,
+        view_args: tuple[str, ...] = (),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -93,6 +103,9 @@ class Stack:
         self.with_executives = executives
         self.with_leader = executives and leader
         self.report_file = report
+        self.record_file = record
+        self.with_viewer = view
+        self.view_args = view_args
         self.quiet_timeout = quiet_timeout
         self.dir = Path(tempfile.mkdtemp(prefix="syn-"))
         if isinstance(scenario, dict):
@@ -114,6 +127,8 @@ class Stack:
     def _spawn(self, name: str, *args: str) -> subprocess.Popen:
         # Output to a log file per child: a pipe nobody reads would block a chatty child.
         env = {**os.environ, ipc.ENV_VAR: self.address}
+        if self.record_file or self.with_viewer:
+            env[TASK_EVENTS_ENV] = "1"
         with (self.dir / f"{name}.log").open("w") as log:
             proc = subprocess.Popen(
                 [sys.executable, *args],
@@ -139,18 +154,30 @@ class Stack:
         names = [f"{n}.{part}" for n in self.robots for part in parts]
         if self.with_executives:
             names += [*self.robots, *(["leader"] if self.with_leader else [])]
+        if self.with_viewer:
+            names.append("viewer")
         return names
 
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
         try:
-            central = self._spawn("central", "-m", "ipc.central", "--address", self.address)
+            record = ["--record", self.record_file, "--types", MESSAGE_MODULES]
+            central = self._spawn(
+                "central",
+                "-m",
+                "ipc.central",
+                "--address",
+                self.address,
+                *(record if self.record_file else []),
+            )
             deadline = time.monotonic() + 10
             while "central: listening" not in self.log("central"):
                 if central.poll() is not None or time.monotonic() > deadline:
                     raise ChildDied("central", central.poll() or -1, self.log("central"))
                 time.sleep(0.01)
             sc, mode = str(self.scenario_file), ["--mode", self.mode]
+            if self.with_viewer:
+                self._spawn("viewer", "-m", "syndicate.view.live", *self.view_args)
             if self.placement == "separate":
                 for n in self.robots:
                     self._spawn(
@@ -193,7 +220,7 @@ class Stack:
                     sc,
                     *mode,
                     "--wait-for",
-                    self.client,
+                    ",".join([self.client, *(["viewer"] if self.with_viewer else [])]),
                     *extra,
                 )
             else:
@@ -246,7 +273,9 @@ class Stack:
         simulator, the leader, the one-process system) may exit 0 once it has started."""
         for name, proc in self.children.items():
             code = proc.poll()
-            finishes = name in ("simulator", "leader", "system") and code == 0 and self._started
+            finishes = (
+                name in ("simulator", "leader", "system", "viewer") and code == 0 and self._started
+            )
             if code is not None and not finishes:
                 raise ChildDied(name, code, self.log(name))
 

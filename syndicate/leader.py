@@ -22,7 +22,7 @@ from simulator.messages import StopRequest, answer_ready
 from syndicate.fleet import Fleet
 from syndicate.messages import Report
 from syndicate.report import report
-from syndicate.state import LeaderState, install
+from syndicate.state import LeaderState, install, task_events
 from syndicate.world import load_world
 from tdl import Executive, UnhandledFailure
 
@@ -38,7 +38,7 @@ class Leader:
     def __init__(self, bus: ipc.Module, report_file: str = "") -> None:
         self.bus, self.report_file = bus, report_file
         world = load_world()
-        self.executive = Executive(bus, agent_timeout=10.0)
+        self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
         self.state = install(LeaderState(world, Fleet.of(world.factory, world.roster), bus))
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed

@@ -10,6 +10,7 @@ process sets :data:`LEADER` (:func:`install`); the tasks find it with
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -100,6 +101,16 @@ def robot_pose(state: WorldState, name: str) -> Pose:
     if r is None:
         raise KeyError(f"no robot {name!r} in the world")
     return Pose(r.x, r.y, r.theta)
+
+
+TASK_EVENTS_ENV = "SYNDICATE_TASK_EVENTS"
+
+
+def task_events() -> bool:
+    """Whether the executives publish their life-cycle events (``tdl.NodeEvent``): the
+    launcher sets ``SYNDICATE_TASK_EVENTS=1`` for its children when a run is viewed or
+    recorded."""
+    return os.environ.get(TASK_EVENTS_ENV) == "1"
 
 
 LEADER: LeaderState | None = None

@@ -1,0 +1,265 @@
+"""Recording bus traffic in MCAP, the log format robotics tools read (Foxglove, ``mcap``).
+
+Central writes it when its recording file ends in ``.mcap``
+(``python -m ipc.central --record run.mcap``). Each message name is a
+channel (topic ``sim.Poses``, ``beh.Request``...) with a JSON Schema generated
+from the message's declaration (:func:`json_schema`), and every message is
+JSON: its fields, plus what the bus knows about it under reserved keys:
+
+- ``_kind``: ``pub``, ``query``, ``resp`` or ``error``;
+- ``_sender`` and ``_receivers``: module names;
+- ``_sim_time``: the sender's simulated time (s; absent on a wall clock);
+- ``_sent_at``: the sender's wall clock (s since the epoch);
+- ``_query_id``: pairs a query with its response.
+
+Presence (modules connecting, disconnecting) is the channel ``ipc.presence``.
+A message whose type central does not know (its module was not imported:
+``--types``) is still recorded, as ``{"_fields": [...]}``.
+
+The log time of a record is central's wall clock when it routed it (ns).
+:func:`read_mcap` gives the records back, in order.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import enum
+import json
+import time
+import types
+import typing
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgpack
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from ipc.errors import MessageError
+from ipc.protocol import HEADER
+from ipc.schema import lookup, spec_of
+
+PRESENCE = "ipc.presence"
+_META = {
+    "_kind": {"type": "string", "enum": ["pub", "query", "resp", "error"]},
+    "_sender": {"type": "string"},
+    "_receivers": {"type": "array", "items": {"type": "string"}},
+    "_sim_time": {"type": "number"},
+    "_sent_at": {"type": "number"},
+    "_query_id": {"type": "integer"},
+}
+
+
+def _type_schema(tp: Any) -> dict[str, Any]:
+    if tp is Any:
+        return {}
+    if tp is bool:
+        return {"type": "boolean"}
+    if tp is int:
+        return {"type": "integer"}
+    if tp is float:
+        return {"type": "number"}
+    if tp is str:
+        return {"type": "string"}
+    if tp is bytes:
+        return {"type": "string", "contentEncoding": "base64"}
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return {"enum": [m.value for m in tp]}
+    if isinstance(tp, type) and hasattr(tp, "__ipc__"):
+        return _object_schema(tp)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        (inner,) = [a for a in args if a is not type(None)]
+        return {"anyOf": [_type_schema(inner), {"type": "null"}]}
+    if origin in (list, tuple) and (origin is list or args[-1] is Ellipsis):
+        return {"type": "array", "items": _type_schema(args[0])}
+    if origin is tuple:
+        return {"type": "array", "prefixItems": [_type_schema(a) for a in args]}
+    if origin is dict:
+        return {"type": "object", "additionalProperties": _type_schema(args[1])}
+    raise TypeError(f"no JSON Schema for {tp!r}")
+
+
+def _object_schema(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    props = {f.name: _type_schema(hints[f.name]) for f in dataclasses.fields(cls)}
+    return {"type": "object", "properties": props, "required": list(props)}
+
+
+def json_schema(cls: type) -> dict[str, Any]:
+    """The JSON Schema of a message type's records (its fields and the bus's ``_`` keys)."""
+    schema = _object_schema(cls)
+    schema["title"] = spec_of(cls).name
+    schema["properties"].update(_META)
+    return schema
+
+
+def to_json(value: Any) -> Any:
+    """A message (or any value of its fields) as JSON data: objects, lists, numbers, text."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, bytes):
+        return base64.b64encode(value).decode()
+    if isinstance(value, (list, tuple)):
+        return [to_json(v) for v in value]
+    if isinstance(value, dict):
+        return {k: to_json(v) for k, v in value.items()}
+    return value
+
+
+def _from(tp: Any, value: Any) -> Any:
+    if value is None or tp is Any:
+        return value
+    if tp is bytes:
+        return base64.b64decode(value)
+    if tp is float:
+        return float(value)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return tp(value)
+    if isinstance(tp, type) and hasattr(tp, "__ipc__"):
+        return from_json(tp, value)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        (inner,) = [a for a in args if a is not type(None)]
+        return _from(inner, value)
+    if origin is list:
+        return [_from(args[0], v) for v in value]
+    if origin is tuple:
+        if args[-1] is Ellipsis:
+            return tuple(_from(args[0], v) for v in value)
+        return tuple(_from(a, v) for a, v in zip(args, value))
+    if origin is dict:
+        return {k: _from(args[1], v) for k, v in value.items()}
+    return value
+
+
+def from_json(cls: type, data: dict[str, Any]) -> Any:
+    """The message of type ``cls`` that :func:`to_json` made ``data`` of (``_`` keys ignored).
+
+    Raises:
+        MessageError: a field is missing or of the wrong kind.
+    """
+    hints = typing.get_type_hints(cls)
+    try:
+        obj = cls(**{f.name: _from(hints[f.name], data[f.name]) for f in dataclasses.fields(cls)})
+        spec_of(cls).encode(obj)  # checked as on the bus
+    except (KeyError, TypeError, ValueError) as exc:
+        raise MessageError(f"{spec_of(cls).name}: cannot rebuild from JSON ({exc})") from None
+    return obj
+
+
+class McapRecorder:
+    """Writes central's events to an MCAP file (same calls as :class:`ipc.record.Recorder`)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._file = self.path.open("wb")
+        self._writer = Writer(self._file)
+        self._writer.start(profile="", library="syndicate-ipc")
+        self._channels: dict[str, int] = {}
+        self.count = 0
+
+    def _channel(self, topic: str, cls: type | None) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            if topic == PRESENCE:
+                schema: dict[str, Any] = {
+                    "title": PRESENCE,
+                    "type": "object",
+                    "properties": {"kind": {"type": "string"}, "module": {"type": "string"}},
+                }
+            elif cls is not None:
+                schema = json_schema(cls)
+            else:
+                schema = {"title": topic, "type": "object", "properties": dict(_META)}
+                schema["properties"]["_fields"] = {"type": "array"}
+            sid = self._writer.register_schema(
+                name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
+            )
+            cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            self._channels[topic] = cid
+        return cid
+
+    def write(
+        self,
+        kind: str,
+        sender: str,
+        topic: str,
+        receivers: list[str],
+        header: bytes = b"",
+        payload: bytes = b"",
+    ) -> None:
+        now = time.time_ns()
+        if kind in ("connect", "disconnect"):
+            data: dict[str, Any] = {"kind": kind, "module": sender}
+            topic = PRESENCE
+            cls = None
+        else:
+            cls = lookup(topic)
+            try:
+                data = to_json(spec_of(cls).decode(payload)) if cls is not None else None
+            except Exception:  # a bad payload is still recorded, raw
+                data, cls = None, None
+            if data is None:
+                fields = msgpack.unpackb(payload, raw=False) if payload else []
+                data = {"_fields": to_json(fields)}
+            data["_kind"], data["_sender"], data["_receivers"] = kind, sender, receivers
+            if len(header) == HEADER.size:
+                _, sent_at, qid, sim = HEADER.unpack(header)
+                data["_sent_at"], data["_query_id"] = sent_at, qid
+                if sim >= 0:
+                    data["_sim_time"] = sim
+        self._writer.add_message(
+            channel_id=self._channel(topic, cls),
+            log_time=now,
+            publish_time=now,
+            data=json.dumps(data).encode(),
+            sequence=self.count & 0xFFFFFFFF,
+        )
+        self.count += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._writer.finish()
+            self._file.close()
+
+
+@dataclass(frozen=True, slots=True)
+class McapRecord:
+    """One record of an MCAP recording."""
+
+    topic: str  # the message name, or PRESENCE
+    log_time: float  # s since the epoch (central's clock)
+    data: dict[str, Any]
+
+    @property
+    def sim_time(self) -> float | None:
+        return self.data.get("_sim_time")
+
+
+def read_mcap(path: str | Path) -> Iterator[McapRecord]:
+    """Every record of an MCAP recording, in log-time order.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: the file is not an MCAP recording of JSON messages.
+    """
+    path = Path(path)
+    with path.open("rb") as f:
+        try:
+            reader = make_reader(f)
+            for _schema, channel, message in reader.iter_messages(log_time_order=True):
+                if channel.message_encoding != "json":
+                    raise ValueError(
+                        f"{path}: channel {channel.topic} is {channel.message_encoding!r}, not json"
+                    )
+                yield McapRecord(channel.topic, message.log_time / 1e9, json.loads(message.data))
+        except ValueError:
+            raise
+        except Exception as exc:  # the mcap library raises its own error types
+            raise ValueError(f"{path}: not a readable MCAP file ({exc})") from None

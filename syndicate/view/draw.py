@@ -1,0 +1,182 @@
+"""Drawing a :class:`~syndicate.view.scene.Scene` with matplotlib: the floor to scale.
+
+The factory's regions (the workspaces) with their names, the parts (spars
+with their posts, ribs; placed ribs darker), every robot's base by kind with
+its tool and name, a dot where each holder grips its part, the trails, and
+beside the floor the steps under way and the task trees with each node's
+state. Everything is drawn on the figure given (Agg for files, any
+interactive backend for a window).
+"""
+
+from __future__ import annotations
+
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon as Patch
+
+from simulator.model import RobotKind, load_kinds
+from syndicate.view.scene import Scene
+from syndicate.world import Factory
+
+KIND_COLOURS = {
+    "spar-carrier": "#1f77b4",
+    "rib-carrier": "#2ca02c",
+    "rib-catcher": "#d62728",
+}
+PART_COLOURS = {"spar": "#c8a165", "rib": "#6b8fb8"}
+STATUS_COLOURS = {
+    "achieved": "#2ca02c",
+    "failed": "#d62728",
+    "terminated": "#7f7f7f",
+    "achieving": "#1f77b4",
+    "expanding": "#9467bd",
+    "handling": "#9467bd",
+}
+
+
+def new_figure() -> tuple[Figure, Axes, Axes]:
+    """A figure with the floor on the left and the text panel on the right."""
+    fig = Figure(figsize=(14, 7), dpi=90)
+    floor = fig.add_axes((0.04, 0.06, 0.64, 0.88))
+    panel = fig.add_axes((0.70, 0.06, 0.29, 0.88))
+    panel.set_axis_off()
+    return fig, floor, panel
+
+
+def extent(scene: Scene, factory: Factory | None) -> tuple[float, float, float, float]:
+    """The floor's bounds: the factory's regions, or what the scene holds, with a margin."""
+    xs, ys = [], []
+    if factory is not None:
+        for r in factory.regions.values():
+            x0, y0, x1, y1 = r.polygon.bounds
+            xs += [x0, x1]
+            ys += [y0, y1]
+    for r in scene.robots.values():
+        for x, y in [*r.trail, (r.pose.x, r.pose.y)]:
+            xs.append(x)
+            ys.append(y)
+    for p in scene.parts.values():
+        for o in p.world_outlines():
+            xs += [v[0] for v in o]
+            ys += [v[1] for v in o]
+    if not xs:
+        return -1.0, 1.0, -1.0, 1.0
+    return min(xs) - 0.5, max(xs) + 0.5, min(ys) - 0.5, max(ys) + 0.5
+
+
+def draw(
+    fig: Figure,
+    floor: Axes,
+    panel: Axes,
+    scene: Scene,
+    factory: Factory | None = None,
+    kinds: dict[str, RobotKind] | None = None,
+    title: str = "",
+    bounds: tuple[float, float, float, float] | None = None,
+) -> None:
+    """Draw the scene (clearing what was drawn before)."""
+    kinds = kinds if kinds is not None else load_kinds()
+    floor.clear()
+    panel.clear()
+    panel.set_axis_off()
+    x0, x1, y0, y1 = bounds or extent(scene, factory)
+    floor.set_xlim(x0, x1)
+    floor.set_ylim(y0, y1)
+    floor.set_aspect("equal")
+    floor.set_xlabel("x (m)")
+    floor.set_ylabel("y (m)")
+    if factory is not None:
+        for r in factory.regions.values():
+            pts = list(r.polygon.exterior.coords)
+            floor.add_patch(Patch(pts, closed=True, fc="#f4f4f4", ec="#bbbbbb", lw=0.8))
+            cx = r.polygon.centroid.x
+            floor.text(
+                cx, r.polygon.bounds[3] - 0.25, r.name, ha="center", fontsize=7, color="#888"
+            )
+    for r in scene.robots.values():
+        if len(r.trail) > 1:
+            xs, ys = zip(*r.trail)
+            floor.plot(xs, ys, lw=0.6, color=KIND_COLOURS.get(r.kind, "#555"), alpha=0.35)
+    for p in scene.parts.values():
+        colour = PART_COLOURS.get(p.kind, "#999999")
+        for o in p.world_outlines():
+            floor.add_patch(
+                Patch(
+                    o,
+                    closed=True,
+                    fc=colour,
+                    ec="#333",
+                    lw=0.4,
+                    alpha=1.0 if p.placed or p.holders else 0.75,
+                    zorder=3,
+                )
+            )
+    for r in scene.robots.values():
+        kind = kinds.get(r.kind)
+        colour = KIND_COLOURS.get(r.kind, "#555")
+        if kind is None:
+            floor.plot([r.pose.x], [r.pose.y], "o", color=colour, zorder=4)
+        else:
+            for s in kind.footprint:
+                pts = [r.pose.apply(*v) for v in s.vertices()]
+                floor.add_patch(
+                    Patch(pts, closed=True, fc=colour, ec="k", lw=0.5, alpha=0.55, zorder=2)
+                )
+            for s in (*kind.arm, kind.tool):
+                pts = [r.pose.apply(*v) for v in s.vertices()]
+                floor.add_patch(Patch(pts, closed=True, fc="none", ec=colour, lw=0.8, zorder=4))
+        floor.text(
+            r.pose.x,
+            r.pose.y,
+            r.name.replace("spar-carrier-", "sc").replace("rib-", "r"),
+            fontsize=6,
+            ha="center",
+            va="center",
+            zorder=5,
+        )
+    for p in scene.parts.values():
+        for holder in p.holders:
+            rob = scene.robots.get(holder)
+            kind = kinds.get(rob.kind) if rob is not None else None
+            if rob is not None and kind is not None:
+                hx, hy = rob.pose.apply(*kind.tool.center)
+                floor.plot([hx], [hy], "o", ms=3, color="k", zorder=6)
+    for c in scene.collisions:
+        floor.plot([c["x"]], [c["y"]], "x", ms=8, color="red", zorder=7)
+    floor.set_title(title or f"t = {scene.time:7.2f} s (simulated)", fontsize=10, loc="left")
+    _panel(panel, scene)
+
+
+def _panel(panel: Axes, scene: Scene) -> None:
+    lines: list[tuple[str, str, float]] = []  # text, colour, indent
+    steps = scene.current_steps()
+    lines.append(("Now", "k", 0.0))
+    lines += [(s, "#1f77b4", 0.02) for s in steps] or [("-", "#888", 0.02)]
+    done = [s for s in scene.steps if s["state"] != "started"][-4:]
+    if done:
+        lines.append(("Done", "k", 0.0))
+        lines += [(f"{s['step']}: {s['detail']}", "#2ca02c", 0.02) for s in done]
+    tasks = scene.task_lines(limit=30)
+    if tasks:
+        lines.append(("Tasks", "k", 0.0))
+        for depth, text, status in tasks:
+            lines.append(
+                (f"{text}  [{status}]", STATUS_COLOURS.get(status, "#444"), 0.02 + 0.03 * depth)
+            )
+    y = 0.99
+    for text, colour, indent in lines:
+        weight = "bold" if indent == 0.0 else "normal"
+        panel.text(
+            indent,
+            y,
+            text,
+            fontsize=7,
+            color=colour,
+            weight=weight,
+            va="top",
+            transform=panel.transAxes,
+            clip_on=True,
+        )
+        y -= 0.024
+        if y < 0:
+            break
