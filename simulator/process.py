@@ -167,6 +167,9 @@ class Simulator:
     def _advance(self, dt: float) -> None:
         collisions, contacts = self.world.advance(dt)
         t = self.world.time
+        observe = getattr(self.bus.clock, "observe", None)
+        if observe is not None:  # what it says of this step carries its time
+            observe(t)
         for c in collisions:
             log.info("collision %s / %s at (%.3f, %.3f)", c.a, c.b, c.x, c.y)
             self.bus.publish(M.CollisionEvent(c.a, c.b, c.x, c.y, t))
@@ -202,7 +205,10 @@ class Simulator:
         on_step: Callable[[Simulator], None] | None,
     ) -> None:
         w, bus, dt = self.world, self.bus, self.step
+        observe = getattr(bus.clock, "observe", None)  # a SimClock: the world's time
         while not self.stopped and w.time < duration - 1e-9 and not (until and until()):
+            if observe is not None:
+                observe(w.time)
             bus.publish(ipc.ClockTick(w.time, w.steps))
             bus.publish(self.poses())
             bus.await_quiet(self.quiet_timeout)
@@ -286,7 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     except DataError as exc:
         print(f"simulator: {exc}", file=sys.stderr)
         return 2
-    bus = ipc.Module(args.name, args.central)
+    # In lockstep its clock is the world's (on demand: it takes no ticks, it makes them),
+    # so that what it sends carries the simulated time.
+    bus = ipc.Module(args.name, args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
     try:
         sim = Simulator(bus, world, args.mode, args.quiet_timeout)
         names = {n for n in args.wait_for.split(",") if n}

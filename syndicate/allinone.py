@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     leader = Leader(lead_bus, args.report)
     modules.append(lead_bus)
 
-    sim_bus = ipc.Module("simulator", args.central)
+    sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))
     sim = Simulator(sim_bus, World(scenario), args.mode)
     names = {m.name for m in modules} | {n for n in args.wait_for.split(",") if n}
     failure: list[BaseException] = []

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import threading
 import time
@@ -171,20 +172,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"viewer: {mode}", flush=True)
 
-    def quit_(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    import signal
-
-    signal.signal(signal.SIGTERM, quit_)
+    quit_ = threading.Event()  # SIGTERM: finish the last frame, then go
+    signal.signal(signal.SIGTERM, lambda signum, frame: quit_.set())
     try:
-        while display.open and scene.report is None:
+        while display.open and scene.report is None and not quit_.is_set():
             display.update()
             if display.headless:
                 time.sleep(0.1)
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         stop.set()
         thread.join(timeout=2)
         if display.headless:
