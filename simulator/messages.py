@@ -20,6 +20,7 @@ Units: m, rad, s; ``stamp`` fields are wall-clock send times (epoch seconds).
 from __future__ import annotations
 
 import ipc
+from simulator.geometry import Pose
 
 
 @ipc.message("sim.RobotPose")
@@ -83,6 +84,21 @@ class WorldState:
     max_disagreement: float = 0.0  # m, over the run so far
     collisions: int = 0  # unintended contacts so far
     max_formation_deviation: float = 0.0  # m: largest change of holders' pairwise distances
+
+
+def part_pose(state: WorldState, name: str) -> Pose:
+    """Where a part is, from a world state (the simulator's, or a real system's sensing)."""
+    p = next((p for p in state.parts if p.name == name), None)
+    if p is None:
+        raise KeyError(f"no part {name!r} in the world")
+    return Pose(p.x, p.y, p.theta)
+
+
+def robot_pose(state: WorldState, name: str) -> Pose:
+    r = next((r for r in state.robots if r.name == name), None)
+    if r is None:
+        raise KeyError(f"no robot {name!r} in the world")
+    return Pose(r.x, r.y, r.theta)
 
 
 @ipc.message("sim.PartShape")

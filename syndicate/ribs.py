@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from behaviors.tasks import grab, lift, move_to, release, rotate_about
 from simulator.geometry import Pose
-from simulator.messages import AllowContact, WorldQuery
+from simulator.messages import AllowContact, WorldQuery, part_pose, robot_pose
 from syndicate.insertion import (
     alternative_hold,
     catcher_start,
@@ -26,7 +26,7 @@ from syndicate.insertion import (
     posts_side,
     rear_spar_of,
 )
-from syndicate.state import leader, part_pose, robot_pose
+from syndicate.state import leader
 from syndicate.traffic import travel
 from tdl import TaskException, goal
 

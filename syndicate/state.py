@@ -17,7 +17,7 @@ from typing import Any
 
 import ipc
 from simulator.geometry import Pose
-from simulator.messages import ContactEvent, WorldState
+from simulator.messages import ContactEvent
 from simulator.model import RobotKind, load_kinds
 from syndicate.fleet import Fleet, holds
 from syndicate.insertion import RibPlan, rib_plan
@@ -86,21 +86,6 @@ class LeaderState:
                     s.update(sim_end=sim_time, wall_end=wall, state=state)
                     break
         self.bus.publish(Progress(step, detail, state, sim_time, wall))
-
-
-def part_pose(state: WorldState, name: str) -> Pose:
-    """Where a part is, from a world state (the simulator's, or a real system's sensing)."""
-    p = next((p for p in state.parts if p.name == name), None)
-    if p is None:
-        raise KeyError(f"no part {name!r} in the world")
-    return Pose(p.x, p.y, p.theta)
-
-
-def robot_pose(state: WorldState, name: str) -> Pose:
-    r = next((r for r in state.robots if r.name == name), None)
-    if r is None:
-        raise KeyError(f"no robot {name!r} in the world")
-    return Pose(r.x, r.y, r.theta)
 
 
 TASK_EVENTS_ENV = "SYNDICATE_TASK_EVENTS"

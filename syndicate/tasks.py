@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from behaviors.tasks import group_grab, group_rotate, group_translate, move_to
 from simulator.geometry import Pose, wrap
-from simulator.messages import WorldQuery
+from simulator.messages import WorldQuery, part_pose, robot_pose
 from syndicate.insertion import grip_pose, posts_side
 from syndicate.ribs import (
     attach_catcher,
@@ -28,7 +28,7 @@ from syndicate.ribs import (
     shuffle_carriers,
     stage_catcher,
 )
-from syndicate.state import leader, part_pose
+from syndicate.state import leader
 from tdl import goal
 
 STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
@@ -40,7 +40,7 @@ STAGING_Y = 0.5  # m: the depot's staging row, below the parts
 def approach(ctx, robot: str, x: float, y: float, theta: float):
     """A carrier's route from where it is to a grip pose (runs on the robot's executive)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
-    me = next(r for r in state.robots if r.name == robot)
+    me = robot_pose(state, robot)
     back = Pose(x, y, theta).compose(Pose(-STANDOFF, 0.0, 0.0))
     yield move_to(robot, me.x, me.y, theta)  # turn in place first
     yield move_to(robot, me.x, STAGING_Y, theta)  # up its own lane

@@ -23,7 +23,7 @@ from shapely.ops import unary_union
 
 from behaviors.tasks import move_to
 from simulator.geometry import Pose, wrap
-from simulator.messages import WorldQuery
+from simulator.messages import WorldQuery, robot_pose
 from simulator.model import RobotKind
 from tdl import Continuation, command, goal
 
@@ -114,8 +114,7 @@ def travel(ctx, manager: IntersectionManager, kind: RobotKind, robot: str, route
     reserving each intersection before a leg enters it and freeing it after a leg ends
     outside it. Returns where it ended (sampled from the simulator)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
-    me = next(r for r in state.robots if r.name == robot)
-    here = Pose(me.x, me.y, me.theta)
+    here = robot_pose(state, robot)
     held: list[str] = []
     for pose in route:
         for name in manager.crossed(swept(kind, here, pose)):
