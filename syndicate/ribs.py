@@ -39,6 +39,13 @@ class RibNotSeated(TaskException):
     rib: str
 
 
+class NoFreeCarrier(TaskException):
+    """A spar-carrier is in the catcher's way and no other carrier is free to take over."""
+
+    rib: str
+    offender: str
+
+
 class CatcherLostContact(TaskException):
     """The catcher's target is not on the post after attaching."""
 
@@ -111,10 +118,10 @@ def shuffle_carriers(ctx, rib: str):
     world, plan = lead.world, lead.plans[rib]
     lanes = world.factory.lanes
     spar = rear_spar_of(world.ladder)
-    spar_pose = world.factory.assembled(spar)
     kind = lead.kinds[next(n for n, r in lead.fleet.robots.items() if r.kind == "spar-carrier")]
     row = lanes["catcher_row_y"]
     state = yield ctx.query(WorldQuery(), to="simulator")
+    spar_pose = part_pose(state, spar.name)  # where it is, sensed
     holders = _rear_carriers(lead, state)
     sweep = catcher_sweep(plan, lead.kinds[lead.catcher], row)
     later = [
@@ -125,7 +132,7 @@ def shuffle_carriers(ctx, rib: str):
         lead.progress("carrier shuffle", f"{offender} at {rib}", "started", ctx.now())
         spare = lead.fleet.free("spar-carrier")
         if not spare:
-            raise ValueError(f"{offender} is in the rib-catcher's way and no carrier is free")
+            raise NoFreeCarrier(rib, offender)
         new = spare[0]
         lead.fleet.claim([new])
         old_hold = lead.holds[spar.name][lead.fleet.robots[offender].hold]
