@@ -528,12 +528,14 @@ class Module:
 
     def hold_clock(self, hold: bool = True) -> None:
         """Keep an on-demand simulated clock taking every tick (``hold``), or stop keeping it
-        (calls are counted: each True needs a False). Timers pending hold it anyway."""
+        (calls are counted: each True needs a False). Timers pending hold it anyway. On any
+        other clock (the wall's) the holds are counted and change nothing."""
         self._clock_holds += 1 if hold else -1
         if self._clock_holds < 0:
             self._clock_holds = 0
             raise IpcError(f"{self.name}: hold_clock(False) without a hold")
-        self._update_clock()
+        if self._demand_clock:
+            self._update_clock()
 
     def _update_clock(self) -> None:
         want = self._clock_holds > 0 or self._timers.next_deadline() is not None

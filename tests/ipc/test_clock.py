@@ -118,3 +118,14 @@ def test_an_on_demand_clock_takes_ticks_only_while_timers_are_pending(central_th
         assert ticks == [4, 9, 10, 11]
         with pytest.raises(ipc.IpcError, match="without a hold"):
             ctl.hold_clock(False)
+
+
+def test_holding_a_wall_clock_changes_nothing(central_thread) -> None:
+    # A component written for lockstep (a controller holds its clock while it has a goal)
+    # runs unchanged in realtime, on the wall clock.
+    _, address = central_thread
+    with ipc.Module("ctl", address) as ctl:
+        ctl.hold_clock(True)
+        ctl.hold_clock(False)
+        with pytest.raises(ipc.IpcError, match="without a hold"):
+            ctl.hold_clock(False)
