@@ -96,9 +96,7 @@ def main(args: argparse.Namespace) -> int:
     bus = ipc.Module("replay", args.central) if args.publish else None
     scene, lock = Scene(), threading.Lock()
     display = (
-        None
-        if args.no_view
-        else Display(scene, lock, args.headless, Path(args.frames), every=5.0 * args.speed)
+        None if args.no_view else Display(scene, lock, args.headless, Path(args.frames), every=5.0)
     )
     try:
         counts = play(
