@@ -35,6 +35,8 @@ def test_bad_options_name_the_option() -> None:
     assert r.returncode == 2 and "--pose-rate must be > 0, got '0'" in r.stderr
     r = syndicate("demo", "--placement", "everywhere")
     assert r.returncode == 2 and "argument --placement: invalid choice: 'everywhere'" in r.stderr
+    r = syndicate("demo", "--record", "run.log")
+    assert r.returncode == 2 and "--record: 'run.log' must end in .mcap" in r.stderr
     r = syndicate("demo", "--seed", "-1")
     assert r.returncode == 2 and "--seed must be >= 0, got '-1'" in r.stderr
     r = syndicate("bus-demo", "--robots", "many")
