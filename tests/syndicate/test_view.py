@@ -184,10 +184,11 @@ def test_replay_republishes_the_same_messages_on_the_bus(recording, central_thre
 
 
 @pytest.mark.timeout(120)
-def test_the_viewer_runs_headless_and_writes_its_frames(tmp_path) -> None:
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_the_viewer_runs_headless_and_writes_its_frames(tmp_path, mode) -> None:
     frames = tmp_path / "frames"
     args = ("--headless", "--frames", str(frames), "--every", "1.0")
-    with Stack(SCENARIO, client="test.exec", view=True, view_args=args) as stack:
+    with Stack(SCENARIO, mode=mode, client="test.exec", view=True, view_args=args) as stack:
         assert "viewer" in stack.components  # the run waited for it
         stack.run(errand())
     assert (frames / "final.png").exists()
