@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from syndicate.world import Factory, Member
 
@@ -58,6 +59,12 @@ class Fleet:
     def moved(self, name: str, x: float, y: float) -> None:
         """Re-sample where a robot is after an action (the paper's defense): its workspace."""
         self.robots[name].workspace = self.factory.region_of(x, y)
+
+    def resample(self, state: Any, names: list[str]) -> None:
+        """Re-sample where these robots are from a world state (after an action)."""
+        for r in state.robots:
+            if r.name in names:
+                self.moved(r.name, r.x, r.y)
 
     def table(self) -> list[dict]:
         return [vars(r).copy() for r in sorted(self.robots.values(), key=lambda r: r.name)]

@@ -57,12 +57,6 @@ def _go(robot: str, route: list[Pose]):
     return travel(lead.traffic, lead.kinds[robot], robot, route)
 
 
-def _resample(lead, state, robots: list[str]) -> None:
-    for name in robots:
-        p = robot_pose(state, name)
-        lead.fleet.moved(name, p.x, p.y)
-
-
 @goal
 def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
@@ -100,7 +94,7 @@ def fetch_rib(ctx, rib: str, carrier: str):
             Pose(plan.mouth[0], road, heading),
         ],
     )
-    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])
+    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
     lead.progress("rib retrieval", rib, "done", ctx.now())
 
 
@@ -183,7 +177,7 @@ def shuffle_carriers(ctx, rib: str):
         lead.fleet.release([offender])
         holders[new] = g
         state = yield ctx.query(WorldQuery(), to="simulator")
-        _resample(lead, state, [new, offender])
+        lead.fleet.resample(state, [new, offender])
         lead.shuffles += 1
         lead.progress("carrier shuffle", f"{offender} at {rib}", "done", ctx.now())
 
@@ -229,7 +223,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
     spar = rear_spar_of(lead.world.ladder).name
     if not lead.touching(catcher, spar):
         raise CatcherLostContact(rib)
-    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [catcher])
+    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [catcher])
     lead.progress("post attachment", rib, "done", ctx.now())
 
 
@@ -239,7 +233,7 @@ def detach_catcher(ctx, rib: str, catcher: str):
     lead = leader()
     k = lead.plans[rib].catcher
     yield _go(catcher, [Pose(k.x, lead.world.factory.lanes["catcher_row_y"], k.theta)])
-    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [catcher])
+    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [catcher])
 
 
 @goal
@@ -283,5 +277,5 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
             Pose(plan.mouth[0], lanes["rib_road_y"], out.theta),
         ],
     )
-    _resample(lead, (yield ctx.query(WorldQuery(), to="simulator")), [carrier])
+    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
     lead.progress("rib insertion", rib, "done", ctx.now())

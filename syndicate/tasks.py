@@ -92,9 +92,7 @@ def carry_spar(ctx, spar: str, team: list[str]):
     yield group_translate(team, final.x - turned.x, 0.0)
     yield group_translate(team, 0.0, final.y - row)
     state = yield ctx.query(WorldQuery(), to="simulator")
-    for r in state.robots:  # positions re-sampled after the action
-        if r.name in team:
-            lead.fleet.moved(r.name, r.x, r.y)
+    lead.fleet.resample(state, team)  # positions re-sampled after the action
     lead.progress("carrying in formation", spar, "done", ctx.now())
 
 

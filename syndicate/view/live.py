@@ -108,7 +108,7 @@ class Display:
         import matplotlib.pyplot as plt
 
         if not self.paused:
-            self._draw("(paused: space)" if self.paused else "")
+            self._draw()
             self.fig.canvas.draw_idle()
         plt.pause(0.2)
 

@@ -15,6 +15,7 @@ realtime, from the messages' headers), else seconds since the first record.
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -100,6 +101,13 @@ def render(
     fig, floor, panel = new_figure()
     gif_frames: list[bytes] = []
     written: dict[str, Any] = {"snapshots": [], "frames": 0}
+
+    def snapshot() -> str:
+        path = out / f"snapshot-{len(written['snapshots']):02d}.png"
+        draw(fig, floor, panel, scene, factory, kinds, bounds=bounds)
+        fig.savefig(path)
+        return str(path)
+
     shots = iter(shot_times)
     next_shot = next(shots, None)
     want = iter(frame_times)
@@ -109,17 +117,11 @@ def render(
             gif_frames.append(_frame(fig, floor, panel, scene, factory, kinds, bounds))
             next_frame = next(want, None)
         while next_shot is not None and t > next_shot:
-            path = out / f"snapshot-{len(written['snapshots']):02d}.png"
-            draw(fig, floor, panel, scene, factory, kinds, bounds=bounds)
-            fig.savefig(path)
-            written["snapshots"].append(str(path))
+            written["snapshots"].append(snapshot())
             next_shot = next(shots, None)
         scene.apply(r.topic, r.data)
     while next_shot is not None:  # the end
-        path = out / f"snapshot-{len(written['snapshots']):02d}.png"
-        draw(fig, floor, panel, scene, factory, kinds, bounds=bounds)
-        fig.savefig(path)
-        written["snapshots"].append(str(path))
+        written["snapshots"].append(snapshot())
         next_shot = next(shots, None)
     gif_frames.append(_frame(fig, floor, panel, scene, factory, kinds, bounds))
     say(f"{len(written['snapshots'])} snapshots; animating {len(gif_frames)} frames")
@@ -139,8 +141,6 @@ def _times(start: float, end: float, every: float) -> list[float]:
 
 
 def _frame(fig, floor, panel, scene, factory, kinds, bounds) -> bytes:
-    import io
-
     draw(fig, floor, panel, scene, factory, kinds, bounds=bounds)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=50)
@@ -149,8 +149,6 @@ def _frame(fig, floor, panel, scene, factory, kinds, bounds) -> bytes:
 
 def _animate(frames: list[bytes], out: Path, mp4: bool) -> Path:
     """The frames as an animated GIF (or an MP4 where ffmpeg is found)."""
-    import io
-
     from matplotlib import image as mpimg
     from matplotlib.animation import FuncAnimation
 

@@ -10,6 +10,7 @@ executives (from ``tdl.NodeEvent``), collisions and the simulated time.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,13 +99,13 @@ class Scene:
             if part is None:
                 part = self.parts[p["name"]] = PartView(p["name"], p["kind"], [], Pose(0, 0, 0))
             part.pose = Pose(p["x"], p["y"], p["theta"])
-            was_held = bool(part.holders)
+            before = set(part.holders)
             part.holders = {
                 h: self.robots[h].pose.relative(part.pose) for h in p["holders"] if h in self.robots
             }
-            if was_held and not part.holders:
-                dropper = next((r for r in s["robots"] if not r["lift_up"]), None)
-                part.placed = part.placed or dropper is not None
+            if before and not part.holders:  # set down: by a lift (placed) or dropped
+                lowered = {r["name"] for r in s["robots"] if not r["lift_up"]}
+                part.placed = part.placed or bool(before & lowered)
 
     def _changed(self, d: dict[str, Any]) -> None:
         self._state(d["state"])
@@ -147,8 +148,6 @@ class Scene:
         self.collisions.append(d)
 
     def _report(self, d: dict[str, Any]) -> None:
-        import json
-
         self.report = json.loads(d["json"])
 
     # ------------------------------------------------------------ reading

@@ -9,7 +9,7 @@ from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from simulator.geometry import Pose
-from simulator.model import Shape, load_kinds
+from simulator.model import Reader, load_kinds
 from syndicate.fleet import holds
 from syndicate.insertion import (
     TARGET_REACH,
@@ -32,18 +32,10 @@ CATCHER, CARRIER = KINDS["rib-catcher"], KINDS["spar-carrier"]
 ROW = FACTORY.lanes["catcher_row_y"]
 
 
-def shape(doc: dict) -> Shape:
-    if "box" in doc:
-        return Shape("box", tuple(doc["box"]["center_m"]), tuple(doc["box"]["size_m"]))
-    if "circle" in doc:
-        return Shape("circle", tuple(doc["circle"]["center_m"]), radius=doc["circle"]["radius_m"])
-    return Shape("polygon", points=tuple(tuple(p) for p in doc["polygon"]["points_m"]))
-
-
 def polygon(part, pose: Pose) -> Polygon:
-    return unary_union(
-        [Polygon([pose.apply(*v) for v in shape(d).vertices()]) for d in part.shapes()]
-    )
+    """A part's outline at ``pose``, from its shapes as the simulator reads them."""
+    shapes = Reader("wing_ladder.json").shapes({"shapes": part.shapes()}, "shapes", part.name)
+    return unary_union([Polygon([pose.apply(*v) for v in s.vertices()]) for s in shapes])
 
 
 SPARS = unary_union([polygon(s, FACTORY.assembled(s)) for s in LADDER.spars])

@@ -193,3 +193,38 @@ def test_the_viewer_runs_headless_and_writes_its_frames(tmp_path, mode) -> None:
         stack.run(errand())
     assert (frames / "final.png").exists()
     assert len(list(frames.glob("frame-*.png"))) >= 3
+
+
+def test_a_part_set_down_by_its_holders_lift_is_placed_and_a_dropped_one_is_not() -> None:
+    def state(lifts: dict[str, bool], holders: dict[str, list[str]]) -> dict:
+        robots = [
+            {
+                "name": n,
+                "kind": "rib-carrier",
+                "x": 0.0,
+                "y": 0.0,
+                "theta": 0.0,
+                "lift_up": up,
+                "holding": [],
+            }
+            for n, up in lifts.items()
+        ]
+        parts = [
+            {
+                "name": p,
+                "kind": "rib",
+                "x": 1.0,
+                "y": 0.0,
+                "theta": 0.0,
+                "holders": h,
+                "disagreement": 0.0,
+            }
+            for p, h in holders.items()
+        ]
+        return {"state": {"time": 0.0, "step": 0, "robots": robots, "parts": parts}}
+
+    scene = Scene()
+    scene.apply("sim.WorldChanged", state({"a": True, "b": True}, {"r1": ["a"], "r2": ["b"]}))
+    # a lowers its lift (setting r1 down) while b lets go of r2 with its lift up.
+    scene.apply("sim.WorldChanged", state({"a": False, "b": True}, {"r1": [], "r2": []}))
+    assert scene.parts["r1"].placed and not scene.parts["r2"].placed
