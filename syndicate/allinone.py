@@ -30,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--wait-for", default="", help="also wait for these modules (the caller)")
     ap.add_argument("--report", default="")
+    ap.add_argument("--world", default="", help="a world folder (default: the package's world)")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         modules += [ctl, beh, agent]
         executives.append(ex)
     lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
-    leader = Leader(lead_bus, args.report)
+    leader = Leader(lead_bus, args.report, args.world)
     modules.append(lead_bus)
 
     sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))

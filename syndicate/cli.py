@@ -70,6 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--report", metavar="FILE", help="also save the run report as JSON")
     d.add_argument(
+        "--world",
+        metavar="DIR",
+        help="a world of your own: a folder with any of wing_ladder.json, factory.json, "
+        "roster.json (a missing file is the default one)",
+    )
+    d.add_argument(
         "--record", metavar="FILE.mcap", help="record all bus traffic in MCAP (Foxglove, mcap)"
     )
     d.add_argument("--view", action="store_true", help="open the live viewer")
@@ -148,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             record=record,
             view=view,
+            world=str(Path(args.world).resolve()) if args.world else "",
         )
     if args.command == "render":
         from syndicate.view.render import main as render_main

@@ -13,6 +13,7 @@ import json
 import sys
 import time
 
+from simulator.model import DataError
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
 from syndicate.world import load_world
@@ -28,19 +29,27 @@ def run(
     seed: int | None = 1,
     record: str = "",
     view: tuple[str, ...] | None = None,
+    world: str = "",
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
     their slots). ``record``: an MCAP file for all bus traffic; ``view``: start the live
-    viewer (with these arguments)."""
-    world = load_world()
+    viewer (with these arguments). ``world``: a world folder of the user's own
+    (:func:`syndicate.world.load_world`), validated before any process starts.
+    Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
+    was refused."""
+    try:
+        loaded = load_world(directory=world or None)
+    except DataError as exc:
+        print(f"syndicate: the world is refused: {exc}", file=sys.stderr)
+        return 2
     t0 = time.monotonic()
     count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:
         with Stack(
-            world.scenario(pose_rate=pose_rate, seed=seed),
+            loaded.scenario(pose_rate=pose_rate, seed=seed),
             mode=mode,
             placement=placement,
             executives=True,
@@ -49,6 +58,7 @@ def run(
             record=record,
             view=view is not None,
             view_args=view or (),
+            world=world,
         ) as stack:
             assert stack.bus is not None
             print(
@@ -89,7 +99,7 @@ def run(
     if report:  # the leader wrote it; the launcher adds what only it knows
         with open(report, "w") as f:
             f.write(json.dumps(data, indent=2) + "\n")
-    summary = {k: v for k, v in data.items() if k not in ("per_step", "robots")}
+    summary = {k: v for k, v in data.items() if k not in ("per_step", "robots", "collisions")}
     print("run report:", json.dumps(summary, indent=2), file=out)
     for r in data["robots"]:
         if r["carrying"]:
@@ -97,6 +107,12 @@ def run(
         else:
             doing = "free" if r["free"] else "busy"
         print(f"  {r['name']:15} {r['workspace'] or '-':9} {doing}", file=out)
+    for c in data.get("collisions", []):
+        print(
+            f"  collision: {c['a']} / {c['b']} at ({c['x_m']:.3f}, {c['y_m']:.3f}) m, "
+            f"{c['sim_time_s']:.2f} s",
+            file=out,
+        )
     if record:
         print(f"syndicate: recorded in {record} (syndicate render {record})", file=out)
     print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)

@@ -70,6 +70,8 @@ class Stack:
             see :mod:`ipc.mcap`); the executives then publish their task events.
         view: also start the viewer (``syndicate.view.live``), which the run waits
             for; ``view_args`` are passed to it.
+        world: the leader's world folder (:func:`syndicate.world.load_world`); the
+            scenario must be that world's.
     """
 
     def __init__(
@@ -87,6 +89,7 @@ class Stack:
         record: str = "",
         view: bool = False,
         view_args: tuple[str, ...] = (),
+        world: str = "",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -103,6 +106,7 @@ class Stack:
         self.with_executives = executives
         self.with_leader = executives and leader
         self.report_file = report
+        self.world_dir = str(Path(world).resolve()) if world else ""
         self.record_file = record
         self.with_viewer = view
         self.view_args = view_args
@@ -211,7 +215,7 @@ class Stack:
                 for n in self.robots:
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode)
             elif self.with_executives:  # "one": the whole system in one process
-                extra = ["--report", self.report_file] if self.report_file else []
+                extra = self._leader_args()
                 self._spawn(
                     "system",
                     "-m",
@@ -232,7 +236,7 @@ class Stack:
                     for n in self.robots:
                         self._spawn(f"{n}.executive", "-m", "syndicate.agent", "--robot", n, *mode)
                 if self.with_leader:
-                    extra = ["--report", self.report_file] if self.report_file else []
+                    extra = self._leader_args()
                     self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
             if not whole:
                 self._spawn(
@@ -267,6 +271,10 @@ class Stack:
             self.close()
             raise
         return self
+
+    def _leader_args(self) -> list[str]:
+        out = ["--report", self.report_file] if self.report_file else []
+        return out + (["--world", self.world_dir] if self.world_dir else [])
 
     def check(self) -> None:
         """Raise :class:`ChildDied` if a child has exited; the ones that end the run (the

@@ -35,11 +35,11 @@ class Leader:
     share a process loop with other modules (the one-process placement).
     """
 
-    def __init__(self, bus: ipc.Module, report_file: str = "") -> None:
+    def __init__(self, bus: ipc.Module, report_file: str = "", world: str = "") -> None:
         self.bus, self.report_file = bus, report_file
-        world = load_world()
+        world_ = load_world(directory=world or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
-        self.state = install(LeaderState(world, Fleet.of(world.factory, world.roster), bus))
+        self.state = install(LeaderState(world_, Fleet.of(world_.factory, world_.roster), bus))
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0
@@ -100,10 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="syndicate.leader")
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--report", default="")
+    ap.add_argument("--world", default="", help="a world folder (default: the package's world)")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
-    leader = Leader(bus, args.report)
+    leader = Leader(bus, args.report, args.world)
 
     def loop() -> None:
         while leader.code is None:

@@ -4,7 +4,8 @@ Fields (docs/assembly.md): ``ok``, ``error``, ``sim_seconds``, ``wall_seconds``,
 ``steps``, ``ribs_installed``, ``rib_errors_mm``/``rib_errors_deg`` (per rib),
 ``spar_errors_mm``/``spar_errors_deg``, ``unintended_collisions``,
 ``max_formation_deviation_mm``, ``max_holder_disagreement_mm``, ``shuffles``,
-``intersections`` (passages and waits), ``pose_age_ms`` (at the controllers),
+``collisions`` (each unintended one: the pair, where and when; any makes the run
+not ``ok``), ``intersections`` (passages and waits), ``pose_age_ms`` (at the controllers),
 ``per_step`` (simulated and wall start and end), ``robots`` (the fleet table);
 the launcher adds ``processes``.
 """
@@ -60,6 +61,19 @@ def report(
     spar_mm, spar_deg = _errors(lead, state, "spar")
     rib_mm, rib_deg = _errors(lead, state, "rib")
     installed = set(lead.installed)
+    pairs = [
+        {"a": c.a, "b": c.b, "x_m": round(c.x, 4), "y_m": round(c.y, 4), "sim_time_s": c.time}
+        for c in lead.collisions
+    ]
+    if state.collisions and ok:
+        # A run that collides is a failed run, whatever its tasks say.
+        ok = False
+        named = "; ".join(
+            f"{p['a']} / {p['b']} at ({p['x_m']:.2f}, {p['y_m']:.2f}) m, {p['sim_time_s']:.2f} s"
+            for p in pairs[:3]
+        )
+        more = f" (and {len(pairs) - 3} more)" if len(pairs) > 3 else ""
+        error = f"{state.collisions} unintended collision(s): {named}{more}"
     return {
         "ok": ok,
         "error": error,
@@ -72,6 +86,7 @@ def report(
         "spar_errors_mm": spar_mm,
         "spar_errors_deg": spar_deg,
         "unintended_collisions": state.collisions,
+        "collisions": pairs,
         "max_formation_deviation_mm": round(state.max_formation_deviation * 1000, 6),
         "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
         "shuffles": lead.shuffles,

@@ -17,7 +17,7 @@ from typing import Any
 
 import ipc
 from simulator.geometry import Pose
-from simulator.messages import ContactEvent
+from simulator.messages import CollisionEvent, ContactEvent
 from simulator.model import RobotKind, load_kinds
 from syndicate.fleet import Fleet, holds
 from syndicate.insertion import RibPlan, rib_plan
@@ -44,6 +44,7 @@ class LeaderState:
     grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
+    collisions: list[CollisionEvent] = field(default_factory=list)  # unintended, as seen
 
     def __post_init__(self) -> None:
         by_kind = load_kinds()
@@ -64,6 +65,7 @@ class LeaderState:
         )
         if isinstance(self.bus, ipc.Module):
             self.bus.subscribe(ContactEvent, self.on_contact)
+            self.bus.subscribe(CollisionEvent, lambda c, env=None: self.collisions.append(c))
 
     def on_contact(self, c: ContactEvent, env: Any = None) -> None:
         key = (c.robot, c.part)

@@ -192,9 +192,19 @@ def load_ladder(path: str | Path | None = None) -> Ladder:
                 holes,
             )
         )
-    if len(spars) != 2 or len(ribs) != 5:
+    if len(spars) != 2 or len(ribs) < 2:
         raise DataError(
-            f"{path}: a wing ladder has 2 spars and 5 ribs, got {len(spars)} and {len(ribs)}"
+            f"{path}: a wing ladder has 2 spars and at least 2 ribs, "
+            f"got {len(spars)} and {len(ribs)}"
+        )
+    names = [p.name for p in (*spars, *ribs)]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise DataError(f"{path}: part name {dup!r} is used twice; each part needs its own")
+    stations = sorted(b.station for b in ribs)
+    if stations != list(range(1, len(ribs) + 1)):
+        raise DataError(
+            f"{path}: ribs[].station: expected each of 1..{len(ribs)} once, got {stations}"
         )
     return Ladder(tuple(spars), tuple(ribs))
 
@@ -353,12 +363,43 @@ class World:
         }
 
 
+WORLD_FILES = {"ladder": "wing_ladder.json", "factory": "factory.json", "roster": "roster.json"}
+
+
 def load_world(
     ladder: str | Path | None = None,
     factory: str | Path | None = None,
     roster: str | Path | None = None,
+    *,
+    directory: str | Path | None = None,
 ) -> World:
-    """The ladder, the factory and the roster (the package's data files by default)."""
-    lad = load_ladder(ladder)
-    fac = load_factory(factory, [p.name for p in (*lad.spars, *lad.ribs)])
-    return World(lad, fac, load_roster(fac, roster))
+    """The ladder, the factory and the roster (the package's data files by default).
+
+    ``directory``: a world of the user's own, a folder holding any of
+    ``wing_ladder.json``, ``factory.json`` and ``roster.json`` (a file it lacks
+    is the package's own). A file given by name takes precedence over the
+    folder's. Any other ``.json`` file there is an error (a misspelt name would
+    otherwise be ignored silently).
+
+    Raises:
+        simulator.DataError: a file is missing, unreadable or invalid (naming the file
+            and the field).
+    """
+    given = {"ladder": ladder, "factory": factory, "roster": roster}
+    if directory is not None:
+        folder = Path(directory)
+        if not folder.is_dir():
+            raise DataError(f"{folder}: not a directory (a world is a folder of JSON files)")
+        known = set(WORLD_FILES.values())
+        stray = sorted(p.name for p in folder.glob("*.json") if p.name not in known)
+        if stray:
+            raise DataError(
+                f"{folder}: {', '.join(stray)}: not a world file "
+                f"(expected any of {', '.join(sorted(known))})"
+            )
+        for key, name in WORLD_FILES.items():
+            if given[key] is None and (folder / name).is_file():
+                given[key] = folder / name
+    lad = load_ladder(given["ladder"])
+    fac = load_factory(given["factory"], [p.name for p in (*lad.spars, *lad.ribs)])
+    return World(lad, fac, load_roster(fac, given["roster"]))

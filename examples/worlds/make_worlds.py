@@ -1,0 +1,177 @@
+"""Writes the example worlds in this folder: other ladders, rosters and factories.
+
+Each world is a folder of the files ``syndicate demo --world DIR`` reads
+(``wing_ladder.json``, ``factory.json``, ``roster.json``; a file a folder lacks
+is the default one). The folders are committed; this script is how they were
+made, so that a user can make a world of their own the same way:
+
+    python examples/worlds/make_worlds.py        # rewrites the folders beside it
+    syndicate demo --world examples/worlds/seven-ribs
+
+The ladders follow the default one's construction from its CAD model: the
+ribs spaced evenly along the spars, tapering linearly toward the smaller
+end, each 8 mm longer than its fastener holes at either end, the posts 0.5
+mm clear of the rib's face on its inner side, the first rib flipped so that
+both end ribs sit outside their posts. The factories leave out ``lanes`` and
+``routes``: the task library derives them from the geometry.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE.parent.parent / "syndicate" / "data"
+
+FRONT = {"y_m": -0.4575, "theta_deg": 0.8}
+REAR = {"y_m": 0.4625, "theta_deg": -0.6}
+WIDTH, POST_R, RIB_END, POST_GAP = 0.08, 0.02, 0.008, 0.0005
+T_FRONT, T_REAR = 0.034, 0.026
+
+
+def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2) -> dict:
+    """A wing ladder of ``ribs`` ribs on spars of ``spar_length`` m (the CAD origin at the
+    centre of the first rib, ``overhang`` m of spar beyond each end rib... but the last)."""
+    span = spar_length - 2 * overhang - 0.03  # the first rib to the last
+    xs = [round(span * i / (ribs - 1), 4) for i in range(ribs)]
+    centre = spar_length / 2 - overhang
+
+    def face(spar: dict, x: float, sign: float) -> float:
+        """The y of a spar's inner face at x (sign +1: the face toward +y)."""
+        y = spar["y_m"] + math.tan(math.radians(spar["theta_deg"])) * (x - centre)
+        return y + sign * WIDTH / 2
+
+    doc_ribs, front_posts, rear_posts = [], [], []
+    for i, x in enumerate(xs):
+        flipped = i == 0
+        side = 1.0 if flipped else -1.0  # the posts' side of the rib
+        y_front = face(FRONT, x, +1) + POST_R
+        y_rear = face(REAR, x, -1) - POST_R
+        front_posts.append(
+            {
+                "name": f"post-f{i + 1}",
+                "x_m": round(x + side * (T_FRONT / 2 + POST_GAP + POST_R), 4),
+                "y_m": round(y_front, 4),
+                "radius_m": POST_R,
+            }
+        )
+        rear_posts.append(
+            {
+                "name": f"post-r{i + 1}",
+                "x_m": round(x + side * (T_REAR / 2 + POST_GAP + POST_R), 4),
+                "y_m": round(y_rear, 4),
+                "radius_m": POST_R,
+            }
+        )
+        doc_ribs.append(
+            {
+                "name": f"rib-{i + 1}",
+                "kind": "rib",
+                "station": i + 1,
+                "flipped": flipped,
+                "length_m": round(y_rear - y_front + 2 * RIB_END, 4),
+                "thickness_front_m": T_FRONT,
+                "thickness_rear_m": T_REAR,
+                "pose_cad": {"x_m": x, "y_m": round((y_front + y_rear) / 2, 4), "theta_deg": 0.0},
+                "holes_cad": [
+                    {"x_m": x, "y_m": round(y_front, 4)},
+                    {"x_m": x, "y_m": round(y_rear, 4)},
+                ],
+            }
+        )
+    spars = [
+        {
+            "name": name,
+            "kind": "spar",
+            "length_m": spar_length,
+            "width_m": WIDTH,
+            "pose_cad": {"x_m": centre, **pose},
+            "posts_cad": posts,
+        }
+        for name, pose, posts in (
+            ("front-spar", FRONT, front_posts),
+            ("rear-spar", REAR, rear_posts),
+        )
+    ]
+    return {
+        "description": f"A wing ladder of {ribs} ribs on {spar_length} m spars "
+        "(examples/worlds/make_worlds.py).",
+        "units": "lengths in m, angles in deg (each key names its unit)",
+        "spars": spars,
+        "ribs": doc_ribs,
+    }
+
+
+def factory(ribs: int, spar_length: float = 3.3) -> dict:
+    """The default factory floor with depot slots for every part, and no hand-set lanes or
+    routes (derived from the geometry)."""
+    doc = json.loads((DATA / "factory.json").read_text())
+    doc.pop("lanes")
+    doc.pop("routes")
+    doc["description"] = "The default floor, its lanes and routes derived from the geometry."
+    slots = {
+        "front-spar": {"x_m": 1.2, "y_m": 3.0, "theta_deg": -89.2},
+        "rear-spar": {"x_m": 2.6, "y_m": 3.0, "theta_deg": 89.4},
+    }
+    # The ribs on racks in a column, evenly over the depot's height.
+    gap = min(1.0, 4.8 / max(1, ribs - 1))
+    for i in range(ribs):
+        slots[f"rib-{i + 1}"] = {"x_m": 6.25, "y_m": round(1.0 + i * gap, 3), "theta_deg": 90.0}
+    doc["depot"]["slots"] = slots
+    return doc
+
+
+def roster(spar_carriers: int = 5) -> dict:
+    doc = json.loads((DATA / "roster.json").read_text())
+    doc["robots"][0]["count"] = spar_carriers
+    doc["description"] = f"{spar_carriers} spar-carriers, a rib-carrier and a rib-catcher."
+    return doc
+
+
+def write(name: str, **files: dict) -> None:
+    folder = HERE / name
+    folder.mkdir(exist_ok=True)
+    for fname, doc in files.items():
+        (folder / f"{fname}.json").write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def mirrored_factory() -> dict:
+    """The station on the other side of the depot: the default floor mirrored in x."""
+    doc = factory(5)
+    width = 20.0
+
+    def mx(x: float) -> float:
+        return round(width - x, 4)
+
+    for region in doc["regions"].values():
+        region["polygon_m"] = [[mx(x), y] for x, y in reversed(region["polygon_m"])]
+    for lot in doc["parking_lots"].values():
+        lot["first_m"] = [mx(lot["first_m"][0]), lot["first_m"][1]]
+        lot["direction_m"] = [-lot["direction_m"][0], lot["direction_m"][1]]
+    for slot in doc["depot"]["slots"].values():
+        slot["x_m"] = mx(slot["x_m"])
+        slot["theta_deg"] = round(180.0 - slot["theta_deg"], 4)
+    # The ladder keeps its orientation (its larger end west), inside the station.
+    doc["station"]["cad_origin"]["x_m"] = 2.2
+    doc["description"] = "The default floor mirrored: the station west of the depot."
+    return copy.deepcopy(doc)
+
+
+def main() -> None:
+    write("three-ribs", wing_ladder=ladder(3), factory=factory(3))
+    write("seven-ribs", wing_ladder=ladder(7), factory=factory(7))
+    write(
+        "long-spars",
+        wing_ladder=ladder(5, spar_length=4.6),
+        factory=factory(5, 4.6),
+        roster=roster(7),
+    )
+    write("more-carriers", roster=roster(7), factory=factory(5))
+    write("mirrored", factory=mirrored_factory())
+
+
+if __name__ == "__main__":
+    main()
