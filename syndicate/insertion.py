@@ -74,10 +74,16 @@ class RibPlan:
 
 
 def rib_plan(
-    rib: Rib, ladder: Ladder, factory: Factory, catcher_kind: RobotKind, swing: float = 1.0
+    rib: Rib,
+    ladder: Ladder,
+    factory: Factory,
+    catcher_kind: RobotKind,
+    lanes: dict[str, float],
+    swing: float = 1.0,
 ) -> RibPlan:
     """The insertion of ``rib``. The catcher arrives swung out toward the side the rib comes
-    from (``swing`` -1: the other side): for the flipped end rib, outside the ladder."""
+    from (``swing`` -1: the other side): for the flipped end rib, outside the ladder.
+    ``lanes``: the world's (:func:`syndicate.layout.layout`), for the mouths."""
     side = -1.0 if rib.flipped else 1.0
     final = factory.assembled(rib)
     h = rib.length / 2
@@ -86,7 +92,6 @@ def rib_plan(
     contact = final.rotated_about(*pivot, -side * ENTRY_TILT)
     along = (math.cos(final.theta) * side * TURN_CLEAR, math.sin(final.theta) * side * TURN_CLEAR)
     turn = Pose(contact.x + along[0], contact.y + along[1], contact.theta)
-    lanes = factory.lanes
     mouth = (lanes["east_mouth_x"] if side > 0 else lanes["west_mouth_x"], turn.y)
     # The target: its centre beside the rear hole, its edge TARGET_REACH into the rib.
     rear_hole = factory.cad_origin.apply(*rib.holes[1])

@@ -91,6 +91,7 @@ def report(
         "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
         "shuffles": lead.shuffles,
         "intersections": lead.traffic.stats() if lead.traffic else {},
+        "floor_waits": lead.traffic.floor_waits if lead.traffic else 0,
         "pose_age_ms": _pose_ages(controller_stats or []),
         "per_step": lead.steps,
         "robots": lead.fleet.table(),

@@ -27,7 +27,7 @@ from syndicate.insertion import (
     rear_spar_of,
 )
 from syndicate.state import leader
-from syndicate.traffic import travel
+from syndicate.traffic import occupy, swept, swept_about, travel
 from tdl import TaskException, goal
 
 TOOL_CLEAR = 0.13  # m: a spar-carrier this far back from its grip pose has its gripper clear
@@ -57,12 +57,18 @@ def _go(robot: str, route: list[Pose]):
     return travel(lead.traffic, lead.kinds[robot], robot, route)
 
 
+def _occupy(robot: str, area, call):
+    """``call`` (a motion of ``robot``, on its executive) once it holds the floor ``area``."""
+    lead = leader()
+    return occupy(lead.traffic, lead.kinds, [robot], area, call, on=robot)
+
+
 @goal
 def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
     out to the station's mouth on the rib road, tilted for travel between the spars."""
     lead = leader()
-    lanes, plan = lead.world.factory.lanes, lead.plans[rib]
+    lanes, plan = lead.layout.lanes, lead.plans[rib]
     lead.progress("rib retrieval", rib, "started", ctx.now())
     state = yield ctx.query(WorldQuery(), to="simulator")
     here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
@@ -110,7 +116,7 @@ def shuffle_carriers(ctx, rib: str):
     and parks. Nothing happens when nobody is in the way."""
     lead = leader()
     world, plan = lead.world, lead.plans[rib]
-    lanes = world.factory.lanes
+    lanes = lead.layout.lanes
     spar = rear_spar_of(world.ladder)
     kind = lead.kinds[next(n for n, r in lead.fleet.robots.items() if r.kind == "spar-carrier")]
     row = lanes["catcher_row_y"]
@@ -148,7 +154,7 @@ def shuffle_carriers(ctx, rib: str):
         )
         # The gripper closing on a spar the others hold is intended contact.
         yield ctx.query(AllowContact(new, spar.name, True), to="simulator")
-        yield ctx.spawn(move_to(new, g.x, g.y, g.theta), on=new)
+        yield _occupy(new, swept(kind, back, g), move_to(new, g.x, g.y, g.theta))
         yield ctx.spawn(grab(new, spar.name), on=new)  # re-anchors its transform to the spar
         yield ctx.query(AllowContact(new, spar.name, False), to="simulator")
         lead.holds[spar.name].append(off)
@@ -159,7 +165,9 @@ def shuffle_carriers(ctx, rib: str):
         yield ctx.query(AllowContact(offender, spar.name, True), to="simulator")
         yield ctx.spawn(release(offender, spar.name), on=offender)
         clear = was.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
-        yield ctx.spawn(move_to(offender, clear.x, clear.y, clear.theta), on=offender)
+        yield _occupy(
+            offender, swept(kind, was, clear), move_to(offender, clear.x, clear.y, clear.theta)
+        )
         yield ctx.query(AllowContact(offender, spar.name, False), to="simulator")
         rec = lead.fleet.robots[offender]
         rec.carrying, rec.hold = "", -1
@@ -186,7 +194,7 @@ def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
     """Up to a row behind the ladder, facing ``heading``: from the parking lot (turning
     there first, where there is room) by the corridor and the far column, or straight up
     if already at the station."""
-    lanes = lead.world.factory.lanes
+    lanes = lead.layout.lanes
     if here.y >= row - 1.0:
         return [Pose(here.x, row, heading)]
     return [
@@ -201,7 +209,7 @@ def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
 def stage_catcher(ctx, rib: str, catcher: str):
     """The catcher goes to its row, above where it will attach for ``rib``."""
     lead = leader()
-    row, start = lead.world.factory.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
+    row, start = lead.layout.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)])
 
@@ -213,13 +221,17 @@ def attach_catcher(ctx, rib: str, catcher: str):
     to the spar, keeping the contact."""
     lead = leader()
     plan = lead.plans[rib]
-    row = lead.world.factory.lanes["catcher_row_y"]
+    row = lead.layout.lanes["catcher_row_y"]
     start = catcher_start(plan)
     lead.progress("post attachment", rib, "started", ctx.now())
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), above, start])
-    yield ctx.spawn(rotate_about(catcher, *plan.target, plan.catcher_swing), on=catcher)
+    yield _occupy(
+        catcher,
+        swept_about(lead.kinds[catcher], start, *plan.target, plan.catcher_swing),
+        rotate_about(catcher, *plan.target, plan.catcher_swing),
+    )
     spar = rear_spar_of(lead.world.ladder).name
     if not lead.touching(catcher, spar):
         raise CatcherLostContact(rib)
@@ -232,7 +244,7 @@ def detach_catcher(ctx, rib: str, catcher: str):
     """Back up to the catcher's row, clear of the ladder."""
     lead = leader()
     k = lead.plans[rib].catcher
-    yield _go(catcher, [Pose(k.x, lead.world.factory.lanes["catcher_row_y"], k.theta)])
+    yield _go(catcher, [Pose(k.x, lead.layout.lanes["catcher_row_y"], k.theta)])
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [catcher])
 
 
@@ -242,7 +254,7 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     the pivot, rotate about it until the rib's edge taps the target; lower the lift (the
     rib stays, placed) and leave under the ladder, back out to the rib road."""
     lead = leader()
-    plan, lanes = lead.plans[rib], lead.world.factory.lanes
+    plan, lanes = lead.plans[rib], lead.layout.lanes
     back = lead.grips[rib].inverse()
 
     def held(p: Pose) -> Pose:  # where the carrier is when the rib is at p
@@ -261,8 +273,11 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
         ],
     )
     lead.taps.discard((catcher, rib))
-    yield ctx.spawn(
-        rotate_about(carrier, *plan.pivot, final.theta - plan.contact.theta), on=carrier
+    turn = final.theta - plan.contact.theta
+    yield _occupy(
+        carrier,
+        swept_about(lead.kinds[carrier], held(plan.contact), *plan.pivot, turn),
+        rotate_about(carrier, *plan.pivot, turn),
     )
     if (catcher, rib) not in lead.taps:
         raise RibNotSeated(rib)

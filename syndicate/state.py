@@ -21,8 +21,9 @@ from simulator.messages import CollisionEvent, ContactEvent
 from simulator.model import RobotKind, load_kinds
 from syndicate.fleet import Fleet, holds
 from syndicate.insertion import RibPlan, rib_plan
+from syndicate.layout import Layout, layout
 from syndicate.messages import Progress
-from syndicate.traffic import IntersectionManager
+from syndicate.traffic import IntersectionManager, footprint
 from syndicate.world import World
 
 
@@ -39,6 +40,7 @@ class LeaderState:
     rib_order: list[str] = field(default_factory=list)
     catcher: str = ""
     traffic: IntersectionManager | None = None
+    layout: Layout | None = None  # type: ignore[assignment]  # set in __post_init__
     shuffles: int = 0
     installed: list[str] = field(default_factory=list)
     grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
@@ -52,6 +54,7 @@ class LeaderState:
             self.kinds[m.name] = by_kind[m.kind]
             self.homes[m.name] = m.home
         ladder, factory = self.world.ladder, self.world.factory
+        self.layout = layout(self.world, by_kind)
         for s in ladder.spars:
             self.holds[s.name] = holds(s.length)
         self.catcher = next(m.name for m in self.world.roster if m.kind == "rib-catcher")
@@ -59,10 +62,14 @@ class LeaderState:
         # each next one, so that no rib passes one already in place.
         self.rib_order = [r.name for r in sorted(ladder.ribs, key=lambda r: r.station)]
         for r in ladder.ribs:
-            self.plans[r.name] = rib_plan(r, ladder, factory, self.kinds[self.catcher])
+            self.plans[r.name] = rib_plan(
+                r, ladder, factory, self.kinds[self.catcher], self.layout.lanes
+            )
         self.traffic = IntersectionManager(
             {n: g.polygon for n, g in factory.regions.items() if g.kind == "intersection"}
         )
+        for m in self.world.roster:  # each robot holds the floor it starts on
+            self.traffic.stand(m.name, footprint(self.kinds[m.name], m.home))
         if isinstance(self.bus, ipc.Module):
             self.bus.subscribe(ContactEvent, self.on_contact)
             self.bus.subscribe(CollisionEvent, lambda c, env=None: self.collisions.append(c))

@@ -16,10 +16,13 @@ Carriers go one at a time along the staging row, farthest hold first.
 
 from __future__ import annotations
 
-from behaviors.tasks import group_grab, group_rotate, group_translate, move_to
+from shapely.ops import unary_union
+
+from behaviors.tasks import group_grab, group_rotate, group_translate
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery, part_pose, robot_pose
 from syndicate.insertion import grip_pose, posts_side
+from syndicate.layout import approach_legs
 from syndicate.ribs import (
     attach_catcher,
     detach_catcher,
@@ -29,24 +32,16 @@ from syndicate.ribs import (
     stage_catcher,
 )
 from syndicate.state import leader
-from tdl import goal
-
-STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
-# lie at an angle (a spar's taper) and their faces drift toward the lane along their length
-STAGING_Y = 0.5  # m: the depot's staging row, below the parts
+from syndicate.traffic import occupy, swept, swept_about, travel
+from tdl import TaskException, goal
 
 
-@goal
-def approach(ctx, robot: str, x: float, y: float, theta: float):
-    """A carrier's route from where it is to a grip pose (runs on the robot's executive)."""
-    state = yield ctx.query(WorldQuery(), to="simulator")
-    me = robot_pose(state, robot)
-    back = Pose(x, y, theta).compose(Pose(-STANDOFF, 0.0, 0.0))
-    yield move_to(robot, me.x, me.y, theta)  # turn in place first
-    yield move_to(robot, me.x, STAGING_Y, theta)  # up its own lane
-    yield move_to(robot, back.x, STAGING_Y, theta)  # along the staging row
-    yield move_to(robot, back.x, back.y, theta)  # up the lane beside the spar
-    yield move_to(robot, x, y, theta)  # onto the grip
+class NotEnoughRobots(TaskException):
+    """The roster lacks robots of a kind that a step needs."""
+
+    kind: str
+    needed: int
+    free: int
 
 
 @goal
@@ -55,16 +50,19 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
     lead = leader()
     part = lead.world.ladder.part(spar)
     offsets = lead.holds[spar]
+    staging = lead.layout.lanes["staging_y"]
     if len(offsets) != len(carriers):
         raise ValueError(f"{spar} needs {len(offsets)} carriers, got {len(carriers)}")
     # Where the spar really lies (sensed, not its nominal slot).
-    slot = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    slot = part_pose(state, spar)
     grips = [grip_pose(slot, o, posts_side(part), part.width) for o in offsets]
     # Farthest from the staging row first, so nobody blocks a lane.
-    order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - STAGING_Y))
+    order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - staging))
     lead.progress("spar retrieval", spar, "started", ctx.now())
     for robot, i, g in order:
-        yield ctx.spawn(approach(robot, g.x, g.y, g.theta), on=robot)
+        here = robot_pose(state, robot)
+        yield travel(lead.traffic, lead.kinds[robot], robot, approach_legs(here, g, staging)[1:])
         lead.fleet.moved(robot, g.x, g.y)
         lead.fleet.robots[robot].hold = i
     yield group_grab(carriers, spar)  # together: none touches it while another holds it
@@ -72,6 +70,23 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
         lead.fleet.robots[robot].carrying = spar
     lead.progress("spar retrieval", spar, "done", ctx.now())
     return [r for r, _, _ in order]
+
+
+@goal
+def group_motion(ctx, team: list[str], call, motion: tuple[float, ...]):
+    """A group motion of ``team`` once it holds the floor it sweeps: ``motion`` is (dx, dy)
+    for a translation, (px, py, angle) for a rotation about a point."""
+    lead = leader()
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    area = []
+    for r in team:
+        here, kind = robot_pose(state, r), lead.kinds[r]
+        if len(motion) == 3:
+            area.append(swept_about(kind, here, *motion))
+        else:
+            dx, dy = motion
+            area.append(swept(kind, here, Pose(here.x + dx, here.y + dy, here.theta)))
+    return (yield occupy(lead.traffic, lead.kinds, team, unary_union(area), call))
 
 
 @goal
@@ -83,14 +98,13 @@ def carry_spar(ctx, spar: str, team: list[str]):
     part = lead.world.ladder.part(spar)
     final = factory.assembled(part)
     slot = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
-    (px, py), row = factory.routes[spar]
+    (px, py), row = lead.layout.routes[spar]
     turn = wrap(final.theta - slot.theta)
     lead.progress("carrying in formation", spar, "started", ctx.now())
-    yield group_rotate(team, px, py, turn)
+    yield group_motion(team, group_rotate(team, px, py, turn), (px, py, turn))
     turned = slot.rotated_about(px, py, turn)
-    yield group_translate(team, 0.0, row - turned.y)
-    yield group_translate(team, final.x - turned.x, 0.0)
-    yield group_translate(team, 0.0, final.y - row)
+    for dx, dy in ((0.0, row - turned.y), (final.x - turned.x, 0.0), (0.0, final.y - row)):
+        yield group_motion(team, group_translate(team, dx, dy), (dx, dy))
     state = yield ctx.query(WorldQuery(), to="simulator")
     lead.fleet.resample(state, team)  # positions re-sampled after the action
     lead.progress("carrying in formation", spar, "done", ctx.now())
@@ -108,15 +122,17 @@ def assemble_wing_ladder(ctx):
     """
     lead = leader()
     teams = {}
-    for spar in ("rear-spar", "front-spar"):
-        teams[spar] = lead.fleet.free("spar-carrier")[: len(lead.holds[spar])]
-        lead.fleet.claim(teams[spar])
-    fetch_rear = ctx.spawn(fetch_spar("rear-spar", teams["rear-spar"]), label="fetch-rear")
-    carry_rear = ctx.spawn(carry_spar("rear-spar", teams["rear-spar"]), serial=fetch_rear)
-    fetch_front = ctx.spawn(fetch_spar("front-spar", teams["front-spar"]), serial=fetch_rear)
-    carry_front = ctx.spawn(
-        carry_spar("front-spar", teams["front-spar"]), serial=[carry_rear, fetch_front]
-    )
+    rear, front = lead.layout.carry_order
+    for spar in (rear, front):
+        team = lead.fleet.free("spar-carrier")[: len(lead.holds[spar])]
+        if len(team) < len(lead.holds[spar]):
+            raise NotEnoughRobots("spar-carrier", len(lead.holds[spar]), len(team))
+        teams[spar] = team
+        lead.fleet.claim(team)
+    fetch_rear = ctx.spawn(fetch_spar(rear, teams[rear]), label="fetch-rear")
+    carry_rear = ctx.spawn(carry_spar(rear, teams[rear]), serial=fetch_rear)
+    fetch_front = ctx.spawn(fetch_spar(front, teams[front]), serial=fetch_rear)
+    carry_front = ctx.spawn(carry_spar(front, teams[front]), serial=[carry_rear, fetch_front])
     carrier = lead.fleet.free("rib-carrier")[0]
     catcher = lead.catcher
     lead.fleet.claim([carrier, catcher])

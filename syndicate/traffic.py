@@ -1,4 +1,5 @@
-"""Traffic: robots' footprints on the floor, and intersections crossed one robot at a time.
+"""Traffic: robots' footprints on the floor, intersections crossed one robot at a time, and
+the floor itself held by reservation.
 
 The factory's intersections (regions of kind ``intersection``) are managed
 explicitly, as the paper left them unimplemented: a robot whose next leg
@@ -8,6 +9,17 @@ intersection is free, first come first served), and gives it back after the
 first leg that ends with its base outside. So two robots are never in one
 intersection at once, whatever their routes.
 
+The floor: every robot holds the floor its base stands on, and before a motion
+it reserves the floor the motion sweeps (its base's, and a group's bases
+together); a motion whose floor another robot holds waits until it is given
+back (:meth:`IntersectionManager.take_floor`, polled on the executive's
+clock). So whatever the routes, two bases never meet while both follow
+managed motions; a motion that waits longer than :data:`PATIENCE` seconds
+fails with :class:`FloorBlocked`, naming who holds the floor and where,
+instead of a collision or a silent hang. Held parts are not part of a
+robot's floor: a base passes under a carried spar (the collision layers of
+:mod:`simulator.world`).
+
 :func:`travel` is the leader's managed route: legs of ``move_to`` spawned on
 the robot's own executive (``on=`` the robot), with the reservations in
 between.
@@ -15,6 +27,7 @@ between.
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -25,7 +38,20 @@ from behaviors.tasks import move_to
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery, robot_pose
 from simulator.model import RobotKind
-from tdl import Continuation, command, goal
+from tdl import Continuation, TaskException, command, goal
+
+PATIENCE = 300.0  # s (the executive's clock): the longest a motion waits for the floor
+POLL = 0.1  # s: how often a waiting motion asks again
+TOUCH = 0.001  # m: bases may touch; they must not overlap by more than this
+
+
+class FloorBlocked(TaskException):
+    """A motion waited :data:`PATIENCE` s for floor that other robots hold."""
+
+    robot: str
+    holders: str  # who holds it (comma-separated)
+    x: float  # m: where (a point of the overlap)
+    y: float
 
 
 def footprint(kind: RobotKind, pose: Pose) -> Polygon | MultiPolygon:
@@ -50,6 +76,18 @@ def swept(kind: RobotKind, start: Pose, end: Pose, turns: int = 6) -> Polygon | 
     return unary_union([line, *steps])
 
 
+def swept_about(
+    kind: RobotKind, start: Pose, px: float, py: float, angle: float, samples: int = 12
+) -> Polygon | MultiPolygon:
+    """The floor a rotation of the robot about (px, py) by ``angle`` covers (the hulls of
+    successive sampled footprints)."""
+    at = [
+        footprint(kind, start.rotated_about(px, py, angle * i / samples))
+        for i in range(samples + 1)
+    ]
+    return unary_union([unary_union([a, b]).convex_hull for a, b in itertools.pairwise(at)])
+
+
 @dataclass
 class _Region:
     polygon: Polygon
@@ -64,6 +102,37 @@ class IntersectionManager:
 
     def __init__(self, regions: dict[str, Polygon]) -> None:
         self.regions = {name: _Region(poly) for name, poly in regions.items()}
+        self.floor: dict[str, Polygon | MultiPolygon] = {}  # robot -> the floor it holds
+        self.floor_waits = 0  # motions that had to wait for the floor
+
+    # ------------------------------------------------------------- the floor
+
+    def stand(self, robot: str, area: Polygon | MultiPolygon) -> None:
+        """``robot`` holds ``area`` (where its base stands), and nothing else."""
+        self.floor[robot] = area
+
+    def floor_holders(
+        self, robots: list[str], area: Polygon | MultiPolygon
+    ) -> list[tuple[str, tuple[float, float]]]:
+        """The other robots holding floor in ``area``, each with a point of the overlap."""
+        core = area.buffer(-TOUCH)
+        out = []
+        for name, held in sorted(self.floor.items()):
+            if name not in robots and held.intersects(core):
+                p = held.intersection(core).representative_point()
+                out.append((name, (p.x, p.y)))
+        return out
+
+    def take_floor(
+        self, robots: list[str], area: Polygon | MultiPolygon
+    ) -> list[tuple[str, tuple[float, float]]]:
+        """Reserve ``area`` for ``robots`` (one robot, or a group moving together) if no
+        other robot holds any of it; otherwise change nothing. Returns who holds it."""
+        holders = self.floor_holders(robots, area)
+        if not holders:
+            for r in robots:
+                self.floor[r] = area
+        return holders
 
     def crossed(self, area: Polygon | MultiPolygon) -> list[str]:
         """The intersections that ``area`` (a swept footprint) enters."""
@@ -108,23 +177,67 @@ def reserve(ctx, manager: IntersectionManager, name: str, robot: str):
     manager.request(name, robot, ctx.postpone())
 
 
+def wait_for_floor(ctx, manager: IntersectionManager, robots: list[str], area):
+    """Wait (in a goal's body: ``yield from``) until ``robots`` hold ``area``.
+
+    Raises:
+        FloorBlocked: still held by others after :data:`PATIENCE` seconds.
+    """
+    holders = manager.take_floor(robots, area)
+    if not holders:
+        return
+    manager.floor_waits += 1
+    deadline = ctx.now() + PATIENCE
+    while holders:
+        if ctx.now() > deadline:
+            who = ", ".join(n for n, _ in holders)
+            raise FloorBlocked(robots[0], who, *holders[0][1])
+        yield ctx.sleep(POLL)
+        holders = manager.take_floor(robots, area)
+
+
 @goal
 def travel(ctx, manager: IntersectionManager, kind: RobotKind, robot: str, route: list[Pose]):
     """Drive ``robot`` along ``route`` (a ``move_to`` per pose, on the robot's executive),
     reserving each intersection before a leg enters it and freeing it after a leg ends
-    outside it. Returns where it ended (sampled from the simulator)."""
+    outside it, and the floor each leg sweeps before it starts (see the module's
+    docstring). Returns where it ended (as commanded)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     here = robot_pose(state, robot)
     held: list[str] = []
     for pose in route:
-        for name in manager.crossed(swept(kind, here, pose)):
+        area = swept(kind, here, pose)
+        for name in manager.crossed(area):
             if name not in held:
                 yield reserve(manager, name, robot)
                 held.append(name)
+        yield from wait_for_floor(ctx, manager, [robot], area)
         yield ctx.spawn(move_to(robot, pose.x, pose.y, pose.theta), on=robot)
         here = pose
         end = footprint(kind, here)
+        manager.stand(robot, end)
         for name in [n for n in held if not manager.regions[n].polygon.intersects(end)]:
             manager.release(name, robot)
             held.remove(name)
     return here
+
+
+@goal
+def occupy(
+    ctx,
+    manager: IntersectionManager,
+    kinds: dict[str, RobotKind],
+    robots: list[str],
+    area,
+    call,
+    on: str = "",
+):
+    """Run ``call`` (a motion of ``robots``, spawned ``on`` a robot's executive, or here)
+    once they hold the floor ``area`` it sweeps; then each holds where it ended (sampled
+    from the simulator). Returns the call's result."""
+    yield from wait_for_floor(ctx, manager, robots, area)
+    result = yield (ctx.spawn(call, on=on) if on else call)
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    for r in robots:
+        manager.stand(r, footprint(kinds[r], robot_pose(state, r)))
+    return result

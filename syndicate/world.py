@@ -39,7 +39,7 @@ LANES = (
     "outer_column_x",  # up the station's far side to the rows behind the rear spar
     "carrier_row_y",  # behind the rear spar's carriers: a shuffled carrier's row
     "catcher_row_y",  # behind that: the rib-catcher's row
-)
+)  # and "staging_y": the depot's row below its parts (derived when not given)
 
 
 def _data(name: str) -> Path:
@@ -132,6 +132,7 @@ class Factory:
     slots: dict[str, Pose]  # part -> pose in the depot
     station: str
     cad_origin: Pose  # the ladder's CAD origin, in the station
+    # Given in the file (the rest derived, syndicate.layout):
     routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
     lanes: dict[str, float]  # the lines robots drive along (LANES), m
 
@@ -259,16 +260,28 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         if part not in slots:
             raise DataError(f"{path}: depot.slots.{part}: missing (every part needs a slot)")
     station = r.get(doc, "station", "document")
+    # Routes and lanes are the designer's choice where given; the rest is derived from the
+    # geometry (syndicate.layout).
     routes = {}
-    for name, route in r.get(doc, "routes", "document").items():
+    for name, route in r.get(doc, "routes", "document", {}).items():
         if name == "comment":
             continue
+        if parts is not None and name not in parts:
+            raise r.fail(f"routes.{name}", f"a spar of the ladder ({', '.join(parts)})", name)
         routes[name] = (
             r.pair(route, "pivot_m", f"routes.{name}"),
             r.number(route, "transit_y_m", f"routes.{name}"),
         )
-    lanes_doc = r.get(doc, "lanes", "document")
-    lanes = {k: r.number(lanes_doc, f"{k}_m", "lanes") for k in LANES}
+    lanes_doc = r.get(doc, "lanes", "document", {})
+    known = {f"{k}_m" for k in (*LANES, "staging_y")} | {"comment"}
+    for key in lanes_doc if isinstance(lanes_doc, dict) else ():
+        if key not in known:
+            raise r.fail(f"lanes.{key}", f"one of {', '.join(sorted(known - {'comment'}))}", key)
+    lanes = {
+        k: r.number(lanes_doc, f"{k}_m", "lanes")
+        for k in (*LANES, "staging_y")
+        if f"{k}_m" in lanes_doc
+    }
     return Factory(
         regions,
         tuple(connections),

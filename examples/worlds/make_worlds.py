@@ -107,15 +107,18 @@ def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2) -> dict:
 
 def factory(ribs: int, spar_length: float = 3.3) -> dict:
     """The default factory floor with depot slots for every part, and no hand-set lanes or
-    routes (derived from the geometry)."""
+    routes (derived from the geometry). Longer spars lie higher in the depot (clear of its
+    staging row) and are built further into the station."""
     doc = json.loads((DATA / "factory.json").read_text())
     doc.pop("lanes")
     doc.pop("routes")
     doc["description"] = "The default floor, its lanes and routes derived from the geometry."
+    y = 3.0 + max(0.0, (spar_length - 3.3) / 2 - 0.5)
     slots = {
-        "front-spar": {"x_m": 1.2, "y_m": 3.0, "theta_deg": -89.2},
-        "rear-spar": {"x_m": 2.6, "y_m": 3.0, "theta_deg": 89.4},
+        "front-spar": {"x_m": 1.2, "y_m": y, "theta_deg": -89.2},
+        "rear-spar": {"x_m": 2.6, "y_m": y, "theta_deg": 89.4},
     }
+    doc["station"]["cad_origin"]["x_m"] = 14.0 - max(0.0, spar_length - 3.3)
     # The ribs on racks in a column, evenly over the depot's height.
     gap = min(1.0, 4.8 / max(1, ribs - 1))
     for i in range(ribs):
@@ -155,7 +158,7 @@ def mirrored_factory() -> dict:
         slot["x_m"] = mx(slot["x_m"])
         slot["theta_deg"] = round(180.0 - slot["theta_deg"], 4)
     # The ladder keeps its orientation (its larger end west), inside the station.
-    doc["station"]["cad_origin"]["x_m"] = 2.2
+    doc["station"]["cad_origin"]["x_m"] = 2.9
     doc["description"] = "The default floor mirrored: the station west of the depot."
     return copy.deepcopy(doc)
 

@@ -73,7 +73,7 @@ def motion(plan) -> list[Pose]:
 @pytest.mark.parametrize("rib", [r.name for r in LADDER.ribs])
 def test_a_rib_goes_in_without_touching_a_spar_or_a_post(rib) -> None:
     part = LADDER.part(rib)
-    plan = rib_plan(part, LADDER, FACTORY, CATCHER)
+    plan = rib_plan(part, LADDER, FACTORY, CATCHER, FACTORY.lanes)
     poses = motion(plan)
     # The rotation about the pivot ends exactly at the assembled pose.
     assert poses[-1].distance(plan.final) < 1e-9
@@ -91,7 +91,7 @@ def test_a_rib_goes_in_without_touching_a_spar_or_a_post(rib) -> None:
 @pytest.mark.parametrize("rib", [r.name for r in LADDER.ribs])
 def test_the_rib_taps_the_target_only_at_the_end(rib) -> None:
     part = LADDER.part(rib)
-    plan = rib_plan(part, LADDER, FACTORY, CATCHER)
+    plan = rib_plan(part, LADDER, FACTORY, CATCHER, FACTORY.lanes)
     target = Polygon([plan.catcher.apply(*v) for v in CATCHER.tool.vertices()])
     final = polygon(part, plan.final)
     # The target stands about TARGET_REACH into the rib's place (so the tap is a contact;
@@ -127,7 +127,7 @@ def rear_carriers() -> dict[str, Pose]:
 
 
 def test_a_carrier_in_the_catchers_way_is_found_and_an_alternative_hold_is_clear() -> None:
-    plans = {r.name: rib_plan(r, LADDER, FACTORY, CATCHER) for r in LADDER.ribs}
+    plans = {r.name: rib_plan(r, LADDER, FACTORY, CATCHER, FACTORY.lanes) for r in LADDER.ribs}
     carriers = rear_carriers()
     way = {
         r: in_the_way(catcher_sweep(p, CATCHER, ROW), carriers, CARRIER) for r, p in plans.items()

@@ -1,0 +1,395 @@
+"""What the task library needs of a world, derived from its geometry: lanes, rows, spar routes.
+
+The factory file may set any of these itself (``lanes``, ``routes``: a real
+choice of the factory's designer); what it leaves out is computed here from
+the regions, the ladder at the station, the parts in the depot and the robot
+kinds' footprints (docs/assembly.md, "How the task library reads a world"):
+
+============== ==================================================================
+lane           derived as
+============== ==================================================================
+corridor_y     the middle of the corridor between the parking lot and the station
+depot_lane_x   beside the rib racks, on the station's side, clear of the raised
+               fingers by :data:`MARGIN`
+rib_road_y     the link corridor's (depot to station) edge nearer the parking lot,
+               plus the rib-carrier's radius
+west_mouth_x,  beyond each end of the spars at the station by the rib-carrier's
+east_mouth_x   radius and :data:`MOUTH_GAP`
+outer_column_x the station's side away from the depot, in by a carrier's radius
+carrier_row_y  behind the rear spar's carriers (every hold) by :data:`ROW_GAP`
+catcher_row_y  behind a carrier on that row by :data:`ROW_GAP` and more
+staging_y      the depot's edge toward the parking lot, in by half a base
+============== ==================================================================
+
+Spar routes (a rotation about a pivot in the depot, then a transit row through
+the link corridor to the station, then into place) are searched
+(:func:`spar_route`): the pivot and row with the shortest carry whose swept
+floor stays on the factory floor, clear of the other parts on it and of the
+rib racks, and off the rib-carrier's road and lane.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+from shapely.geometry import MultiPolygon, Polygon, box
+from shapely.ops import unary_union
+
+from simulator.geometry import Pose, wrap
+from simulator.model import RobotKind
+from syndicate.fleet import holds
+from syndicate.insertion import grip_pose, posts_side, rear_spar_of
+from syndicate.traffic import footprint, swept
+from syndicate.world import LANES, Factory, Ladder, Rib, Spar, World
+
+MARGIN = 0.1  # m: the least gap the derived lanes keep to what they pass
+MOUTH_GAP = 0.3  # m: beyond a spar's end and the rib-carrier's radius
+ROW_GAP = 0.095  # m: between the rear carriers' backs and a carrier on its row
+CATCHER_GAP = 0.2  # m: between a carrier on its row and the catcher on its own
+OUTER_GAP = 0.41  # m: the outer column's distance from the station's side, past a radius
+ROTATION_SAMPLES = 12
+
+
+class LayoutError(ValueError):
+    """The world's geometry leaves no room for a lane or a route; says what and where."""
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The lanes (m, :data:`syndicate.world.LANES` and ``staging_y``) and each spar's route."""
+
+    lanes: dict[str, float]
+    routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
+    derived: tuple[str, ...] = field(default=())  # which of them were computed here
+    carry_order: tuple[str, ...] = field(default=())  # the spars, in the order carried
+
+
+def radius(kind: RobotKind) -> float:
+    """The radius of the smallest circle about the robot's centre that covers its base."""
+    fp = footprint(kind, Pose(0.0, 0.0, 0.0))
+    return max(math.hypot(x, y) for x, y in _points(fp))
+
+
+def _points(g: Polygon | MultiPolygon) -> list[tuple[float, float]]:
+    polys = list(g.geoms) if isinstance(g, MultiPolygon) else [g]
+    return [pt for p in polys for pt in p.exterior.coords]
+
+
+def _half(kind: RobotKind, theta: float, axis: int) -> float:
+    """The base's half extent along x (axis 0) or y (axis 1) at heading ``theta``."""
+    lo, hi = _bounds(footprint(kind, Pose(0.0, 0.0, theta)), axis)
+    return max(-lo, hi)
+
+
+def _bounds(g, axis: int) -> tuple[float, float]:
+    b = g.bounds
+    return (b[0], b[2]) if axis == 0 else (b[1], b[3])
+
+
+def link_corridor(factory: Factory) -> str:
+    """The corridor that connects the depot to the station."""
+    near = {factory.depot: set(), factory.station: set()}
+    for a, b in factory.connections:
+        for end, other in ((a, b), (b, a)):
+            if end in near:
+                near[end].add(other)
+    both = sorted(
+        n
+        for n in near[factory.depot] & near[factory.station]
+        if factory.regions[n].kind == "corridor"
+    )
+    if not both:
+        raise LayoutError(
+            f"no corridor connects {factory.depot} to {factory.station} (factory connections)"
+        )
+    return both[0]
+
+
+def parking_corridor(factory: Factory) -> str:
+    """The corridor from the parking lot toward the station: connected to both, or (failing
+    that) to the parking lot and nearest the station."""
+    lots = set(factory.parking)
+    touching: dict[str, set[str]] = {}
+    for a, b in factory.connections:
+        touching.setdefault(a, set()).add(b)
+        touching.setdefault(b, set()).add(a)
+    cands = sorted(
+        n
+        for n, g in factory.regions.items()
+        if g.kind == "corridor" and touching.get(n, set()) & lots
+    )
+    if not cands:
+        raise LayoutError("no corridor leaves the parking lot (factory connections)")
+    station = factory.regions[factory.station].polygon
+    return min(
+        cands,
+        key=lambda n: (
+            factory.station not in touching.get(n, set()),
+            factory.regions[n].polygon.distance(station),
+        ),
+    )
+
+
+STANDOFF = 0.06  # m: carriers drive up their lane this far back from the grip, as parts
+# lie at an angle (a spar's taper) and their faces drift toward the lane along their length
+
+
+def approach_legs(here: Pose, grip: Pose, staging_y: float) -> list[Pose]:
+    """A spar-carrier's way from ``here`` to a grip pose in the depot: turn in place, along
+    its own lane to the staging row, along the row, up beside the spar, onto the grip."""
+    back = grip.compose(Pose(-STANDOFF, 0.0, 0.0))
+    return [
+        here,
+        Pose(here.x, here.y, grip.theta),
+        Pose(here.x, staging_y, grip.theta),
+        Pose(back.x, staging_y, grip.theta),
+        Pose(back.x, back.y, grip.theta),
+        grip,
+    ]
+
+
+def spar_team(spar: Spar, at: Pose, kind: RobotKind) -> list[Pose]:
+    """Where a spar's carriers stand to hold it, the spar at ``at``."""
+    return [grip_pose(at, o, posts_side(spar), spar.width) for o in holds(spar.length)]
+
+
+def group_shape(spar: Spar, at: Pose, kind: RobotKind) -> tuple[Polygon, Polygon | MultiPolygon]:
+    """The spar at ``at`` (its box) and its carriers' bases holding it."""
+    parts = group_parts(spar, at, kind)
+    return parts[0], unary_union(parts[1:])
+
+
+def _direction(factory: Factory) -> float:
+    """+1 when the station lies toward +x of the depot, -1 toward -x."""
+    d = factory.regions[factory.depot].polygon.centroid.x
+    s = factory.regions[factory.station].polygon.centroid.x
+    return 1.0 if s >= d else -1.0
+
+
+def derive_lanes(world: World, kinds: dict[str, RobotKind]) -> dict[str, float]:
+    """Every lane of :data:`syndicate.world.LANES` (and ``staging_y``) from the geometry."""
+    f, lad = world.factory, world.ladder
+    sc, rc, cc = kinds["spar-carrier"], kinds["rib-carrier"], kinds["rib-catcher"]
+    east = _direction(f)
+    station = f.regions[f.station].polygon.bounds
+    depot = f.regions[f.depot].polygon.bounds
+    link = f.regions[link_corridor(f)].polygon.bounds
+    corridor = f.regions[parking_corridor(f)].polygon
+    lanes: dict[str, float] = {"corridor_y": round(corridor.centroid.y, 4)}
+    # Beside the rib racks, on the station's side: clear of the raised fingers.
+    fingers = max(math.hypot(*v) for v in rc.tool.vertices())
+    ends = []
+    for r in lad.ribs:
+        slot = f.slots[r.name]
+        xs, _ = zip(*(slot.apply(*v) for v in _rib_outline(r)))
+        ends.append(max(xs) if east > 0 else min(xs))
+    rack_edge = max(ends) if east > 0 else min(ends)
+    lanes["depot_lane_x"] = round(rack_edge + east * (fingers + MARGIN), 4)
+    # The rib road: along the link corridor's edge nearer the parking lot.
+    r_rib = radius(rc)
+    lot_y = f.regions[next(iter(f.parking))].polygon.centroid.y
+    lanes["rib_road_y"] = round(
+        link[1] + r_rib + 0.01 if lot_y < link[1] else link[3] - r_rib - 0.01, 4
+    )
+    # The mouths: beyond the spars' ends at the station.
+    spar_x = [
+        x for s in lad.spars for x, _ in group_shape(s, f.assembled(s), sc)[0].exterior.coords
+    ]
+    lanes["west_mouth_x"] = round(min(spar_x) - r_rib - MOUTH_GAP, 4)
+    lanes["east_mouth_x"] = round(max(spar_x) + r_rib - 0 + MOUTH_GAP, 4)
+    r_sc = radius(sc)
+    far = station[2] if east > 0 else station[0]
+    lanes["outer_column_x"] = round(far - east * (r_sc + OUTER_GAP), 4)
+    # Rows behind the rear spar's carriers (on its outer side).
+    rear = rear_spar_of(lad)
+    front = next(s for s in lad.spars if s is not rear)
+    out = 1.0 if f.assembled(rear).y >= f.assembled(front).y else -1.0
+    _, bases = group_shape(rear, f.assembled(rear), sc)
+    lo, hi = _bounds(bases, 1)
+    edge = hi if out > 0 else lo
+    grip = spar_team(rear, f.assembled(rear), sc)[0].theta
+    lanes["carrier_row_y"] = round(edge + out * (ROW_GAP + _half(sc, grip, 1)), 4)
+    lanes["catcher_row_y"] = round(
+        lanes["carrier_row_y"] + out * (_half(sc, grip, 1) + CATCHER_GAP + _half(cc, grip, 1)), 4
+    )
+    toward_lot = 1.0 if lot_y > (depot[1] + depot[3]) / 2 else -1.0
+    edge_y = depot[3] if toward_lot > 0 else depot[1]
+    lanes["staging_y"] = round(edge_y - toward_lot * (_half(sc, 0.0, 1) + 0.25), 4)
+    return lanes
+
+
+def _rib_outline(rib: Rib) -> list[tuple[float, float]]:
+    h, fr, rr = rib.length / 2, rib.thickness_front / 2, rib.thickness_rear / 2
+    return [(-fr, -h), (fr, -h), (rr, h), (-rr, h)]
+
+
+def carry_order(ladder: Ladder) -> tuple[str, ...]:
+    """The rear spar first: its carriers' lane lies between the spars' places."""
+    rear = rear_spar_of(ladder)
+    return (rear.name, *(s.name for s in ladder.spars if s is not rear))
+
+
+def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
+    """The world's lanes and spar routes: the factory file's where it sets them, the rest
+    derived (see the module's docstring).
+
+    Raises:
+        LayoutError: a lane or a route cannot be found (naming what and where).
+    """
+    f = world.factory
+    given = dict(f.lanes)
+    needed = [k for k in (*LANES, "staging_y") if k not in given]
+    lanes = {**derive_lanes(world, kinds), **given} if needed else given
+    if "staging_y" not in given and not needed:
+        lanes["staging_y"] = derive_lanes(world, kinds)["staging_y"]
+    routes = dict(f.routes)
+    order = carry_order(world.ladder)
+    derived = list(needed)
+    placed: list[tuple[Polygon, Polygon | MultiPolygon]] = []
+    for i, name in enumerate(order):
+        spar = world.ladder.part(name)
+        assert isinstance(spar, Spar)
+        if name not in routes:
+            others = [world.ladder.part(n) for n in order[i + 1 :]]
+            routes[name] = spar_route(world, kinds, spar, lanes, others, placed)
+            derived.append(f"routes.{name}")
+        placed.append(group_shape(spar, f.assembled(spar), kinds["spar-carrier"]))
+    return Layout(lanes, routes, tuple(derived), order)
+
+
+def floor(factory: Factory) -> Polygon | MultiPolygon:
+    """Where robots may be: every region, with the gaps between touching ones closed."""
+    return unary_union([r.polygon.buffer(0.06) for r in factory.regions.values()]).buffer(-0.05)
+
+
+def spar_route(
+    world: World,
+    kinds: dict[str, RobotKind],
+    spar: Spar,
+    lanes: dict[str, float],
+    later: list,
+    placed: list[tuple[Polygon, Polygon | MultiPolygon]],
+) -> tuple[tuple[float, float], float]:
+    """A pivot and a transit row for carrying ``spar`` (its group) from its depot slot to the
+    station: rotate about the pivot into the assembled heading, move across to the row,
+    along it through the link corridor, and across into place.
+
+    Feasible: the group's swept floor stays on the factory floor, the spar clear of the
+    spars still in the depot (``later``) and of the rib racks, the carriers clear of those
+    spars, of the groups already placed (``placed``), of the rib-carrier's lane and road.
+    Best: the shortest carry.
+
+    Raises:
+        LayoutError: no pivot and row work (the message says where it was looked for).
+    """
+    f = world.factory
+    sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
+    slot, final = f.slots[spar.name], f.assembled(spar)
+    turn = wrap(final.theta - slot.theta)
+    room = floor(f)
+    link = f.regions[link_corridor(f)].polygon.bounds
+    r_rib = radius(rc)
+    # What the group must keep clear of.
+    parts_on_floor = unary_union(
+        [group_shape(s, f.slots[s.name], sc)[0] for s in later]
+        + [_rack(r, f.slots[r.name]) for r in world.ladder.ribs]
+    )
+    # Where the later spars' carriers will drive: the staging row and up beside their spar.
+    approaches = []
+    for s in later:
+        for g in spar_team(s, f.slots[s.name], sc):
+            legs = approach_legs(Pose(g.x, lanes["staging_y"], g.theta), g, lanes["staging_y"])
+            approaches += [swept(sc, a, b) for a, b in itertools.pairwise(legs)]
+    depot = f.regions[f.depot].polygon.bounds
+    half = _half(sc, 0.0, 1) + MARGIN
+    staging = box(depot[0], lanes["staging_y"] - half, depot[2], lanes["staging_y"] + half)
+    keep = [*approaches, *[b.buffer(MARGIN) for _, b in placed]]
+    road = box(
+        min(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) - 1,
+        lanes["rib_road_y"] - r_rib - MARGIN,
+        max(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) + 1,
+        lanes["rib_road_y"] + r_rib + MARGIN,
+    )
+    blocked_bases = unary_union([road, staging, *keep])
+    parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
+
+    def ok(body, bases) -> bool:
+        return (
+            room.contains(bases)
+            and room.contains(body)
+            and not body.intersects(parts_on_floor)
+            and not bases.intersects(blocked_bases)
+        )
+
+    length = spar.length
+    cands: list[tuple[float, tuple[float, float], float]] = []
+    offsets = [length * k / 4 for k in (-1, 0, 1)]
+    for s in offsets:
+        for j in range(-20, 21):
+            d = j * 0.1
+            p = slot.apply(s, d)
+            turned = slot.rotated_about(p[0], p[1], turn)
+            for row in _rows(link, turned, final):
+                cost = abs(row - turned.y) + abs(final.x - turned.x) + abs(final.y - row)
+                cands.append((cost + 0.01 * abs(d), p, row))
+    cands.sort(key=lambda c: c[0])
+    for _, p, row in cands:
+        if _carry_ok(spar, slot, final, p, turn, row, sc, ok):
+            return (round(p[0], 4), round(p[1], 4)), round(row, 4)
+    raise LayoutError(
+        f"no route carries {spar.name} from {f.depot} to {f.station}: every pivot near its "
+        f"slot and every row through {link_corridor(f)} leaves the floor or meets a part, "
+        "a placed spar, or the rib-carrier's road"
+    )
+
+
+def _rows(link: tuple[float, float, float, float], turned: Pose, final: Pose) -> list[float]:
+    """Candidate transit rows: across the link corridor every 5 cm."""
+    lo, hi = link[1], link[3]
+    n = int((hi - lo) / 0.05)
+    return [lo + i * 0.05 for i in range(n + 1)]
+
+
+def _rack(rib: Rib, slot: Pose) -> Polygon:
+    return Polygon([slot.apply(*v) for v in _rib_outline(rib)])
+
+
+def group_parts(spar: Spar, at: Pose, kind: RobotKind) -> list[Polygon]:
+    """The spar's box at ``at``, then each carrier's base holding it."""
+    h, w = spar.length / 2, spar.width / 2
+    body = Polygon([at.apply(x, y) for x, y in ((-h, -w), (h, -w), (h, w), (-h, w))])
+    return [body, *(footprint(kind, p) for p in spar_team(spar, at, kind))]
+
+
+def _swept(a: list[Polygon], b: list[Polygon]) -> tuple[Polygon, Polygon | MultiPolygon]:
+    """The floor a group covers moving straight from ``a`` to ``b`` (each piece's hull):
+    the spar's, and its carriers' bases."""
+    hulls = [unary_union([p, q]).convex_hull for p, q in zip(a, b)]
+    return hulls[0], unary_union(hulls[1:])
+
+
+def _carry_ok(spar, slot, final, pivot, turn, row, kind, ok) -> bool:
+    """Whether every stage of the carry is clear (the rotation in sampled pieces)."""
+    turned = slot.rotated_about(pivot[0], pivot[1], turn)
+    legs = [
+        (turned, Pose(turned.x, row, turned.theta)),
+        (Pose(turned.x, row, turned.theta), Pose(final.x, row, turned.theta)),
+        (Pose(final.x, row, turned.theta), final),
+    ]
+    # Cheap first: the legs' ends (a failed end fails the sweep too).
+    for a, b in legs:
+        for at in (a, b):
+            parts = group_parts(spar, at, kind)
+            if not ok(parts[0], unary_union(parts[1:])):
+                return False
+    for a, b in legs:
+        if not ok(*_swept(group_parts(spar, a, kind), group_parts(spar, b, kind))):
+            return False
+    stages = [
+        group_parts(spar, slot.rotated_about(pivot[0], pivot[1], turn * i / ROTATION_SAMPLES), kind)
+        for i in range(ROTATION_SAMPLES + 1)
+    ]
+    pieces = [_swept(a, b) for a, b in itertools.pairwise(stages)]
+    return ok(unary_union([p[0] for p in pieces]), unary_union([p[1] for p in pieces]))
