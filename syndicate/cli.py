@@ -76,6 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
         "roster.json (a missing file is the default one)",
     )
     d.add_argument(
+        "--no-check",
+        action="store_true",
+        help="start even if the pre-run check finds that the world's layout cannot work",
+    )
+    d.add_argument(
         "--record", metavar="FILE.mcap", help="record all bus traffic in MCAP (Foxglove, mcap)"
     )
     d.add_argument("--view", action="store_true", help="open the live viewer")
@@ -155,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
             record=record,
             view=view,
             world=str(Path(args.world).resolve()) if args.world else "",
+            check=not args.no_check,
         )
     if args.command == "render":
         from syndicate.view.render import main as render_main

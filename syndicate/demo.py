@@ -13,7 +13,8 @@ import json
 import sys
 import time
 
-from simulator.model import DataError
+from simulator.model import DataError, load_kinds
+from syndicate.check import check_world
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
 from syndicate.world import load_world
@@ -30,12 +31,15 @@ def run(
     record: str = "",
     view: tuple[str, ...] | None = None,
     world: str = "",
+    check: bool = True,
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
     their slots). ``record``: an MCAP file for all bus traffic; ``view``: start the live
     viewer (with these arguments). ``world``: a world folder of the user's own
-    (:func:`syndicate.world.load_world`), validated before any process starts.
+    (:func:`syndicate.world.load_world`), validated and checked
+    (:func:`syndicate.check.check_world`; ``check=False`` skips the check) before any
+    process starts.
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -43,6 +47,17 @@ def run(
     except DataError as exc:
         print(f"syndicate: the world is refused: {exc}", file=sys.stderr)
         return 2
+    if check:
+        _, problems = check_world(loaded, load_kinds())
+        if problems:
+            print(
+                f"syndicate: the world is refused: {len(problems)} problem(s) found "
+                "before the run (nothing was started):",
+                file=sys.stderr,
+            )
+            for p in problems:
+                print(f"  {p}", file=sys.stderr)
+            return 2
     t0 = time.monotonic()
     count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)

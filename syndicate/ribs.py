@@ -74,11 +74,12 @@ def fetch_rib(ctx, rib: str, carrier: str):
     here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
     lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
     yield ctx.spawn(lift(carrier, False), on=carrier)
+    out = _out_of_parking(lead, here, slot.theta, lane)
     yield _go(
         carrier,
         [
-            Pose(here.x, here.y, slot.theta),
-            Pose(lane, here.y, slot.theta),
+            *out,
+            Pose(lane, out[-1].y, slot.theta),
             Pose(lane, slot.y, slot.theta),
             Pose(slot.x, slot.y, slot.theta),
         ],
@@ -102,6 +103,17 @@ def fetch_rib(ctx, rib: str, carrier: str):
     )
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
     lead.progress("rib retrieval", rib, "done", ctx.now())
+
+
+def _out_of_parking(lead, here: Pose, heading: float, to_x: float) -> list[Pose]:
+    """The first legs of a route that goes on along a row to ``to_x``: turn to ``heading``
+    where it stands, and, from a parking space (off the line to ``to_x``), straight out to
+    the corridor first, not along the parked robots."""
+    turn = [Pose(here.x, here.y, heading)]
+    parked = lead.world.factory.regions.get(lead.world.factory.region_of(here.x, here.y) or "")
+    if parked is None or parked.kind != "parking" or abs(here.x - to_x) < 1e-6:
+        return turn
+    return [*turn, Pose(here.x, lead.layout.lanes["corridor_y"], heading)]
 
 
 def _rear_carriers(lead, state) -> dict[str, Pose]:

@@ -113,16 +113,20 @@ def factory(ribs: int, spar_length: float = 3.3) -> dict:
     doc.pop("lanes")
     doc.pop("routes")
     doc["description"] = "The default floor, its lanes and routes derived from the geometry."
+    longer = spar_length > 3.3
     y = 3.0 + max(0.0, (spar_length - 3.3) / 2 - 0.5)
+    # A longer spar turned level in the depot needs the room between the other spar and
+    # the rib racks: the spars lie further west, the racks further east.
     slots = {
-        "front-spar": {"x_m": 1.2, "y_m": y, "theta_deg": -89.2},
-        "rear-spar": {"x_m": 2.6, "y_m": y, "theta_deg": 89.4},
+        "front-spar": {"x_m": 0.9 if longer else 1.2, "y_m": y, "theta_deg": -89.2},
+        "rear-spar": {"x_m": 2.2 if longer else 2.6, "y_m": y, "theta_deg": 89.4},
     }
+    rack_x = 6.6 if longer else 6.25
     doc["station"]["cad_origin"]["x_m"] = 14.0 - max(0.0, spar_length - 3.3)
     # The ribs on racks in a column, evenly over the depot's height.
     gap = min(1.0, 4.8 / max(1, ribs - 1))
     for i in range(ribs):
-        slots[f"rib-{i + 1}"] = {"x_m": 6.25, "y_m": round(1.0 + i * gap, 3), "theta_deg": 90.0}
+        slots[f"rib-{i + 1}"] = {"x_m": rack_x, "y_m": round(1.0 + i * gap, 3), "theta_deg": 90.0}
     doc["depot"]["slots"] = slots
     return doc
 

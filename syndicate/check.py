@@ -1,0 +1,269 @@
+"""The pre-run check: a world whose layout cannot work is refused before any process starts.
+
+:func:`check_world` lays out the world (:func:`syndicate.layout.layout`) and
+sweeps the robots' planned motions over it, with the robot kinds' footprints:
+
+- every robot's parking space lies in its lot, clear of the next space;
+- every part's depot slot lies in the depot, clear of the other parts;
+- the ladder, and the spar-carriers holding it, fit in the station;
+- the lanes and rows lie on the factory floor, each with room for the robot
+  that drives it; the rib-carrier's road fits in the link corridor;
+- the spar-carriers' approach legs meet no part lying on the floor;
+- each spar's carry (searched by the layout) exists: a route whose swept floor
+  stays on the floor, clear of the parts, the rib-carrier's road and the
+  spars placed before it (their order in time);
+- the roster has the robots the steps need.
+
+Each problem names the place (a region, a part, a robot, a lane) and where
+(m). ``syndicate demo`` prints them and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+from shapely.geometry import Polygon, box
+from shapely.ops import unary_union
+
+from simulator.geometry import Pose
+from simulator.model import RobotKind
+from syndicate.fleet import holds
+from syndicate.layout import (
+    Layout,
+    LayoutError,
+    _half,
+    approach_legs,
+    floor,
+    group_parts,
+    layout,
+    link_corridor,
+    radius,
+    spar_team,
+)
+from syndicate.traffic import footprint, swept
+from syndicate.world import Spar, World
+
+TOUCH = 0.001  # m: shapes may touch, not overlap by more
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One reason the world cannot work: what, and where (m)."""
+
+    place: str
+    what: str
+    x: float | None = None
+    y: float | None = None
+
+    def __str__(self) -> str:
+        at = f" at ({self.x:.2f}, {self.y:.2f}) m" if self.x is not None else ""
+        return f"{self.place}: {self.what}{at}"
+
+
+def _at(g) -> tuple[float, float]:
+    p = g.representative_point()
+    return p.x, p.y
+
+
+def _outside(inner, outer) -> tuple[float, float] | None:
+    """A point of ``inner`` not covered by ``outer`` (None: covered)."""
+    rest = inner.difference(outer.buffer(TOUCH))
+    return None if rest.is_empty else _at(rest)
+
+
+def _overlap(a, b) -> tuple[float, float] | None:
+    both = a.buffer(-TOUCH).intersection(b.buffer(-TOUCH))
+    return None if both.is_empty else _at(both)
+
+
+def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | None, list[Problem]]:
+    """The world's layout and every problem found with it (an empty list: it can work)."""
+    problems: list[Problem] = []
+    for kind in ("spar-carrier", "rib-carrier", "rib-catcher"):
+        if kind not in kinds:
+            problems.append(Problem("robot kinds", f"no kind {kind!r} (the steps need one)"))
+    if problems:
+        return None, problems
+    _check_roster(world, kinds, problems)
+    _check_parking(world, kinds, problems)
+    _check_depot(world, problems)
+    _check_station(world, kinds, problems)
+    try:
+        lay = layout(world, kinds)
+    except LayoutError as exc:
+        problems.append(Problem("layout", str(exc)))
+        return None, problems
+    _check_lanes(world, kinds, lay, problems)
+    _check_approaches(world, kinds, lay, problems)
+    return lay, problems
+
+
+def _check_roster(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:
+    have = {k: sum(1 for m in world.roster if m.kind == k) for k in kinds}
+    need = sum(len(holds(s.length)) for s in world.ladder.spars)
+    if have.get("spar-carrier", 0) < need:
+        problems.append(
+            Problem(
+                "roster",
+                f"{have.get('spar-carrier', 0)} spar-carriers; the spars need {need} "
+                f"({', '.join(f'{s.name}: {len(holds(s.length))}' for s in world.ladder.spars)})",
+            )
+        )
+    for kind in ("rib-carrier", "rib-catcher"):
+        if have.get(kind, 0) < 1:
+            problems.append(Problem("roster", f"no {kind} (the rib steps need one)"))
+
+
+def _check_parking(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:
+    f = world.factory
+    bases = []
+    for m in world.roster:
+        region = f.region_of(m.home.x, m.home.y)
+        lot = next(iter(f.parking.values()))
+        base = footprint(kinds[m.kind], m.home)
+        out = _outside(base, f.regions[lot.name].polygon)
+        if out is not None:
+            problems.append(
+                Problem(
+                    lot.name,
+                    f"too small for the roster: {m.name}'s space ({m.home.x:.2f}, "
+                    f"{m.home.y:.2f}) m is "
+                    + ("outside the lot" if region != lot.name else "not all in the lot"),
+                    *out,
+                )
+            )
+        for other, ob in bases:
+            hit = _overlap(base, ob)
+            if hit is not None:
+                problems.append(
+                    Problem(lot.name, f"spaces too close: {m.name} and {other} overlap", *hit)
+                )
+        bases.append((m.name, base))
+
+
+def _check_depot(world: World, problems: list[Problem]) -> None:
+    f = world.factory
+    depot = f.regions[f.depot].polygon
+    shapes = []
+    for p in (*world.ladder.spars, *world.ladder.ribs):
+        slot = f.slots[p.name]
+        shape = _part_shape(p, slot)
+        out = _outside(shape, depot)
+        if out is not None:
+            problems.append(Problem(f.depot, f"{p.name}'s slot is not all in the depot", *out))
+        for other, os_ in shapes:
+            hit = _overlap(shape, os_)
+            if hit is not None:
+                problems.append(Problem(f.depot, f"{p.name} and {other} overlap", *hit))
+        shapes.append((p.name, shape))
+
+
+def _part_shape(p, at: Pose) -> Polygon:
+    if isinstance(p, Spar):
+        h, w = p.length / 2, p.width / 2
+        pts = [(-h, -w), (h, -w), (h, w), (-h, w)]
+    else:
+        h, fr, rr = p.length / 2, p.thickness_front / 2, p.thickness_rear / 2
+        pts = [(-fr, -h), (fr, -h), (rr, h), (-rr, h)]
+    return Polygon([at.apply(*v) for v in pts])
+
+
+def _check_station(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:
+    f = world.factory
+    station = f.regions[f.station].polygon
+    room = floor(f)
+    for s in world.ladder.spars:
+        parts = group_parts(s, f.assembled(s), kinds["spar-carrier"])
+        out = _outside(parts[0], station)
+        if out is not None:
+            problems.append(Problem(f.station, f"{s.name} does not fit in the station", *out))
+        out = _outside(unary_union(parts[1:]), room)
+        if out is not None:
+            problems.append(
+                Problem(f.station, f"the carriers holding {s.name} stand off the floor", *out)
+            )
+
+
+def _check_lanes(
+    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+) -> None:
+    f = world.factory
+    room = floor(f)
+    lanes = lay.lanes
+    station = f.regions[f.station].polygon.bounds
+    r_rib = radius(kinds["rib-carrier"])
+    link = f.regions[link_corridor(f)].polygon.bounds
+    if not link[1] + r_rib - 0.02 <= lanes["rib_road_y"] <= link[3] - r_rib + 0.02:
+        problems.append(
+            Problem(
+                link_corridor(f),
+                f"too narrow for the rib-carrier's road at y = {lanes['rib_road_y']:.2f} m "
+                f"(it needs {r_rib:.2f} m either side)",
+            )
+        )
+    # Rows across the station, columns up it: a robot's base at each end must be on the floor.
+    checks = {
+        "carrier_row_y": ("spar-carrier", "y"),
+        "catcher_row_y": ("rib-catcher", "y"),
+        "rib_road_y": ("rib-carrier", "y"),
+        "west_mouth_x": ("rib-carrier", "x"),
+        "east_mouth_x": ("rib-carrier", "x"),
+        "outer_column_x": ("spar-carrier", "x"),
+    }
+    for lane, (kind, axis) in checks.items():
+        v = lanes[lane]
+        r = radius(kinds[kind])
+        if axis == "y":
+            line = box(station[0] + r, v - r, station[2] - r, v + r)
+        else:
+            line = box(v - r, lanes["rib_road_y"] - r, v + r, lanes["catcher_row_y"] + r)
+        out = _outside(line, room)
+        if out is not None:
+            problems.append(
+                Problem(
+                    f"lane {lane}",
+                    f"a {kind} on it ({axis} = {v:.2f} m) leaves the factory floor",
+                    *out,
+                )
+            )
+
+
+def _check_approaches(
+    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+) -> None:
+    """The spar-carriers' ways to their holds against the parts on the floor: along the
+    depot's staging row, then up beside their spar (ribs wait on racks, at height, which
+    bases pass under)."""
+    f = world.factory
+    sc = kinds["spar-carrier"]
+    staging = lay.lanes["staging_y"]
+    depot = f.regions[f.depot].polygon.bounds
+    half = _half(sc, 0.0, 1)  # they drive it facing along x, toward their spar
+    row = box(depot[0], staging - half, depot[2], staging + half)
+    for s in world.ladder.spars:
+        hit = _overlap(row, _part_shape(s, f.slots[s.name]))
+        if hit is not None:
+            problems.append(
+                Problem(
+                    f"{f.depot} staging row",
+                    f"the carriers' row at y = {staging:.2f} m meets {s.name}",
+                    *hit,
+                )
+            )
+        others = unary_union(
+            [_part_shape(o, f.slots[o.name]) for o in world.ladder.spars if o is not s]
+        )
+        for i, grip in enumerate(spar_team(s, f.slots[s.name], sc)):
+            legs = approach_legs(Pose(grip.x, staging, grip.theta), grip, staging)
+            for a, b in itertools.pairwise(legs):
+                hit = _overlap(swept(sc, a, b), others)
+                if hit is not None:
+                    problems.append(
+                        Problem(
+                            f"{s.name} hold {i}",
+                            "a spar-carrier's way up beside the spar meets another spar",
+                            *hit,
+                        )
+                    )
+                    break
