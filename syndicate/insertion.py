@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import unary_union
 
 from simulator.geometry import Pose, wrap
@@ -90,7 +90,9 @@ def rib_plan(
     f, r = rib.thickness_front / 2, rib.thickness_rear / 2
     pivot = final.apply(-side * f, -h)
     contact = final.rotated_about(*pivot, -side * ENTRY_TILT)
-    along = (math.cos(final.theta) * side * TURN_CLEAR, math.sin(final.theta) * side * TURN_CLEAR)
+    travel_heading = final.theta - side * TRAVEL_TILT
+    clear = turn_clearance(rib, ladder, factory, contact, side, travel_heading)
+    along = (math.cos(final.theta) * side * clear, math.sin(final.theta) * side * clear)
     turn = Pose(contact.x + along[0], contact.y + along[1], contact.theta)
     mouth = (lanes["east_mouth_x"] if side > 0 else lanes["west_mouth_x"], turn.y)
     # The target: its centre beside the rear hole, its edge TARGET_REACH into the rib.
@@ -113,12 +115,82 @@ def rib_plan(
         pivot,
         contact,
         turn,
-        final.theta - side * TRAVEL_TILT,
+        travel_heading,
         mouth,
         target,
         catcher,
         swing * side * CATCHER_SWING,
     )
+
+
+def rib_outline(rib: Rib, at: Pose) -> Polygon:
+    """The tapered rib at ``at`` (thicker at the front spar), on the floor."""
+    h, f, r = rib.length / 2, rib.thickness_front / 2, rib.thickness_rear / 2
+    return Polygon([at.apply(*v) for v in ((-f, -h), (f, -h), (r, h), (-r, h))])
+
+
+def spar_outlines(ladder: Ladder, factory: Factory) -> Polygon | MultiPolygon:
+    """Both spars with their posts, assembled at the station."""
+    shapes = []
+    for s in ladder.spars:
+        at = factory.assembled(s)
+        h, w = s.length / 2, s.width / 2
+        shapes.append(Polygon([at.apply(*v) for v in ((-h, -w), (h, -w), (h, w), (-h, w))]))
+        for p in s.posts:
+            c = factory.cad_origin.apply(p.x, p.y)
+            shapes.append(Point(c).buffer(p.radius, 32))
+    return unary_union(shapes)
+
+
+def turn_clearance(
+    rib: Rib,
+    ladder: Ladder,
+    factory: Factory,
+    contact: Pose,
+    side: float,
+    travel_heading: float,
+    margin: float = 0.001,
+) -> float:
+    """How far out from its contact pose the rib turns from the travel tilt to the entry
+    tilt, so that the turn and the slide in clear every post and spar face by ``margin``:
+    :data:`TURN_CLEAR` when that and 3 cm either side of it do, else the middle of the
+    widest run of distances that do (ribs set closer together than the default ladder's
+    put a neighbour's post where the default turn would be).
+
+    Raises:
+        ValueError: no distance up to 1 m clears them.
+    """
+    spars = spar_outlines(ladder, factory).buffer(margin)
+    ux, uy = math.cos(factory.assembled(rib).theta), math.sin(factory.assembled(rib).theta)
+
+    def clear(d: float) -> bool:
+        turn = Pose(contact.x + ux * side * d, contact.y + uy * side * d, contact.theta)
+        turning = [
+            rib_outline(
+                rib, Pose(turn.x, turn.y, contact.theta + (travel_heading - contact.theta) * i / 12)
+            )
+            for i in range(13)
+        ]
+        slide = unary_union([rib_outline(rib, turn), rib_outline(rib, contact)]).convex_hull
+        return not any(s.intersects(spars) for s in [*turning, slide])
+
+    # The distances that work, every centimetre; the default's when it and a band of
+    # 3 cm about it work, else the middle of the widest run (the most room either way).
+    ok = [round(k * 0.01, 2) for k in range(2, 101) if clear(k * 0.01)]
+    if all(clear(TURN_CLEAR + e) for e in (-0.03, 0.0, 0.03)):
+        return TURN_CLEAR
+    runs: list[list[float]] = []
+    for d in ok:
+        if runs and abs(d - runs[-1][-1] - 0.01) < 1e-9:
+            runs[-1].append(d)
+        else:
+            runs.append([d])
+    if not runs:
+        raise ValueError(
+            f"{rib.name}: no place between the spars to turn it in, clear of the posts"
+        )
+    best = max(runs, key=len)
+    return (best[0] + best[-1]) / 2
 
 
 def rear_spar_of(ladder: Ladder) -> Spar:
