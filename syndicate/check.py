@@ -34,6 +34,7 @@ from syndicate.layout import (
     LayoutError,
     _half,
     approach_legs,
+    derive_lanes,
     floor,
     group_parts,
     layout,
@@ -93,6 +94,8 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
         lay = layout(world, kinds)
     except LayoutError as exc:
         problems.append(Problem("layout", str(exc)))
+        lanes = {**derive_lanes(world, kinds), **world.factory.lanes}
+        _check_lanes(world, kinds, Layout(lanes, {}), problems)
         return None, problems
     _check_lanes(world, kinds, lay, problems)
     _check_approaches(world, kinds, lay, problems)

@@ -323,6 +323,17 @@ def spar_route(
             and not bases.intersects(blocked_bases)
         )
 
+    # The group carried level must fit across the link corridor at all.
+    level = Pose(0.0, 0.0, final.theta)
+    parts = group_parts(spar, level, sc)
+    lo, hi = _bounds(unary_union(parts), 1)
+    width = link[3] - link[1]
+    if hi - lo > width:
+        raise LayoutError(
+            f"{link_corridor(f)} is {width:.2f} m wide; {spar.name} carried through it needs "
+            f"{hi - lo:.2f} m (the spar and its carriers side by side), between "
+            f"y = {link[1]:.2f} and {link[3]:.2f} m"
+        )
     length = spar.length
     cands: list[tuple[float, tuple[float, float], float]] = []
     offsets = [length * k / 4 for k in (-1, 0, 1)]

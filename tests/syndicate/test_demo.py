@@ -92,8 +92,11 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
         assert data["spar_errors_mm"][spar] <= 1.0 and data["spar_errors_deg"][spar] <= 0.1
     assert data["max_formation_deviation_mm"] <= 1.0
     assert data["max_holder_disagreement_mm"] <= 1.0
-    assert data["unintended_collisions"] == 0
-    assert data["shuffles"] >= 1
+    assert data["unintended_collisions"] == 0 and data["collisions"] == []
+    # The default world is the one tuned by hand: its steps and figures stay exactly as
+    # they were before lanes and routes could be derived (the factory file sets them).
+    assert data["shuffles"] == 2 and data["floor_waits"] == 0
+    assert data["sim_seconds"] == pytest.approx(720.2)
     # Every trip through the intersection was granted (the catcher's, the shuffled carriers').
     assert data["intersections"]["Intersection1"]["passages"] >= 3
     assert data["pose_age_ms"]["samples"] > 0 and data["pose_age_ms"]["p99"] > 0

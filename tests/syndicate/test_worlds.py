@@ -1,0 +1,170 @@
+"""Worlds other than the default, from data alone: assembled without a collision, or refused.
+
+Each example world (``examples/worlds``) runs as a user runs it, ``syndicate demo --world
+DIR`` in lockstep (the one-process placement: the process boundary is not what is
+tested here), and must finish with every rib in place within 1 mm and no unintended
+collision. Worlds that cannot work are refused before any process starts, naming the
+place; a run that collides says who and where, and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from simulator.model import load_kinds
+from syndicate.check import check_world
+from syndicate.fleet import holds
+from syndicate.layout import layout
+from syndicate.world import load_world
+from tests.conftest import ROOT
+
+WORLDS = ROOT / "examples" / "worlds"
+KINDS = load_kinds()
+
+
+def demo(*args: str, timeout: float = 900) -> tuple[int, str, str]:
+    p = subprocess.run(
+        [sys.executable, "-m", "syndicate.cli", "demo", "--placement", "one", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    print(p.stdout[-4000:], p.stderr[-4000:])
+    return p.returncode, p.stdout, p.stderr
+
+
+def run_world(folder: Path, tmp: Path, *extra: str) -> tuple[int, dict]:
+    report = tmp / "report.json"
+    code, _, _ = demo("--world", str(folder), "--report", str(report), *extra)
+    return code, json.loads(report.read_text())
+
+
+def world_copy(tmp: Path, name: str) -> Path:
+    out = tmp / name
+    shutil.copytree(WORLDS / name, out)
+    return out
+
+
+def edit(path: Path, change) -> None:
+    doc = json.loads(path.read_text())
+    change(doc)
+    path.write_text(json.dumps(doc))
+
+
+def test_the_example_worlds_are_what_they_say() -> None:
+    three = load_world(directory=WORLDS / "three-ribs")
+    seven = load_world(directory=WORLDS / "seven-ribs")
+    long = load_world(directory=WORLDS / "long-spars")
+    more = load_world(directory=WORLDS / "more-carriers")
+    mirrored = load_world(directory=WORLDS / "mirrored")
+    assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
+    assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
+    carriers = [m for m in more.roster if m.kind == "spar-carrier"]
+    assert len(carriers) == 2 + sum(len(holds(s.length)) for s in more.ladder.spars) + 1
+    f = mirrored.factory
+    assert f.regions[f.station].polygon.centroid.x < f.regions[f.depot].polygon.centroid.x
+    # None of them sets lanes or routes: the task library derives them.
+    for w in (three, seven, long, more, mirrored):
+        assert w.factory.lanes == {} and w.factory.routes == {}
+        assert check_world(w, KINDS)[1] == []
+
+
+def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agree() -> None:
+    default = load_world()
+    lay = layout(default, KINDS)
+    assert lay.lanes == {**default.factory.lanes, "staging_y": 0.5}
+    assert lay.routes == default.factory.routes
+    assert lay.derived == ("staging_y",)
+    # Derived from the same geometry, the lanes the default's designer set come out
+    # within a few centimetres (the west mouth aside: the designer gave it room to spare).
+    derived = layout(load_world(directory=WORLDS / "more-carriers"), KINDS).lanes
+    for lane, given in default.factory.lanes.items():
+        if lane != "west_mouth_x":
+            assert derived[lane] == pytest.approx(given, abs=0.11), lane
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize(
+    "name", ["three-ribs", "seven-ribs", "long-spars", "more-carriers", "mirrored"]
+)
+def test_a_world_from_data_alone_is_assembled_without_a_collision(name, tmp_path) -> None:
+    world = load_world(directory=WORLDS / name)
+    code, data = run_world(WORLDS / name, tmp_path)
+    assert code == 0 and data["ok"], data["error"]
+    assert data["unintended_collisions"] == 0 and data["collisions"] == []
+    ribs = {r.name for r in world.ladder.ribs}
+    assert data["ribs_installed"] == len(ribs)
+    assert set(data["rib_errors_mm"]) == ribs
+    assert max(data["rib_errors_mm"].values()) <= 1.0
+    assert max(data["rib_errors_deg"].values()) <= 0.1
+    for spar in world.ladder.spars:
+        assert data["spar_errors_mm"][spar.name] <= 1.0
+    assert data["max_formation_deviation_mm"] <= 1.0
+    assert all(s["state"] == "done" for s in data["per_step"])
+    # Each spar is still held at the end by as many carriers as its length needs.
+    held: dict[str, int] = {}
+    for r in data["robots"]:
+        if r["carrying"]:
+            held[r["carrying"]] = held.get(r["carrying"], 0) + 1
+    assert held == {s.name: len(holds(s.length)) for s in world.ladder.spars}
+    # The spare carriers never left their parking spaces, or came back to them.
+    for r in data["robots"]:
+        if r["kind"] == "spar-carrier" and not r["carrying"]:
+            assert r["workspace"] == "Parking1" and r["free"]
+
+
+def test_a_parking_lot_too_small_for_the_roster_is_refused_naming_it(tmp_path) -> None:
+    folder = world_copy(tmp_path, "three-ribs")
+    factory = folder / "factory.json"
+
+    def shorten(d: dict) -> None:  # 14 spaces declared, room for 7
+        d["parking_lots"]["Parking1"]["count"] = 14
+        d["regions"]["Parking1"]["polygon_m"] = [[0, -3.4], [8, -3.4], [8, -1.8], [0, -1.8]]
+
+    edit(factory, shorten)
+    code, _, err = demo("--world", str(folder))
+    assert code == 2
+    assert "nothing was started" in err
+    assert "Parking1: too small for the roster: rib-catcher-1's space (8.20, -2.60) m" in err
+    # More robots than spaces: refused by the loader, naming the lot and the roster entry.
+    edit(factory, lambda d: d["parking_lots"]["Parking1"].update(count=6))
+    code, _, err = demo("--world", str(folder))
+    assert code == 2 and "more robots than Parking1's 6 spaces" in err
+
+
+def test_a_corridor_too_narrow_for_a_carried_spar_is_refused_naming_it(tmp_path) -> None:
+    folder = world_copy(tmp_path, "three-ribs")
+    edit(
+        folder / "factory.json",
+        lambda d: d["regions"]["Corridor1"].update(
+            polygon_m=[[8.1, 0.9], [11.9, 0.9], [11.9, 1.5], [8.1, 1.5]]
+        ),
+    )
+    code, out, err = demo("--world", str(folder))
+    assert code == 2 and "assembling" not in out
+    assert "Corridor1 is 0.60 m wide; rear-spar carried through it needs 0.71 m" in err
+    assert "Corridor1: too narrow for the rib-carrier's road" in err
+
+
+def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> None:
+    folder = world_copy(tmp_path, "three-ribs")
+    # The front spar lies across the depot's staging row, where the carriers drive.
+    edit(folder / "factory.json", lambda d: d["depot"]["slots"]["front-spar"].update(y_m=2.2))
+    code, _, err = demo("--world", str(folder))
+    assert code == 2
+    assert "Depot1 staging row: the carriers' row at y = 0.50 m meets front-spar" in err
+    code, data = run_world(folder, tmp_path, "--no-check")
+    assert code == 1 and not data["ok"]
+    assert data["unintended_collisions"] == len(data["collisions"]) >= 1
+    first = data["collisions"][0]
+    assert {first["a"], first["b"]} & {"front-spar"}
+    assert first["b"].startswith("spar-carrier-") or first["a"].startswith("spar-carrier-")
+    assert 0.0 < first["x_m"] < 2.0 and 0.0 < first["y_m"] < 1.0 and first["sim_time_s"] > 0
+    assert "unintended collision(s): front-spar / spar-carrier-" in data["error"]
