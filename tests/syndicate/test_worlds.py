@@ -83,11 +83,13 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
     assert lay.routes == default.factory.routes
     assert lay.derived == ("staging_y",)
     # Derived from the same geometry, the lanes the default's designer set come out
-    # within a few centimetres (the west mouth aside: the designer gave it room to spare).
+    # within a few centimetres, but for two of the designer's own choices.
     derived = layout(load_world(directory=WORLDS / "more-carriers"), KINDS).lanes
     for lane, given in default.factory.lanes.items():
-        if lane != "west_mouth_x":
-            assert derived[lane] == pytest.approx(given, abs=0.11), lane
+        if lane not in ("west_mouth_x", "corridor_y"):
+            assert derived[lane] == pytest.approx(given, abs=0.025), lane
+    assert derived["corridor_y"] == pytest.approx(-0.9)  # Corridor3's middle
+    assert derived["west_mouth_x"] > default.factory.lanes["west_mouth_x"]
 
 
 @pytest.mark.timeout(900)
