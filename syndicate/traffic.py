@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import unary_union
@@ -92,16 +92,19 @@ def swept_about(
 class _Region:
     polygon: Polygon
     holder: str = ""
-    queue: deque[tuple[str, Continuation]] = field(default_factory=deque)
     passages: int = 0
     waits: int = 0
 
 
 class IntersectionManager:
-    """Grants each intersection to one robot at a time (first come, first served)."""
+    """Grants intersections to one robot at a time, first come first served; a request
+    names every intersection one crossing needs and is granted all of them at once or
+    none, so no robot holds one while it waits for another (no deadlock, however many
+    intersections a route crosses). Also holds the floor (see the module's docstring)."""
 
     def __init__(self, regions: dict[str, Polygon]) -> None:
         self.regions = {name: _Region(poly) for name, poly in regions.items()}
+        self.queue: deque[tuple[tuple[str, ...], str, Continuation]] = deque()
         self.floor: dict[str, Polygon | MultiPolygon] = {}  # robot -> the floor it holds
         self.floor_waits = 0  # motions that had to wait for the floor
 
@@ -138,26 +141,38 @@ class IntersectionManager:
         """The intersections that ``area`` (a swept footprint) enters."""
         return [n for n, r in self.regions.items() if r.polygon.intersects(area)]
 
-    def request(self, name: str, robot: str, cont: Continuation) -> None:
-        r = self._region(name)
-        if r.holder in ("", robot):
+    def request(self, names: str | list[str], robot: str, cont: Continuation) -> None:
+        """Complete ``cont`` once ``robot`` holds every one of ``names`` (all at once)."""
+        wanted = (names,) if isinstance(names, str) else tuple(names)
+        regions = [self._region(n) for n in wanted]
+        if all(r.holder in ("", robot) for r in regions):
+            self._grant(wanted, robot, cont)
+            return
+        for r in regions:
+            if r.holder not in ("", robot):
+                r.waits += 1
+        self.queue.append((wanted, robot, cont))
+
+    def _grant(self, names: tuple[str, ...], robot: str, cont: Continuation) -> None:
+        for n in names:
+            r = self.regions[n]
             if r.holder != robot:
                 r.passages += 1
             r.holder = robot
-            cont.complete(name)
-        else:
-            r.waits += 1
-            r.queue.append((robot, cont))
+        cont.complete(list(names))
 
     def release(self, name: str, robot: str) -> None:
         r = self._region(name)
         if r.holder != robot:
             raise ValueError(f"{robot} does not hold {name} (held by {r.holder or 'nobody'})")
         r.holder = ""
-        if r.queue:
-            nxt, cont = r.queue.popleft()
-            r.holder, r.passages = nxt, r.passages + 1
-            cont.complete(name)
+        # Serve the waiting requests in order, each one whose intersections are all free.
+        waiting, self.queue = self.queue, deque()
+        for names, who, cont in waiting:
+            if all(self.regions[n].holder in ("", who) for n in names):
+                self._grant(names, who, cont)
+            else:
+                self.queue.append((names, who, cont))
 
     def stats(self) -> dict[str, dict[str, int]]:
         return {n: {"passages": r.passages, "waits": r.waits} for n, r in self.regions.items()}
@@ -172,9 +187,9 @@ class IntersectionManager:
 
 
 @command
-def reserve(ctx, manager: IntersectionManager, name: str, robot: str):
-    """Wait until ``robot`` has intersection ``name`` to itself."""
-    manager.request(name, robot, ctx.postpone())
+def reserve(ctx, manager: IntersectionManager, names: str | list[str], robot: str):
+    """Wait until ``robot`` has intersections ``names`` (one, or a list) to itself."""
+    manager.request(names, robot, ctx.postpone())
 
 
 def wait_for_floor(ctx, manager: IntersectionManager, robots: list[str], area):
@@ -204,21 +219,43 @@ def travel(ctx, manager: IntersectionManager, kind: RobotKind, robot: str, route
     docstring). Returns where it ended (as commanded)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     here = robot_pose(state, robot)
-    held: list[str] = []
+    legs, at = [], here
     for pose in route:
-        area = swept(kind, here, pose)
-        for name in manager.crossed(area):
-            if name not in held:
-                yield reserve(manager, name, robot)
-                held.append(name)
+        area = swept(kind, at, pose)
+        outside = not manager.crossed(footprint(kind, pose))
+        legs.append((pose, area, manager.crossed(area), outside))
+        at = pose
+    held: list[str] = []
+    crossing: list[str] = []  # what the crossing under way still needs
+    for i, (pose, area, names, _) in enumerate(legs):
+        if any(n not in held for n in names):
+            if not held:
+                # Entering a crossing: every intersection it touches until the robot
+                # stands outside them all again, reserved at once.
+                crossing = []
+                for _, _, more, out in legs[i:]:
+                    crossing += [n for n in more if n not in crossing]
+                    if out:
+                        break
+            need = [n for n in (crossing or names) if n not in held]
+            need += [n for n in names if n not in held and n not in need]
+            yield reserve(manager, need, robot)
+            held += need
         yield from wait_for_floor(ctx, manager, [robot], area)
         yield ctx.spawn(move_to(robot, pose.x, pose.y, pose.theta), on=robot)
         here = pose
         end = footprint(kind, here)
         manager.stand(robot, end)
-        for name in [n for n in held if not manager.regions[n].polygon.intersects(end)]:
+        later = {n for _, _, more, _ in legs[i + 1 :] for n in more} if not legs[i][3] else set()
+        for name in [
+            n
+            for n in held
+            if not manager.regions[n].polygon.intersects(end) and not (n in crossing and n in later)
+        ]:
             manager.release(name, robot)
             held.remove(name)
+        if not held:
+            crossing = []
     return here
 
 

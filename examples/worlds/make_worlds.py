@@ -167,6 +167,50 @@ def mirrored_factory() -> dict:
     return copy.deepcopy(doc)
 
 
+def two_intersections() -> dict:
+    """The station 4 m further east, behind a longer link corridor, and a second
+    intersection on the corridor from the parking lot: where a corridor down to a second
+    parking lot crosses it. Every trip to the station's far side crosses both."""
+    doc = factory(5)
+    shift = 4.0
+    regions = doc["regions"]
+    regions["Station1"]["polygon_m"] = [[16, 0], [24, 0], [24, 6], [16, 6]]
+    regions["Corridor1"]["polygon_m"] = [[8.1, 0.9], [15.9, 0.9], [15.9, 5.9], [8.1, 5.9]]
+    regions["Corridor3"]["polygon_m"] = [[12, -1.7], [17.9, -1.7], [17.9, -0.1], [12, -0.1]]
+    regions["Intersection2"] = {
+        "kind": "intersection",
+        "polygon_m": [[18, -1.7], [19.9, -1.7], [19.9, -0.1], [18, -0.1]],
+    }
+    regions["Corridor4"] = {
+        "kind": "corridor",
+        "polygon_m": [[20, -1.7], [24, -1.7], [24, -0.1], [20, -0.1]],
+    }
+    regions["Corridor5"] = {
+        "kind": "corridor",
+        "polygon_m": [[18, -5.0], [19.9, -5.0], [19.9, -1.8], [18, -1.8]],
+    }
+    regions["Parking1"]["polygon_m"] = [[0, -3.4], [17.9, -3.4], [17.9, -1.8], [0, -1.8]]
+    doc["connections"] = [
+        ["Depot1", "Corridor1"],
+        ["Corridor1", "Station1"],
+        ["Parking1", "Corridor2"],
+        ["Parking1", "Corridor3"],
+        ["Corridor2", "Intersection1"],
+        ["Corridor3", "Intersection1"],
+        ["Intersection1", "Corridor1"],
+        ["Corridor2", "Depot1"],
+        ["Corridor3", "Intersection2"],
+        ["Intersection2", "Corridor4"],
+        ["Intersection2", "Corridor5"],
+        ["Corridor4", "Station1"],
+    ]
+    doc["station"]["cad_origin"]["x_m"] = 14.0 + shift
+    doc["description"] = (
+        "The station behind a longer link corridor, and a second intersection on the way."
+    )
+    return doc
+
+
 def main() -> None:
     write("three-ribs", wing_ladder=ladder(3), factory=factory(3))
     write("seven-ribs", wing_ladder=ladder(7), factory=factory(7))
@@ -178,6 +222,7 @@ def main() -> None:
     )
     write("more-carriers", roster=roster(7), factory=factory(5))
     write("mirrored", factory=mirrored_factory())
+    write("two-intersections", factory=two_intersections())
 
 
 if __name__ == "__main__":

@@ -5,14 +5,14 @@ from __future__ import annotations
 import math
 
 import pytest
-from shapely.geometry import box
+from shapely.geometry import Point, box
 
 from behaviors.tasks import move_to
 from simulator.geometry import Pose
 from simulator.model import load_kinds
-from syndicate.traffic import IntersectionManager, footprint, swept, travel
+from syndicate.traffic import IntersectionManager, footprint, reserve, swept, travel
 from syndicate.world import load_factory
-from tdl import goal
+from tdl import Executive, goal
 from tests.behaviors.rig import Rig, robot
 
 KIND = load_kinds()["spar-carrier"]
@@ -79,3 +79,92 @@ def test_without_the_manager_the_same_routes_collide(procs, sock_dir) -> None:
         rig.run(both(None))
     assert max(len(o) for o in inside(rig)) == 2
     assert {frozenset((c.a, c.b)) for c in rig.collisions} == {frozenset(("a", "b"))}
+
+
+# --------------------------------------------------------------- many intersections
+
+
+@goal
+def cross(ctx, manager: IntersectionManager, robot: str, names: list[str], log: list):
+    yield reserve(manager, names, robot)
+    log.append((robot, "in", tuple(sorted(n for n, r in manager.regions.items() if r.holder))))
+    yield ctx.sleep(0.05)
+    log.append((robot, "out"))
+    for n in names:
+        manager.release(n, robot)
+
+
+@goal
+def opposite(ctx, manager: IntersectionManager, log: list):
+    # a crosses I1 then I2, b the other way: taken one at a time, each would hold its first
+    # and wait forever for its second.
+    ctx.spawn(cross(manager, "a", ["I1", "I2"], log))
+    ctx.spawn(cross(manager, "b", ["I2", "I1"], log))
+    ctx.spawn(cross(manager, "c", ["I3"], log))
+
+
+def test_a_crossing_takes_all_its_intersections_at_once_so_none_deadlocks() -> None:
+    manager = IntersectionManager(
+        {n: box(i * 4.0, 0.0, i * 4.0 + 2.0, 2.0) for i, n in enumerate(("I1", "I2", "I3"))}
+    )
+    log: list = []
+    Executive().run(opposite(manager, log), timeout=5.0)
+    print(log)
+    assert [e for e in log if e[1] == "in"][:2] == [
+        ("a", "in", ("I1", "I2")),
+        ("c", "in", ("I1", "I2", "I3")),
+    ]
+    assert log.index(("a", "out")) < log.index(("b", "in", ("I1", "I2")))
+    assert {e[0] for e in log if e[1] == "out"} == {"a", "b", "c"}
+    assert manager.stats() == {
+        "I1": {"passages": 2, "waits": 1},
+        "I2": {"passages": 2, "waits": 1},
+        "I3": {"passages": 1, "waits": 0},
+    }
+
+
+def test_the_floor_is_held_where_a_robot_stands_and_reserved_where_it_moves() -> None:
+    manager = IntersectionManager({})
+    manager.stand("a", footprint(KIND, Pose(3.0, 3.0, 0.0)))
+    manager.stand("b", footprint(KIND, Pose(0.0, 0.0, 0.0)))
+    through_a = swept(KIND, Pose(0.0, 0.0, 0.0), Pose(6.0, 6.0, 0.0))
+    (holder,) = manager.take_floor(["b"], through_a)
+    assert holder[0] == "a" and footprint(KIND, Pose(3.0, 3.0, 0.0)).covers(Point(holder[1]))
+    assert manager.floor["b"].equals(footprint(KIND, Pose(0.0, 0.0, 0.0)))  # unchanged
+    # Touching is not holding; a group reserves its floor together.
+    beside = footprint(KIND, Pose(3.6, 3.0, 0.0))  # the 0.6 m long bases meet edge to edge
+    assert manager.take_floor(["c"], beside) == []
+    group = swept(KIND, Pose(0.0, 0.0, 0.0), Pose(0.0, -2.0, 0.0))
+    assert manager.take_floor(["b", "d"], group) == []
+    assert manager.floor["b"] is group and manager.floor["d"] is group
+    assert [n for n, _ in manager.take_floor(["e"], group)] == ["b", "d"]
+
+
+SQUARE = {
+    "robots": [robot("a", "spar-carrier", 0.0, 3.0), robot("b", "spar-carrier", 3.0, 0.0, 90.0)]
+}
+
+
+@goal
+def meet(ctx, manager: IntersectionManager):
+    # Routes that cross at (3, 3), where no intersection is declared.
+    ctx.spawn(travel(manager, KIND, "a", [Pose(6.0, 3.0, 0.0)]))
+    ctx.spawn(travel(manager, KIND, "b", [Pose(3.0, 6.0, math.pi / 2)]))
+
+
+@pytest.mark.timeout(120)
+def test_routes_that_cross_anywhere_wait_for_the_floor_instead_of_colliding(
+    procs, sock_dir
+) -> None:
+    manager = IntersectionManager({})
+    for name, pose in (("a", Pose(0.0, 3.0, 0.0)), ("b", Pose(3.0, 0.0, math.pi / 2))):
+        manager.stand(name, footprint(KIND, pose))
+    with Rig(procs, sock_dir, SQUARE, executives=True) as rig:
+        rig.run(meet(manager))
+        final = {r.name: r for r in rig.world().robots}
+    assert rig.collisions == []
+    assert manager.floor_waits == 1
+    assert math.hypot(final["a"].x - 6.0, final["a"].y - 3.0) < 1e-3
+    assert math.hypot(final["b"].x - 3.0, final["b"].y - 6.0) < 1e-3
+    # Where each holds the floor now: where it stopped.
+    assert manager.floor["a"].equals(footprint(KIND, Pose(6.0, 3.0, 0.0)))

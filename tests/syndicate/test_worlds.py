@@ -64,14 +64,19 @@ def test_the_example_worlds_are_what_they_say() -> None:
     long = load_world(directory=WORLDS / "long-spars")
     more = load_world(directory=WORLDS / "more-carriers")
     mirrored = load_world(directory=WORLDS / "mirrored")
+    two = load_world(directory=WORLDS / "two-intersections")
     assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
     assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
     carriers = [m for m in more.roster if m.kind == "spar-carrier"]
     assert len(carriers) == 2 + sum(len(holds(s.length)) for s in more.ladder.spars) + 1
     f = mirrored.factory
     assert f.regions[f.station].polygon.centroid.x < f.regions[f.depot].polygon.centroid.x
+    assert sorted(n for n, r in two.factory.regions.items() if r.kind == "intersection") == [
+        "Intersection1",
+        "Intersection2",
+    ]
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored):
+    for w in (three, seven, long, more, mirrored, two):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -94,7 +99,8 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
 
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize(
-    "name", ["three-ribs", "seven-ribs", "long-spars", "more-carriers", "mirrored"]
+    "name",
+    ["three-ribs", "seven-ribs", "long-spars", "more-carriers", "mirrored", "two-intersections"],
 )
 def test_a_world_from_data_alone_is_assembled_without_a_collision(name, tmp_path) -> None:
     world = load_world(directory=WORLDS / name)
@@ -110,6 +116,11 @@ def test_a_world_from_data_alone_is_assembled_without_a_collision(name, tmp_path
         assert data["spar_errors_mm"][spar.name] <= 1.0
     assert data["max_formation_deviation_mm"] <= 1.0
     assert all(s["state"] == "done" for s in data["per_step"])
+    # Every intersection on the way was crossed, one robot at a time, by reservation.
+    crossings = {n: v["passages"] for n, v in data["intersections"].items()}
+    regions = world.factory.regions
+    assert set(crossings) == {n for n, r in regions.items() if r.kind == "intersection"}
+    assert all(v >= 1 for v in crossings.values())
     # Each spar is still held at the end by as many carriers as its length needs.
     held: dict[str, int] = {}
     for r in data["robots"]:
