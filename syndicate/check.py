@@ -12,7 +12,11 @@ sweeps the robots' planned motions over it, with the robot kinds' footprints:
 - each spar's carry (searched by the layout) exists: a route whose swept floor
   stays on the floor, clear of the parts, the rib-carrier's road and the
   spars placed before it (their order in time);
-- the roster has the robots the steps need.
+- the parking lot reaches the depot and the station by the connections;
+- the rib-carrier's lane and road, the outer column and the rows behind the
+  ladder clear the spars in the depot and the carriers holding the ladder;
+- the roster has the robots the steps need, and a spare spar-carrier when a
+  post attachment will find a carrier in the catcher's way.
 
 Each problem names the place (a region, a part, a robot, a lane) and where
 (m). ``syndicate demo`` prints them and exits with code 2.
@@ -29,6 +33,7 @@ from shapely.ops import unary_union
 from simulator.geometry import Pose
 from simulator.model import RobotKind
 from syndicate.fleet import holds
+from syndicate.insertion import catcher_sweep, in_the_way, rear_spar_of, rib_plan
 from syndicate.layout import (
     Layout,
     LayoutError,
@@ -87,6 +92,7 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
     if problems:
         return None, problems
     _check_roster(world, kinds, problems)
+    _check_connected(world, problems)
     _check_parking(world, kinds, problems)
     _check_depot(world, problems)
     _check_station(world, kinds, problems)
@@ -94,12 +100,127 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
         lay = layout(world, kinds)
     except LayoutError as exc:
         problems.append(Problem("layout", str(exc)))
-        lanes = {**derive_lanes(world, kinds), **world.factory.lanes}
+        try:  # the lanes may still be there to check, when a route is what failed
+            lanes = {**derive_lanes(world, kinds), **world.factory.lanes}
+        except LayoutError:
+            return None, problems
         _check_lanes(world, kinds, Layout(lanes, {}), problems)
         return None, problems
     _check_lanes(world, kinds, lay, problems)
     _check_approaches(world, kinds, lay, problems)
+    _check_ways(world, kinds, lay, problems)
+    _check_spare(world, kinds, lay, problems)
     return lay, problems
+
+
+def _check_spare(
+    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+) -> None:
+    """A shuffle needs a spare spar-carrier: the first rib whose post attachment finds a
+    carrier in the catcher's way, with none spare in the roster, cannot be installed."""
+    f, lad = world.factory, world.ladder
+    sc, cc = kinds["spar-carrier"], kinds["rib-catcher"]
+    needed = sum(len(holds(s.length)) for s in lad.spars)
+    spare = sum(1 for m in world.roster if m.kind == "spar-carrier") - needed
+    if spare > 0:
+        return
+    rear = rear_spar_of(lad)
+    holders = {f"hold {i}": g for i, g in enumerate(spar_team(rear, f.assembled(rear), sc))}
+    for rib in sorted(lad.ribs, key=lambda r: r.station):
+        plan = rib_plan(rib, lad, f, cc, lay.lanes)
+        offenders = in_the_way(catcher_sweep(plan, cc, lay.lanes["catcher_row_y"]), holders, sc)
+        if offenders:
+            g = holders[offenders[0]]
+            problems.append(
+                Problem(
+                    "roster",
+                    f"no spare spar-carrier: at {rib.name} the catcher's way meets the "
+                    f"carrier at {rear.name}'s {offenders[0]}, and a shuffle needs one "
+                    f"({needed} spar-carriers hold the spars, the roster has {needed + spare})",
+                    g.x,
+                    g.y,
+                )
+            )
+            return
+
+
+def _check_connected(world: World, problems: list[Problem]) -> None:
+    """The parking lot, the depot and the station reach each other by the connections."""
+    f = world.factory
+    nbrs: dict[str, set[str]] = {n: set() for n in f.regions}
+    for a, b in f.connections:
+        nbrs[a].add(b)
+        nbrs[b].add(a)
+    start = next(iter(f.parking))
+    seen, todo = {start}, [start]
+    while todo:
+        for n in nbrs[todo.pop()] - seen:
+            seen.add(n)
+            todo.append(n)
+    for place in (f.depot, f.station):
+        if place not in seen:
+            problems.append(
+                Problem(place, f"not connected to {start} (factory connections: {sorted(seen)})")
+            )
+
+
+def _check_ways(
+    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+) -> None:
+    """The rib-carrier's lane and road, the outer column and the rows behind the ladder,
+    each swept by its robot, against the spars lying in the depot and the groups holding
+    the ladder at the station (the ways the routes take while those stand there)."""
+    f, lanes = world.factory, lay.lanes
+    sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
+    r_rib, r_sc = radius(rc), radius(sc)
+    in_depot = unary_union([_part_shape(s, f.slots[s.name]) for s in world.ladder.spars])
+    placed = {
+        s.name: unary_union(group_parts(s, f.assembled(s), sc)[1:]) for s in world.ladder.spars
+    }
+    racks = [f.slots[r.name].y for r in world.ladder.ribs]
+    road_y, lane_x = lanes["rib_road_y"], lanes["depot_lane_x"]
+    mouths = (lanes["west_mouth_x"], lanes["east_mouth_x"])
+    ways = {
+        "the rib-carrier's lane beside the racks": (
+            box(lane_x - r_rib, min(road_y, *racks) - r_rib, lane_x + r_rib, max(racks) + r_rib),
+            True,
+        ),
+        "the rib road": (
+            box(
+                min(lane_x, *mouths) - r_rib,
+                road_y - r_rib,
+                max(lane_x, *mouths) + r_rib,
+                road_y + r_rib,
+            ),
+            False,
+        ),
+        "the outer column": (
+            box(
+                lanes["outer_column_x"] - r_sc,
+                min(lanes["corridor_y"], road_y),
+                lanes["outer_column_x"] + r_sc,
+                lanes["catcher_row_y"],
+            ),
+            False,
+        ),
+    }
+    for name, (area, depot) in ways.items():
+        for what, other in ([("a spar in the depot", in_depot)] if depot else []) + [
+            (f"the carriers holding {s}", g) for s, g in placed.items()
+        ]:
+            hit = _overlap(area, other)
+            if hit is not None:
+                problems.append(Problem(f"lane: {name}", f"meets {what}", *hit))
+    station = f.regions[f.station].polygon.bounds
+    for row, kind in (("carrier_row_y", sc), ("catcher_row_y", kinds["rib-catcher"])):
+        r = radius(kind)
+        band = box(station[0], lanes[row] - r + 0.1, station[2], lanes[row] + r - 0.1)
+        for s, g in placed.items():
+            hit = _overlap(band, g)
+            if hit is not None:
+                problems.append(
+                    Problem(f"lane {row}", f"a robot on it meets the carriers holding {s}", *hit)
+                )
 
 
 def _check_roster(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:

@@ -181,3 +181,35 @@ def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> Non
     assert first["b"].startswith("spar-carrier-") or first["a"].startswith("spar-carrier-")
     assert 0.0 < first["x_m"] < 2.0 and 0.0 < first["y_m"] < 1.0 and first["sim_time_s"] > 0
     assert "unintended collision(s): front-spar / spar-carrier-" in data["error"]
+
+
+def test_the_check_finds_a_missing_spare_and_a_station_nobody_can_reach(tmp_path) -> None:
+    assert check_world(load_world(), KINDS)[1] == []  # the default world can work
+    roster = tmp_path / "roster.json"
+    roster.write_text(
+        json.dumps(
+            {
+                "robots": [
+                    {"kind": "spar-carrier", "count": 4},
+                    {"kind": "rib-carrier", "count": 1},
+                    {"kind": "rib-catcher", "count": 1},
+                ],
+                "parking_lot": "Parking1",
+            }
+        )
+    )
+    _, problems = check_world(load_world(directory=tmp_path), KINDS)
+    assert [str(p) for p in problems] == [
+        "roster: no spare spar-carrier: at rib-2 the catcher's way meets the carrier at "
+        "rear-spar's hold 0, and a shuffle needs one (4 spar-carriers hold the spars, the "
+        "roster has 4) at (14.63, 3.82) m"
+    ]
+    roster.unlink()
+    factory = tmp_path / "factory.json"
+    shutil.copy(ROOT / "syndicate" / "data" / "factory.json", factory)
+    edit(
+        factory,
+        lambda d: d.update(connections=[c for c in d["connections"] if "Station1" not in c]),
+    )
+    _, problems = check_world(load_world(directory=tmp_path), KINDS)
+    assert any(str(p).startswith("Station1: not connected to Parking1") for p in problems)
