@@ -25,12 +25,13 @@ Each problem names the place (a region, a part, a robot, a lane) and where
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
-from simulator.geometry import Pose
+from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
 from syndicate.insertion import catcher_sweep, in_the_way, rear_spar_of, rib_plan
@@ -93,6 +94,9 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
         return None, problems
     _check_roster(world, kinds, problems)
     _check_connected(world, problems)
+    _check_plan(world, problems)
+    if problems:
+        return None, problems
     _check_parking(world, kinds, problems)
     _check_depot(world, problems)
     _check_station(world, kinds, problems)
@@ -142,6 +146,37 @@ def _check_spare(
                 )
             )
             return
+
+
+def _check_plan(world: World, problems: list[Problem]) -> None:
+    """What the task library takes for granted of a floor plan (docs/worlds.md): the ladder's
+    span along the factory's x axis, the depot and the station side by side along x, and
+    the parking lot beside them in y."""
+    f = world.factory
+    theta = math.degrees(wrap(f.cad_origin.theta))
+    if abs(theta) > 10.0:
+        problems.append(
+            Problem(
+                "station.cad_origin",
+                f"theta_deg is {theta:.1f}; the ladder's span must run along the factory's "
+                "x axis (within 10 degrees)",
+            )
+        )
+    d = f.regions[f.depot].polygon.bounds
+    s = f.regions[f.station].polygon.bounds
+    if min(d[3], s[3]) - max(d[1], s[1]) <= 0:
+        problems.append(
+            Problem(
+                f"{f.depot} and {f.station}",
+                "must lie side by side along x (their y ranges do not overlap)",
+            )
+        )
+    for lot in f.parking.values():
+        y = f.regions[lot.name].polygon.centroid.y
+        if min(d[1], s[1]) < y < max(d[3], s[3]):
+            problems.append(
+                Problem(lot.name, "must lie beside the depot and the station in y, not between")
+            )
 
 
 def _check_connected(world: World, problems: list[Problem]) -> None:

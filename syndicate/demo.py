@@ -59,7 +59,8 @@ def run(
                 print(f"  {p}", file=sys.stderr)
             return 2
     t0 = time.monotonic()
-    count = {"separate": 23, "per-robot": 9, "one": 1}[placement]
+    n = len(loaded.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
+    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement]
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:

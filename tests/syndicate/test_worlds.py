@@ -1,9 +1,9 @@
 """Worlds other than the default, from data alone: assembled without a collision, or refused.
 
 Each example world (``examples/worlds``) runs as a user runs it, ``syndicate demo --world
-DIR`` in lockstep (the one-process placement: the process boundary is not what is
-tested here), and must finish with every rib in place within 1 mm and no unintended
-collision. Worlds that cannot work are refused before any process starts, naming the
+DIR`` in lockstep (the one-process placement: the process boundary is not what is tested
+here, but for one world run as separate processes), and must finish with every rib in
+place within 1 mm and no unintended collision. Worlds that cannot work are refused before any process starts, naming the
 place; a run that collides says who and where, and exits non-zero.
 """
 
@@ -104,8 +104,12 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
 )
 def test_a_world_from_data_alone_is_assembled_without_a_collision(name, tmp_path) -> None:
     world = load_world(directory=WORLDS / name)
-    code, data = run_world(WORLDS / name, tmp_path)
+    # One of them as the paper's processes, each reading the world it is given (the
+    # leader by --world, the rest by the scenario made from it).
+    separate = ("--placement", "separate") if name == "three-ribs" else ()
+    code, data = run_world(WORLDS / name, tmp_path, *separate)
     assert code == 0 and data["ok"], data["error"]
+    assert data["processes"] == (3 * len(world.roster) + 2 if separate else 1)
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     ribs = {r.name for r in world.ladder.ribs}
     assert data["ribs_installed"] == len(ribs)
