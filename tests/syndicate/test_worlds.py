@@ -3,8 +3,9 @@
 Each example world (``examples/worlds``) runs as a user runs it, ``syndicate demo --world
 DIR`` in lockstep (the one-process placement: the process boundary is not what is tested
 here, but for one world run as separate processes), and must finish with every rib in
-place within 1 mm and no unintended collision. Worlds that cannot work are refused before any process starts, naming the
-place; a run that collides says who and where, and exits non-zero.
+place within 1 mm and no unintended collision. Worlds that cannot work are refused
+before any process starts, naming the place; a run that collides says who and where, and
+exits non-zero.
 """
 
 from __future__ import annotations
