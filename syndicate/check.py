@@ -28,13 +28,13 @@ import itertools
 import math
 from dataclasses import dataclass
 
-from shapely.geometry import Polygon, box
+from shapely.geometry import box
 from shapely.ops import unary_union
 
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
-from syndicate.insertion import catcher_sweep, in_the_way, rear_spar_of, rib_plan
+from syndicate.insertion import catcher_sweep, in_the_way, part_outline, rear_spar_of, rib_plan
 from syndicate.layout import (
     Layout,
     LayoutError,
@@ -49,7 +49,7 @@ from syndicate.layout import (
     spar_team,
 )
 from syndicate.traffic import footprint, swept
-from syndicate.world import Spar, World
+from syndicate.world import World
 
 TOUCH = 0.001  # m: shapes may touch, not overlap by more
 
@@ -208,7 +208,7 @@ def _check_ways(
     f, lanes = world.factory, lay.lanes
     sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
     r_rib, r_sc = radius(rc), radius(sc)
-    in_depot = unary_union([_part_shape(s, f.slots[s.name]) for s in world.ladder.spars])
+    in_depot = unary_union([part_outline(s, f.slots[s.name]) for s in world.ladder.spars])
     placed = {
         s.name: unary_union(group_parts(s, f.assembled(s), sc)[1:]) for s in world.ladder.spars
     }
@@ -307,7 +307,7 @@ def _check_depot(world: World, problems: list[Problem]) -> None:
     shapes = []
     for p in (*world.ladder.spars, *world.ladder.ribs):
         slot = f.slots[p.name]
-        shape = _part_shape(p, slot)
+        shape = part_outline(p, slot)
         out = _outside(shape, depot)
         if out is not None:
             problems.append(Problem(f.depot, f"{p.name}'s slot is not all in the depot", *out))
@@ -316,16 +316,6 @@ def _check_depot(world: World, problems: list[Problem]) -> None:
             if hit is not None:
                 problems.append(Problem(f.depot, f"{p.name} and {other} overlap", *hit))
         shapes.append((p.name, shape))
-
-
-def _part_shape(p, at: Pose) -> Polygon:
-    if isinstance(p, Spar):
-        h, w = p.length / 2, p.width / 2
-        pts = [(-h, -w), (h, -w), (h, w), (-h, w)]
-    else:
-        h, fr, rr = p.length / 2, p.thickness_front / 2, p.thickness_rear / 2
-        pts = [(-fr, -h), (fr, -h), (rr, h), (-rr, h)]
-    return Polygon([at.apply(*v) for v in pts])
 
 
 def _check_station(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:
@@ -401,7 +391,7 @@ def _check_approaches(
     half = _half(sc, 0.0, 1)  # they drive it facing along x, toward their spar
     row = box(depot[0], staging - half, depot[2], staging + half)
     for s in world.ladder.spars:
-        hit = _overlap(row, _part_shape(s, f.slots[s.name]))
+        hit = _overlap(row, part_outline(s, f.slots[s.name]))
         if hit is not None:
             problems.append(
                 Problem(
@@ -411,7 +401,7 @@ def _check_approaches(
                 )
             )
         others = unary_union(
-            [_part_shape(o, f.slots[o.name]) for o in world.ladder.spars if o is not s]
+            [part_outline(o, f.slots[o.name]) for o in world.ladder.spars if o is not s]
         )
         for i, grip in enumerate(spar_team(s, f.slots[s.name], sc)):
             legs = approach_legs(Pose(grip.x, staging, grip.theta), grip, staging)

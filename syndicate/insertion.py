@@ -129,13 +129,22 @@ def rib_outline(rib: Rib, at: Pose) -> Polygon:
     return Polygon([at.apply(*v) for v in ((-f, -h), (f, -h), (r, h), (-r, h))])
 
 
+def spar_box(spar: Spar, at: Pose) -> Polygon:
+    """The spar's box (its posts aside) at ``at``, on the floor."""
+    h, w = spar.length / 2, spar.width / 2
+    return Polygon([at.apply(*v) for v in ((-h, -w), (h, -w), (h, w), (-h, w))])
+
+
+def part_outline(part: Spar | Rib, at: Pose) -> Polygon:
+    """A spar's box or a rib's outline at ``at``."""
+    return spar_box(part, at) if isinstance(part, Spar) else rib_outline(part, at)
+
+
 def spar_outlines(ladder: Ladder, factory: Factory) -> Polygon | MultiPolygon:
     """Both spars with their posts, assembled at the station."""
     shapes = []
     for s in ladder.spars:
-        at = factory.assembled(s)
-        h, w = s.length / 2, s.width / 2
-        shapes.append(Polygon([at.apply(*v) for v in ((-h, -w), (h, -w), (h, w), (-h, w))]))
+        shapes.append(spar_box(s, factory.assembled(s)))
         for p in s.posts:
             c = factory.cad_origin.apply(p.x, p.y)
             shapes.append(Point(c).buffer(p.radius, 32))

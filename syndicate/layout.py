@@ -40,9 +40,9 @@ from shapely.ops import unary_union
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
-from syndicate.insertion import grip_pose, posts_side, rear_spar_of
+from syndicate.insertion import grip_pose, posts_side, rear_spar_of, rib_outline, spar_box
 from syndicate.traffic import footprint, swept
-from syndicate.world import LANES, Factory, Ladder, Rib, Spar, World
+from syndicate.world import LANES, Factory, Ladder, Spar, World
 
 MARGIN = 0.1  # m: the least gap the derived lanes keep to what they pass
 MOUTH_GAP = 0.3  # m: beyond a spar's end and the rib-carrier's radius
@@ -183,7 +183,7 @@ def derive_lanes(world: World, kinds: dict[str, RobotKind]) -> dict[str, float]:
     ends = []
     for r in lad.ribs:
         slot = f.slots[r.name]
-        xs, _ = zip(*(slot.apply(*v) for v in _rib_outline(r)))
+        xs, _ = rib_outline(r, slot).exterior.xy
         ends.append(max(xs) if east > 0 else min(xs))
     rack_edge = max(ends) if east > 0 else min(ends)
     lanes["depot_lane_x"] = round(rack_edge + east * (fingers + MARGIN), 4)
@@ -218,11 +218,6 @@ def derive_lanes(world: World, kinds: dict[str, RobotKind]) -> dict[str, float]:
     edge_y = depot[3] if toward_lot > 0 else depot[1]
     lanes["staging_y"] = round(edge_y - toward_lot * (_half(sc, 0.0, 1) + 0.25), 4)
     return lanes
-
-
-def _rib_outline(rib: Rib) -> list[tuple[float, float]]:
-    h, fr, rr = rib.length / 2, rib.thickness_front / 2, rib.thickness_rear / 2
-    return [(-fr, -h), (fr, -h), (rr, h), (-rr, h)]
 
 
 def carry_order(ladder: Ladder) -> tuple[str, ...]:
@@ -294,7 +289,7 @@ def spar_route(
     # What the group must keep clear of.
     parts_on_floor = unary_union(
         [group_shape(s, f.slots[s.name], sc)[0] for s in later]
-        + [_rack(r, f.slots[r.name]) for r in world.ladder.ribs]
+        + [rib_outline(r, f.slots[r.name]) for r in world.ladder.ribs]
     )
     # Where the later spars' carriers will drive: the staging row and up beside their spar.
     approaches = []
@@ -363,15 +358,9 @@ def _rows(link: tuple[float, float, float, float], turned: Pose, final: Pose) ->
     return [lo + i * 0.05 for i in range(n + 1)]
 
 
-def _rack(rib: Rib, slot: Pose) -> Polygon:
-    return Polygon([slot.apply(*v) for v in _rib_outline(rib)])
-
-
 def group_parts(spar: Spar, at: Pose, kind: RobotKind) -> list[Polygon]:
     """The spar's box at ``at``, then each carrier's base holding it."""
-    h, w = spar.length / 2, spar.width / 2
-    body = Polygon([at.apply(x, y) for x, y in ((-h, -w), (h, -w), (h, w), (-h, w))])
-    return [body, *(footprint(kind, p) for p in spar_team(spar, at, kind))]
+    return [spar_box(spar, at), *(footprint(kind, p) for p in spar_team(spar, at, kind))]
 
 
 def _swept(a: list[Polygon], b: list[Polygon]) -> tuple[Polygon, Polygon | MultiPolygon]:
