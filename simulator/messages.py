@@ -225,3 +225,72 @@ class Ready:
 def answer_ready(bus: ipc.Module) -> None:
     """Make ``bus`` answer the simulator's ready check (call it once set up)."""
     bus.subscribe(ReadyCheck, lambda q, env: Ready(bus.name))
+
+
+# ------------------------------------------------------------------- real robots
+# What a real base's driver takes and gives on the bus (the same whatever carries it to
+# the base: a driver that is a bus module, or the ROS 2 bridge). Its poses are in its own
+# frame and its stamps on its own clock: relating them to the simulation's is the switch's
+# work (syndicate.hybrid).
+
+
+@ipc.message("real.Twist")
+class RealTwist:
+    """A body twist for a real base (m/s, m/s, rad/s), held until the next or its
+    watchdog."""
+
+    robot: str
+    vx: float
+    vy: float
+    omega: float
+    stamp: float = 0.0  # the bus clock when sent (s)
+
+
+@ipc.message("real.Odometry")
+class RealOdometry:
+    """A real base's pose in its own frame (m, rad) and body twist, at ``stamp`` on its own
+    clock (s)."""
+
+    robot: str
+    x: float
+    y: float
+    theta: float
+    vx: float
+    vy: float
+    omega: float
+    stamp: float
+
+
+@ipc.message("real.Heartbeat")
+class RealHeartbeat:
+    robot: str
+    stamp: float  # its own clock (s)
+    status: str = "ok"  # "ok", or what is wrong ("watchdog": stopped for want of commands)
+
+
+@ipc.message("real.TimeProbe")
+class TimeProbe:
+    """Asked of a real base's driver: answered at once with its clock's reading."""
+
+    sent: float  # the asker's clock when sent (s)
+
+
+@ipc.message("real.TimeReply")
+class TimeReply:
+    sent: float
+    remote: float  # the base's own clock when it answered (s)
+
+
+@ipc.message("real.TruthQuery")
+class TruthQuery:
+    """Asked of a stand-in only (a real base has no such thing): where it truly is."""
+
+
+@ipc.message("real.Truth")
+class Truth:
+    x: float  # m, the station's frame
+    y: float
+    theta: float
+    time: float  # s, true time since it started
+    watchdog_stops: int
+    commands: int
