@@ -188,6 +188,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     ap.add_argument("--step", type=float, default=0.02, help="lockstep: the step (s)")
     ap.add_argument("--transport", choices=("bus", "dds"), default="bus")
+    ap.add_argument("--namespace", default="", help="dds: its ROS 2 namespace")
+    ap.add_argument("--domain", type=int, default=None, help="dds: the domain ($ROS_DOMAIN_ID)")
     ap.add_argument("--central", default=None)
     return ap
 
@@ -205,7 +207,14 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         from simulator.ros2 import serve_dds
 
-        return serve_dds(args.name, bot, rate_hz=args.rate, delay_s=args.delay)
+        return serve_dds(
+            args.name,
+            bot,
+            rate_hz=args.rate,
+            delay_s=args.delay,
+            namespace=args.namespace,
+            domain=args.domain,
+        )
     lock = args.mode == "lockstep"
     bus = ipc.Module(args.name, args.central, clock=ipc.lockstep_clock(lock))
     serve_on_bus(

@@ -1,0 +1,329 @@
+"""ROS 2's conventions over DDS, with no ROS installation (Cyclone DDS's Python binding).
+
+A real ROS 2 base takes ``geometry_msgs/msg/Twist`` on ``cmd_vel`` and gives
+``nav_msgs/msg/Odometry`` on ``odom``; a motion-capture system gives
+``geometry_msgs/msg/PoseStamped``. Here are those types as IDL structs with
+ROS 2's DDS type names (``geometry_msgs::msg::dds_::Twist_``) and topic names
+(``rt/cmd_vel``, under a namespace ``rt/NS/cmd_vel``), with QoS a ROS 2 node
+matches: commands reliable, keep last 10 (ROS 2's default profile); odometry
+and poses read best effort, which matches a publisher of either reliability.
+
+Two users of it:
+
+- the stand-in's DDS transport (:func:`serve_dds`, ``simulator.realbot
+  --transport dds``): it is then a ROS 2 base;
+- the driver bridge (``python -m simulator.ros2 --robot NAME``): a bus module
+  named after the robot that forwards ``real.Twist`` to ``cmd_vel`` and
+  ``odom`` to ``real.Odometry`` (with a heartbeat while odometry flows), so the
+  rest of the system speaks to a ROS 2 base as to any real robot.
+
+Discovery stays on loopback unless told otherwise (:func:`dds_config`): no
+multicast, the one interface 127.0.0.1, peers on it. ``--interface ADDR`` (or
+``$SYNDICATE_DDS_INTERFACE``) widens it to a real network; ``$CYCLONEDDS_URI``,
+if set, is used as it is. The domain is ``--domain`` or ``$ROS_DOMAIN_ID`` (0).
+"""
+
+# No postponed annotations here: Cyclone DDS reads the IDL structs' field types at runtime.
+import argparse
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import cyclonedds.idl as idl
+import cyclonedds.idl.annotations as annotate
+import cyclonedds.idl.types as types
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+# ------------------------------------------------------------------ the types
+
+
+@dataclass
+@annotate.final
+class Time(idl.IdlStruct, typename="builtin_interfaces.msg.dds_.Time_"):
+    sec: types.int32 = 0
+    nanosec: types.uint32 = 0
+
+
+@dataclass
+@annotate.final
+class Header(idl.IdlStruct, typename="std_msgs.msg.dds_.Header_"):
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass
+@annotate.final
+class Vector3(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Vector3_"):
+    x: types.float64 = 0.0
+    y: types.float64 = 0.0
+    z: types.float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Point(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Point_"):
+    x: types.float64 = 0.0
+    y: types.float64 = 0.0
+    z: types.float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Quaternion(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Quaternion_"):
+    x: types.float64 = 0.0
+    y: types.float64 = 0.0
+    z: types.float64 = 0.0
+    w: types.float64 = 1.0
+
+
+@dataclass
+@annotate.final
+class Pose(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Pose_"):
+    position: Point = field(default_factory=Point)
+    orientation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+@annotate.final
+class Twist(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Twist_"):
+    linear: Vector3 = field(default_factory=Vector3)
+    angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+@annotate.final
+class PoseWithCovariance(idl.IdlStruct, typename="geometry_msgs.msg.dds_.PoseWithCovariance_"):
+    pose: Pose = field(default_factory=Pose)
+    covariance: types.array[types.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+@annotate.final
+class TwistWithCovariance(idl.IdlStruct, typename="geometry_msgs.msg.dds_.TwistWithCovariance_"):
+    twist: Twist = field(default_factory=Twist)
+    covariance: types.array[types.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+@annotate.final
+class Odometry(idl.IdlStruct, typename="nav_msgs.msg.dds_.Odometry_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
+
+
+@dataclass
+@annotate.final
+class PoseStamped(idl.IdlStruct, typename="geometry_msgs.msg.dds_.PoseStamped_"):
+    header: Header = field(default_factory=Header)
+    pose: Pose = field(default_factory=Pose)
+
+
+def to_time(t: float) -> Time:
+    sec = math.floor(t)
+    ns = round((t - sec) * 1e9)
+    if ns >= 1_000_000_000:  # rounding up to the next second
+        sec, ns = sec + 1, ns - 1_000_000_000
+    return Time(int(sec), ns)
+
+
+def from_time(t: Time) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def yaw_quaternion(theta: float) -> Quaternion:
+    return Quaternion(0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+def quaternion_yaw(q: Quaternion) -> float:
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+# ---------------------------------------------------------- discovery and QoS
+
+COMMAND_QOS = Qos(
+    Policy.Reliability.Reliable(duration(milliseconds=100)),
+    Policy.History.KeepLast(10),
+    Policy.Durability.Volatile,
+)
+SENSOR_QOS = Qos(
+    Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile
+)
+
+
+def dds_config(interface: str | None = None) -> str:
+    """Cyclone DDS's configuration: discovery and traffic on ``interface`` only (default
+    127.0.0.1, or ``$SYNDICATE_DDS_INTERFACE``), unicast, peers on it."""
+    addr = interface or os.environ.get("SYNDICATE_DDS_INTERFACE", "127.0.0.1")
+    loop = addr.startswith("127.")
+    return (
+        '<CycloneDDS><Domain Id="any"><General>'
+        f'<Interfaces><NetworkInterface address="{addr}"/></Interfaces>'
+        f"<AllowMulticast>{'false' if loop else 'default'}</AllowMulticast>"
+        "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+        "<MaxAutoParticipantIndex>60</MaxAutoParticipantIndex>"
+        f'<Peers><Peer Address="{addr if loop else "localhost"}"/></Peers>'
+        "</Discovery></Domain></CycloneDDS>"
+    )
+
+
+_DOMAINS: dict[int, Domain] = {}  # configured once per process (Cyclone's way)
+
+
+def participant(domain: int | None = None, interface: str | None = None) -> DomainParticipant:
+    """A participant on ``domain`` (default ``$ROS_DOMAIN_ID`` or 0), on loopback unless
+    ``interface`` (or the environment) widens it; ``$CYCLONEDDS_URI`` wins if set."""
+    did = int(os.environ.get("ROS_DOMAIN_ID", "0")) if domain is None else domain
+    if "CYCLONEDDS_URI" not in os.environ and did not in _DOMAINS:
+        _DOMAINS[did] = Domain(did, dds_config(interface))
+    return DomainParticipant(did)
+
+
+def topic_name(name: str, namespace: str = "") -> str:
+    """ROS 2's DDS topic name: ``rt/`` then the namespace, then the name."""
+    ns = namespace.strip("/")
+    return f"rt/{ns}/{name}" if ns else f"rt/{name}"
+
+
+class RosBase:
+    """The topics of a ROS 2 base, from either side: ``side="robot"`` reads commands and
+    writes odometry; ``side="driver"`` writes commands and reads odometry."""
+
+    def __init__(
+        self,
+        side: str,
+        namespace: str = "",
+        domain: int | None = None,
+        interface: str | None = None,
+    ) -> None:
+        if side not in ("robot", "driver"):
+            raise ValueError(f"side: 'robot' or 'driver', got {side!r}")
+        self.dp = participant(domain, interface)
+        cmd = Topic(self.dp, topic_name("cmd_vel", namespace), Twist, qos=COMMAND_QOS)
+        odom = Topic(self.dp, topic_name("odom", namespace), Odometry, qos=SENSOR_QOS)
+        if side == "robot":
+            self.commands = DataReader(self.dp, cmd, qos=COMMAND_QOS)
+            self.odometry = DataWriter(self.dp, odom, qos=SENSOR_QOS)
+        else:
+            self.commands = DataWriter(self.dp, cmd, qos=COMMAND_QOS)
+            self.odometry = DataReader(self.dp, odom, qos=SENSOR_QOS)
+
+
+# --------------------------------------------------------- the stand-in, over DDS
+
+
+def serve_dds(
+    name: str,
+    bot,
+    rate_hz: float = 50.0,
+    delay_s: float = 0.005,
+    namespace: str = "",
+    domain: int | None = None,
+    seconds: float = math.inf,
+) -> int:
+    """Serve a :class:`simulator.standin.StandIn` as a ROS 2 base (realtime): commands from
+    ``cmd_vel``, odometry (its own frame and clock) on ``odom`` at ``rate_hz`` after
+    ``delay_s``. Returns 0 when interrupted or after ``seconds``."""
+    base = RosBase("robot", namespace, domain)
+    print(
+        f"simulator.realbot: {name} up (realtime, dds {topic_name('odom', namespace)})", flush=True
+    )
+    t0 = last = time.monotonic()
+    next_odom = t0
+    pending: list[tuple[float, Odometry]] = []
+    try:
+        while time.monotonic() - t0 < seconds:
+            now = time.monotonic()
+            bot.step(now - last)
+            last = now
+            for cmd in base.commands.take(N=20):
+                bot.command(cmd.linear.x, cmd.linear.y, cmd.angular.z)
+            if now >= next_odom:
+                next_odom += 1.0 / rate_hz
+                p, (vx, vy, w) = bot.odometry(), bot.velocity
+                msg = Odometry(
+                    Header(to_time(bot.clock()), "odom"),
+                    "base_link",
+                    PoseWithCovariance(Pose(Point(p.x, p.y, 0.0), yaw_quaternion(p.theta))),
+                    TwistWithCovariance(Twist(Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, w))),
+                )
+                pending.append((now + delay_s, msg))
+            while pending and pending[0][0] <= now:
+                base.odometry.write(pending.pop(0)[1])
+            time.sleep(0.002)
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+# ----------------------------------------------------------- the driver bridge
+
+
+def bridge(robot: str, namespace: str = "", domain: int | None = None, central=None) -> int:
+    """The bus side of a ROS 2 base: ``real.Twist`` to ``cmd_vel``, ``odom`` to
+    ``real.Odometry``, a heartbeat while odometry flows (realtime)."""
+    import ipc
+    from simulator import messages as M
+
+    base = RosBase("driver", namespace, domain)
+    bus = ipc.Module(robot, central)
+    last_stamp = [math.nan]
+
+    def twist(m: M.RealTwist, env: ipc.Envelope) -> None:
+        if m.robot == robot:
+            base.commands.write(Twist(Vector3(m.vx, m.vy, 0.0), Vector3(0.0, 0.0, m.omega)))
+
+    def poll(timer, now) -> None:
+        for o in base.odometry.take(N=50):
+            p, t = o.pose.pose, o.twist.twist
+            stamp = from_time(o.header.stamp)
+            last_stamp[0] = stamp
+            bus.publish(
+                M.RealOdometry(
+                    robot,
+                    p.position.x,
+                    p.position.y,
+                    quaternion_yaw(p.orientation),
+                    t.linear.x,
+                    t.linear.y,
+                    t.angular.z,
+                    stamp,
+                )
+            )
+
+    def heartbeat(timer, now) -> None:
+        if not math.isnan(last_stamp[0]):
+            bus.publish(M.RealHeartbeat(robot, last_stamp[0], "ok"))
+            last_stamp[0] = math.nan  # the next beat only if odometry keeps coming
+
+    bus.subscribe(M.RealTwist, twist)
+    bus.add_timer(0.002, poll)
+    bus.add_timer(0.1, heartbeat)
+    M.answer_ready(bus)
+    print(f"simulator.ros2: bridging {robot} to {topic_name('odom', namespace)}", flush=True)
+    return ipc.run(bus)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="simulator.ros2", description="A ROS 2 base on the bus.")
+    ap.add_argument("--robot", required=True, help="the real robot's name on the bus")
+    ap.add_argument("--namespace", default="", help="its ROS 2 namespace (topics under it)")
+    ap.add_argument("--domain", type=int, default=None, help="DDS domain ($ROS_DOMAIN_ID)")
+    ap.add_argument("--interface", default=None, help="widen discovery to this address")
+    ap.add_argument("--central", default=None)
+    args = ap.parse_args(argv)
+    if args.interface:
+        os.environ["SYNDICATE_DDS_INTERFACE"] = args.interface
+    return bridge(args.robot, args.namespace, args.domain, args.central)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

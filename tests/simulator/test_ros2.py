@@ -1,0 +1,82 @@
+"""ROS 2 over DDS, on loopback, across processes: the stand-in as a ROS 2 base, the bridge
+that puts it on our bus, and the wire names a ROS 2 node expects."""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+
+import pytest
+
+import ipc
+from simulator import messages as M
+from simulator import ros2
+from tests.conftest import wait_until
+
+
+def test_the_types_and_topics_carry_ros2_names() -> None:
+    base = ros2.RosBase("driver", namespace="realbot_1", domain=random.randint(100, 200))
+    assert base.commands.topic.name == "rt/realbot_1/cmd_vel"
+    assert base.commands.topic.typename == "geometry_msgs::msg::dds_::Twist_"
+    assert base.odometry.topic.typename == "nav_msgs::msg::dds_::Odometry_"
+    assert ros2.topic_name("odom") == "rt/odom"
+    q = ros2.yaw_quaternion(math.radians(120))
+    assert ros2.quaternion_yaw(q) == pytest.approx(math.radians(120))
+    assert ros2.from_time(ros2.to_time(1765.9999999999)) == pytest.approx(1766.0)
+    assert 'NetworkInterface address="127.0.0.1"' in ros2.dds_config()
+    assert "<AllowMulticast>false</AllowMulticast>" in ros2.dds_config()
+
+
+@pytest.mark.timeout(60)
+def test_a_twist_in_and_odometry_out_over_dds_across_processes(procs, central_proc) -> None:
+    domain = str(random.randint(100, 200))  # apart from any other run on this machine
+    bot = procs.start(
+        "-m",
+        "simulator.realbot",
+        "--name",
+        "realbot-1",
+        "--transport",
+        "dds",
+        "--domain",
+        domain,
+        "--start",
+        "1,2,0",
+        "--clock-offset",
+        "100",
+        "--noise",
+        "0,0,0",
+    )
+    assert "up (realtime, dds rt/odom)" in bot.stdout.readline()
+    br = procs.start(
+        "-m",
+        "simulator.ros2",
+        "--robot",
+        "realbot-1",
+        "--domain",
+        domain,
+        "--central",
+        central_proc,
+    )
+    assert "bridging realbot-1" in br.stdout.readline()
+    bus = ipc.Module("tester", central_proc)
+    odoms: list[M.RealOdometry] = []
+    beats: list[M.RealHeartbeat] = []
+    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+    bus.subscribe(M.RealHeartbeat, lambda m, env: beats.append(m))
+    try:
+        assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
+        assert (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0), abs=1e-9)
+        assert odoms[-1].stamp > 100.0 and beats and beats[-1].robot == "realbot-1"
+        t_end = time.monotonic() + 1.0
+        while time.monotonic() < t_end:  # a Twist in: 0.1 rad/s for a second
+            bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.1), to="realbot-1")
+            bus.listen(0.02)
+        wait_until(lambda: False, 0.5, lambda: bus.listen(0.02))
+        # Odometry out: it turned in place by about 0.1 rad, and on for the watchdog's
+        # 0.25 s after the last command, as a real base does: about 0.125 rad.
+        assert 0.09 < odoms[-1].theta < 0.14 and (odoms[-1].x, odoms[-1].y) == pytest.approx(
+            (1.0, 2.0), abs=1e-6
+        )
+    finally:
+        bus.close()
