@@ -266,6 +266,9 @@ class RealHeartbeat:
     robot: str
     stamp: float  # its own clock (s)
     status: str = "ok"  # "ok", or what is wrong ("watchdog": stopped for want of commands)
+    # "wall": it runs on its own wall clock, as hardware does; "bus": a stand-in stepped on
+    # the bus clock in lockstep (the only kind of real robot lockstep can wait for).
+    clock: str = "wall"
 
 
 @ipc.message("real.TimeProbe")
@@ -294,3 +297,68 @@ class Truth:
     time: float  # s, true time since it started
     watchdog_stops: int
     commands: int
+
+
+# ------------------------------------------------------------ the real/sim switch
+
+
+@ipc.message("sim.SwitchToReal")
+class SwitchToReal:
+    """From now on ``robot`` tracks the real robot ``real``: its pose is
+    ``transform.compose(real's odometry)`` (the transform from the real robot's frame to
+    the simulation's), and the twists commanded to it go to the real robot. Refused while
+    the real robot is not present, or in lockstep with one on a wall clock."""
+
+    robot: str
+    real: str
+    x: float  # the transform: m, m, rad
+    y: float
+    theta: float
+    max_age_s: float = 0.2  # an odometry older than this (bus clock) is not used
+
+
+@ipc.message("sim.SwitchToSim")
+class SwitchToSim:
+    """``robot`` goes back to integrating its commanded twist, from where it is."""
+
+    robot: str
+
+
+@ipc.message("sim.SwitchResult")
+class SwitchResult:
+    ok: bool
+    robot: str
+    real: str = ""
+    reason: str = ""
+    jump_m: float = 0.0  # how far its pose moved at the switch
+    jump_rad: float = 0.0
+
+
+@ipc.message("sim.RealLost")
+class RealLost:
+    """The real robot a simulated one tracks stopped reporting (no heartbeat for the
+    presence timeout): it is stopped and its controller stops commanding it."""
+
+    robot: str
+    real: str
+    time: float
+    silent_s: float  # how long nothing had come from it
+
+
+@ipc.message("sim.TrackingQuery")
+class TrackingQuery:
+    robot: str
+
+
+@ipc.message("sim.Tracking")
+class TrackingState:
+    """What the simulator knows of a tracked robot's real counterpart."""
+
+    robot: str
+    real: str  # "" when it is not tracking one
+    odometry_age_s: float  # bus clock, by the clock fit
+    stale: int  # steps its pose was held for want of a fresh odometry
+    clock_offset_s: float  # the real clock = offset + rate * bus clock
+    clock_rate: float
+    clock_sd_s: float
+    probes: int

@@ -25,8 +25,10 @@ from collections.abc import Callable
 
 import ipc
 from simulator import messages as M
+from simulator.geometry import Pose, wrap
 from simulator.model import DataError, load_scenario
-from simulator.world import World
+from simulator.tracking import RealLinks, Tracking
+from simulator.world import CommandedVelocity, World
 
 log = logging.getLogger("simulator")
 
@@ -61,6 +63,12 @@ class Simulator:
         bus.subscribe(M.WorldQuery, lambda q, e: self.state())
         bus.subscribe(M.AllowContact, self._on_allow)
         bus.subscribe(M.StopRequest, self._on_stop)
+        # The real/sim switch (simulator.tracking): real robots heard, robots tracking one.
+        self.reals = RealLinks(bus)
+        self.tracking: dict[str, Tracking] = {}
+        bus.subscribe(M.SwitchToReal, self._on_switch_to_real)
+        bus.subscribe(M.SwitchToSim, self._on_switch_to_sim)
+        bus.subscribe(M.TrackingQuery, self._on_tracking_query)
         M.answer_ready(bus)  # others may ask before the clock starts
 
     # ------------------------------------------------------------- handlers
@@ -73,6 +81,86 @@ class Simulator:
         if self.mode == "lockstep" and cmd.step != self.world.steps:
             self.late_commands += 1
         self.world.command(cmd.robot, cmd.vx, cmd.vy, cmd.omega, cmd.step)
+        track = self.tracking.get(cmd.robot)
+        if track is not None:  # one controller for both: its twist drives the real robot
+            # A body twist is the same in any world frame: it goes through untransformed.
+            self.bus.publish(
+                M.RealTwist(track.link.name, cmd.vx, cmd.vy, cmd.omega, self.bus.clock.now()),
+                to=track.link.name,
+            )
+
+    # ------------------------------------------------------- the switch
+
+    def _on_switch_to_real(self, q: M.SwitchToReal, env: ipc.Envelope) -> M.SwitchResult:
+        robot = self.world.robots.get(q.robot)
+        if robot is None:
+            return M.SwitchResult(False, q.robot, q.real, f"no robot named {q.robot!r}")
+        now = self.bus.clock.now()
+        link = self.reals.links.get(q.real)
+        if link is None or not link.present(now):
+            return M.SwitchResult(False, q.robot, q.real, f"{q.real} is not present")
+        if self.mode == "lockstep" and link.clock != "bus":
+            return M.SwitchResult(
+                False,
+                q.robot,
+                q.real,
+                f"{q.real} runs on its own wall clock: lockstep cannot wait for it "
+                "(run in realtime, or use a stand-in stepped in lockstep)",
+            )
+        if q.robot in self.tracking:
+            return M.SwitchResult(False, q.robot, q.real, f"{q.robot} already tracks a robot")
+        track = Tracking(link, Pose(q.x, q.y, q.theta), q.max_age_s, self.bus.clock.now)
+        there = track.current()
+        if there is None:
+            return M.SwitchResult(
+                False, q.robot, q.real, f"no odometry from {q.real} younger than {q.max_age_s} s"
+            )
+        jump = robot.pose.distance(there), abs(wrap(there.theta - robot.pose.theta))
+        robot.source, robot.pose = track, there
+        self.tracking[q.robot] = track
+        self._changed(f"{q.robot} tracks {q.real}")
+        return M.SwitchResult(True, q.robot, q.real, "", *jump)
+
+    def _on_switch_to_sim(self, q: M.SwitchToSim, env: ipc.Envelope) -> M.SwitchResult:
+        track = self.tracking.pop(q.robot, None)
+        if track is None:
+            return M.SwitchResult(False, q.robot, "", f"{q.robot} tracks no real robot")
+        robot = self.world.robots[q.robot]
+        # From where the real robot was: no jump. The real one is told to stop.
+        robot.source = CommandedVelocity()
+        robot.twist = (0.0, 0.0, 0.0)
+        self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
+        self._changed(f"{q.robot} back to simulation")
+        return M.SwitchResult(True, q.robot, track.link.name)
+
+    def _on_tracking_query(self, q: M.TrackingQuery, env: ipc.Envelope) -> M.TrackingState:
+        track = self.tracking.get(q.robot)
+        if track is None:
+            return M.TrackingState(q.robot, "", 0.0, 0, 0.0, 1.0, 0.0, 0)
+        link, fit = track.link, track.link.fit
+        return M.TrackingState(
+            q.robot,
+            link.name,
+            link.age(self.bus.clock.now()),
+            track.stale,
+            fit.offset if fit else 0.0,
+            fit.rate if fit else 1.0,
+            fit.offset_sd if fit else float("inf"),
+            link.probes,
+        )
+
+    def _check_presence(self) -> None:
+        now = self.bus.clock.now()
+        for name, track in list(self.tracking.items()):
+            if track.link.present(now):
+                continue
+            # Lost: it is stopped where it was, and its controller told (it stops commanding).
+            del self.tracking[name]
+            robot = self.world.robots[name]
+            robot.source, robot.twist = CommandedVelocity(), (0.0, 0.0, 0.0)
+            self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
+            self.bus.publish(M.RealLost(name, track.link.name, now, now - track.link.heard))
+            log.warning("%s: the real robot %s is lost", name, track.link.name)
 
     def _on_grab(self, q: M.GrabRequest, env: ipc.Envelope) -> M.GrabResult:
         robots = [q.robot, *(q.together or [])]
@@ -165,6 +253,8 @@ class Simulator:
         )
 
     def _advance(self, dt: float) -> None:
+        if self.tracking:
+            self._check_presence()
         collisions, contacts = self.world.advance(dt)
         t = self.world.time
         observe = getattr(self.bus.clock, "observe", None)

@@ -56,6 +56,8 @@ class StandInNode:
         self.name, self.bot, self.bus, self.send = name, bot, module, send
         self.delay = delay_s
         self.commands = 0
+        # Stepped on the bus clock (a simulated clock): lockstep can wait for it.
+        self.clock = "bus" if module.clock.simulated else "wall"
         self.t0 = module.clock.now()
         self.last = self.t0
         module.add_timer(physics_dt, lambda t, now: self._advance(now))
@@ -93,7 +95,7 @@ class StandInNode:
             )
             else "ok"
         )
-        self.send(M.RealHeartbeat(self.name, self.bot.clock(), status))
+        self.send(M.RealHeartbeat(self.name, self.bot.clock(), status, self.clock))
 
     def truth(self) -> M.Truth:
         self._advance(self.bus.clock.now())
