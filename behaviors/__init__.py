@@ -20,6 +20,7 @@ from behaviors.plans import (
 )
 from behaviors.tasks import (
     BehaviorFailed,
+    RealRobotLost,
     follow,
     grab,
     group_grab,
@@ -42,6 +43,7 @@ __all__ = [
     "Controller",
     "LinePlan",
     "Profile",
+    "RealRobotLost",
     "RotateAboutPlan",
     "RotatePlan",
     "follow",

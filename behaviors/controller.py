@@ -22,9 +22,10 @@ import time
 
 import ipc
 from behaviors import messages as M
+from behaviors.messages import REAL_LOST
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, twist_to, wrap
-from simulator.messages import Poses, VelocityCommand
+from simulator.messages import Poses, RealLost, VelocityCommand
 from simulator.model import RobotKind
 
 DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
@@ -56,6 +57,7 @@ class Controller:
         self.listening = False
         bus.subscribe(M.Goal, self._on_goal)
         bus.subscribe(M.ControllerStatsQuery, lambda q, e: self.stats())
+        bus.subscribe(RealLost, self._on_real_lost)
 
     def stats(self) -> M.ControllerStats:
         """Pose-age statistics: how stale poses were on arrival here (wall ms)."""
@@ -88,6 +90,17 @@ class Controller:
             self.listening = True
             self.bus.subscribe(Poses, self._on_poses, queue_length=1)
             self.bus.hold_clock(True)
+
+    def _on_real_lost(self, lost: RealLost, env: ipc.Envelope) -> None:
+        # The real robot it drives stopped reporting: stop commanding it, and fail the goal
+        # so that the task above hears (behaviors.tasks.RealRobotLost).
+        if lost.robot != self.robot or self.goal is None:
+            return
+        self._status(
+            "failed", reason=f"{REAL_LOST} {lost.real}: nothing from it for {lost.silent_s:.2f} s"
+        )
+        self._idle()
+        self._send(0.0, 0.0, 0.0, -1)
 
     def _idle(self) -> None:
         self.goal = None

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import ipc
 
+# How a goal's failure reason begins when the real robot it drove was lost.
+REAL_LOST = "real robot lost:"
+
 
 @ipc.message("ctl.Goal")
 class Goal:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from behaviors.messages import BehaviorRequest, BehaviorResult
+from behaviors.messages import REAL_LOST, BehaviorRequest, BehaviorResult
 from behaviors.plans import Profile, pole, rotation_limits, translation_limits
 from simulator.geometry import Pose
 from simulator.messages import GrabRequest, GrabResult, WorldQuery, WorldState
@@ -40,6 +40,13 @@ class BehaviorFailed(TaskException):
     behavior: str
     reason: str
     timeout: bool = False
+
+
+class RealRobotLost(BehaviorFailed):
+    """The real robot this one tracks stopped reporting (the real/sim switch): it was
+    stopped. A handler may switch it back to simulation and go on."""
+
+    real: str = ""
 
 
 def _kinds() -> dict[str, RobotKind]:
@@ -67,6 +74,9 @@ def _behave(
         req, to=f"{robot}.behaviors", timeout=max(120.0, 4 * timeout)
     )
     if not reply.ok:
+        if reply.reason.startswith(REAL_LOST):
+            real = reply.reason[len(REAL_LOST) :].split(":")[0].strip()
+            raise RealRobotLost(robot, behavior, reply.reason, False, real)
         raise BehaviorFailed(robot, behavior, reply.reason, reply.reason.startswith("timed out"))
     return reply
 

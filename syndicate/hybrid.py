@@ -1,0 +1,197 @@
+"""The real/sim switch as TDL tasks (the paper's section IX, its combined design).
+
+A simulated robot and a real one have different names. :func:`switch_to_real`
+first drives the real robot to where the simulated one is (through the
+transform between the environments, a closed loop on the real robot's own
+odometry: :func:`bring_real_to`); then the simulator moves the simulated
+robot onto the real one's transformed pose and, from then on, the simulated
+robot tracks the real one while its one controller's twists drive the real
+one (:class:`simulator.messages.SwitchToReal`). It keeps its simulated role:
+what it holds, its grabs, its collisions. :func:`switch_to_sim` returns it to
+integrating its commanded twist from where the real robot was: no jump.
+
+:func:`fit_frame` estimates the transform instead of taking it: the real
+robot is driven to three or more points of its own frame, and at each its
+odometry is paired with where it is seen in the station (a motion-capture
+system; for the stand-in, its truth), for a least-squares fit with its
+residual.
+
+A real robot that stops reporting is stopped; the motion under way fails with
+:class:`behaviors.RealRobotLost`, which a handler may take (switch back to
+simulation and go on).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from simulator import messages as M
+from simulator.frames import TransformFit, fit_transform
+from simulator.geometry import Pose, wrap
+from simulator.tracking import PRESENCE_S
+from tdl import TaskException, command, goal
+
+GAIN = 1.5  # 1/s: the approach's proportional gain
+V_MAX, W_MAX = 0.2, 0.4  # m/s, rad/s: how fast it approaches
+TOL_M, TOL_RAD = 0.0003, math.radians(0.02)
+PERIOD = 0.02  # s between commands
+
+
+class SwitchRefused(TaskException):
+    """The simulator would not switch (the real robot absent, lockstep with a robot on a
+    wall clock, no fresh odometry, already tracking)."""
+
+    robot: str
+    real: str
+    reason: str
+
+
+class RealNotPresent(TaskException):
+    """Nothing has come from the real robot for the presence timeout: no switch."""
+
+    real: str
+    silent_s: float
+
+
+class RealNotReached(TaskException):
+    """The real robot did not reach its start pose in time."""
+
+    real: str
+    error_m: float
+
+
+_ODOMETRY: dict[int, dict[str, tuple[M.RealOdometry, float]]] = {}  # bus module id -> ...
+
+
+def _latest(bus: Any) -> dict[str, tuple[M.RealOdometry, float]]:
+    """The latest odometry of every real robot, and when it came (the bus clock), kept on
+    this executive's bus module."""
+    key = id(bus)
+    if key not in _ODOMETRY:
+        seen: dict[str, tuple[M.RealOdometry, float]] = {}
+        bus.subscribe(
+            M.RealOdometry, lambda m, env: seen.__setitem__(m.robot, (m, bus.clock.now()))
+        )
+        _ODOMETRY[key] = seen
+    return _ODOMETRY[key]
+
+
+def as_pose(transform: Pose | tuple[float, float, float] | TransformFit) -> Pose:
+    if isinstance(transform, TransformFit):
+        return transform.transform
+    return transform if isinstance(transform, Pose) else Pose(*transform)
+
+
+@goal
+def bring_real_to(
+    ctx,
+    real: str,
+    x: float,
+    y: float,
+    theta: float,
+    transform: Pose | tuple[float, float, float] = (0.0, 0.0, 0.0),
+    timeout: float = 60.0,
+):
+    """Drive the real robot ``real`` to (x, y, theta) of the simulation's frame, seen
+    through ``transform`` (its frame in the simulation's), on its own odometry. Returns
+    the remaining error (m)."""
+    bus = ctx.executive.bus
+    seen = _latest(bus)
+    t = as_pose(transform)
+    goal_pose = Pose(x, y, theta)
+    deadline = ctx.now() + timeout
+    settled = 0
+    err = math.inf
+    started = ctx.now()
+    while True:
+        o, heard = seen.get(real, (None, -math.inf))
+        if ctx.now() - max(heard, started) > PRESENCE_S:
+            raise RealNotPresent(real, ctx.now() - heard if heard > -math.inf else math.inf)
+        if o is not None and heard > -math.inf:
+            here = t.compose(Pose(o.x, o.y, o.theta))
+            d = here.relative(goal_pose)  # the goal in its body frame
+            err = math.hypot(d.x, d.y)
+            if err < TOL_M and abs(d.theta) < TOL_RAD:
+                settled += 1
+                if settled >= 5:  # still there after the lag has played out
+                    bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
+                    return err
+                bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
+            else:
+                settled = 0
+                v = min(V_MAX, GAIN * err)
+                vx, vy = (d.x / err * v, d.y / err * v) if err > 1e-9 else (0.0, 0.0)
+                w = max(-W_MAX, min(W_MAX, GAIN * wrap(d.theta)))
+                bus.publish(M.RealTwist(real, vx, vy, w, ctx.now()), to=real)
+        if ctx.now() > deadline:
+            bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
+            raise RealNotReached(real, err)
+        yield ctx.sleep(PERIOD)
+
+
+@goal
+def switch_to_real(
+    ctx,
+    robot: str,
+    real: str,
+    transform: Pose | tuple[float, float, float] | TransformFit,
+    max_age: float = 0.2,
+):
+    """Play ``robot``'s role with the real robot ``real`` from now on: bring the real one
+    to where the simulated one is, then switch. Returns the simulator's
+    :class:`~simulator.messages.SwitchResult` (``jump_m``: how far the simulated robot
+    moved at the switch).
+
+    Raises:
+        RealNotPresent: nothing came from the real robot for the presence timeout.
+        SwitchRefused: the simulator refused (the reason says why).
+        RealNotReached: the real robot did not get to the start pose.
+    """
+    t = as_pose(transform)
+    state = yield ctx.query(M.WorldQuery(), to="simulator")
+    here = M.robot_pose(state, robot)
+    yield bring_real_to(real, here.x, here.y, here.theta, t)
+    result = yield ctx.query(
+        M.SwitchToReal(robot, real, t.x, t.y, t.theta, max_age), to="simulator"
+    )
+    if not result.ok:
+        raise SwitchRefused(robot, real, result.reason)
+    return result
+
+
+@command
+def switch_to_sim(ctx, robot: str):
+    """``robot`` goes back to simulation, from where its real counterpart was."""
+    result = yield ctx.query(M.SwitchToSim(robot), to="simulator")
+    if not result.ok:
+        raise SwitchRefused(robot, "", result.reason)
+    return result
+
+
+@goal
+def fit_frame(
+    ctx,
+    real: str,
+    points: list[tuple[float, float, float]],
+    observe: str = "truth",
+):
+    """Estimate the transform from the real robot's frame to the simulation's: drive it to
+    each of ``points`` (x, y, theta in its own frame; three or more, apart), and at each
+    pair its odometry with where it is seen in the station. ``observe="truth"`` asks the
+    stand-in (a real base has a motion-capture system there instead). Returns a
+    :class:`~simulator.frames.TransformFit` (transform and residual)."""
+    if len(points) < 3:
+        raise ValueError(f"fit_frame: at least 3 points, got {len(points)}")
+    seen = _latest(ctx.executive.bus)
+    mine, station = [], []
+    for x, y, theta in points:
+        yield bring_real_to(real, x, y, theta)  # its own frame: the identity
+        yield ctx.sleep(0.1)
+        o = seen[real][0]
+        mine.append(Pose(o.x, o.y, o.theta))
+        if observe != "truth":
+            raise ValueError(f"fit_frame: unknown observation source {observe!r}")
+        t = yield ctx.query(M.TruthQuery(), to=real)
+        station.append(Pose(t.x, t.y, t.theta))
+    return fit_transform(station, mine)
