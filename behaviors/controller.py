@@ -25,11 +25,18 @@ from behaviors import messages as M
 from behaviors.messages import REAL_LOST
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, twist_to, wrap
-from simulator.messages import Poses, RealLost, VelocityCommand
+from simulator.messages import Poses, RealLost, Switched, VelocityCommand
 from simulator.model import RobotKind
 
 DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
 DONE_RAD = 1e-4
+# Driving a real robot (the real/sim switch): its pose comes late (a transport delay, a
+# pose stream at its own rate) and its velocity lags the command, so the one-step
+# (deadbeat) correction that is exact for a simulated base would oscillate. It follows
+# the plan's own velocity, and corrects toward the plan at this rate instead (1/s).
+REAL_GAIN = 3.0
+REAL_DONE_M = 5e-4
+REAL_DONE_RAD = math.radians(0.03)
 
 
 class Controller:
@@ -55,7 +62,9 @@ class Controller:
         self.moving = False
         self.pose_ages: list[float] = []
         self.listening = False
+        self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
         bus.subscribe(M.Goal, self._on_goal)
+        bus.subscribe(Switched, self._on_switched)
         bus.subscribe(M.ControllerStatsQuery, lambda q, e: self.stats())
         bus.subscribe(RealLost, self._on_real_lost)
 
@@ -90,6 +99,10 @@ class Controller:
             self.listening = True
             self.bus.subscribe(Poses, self._on_poses, queue_length=1)
             self.bus.hold_clock(True)
+
+    def _on_switched(self, s: Switched, env: ipc.Envelope) -> None:
+        if s.robot == self.robot:
+            self.real = s.real if s.tracking else ""
 
     def _on_real_lost(self, lost: RealLost, env: ipc.Envelope) -> None:
         # The real robot it drives stopped reporting: stop commanding it, and fail the goal
@@ -185,7 +198,8 @@ class Controller:
             or self.finalizing
             or now >= self.start_time + self.plan.profile.duration - 1e-9
         )
-        if plan_over and err <= DONE_M and err_rad <= DONE_RAD:
+        done_m, done_rad = (REAL_DONE_M, REAL_DONE_RAD) if self.real else (DONE_M, DONE_RAD)
+        if plan_over and err <= done_m and err_rad <= done_rad:
             self._status("succeeded", err, err_rad)
             self._idle()
             self._send(0.0, 0.0, 0.0, poses.step)
@@ -193,12 +207,31 @@ class Controller:
         if g.track == "velocity" and g.mode == "rotate_about" and not self.finalizing:
             twist = self._velocity_mode(pose, goal_pose, g)
         elif self.finalizing or self.plan is None:
-            twist = self._limited(twist_to(pose, goal_pose, self.step))
+            if self.real:
+                twist = self._limited(self._closed(pose, goal_pose, goal_pose))
+            else:
+                twist = self._limited(twist_to(pose, goal_pose, self.step))
         else:
             tau = min(t_next - self.start_time, self.plan.profile.duration)
             target = self.plan.pose(self.start, tau)
-            twist = twist_to(pose, target, self.step)
+            if self.real:
+                now_tau = min(max(0.0, now - self.start_time), self.plan.profile.duration)
+                before = self.plan.pose(self.start, now_tau)
+                twist = self._limited(self._closed(pose, before, target))
+            else:
+                twist = twist_to(pose, target, self.step)
         self._send(*twist, poses.step)
+
+    def _closed(self, pose: Pose, before: Pose, target: Pose) -> tuple[float, float, float]:
+        """For a real robot: the plan's own twist from ``before`` to ``target`` (one step),
+        expressed in the robot's body frame, plus a correction toward ``target`` at
+        :data:`REAL_GAIN`."""
+        fx, fy, fw = twist_to(before, target, self.step)  # in the plan's body frame
+        c, s = math.cos(before.theta - pose.theta), math.sin(before.theta - pose.theta)
+        ff = (c * fx - s * fy, s * fx + c * fy, fw)
+        ex, ey, ew = twist_to(pose, target, self.step)  # the error, as a twist over a step
+        k = REAL_GAIN * self.step
+        return (ff[0] + k * (ex - ff[0]), ff[1] + k * (ey - ff[1]), ff[2] + k * (ew - ff[2]))
 
     def _velocity_mode(self, pose: Pose, goal_pose: Pose, g: M.Goal) -> tuple[float, float, float]:
         """Constant-rate rotation about the point, watching the angle to go for a jump."""

@@ -334,6 +334,16 @@ class SwitchResult:
     jump_rad: float = 0.0
 
 
+@ipc.message("sim.Switched")
+class Switched:
+    """``robot`` now tracks the real robot ``real`` (``tracking``), or is simulated again:
+    its controller closes its loop accordingly (behaviors.controller)."""
+
+    robot: str
+    real: str
+    tracking: bool
+
+
 @ipc.message("sim.RealLost")
 class RealLost:
     """The real robot a simulated one tracks stopped reporting (no heartbeat for the

@@ -118,6 +118,7 @@ class Simulator:
         jump = robot.pose.distance(there), abs(wrap(there.theta - robot.pose.theta))
         robot.source, robot.pose = track, there
         self.tracking[q.robot] = track
+        self.bus.publish(M.Switched(q.robot, q.real, True))
         self._changed(f"{q.robot} tracks {q.real}")
         return M.SwitchResult(True, q.robot, q.real, "", *jump)
 
@@ -130,6 +131,7 @@ class Simulator:
         robot.source = CommandedVelocity()
         robot.twist = (0.0, 0.0, 0.0)
         self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
+        self.bus.publish(M.Switched(q.robot, track.link.name, False))
         self._changed(f"{q.robot} back to simulation")
         return M.SwitchResult(True, q.robot, track.link.name)
 
@@ -160,6 +162,7 @@ class Simulator:
             robot.source, robot.twist = CommandedVelocity(), (0.0, 0.0, 0.0)
             self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
             self.bus.publish(M.RealLost(name, track.link.name, now, now - track.link.heard))
+            self.bus.publish(M.Switched(name, track.link.name, False))
             log.warning("%s: the real robot %s is lost", name, track.link.name)
 
     def _on_grab(self, q: M.GrabRequest, env: ipc.Envelope) -> M.GrabResult:

@@ -21,7 +21,7 @@ from simulator.model import load_scenario
 from simulator.process import Simulator
 from simulator.world import World
 from syndicate.agent import serve as serve_agent
-from syndicate.leader import Leader
+from syndicate.leader import Leader, add_real_arguments, real_roles
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wait-for", default="", help="also wait for these modules (the caller)")
     ap.add_argument("--report", default="")
     ap.add_argument("--world", default="", help="a world folder (default: the package's world)")
+    add_real_arguments(ap)
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         modules += [ctl, beh, agent]
         executives.append(ex)
     lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
-    leader = Leader(lead_bus, args.report, args.world)
+    leader = Leader(lead_bus, args.report, args.world, real_roles(args))
     modules.append(lead_bus)
 
     sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))

@@ -30,6 +30,14 @@ def _seed(text: str) -> int:
     return value
 
 
+def _frame(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise SystemExit(f"syndicate: --real-frame: expected X,Y,DEG, got {text!r}") from None
+    return x, y, deg
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="syndicate", description="Syndicate multi-robot architecture: bus, executive, demo."
@@ -74,6 +82,26 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="a world of your own: a folder with any of wing_ladder.json, factory.json, "
         "roster.json (a missing file is the default one)",
+    )
+    d.add_argument(
+        "--real",
+        action="append",
+        default=[],
+        metavar="ROBOT=REAL",
+        help="play ROBOT's role with a physical-robot stand-in named REAL (repeatable)",
+    )
+    d.add_argument(
+        "--real-from",
+        default="",
+        metavar="STEP",
+        help='switch to the real robot at this step, e.g. "post attachment" (default: '
+        "from the start)",
+    )
+    d.add_argument(
+        "--real-frame",
+        default="5,-3,30",
+        metavar="X,Y,DEG",
+        help="the stand-in's odometry frame in the station's (m, m, deg)",
     )
     d.add_argument(
         "--no-check",
@@ -161,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
             view=view,
             world=str(Path(args.world).resolve()) if args.world else "",
             check=not args.no_check,
+            real=tuple(args.real),
+            real_from=args.real_from,
+            real_frame=_frame(args.real_frame),
         )
     if args.command == "render":
         from syndicate.view.render import main as render_main

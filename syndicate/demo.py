@@ -15,9 +15,20 @@ import time
 
 from simulator.model import DataError, load_kinds
 from syndicate.check import check_world
+from syndicate.hybrid import parse_roles
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
 from syndicate.world import load_world
+
+# The assembly's steps, as the progress display and the report name them.
+STEPS = (
+    "spar retrieval",
+    "carrying in formation",
+    "rib retrieval",
+    "carrier shuffle",
+    "post attachment",
+    "rib insertion",
+)
 
 
 def run(
@@ -32,6 +43,9 @@ def run(
     view: tuple[str, ...] | None = None,
     world: str = "",
     check: bool = True,
+    real: tuple[str, ...] = (),
+    real_from: str = "",
+    real_frame: tuple[float, float, float] = (5.0, -3.0, 30.0),
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -39,7 +53,9 @@ def run(
     viewer (with these arguments). ``world``: a world folder of the user's own
     (:func:`syndicate.world.load_world`), validated and checked
     (:func:`syndicate.check.check_world`; ``check=False`` skips the check) before any
-    process starts.
+    process starts. ``real``: ``ROBOT=REAL`` roles played by a physical-robot stand-in from
+    the step ``real_from`` on (empty: from the start), its odometry frame at ``real_frame``
+    (x m, y m, deg) in the station's (see docs/hybrid.md).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -60,7 +76,23 @@ def run(
             return 2
     t0 = time.monotonic()
     n = len(loaded.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
-    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement]
+    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement] + len(real)
+    try:
+        roles = parse_roles(list(real), real_from)
+    except ValueError as exc:
+        print(f"syndicate: {exc}", file=sys.stderr)
+        return 2
+    names = {m.name for m in loaded.roster}
+    for robot in roles:
+        if robot not in names:
+            print(f"syndicate: --real: no robot {robot!r} in the roster", file=sys.stderr)
+            return 2
+    if real_from and real_from not in STEPS:
+        print(
+            f"syndicate: --real-from: {real_from!r} is not a step (one of: {', '.join(STEPS)})",
+            file=sys.stderr,
+        )
+        return 2
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:
@@ -75,6 +107,9 @@ def run(
             view=view is not None,
             view_args=view or (),
             world=world,
+            real=tuple(real),
+            real_from=real_from,
+            real_frame=real_frame,
         ) as stack:
             assert stack.bus is not None
             print(

@@ -24,6 +24,7 @@ simulation and go on).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 from simulator import messages as M
@@ -195,3 +196,52 @@ def fit_frame(
         t = yield ctx.query(M.TruthQuery(), to=real)
         station.append(Pose(t.x, t.y, t.theta))
     return fit_transform(station, mine)
+
+
+@dataclass
+class RealRole:
+    """A simulated robot's role played by a real one, from a named step of the assembly on
+    (``from_step`` empty: from the start)."""
+
+    real: str
+    from_step: str = ""
+    transform: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
+    switched_at: float = -1.0  # s, the bus clock (< 0: not yet)
+    jump_m: float = 0.0
+
+    def report(self) -> dict[str, Any]:
+        return {
+            "real": self.real,
+            "from_step": self.from_step or "(the start)",
+            "switched_at_s": round(self.switched_at, 3),
+            "switch_jump_mm": round(self.jump_m * 1000, 6),
+        }
+
+
+def parse_roles(specs: list[str], from_step: str = "", frame: Pose | None = None) -> dict:
+    """``ROBOT=REAL`` strings (``syndicate demo --real``) as roles.
+
+    Raises:
+        ValueError: a spec is not ``ROBOT=REAL``, or names a robot twice.
+    """
+    roles: dict[str, RealRole] = {}
+    for spec in specs:
+        robot, sep, real = spec.partition("=")
+        if not sep or not robot or not real:
+            raise ValueError(f"--real: expected ROBOT=REAL (rib-catcher-1=realbot-1), got {spec!r}")
+        if robot in roles:
+            raise ValueError(f"--real: {robot} is given twice")
+        roles[robot] = RealRole(real, from_step, frame or Pose(0.0, 0.0, 0.0))
+    return roles
+
+
+@goal
+def switch_due(ctx, roles: dict, step: str, robots: list[str]):
+    """At the start of ``step`` (of ``robots``): switch each of them whose real role begins
+    there (or, for ``step`` "", at the start). Does nothing for the others."""
+    for robot in robots:
+        role = roles.get(robot)
+        if role is None or role.switched_at >= 0 or role.from_step != step:
+            continue
+        result = yield switch_to_real(robot, role.real, role.transform)
+        role.switched_at, role.jump_m = ctx.now(), result.jump_m

@@ -72,6 +72,11 @@ class Stack:
             for; ``view_args`` are passed to it.
         world: the leader's world folder (:func:`syndicate.world.load_world`); the
             scenario must be that world's.
+        real: ``ROBOT=REAL`` roles played by a physical-robot stand-in (one process
+            each, ``simulator.realbot``, started where the robot starts, with its
+            odometry frame at ``real_frame`` (x m, y m, deg) and ``real_options``
+            passed on); the leader switches each from ``real_from`` (a step's name;
+            empty: from the start).
     """
 
     def __init__(
@@ -90,6 +95,10 @@ class Stack:
         view: bool = False,
         view_args: tuple[str, ...] = (),
         world: str = "",
+        real: tuple[str, ...] = (),
+        real_from: str = "",
+        real_frame: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        real_options: tuple[str, ...] = (),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -120,6 +129,12 @@ class Stack:
             self.scenario_file = Path(scenario)
             doc = json.loads(self.scenario_file.read_text())
         self.robots = [r["name"] for r in doc["robots"]]
+        self.homes = {r["name"]: r["pose"] for r in doc["robots"]}
+        self.real = dict(s.partition("=")[::2] for s in real)
+        unknown = [r for r in self.real if r not in self.homes]
+        if unknown:
+            raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
+        self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
         self.address = f"ipc://{self.dir}/central"
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
@@ -160,7 +175,7 @@ class Stack:
             names += [*self.robots, *(["leader"] if self.with_leader else [])]
         if self.with_viewer:
             names.append("viewer")
-        return names
+        return names + list(self.real.values())
 
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
@@ -180,6 +195,7 @@ class Stack:
                     raise ChildDied("central", central.poll() or -1, self.log("central"))
                 time.sleep(0.01)
             sc, mode = str(self.scenario_file), ["--mode", self.mode]
+            self._spawn_stand_ins()
             if self.with_viewer:
                 self._spawn("viewer", "-m", "syndicate.view.live", *self.view_args)
             if self.placement == "separate":
@@ -224,7 +240,13 @@ class Stack:
                     sc,
                     *mode,
                     "--wait-for",
-                    ",".join([self.client, *(["viewer"] if self.with_viewer else [])]),
+                    ",".join(
+                        [
+                            self.client,
+                            *(["viewer"] if self.with_viewer else []),
+                            *self.real.values(),
+                        ]
+                    ),
                     *extra,
                 )
             else:
@@ -274,7 +296,32 @@ class Stack:
 
     def _leader_args(self) -> list[str]:
         out = ["--report", self.report_file] if self.report_file else []
-        return out + (["--world", self.world_dir] if self.world_dir else [])
+        out += ["--world", self.world_dir] if self.world_dir else []
+        for robot, real in self.real.items():
+            out += ["--real", f"{robot}={real}"]
+        if self.real:
+            out += ["--real-from", self.real_from]
+            out += ["--real-frame", ",".join(str(v) for v in self.real_frame)]
+        return out
+
+    def _spawn_stand_ins(self) -> None:
+        for robot, real in self.real.items():
+            home = self.homes[robot]
+            start = f"{home['x_m']},{home['y_m']},{home.get('theta_deg', 0.0)}"
+            self._spawn(
+                real,
+                "-m",
+                "simulator.realbot",
+                "--name",
+                real,
+                "--mode",
+                self.mode,
+                "--start",
+                start,
+                "--frame",
+                ",".join(str(v) for v in self.real_frame),
+                *self.real_options,
+            )
 
     def check(self) -> None:
         """Raise :class:`ChildDied` if a child has exited; the ones that end the run (the

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from typing import Any
@@ -18,8 +19,10 @@ import ipc
 import syndicate.tasks as tasks
 from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
+from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
 from syndicate.fleet import Fleet
+from syndicate.hybrid import parse_roles
 from syndicate.messages import Report
 from syndicate.report import report
 from syndicate.state import LeaderState, install, task_events
@@ -35,11 +38,18 @@ class Leader:
     share a process loop with other modules (the one-process placement).
     """
 
-    def __init__(self, bus: ipc.Module, report_file: str = "", world: str = "") -> None:
+    def __init__(
+        self,
+        bus: ipc.Module,
+        report_file: str = "",
+        world: str = "",
+        real: dict | None = None,
+    ) -> None:
         self.bus, self.report_file = bus, report_file
         world_ = load_world(directory=world or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
         self.state = install(LeaderState(world_, Fleet.of(world_.factory, world_.roster), bus))
+        self.state.real = dict(real or {})
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0
@@ -96,15 +106,28 @@ class Leader:
         self.code = code
 
 
+def add_real_arguments(ap: argparse.ArgumentParser) -> None:
+    """The real/sim switch's options, shared by the processes that run the leader."""
+    ap.add_argument("--real", action="append", default=[], metavar="ROBOT=REAL")
+    ap.add_argument("--real-from", default="", metavar="STEP")
+    ap.add_argument("--real-frame", default="0,0,0", metavar="X,Y,DEG")
+
+
+def real_roles(args: argparse.Namespace) -> dict:
+    x, y, deg = (float(v) for v in args.real_frame.split(","))
+    return parse_roles(args.real, args.real_from, Pose(x, y, math.radians(deg)))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="syndicate.leader")
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--report", default="")
     ap.add_argument("--world", default="", help="a world folder (default: the package's world)")
+    add_real_arguments(ap)
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
-    leader = Leader(bus, args.report, args.world)
+    leader = Leader(bus, args.report, args.world, real_roles(args))
 
     def loop() -> None:
         while leader.code is None:

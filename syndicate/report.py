@@ -92,6 +92,7 @@ def report(
         "shuffles": lead.shuffles,
         "intersections": lead.traffic.stats() if lead.traffic else {},
         "floor_waits": lead.traffic.floor_waits if lead.traffic else 0,
+        **({"real": {r: role.report() for r, role in lead.real.items()}} if lead.real else {}),
         "pose_age_ms": _pose_ages(controller_stats or []),
         "per_step": lead.steps,
         "robots": lead.fleet.table(),

@@ -17,6 +17,7 @@ from __future__ import annotations
 from behaviors.tasks import grab, lift, move_to, release, rotate_about
 from simulator.geometry import Pose
 from simulator.messages import AllowContact, WorldQuery, part_pose, robot_pose
+from syndicate.hybrid import switch_due
 from syndicate.insertion import (
     alternative_hold,
     catcher_start,
@@ -70,6 +71,8 @@ def fetch_rib(ctx, rib: str, carrier: str):
     lead = leader()
     lanes, plan = lead.layout.lanes, lead.plans[rib]
     lead.progress("rib retrieval", rib, "started", ctx.now())
+    if lead.real:
+        yield switch_due(lead.real, "rib retrieval", [carrier])
     state = yield ctx.query(WorldQuery(), to="simulator")
     here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
     lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
@@ -142,6 +145,9 @@ def shuffle_carriers(ctx, rib: str):
     ]
     for offender in in_the_way(sweep, holders, kind):
         lead.progress("carrier shuffle", f"{offender} at {rib}", "started", ctx.now())
+        if lead.real:
+            free = lead.fleet.free("spar-carrier")
+            yield switch_due(lead.real, "carrier shuffle", [offender, *free[:1]])
         spare = lead.fleet.free("spar-carrier")
         if not spare:
             raise NoFreeCarrier(rib, offender)
@@ -236,6 +242,8 @@ def attach_catcher(ctx, rib: str, catcher: str):
     row = lead.layout.lanes["catcher_row_y"]
     start = catcher_start(plan)
     lead.progress("post attachment", rib, "started", ctx.now())
+    if lead.real:
+        yield switch_due(lead.real, "post attachment", [catcher])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), above, start])
@@ -275,6 +283,8 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     final = plan.final
     travel = Pose(plan.mouth[0], plan.mouth[1], plan.travel_heading)
     lead.progress("rib insertion", rib, "started", ctx.now())
+    if lead.real:
+        yield switch_due(lead.real, "rib insertion", [carrier])
     yield _go(
         carrier,
         [

@@ -20,6 +20,7 @@ from simulator.geometry import Pose
 from simulator.messages import CollisionEvent, ContactEvent
 from simulator.model import RobotKind, load_kinds
 from syndicate.fleet import Fleet, holds
+from syndicate.hybrid import RealRole
 from syndicate.insertion import RibPlan, rib_plan
 from syndicate.layout import Layout, layout
 from syndicate.messages import Progress
@@ -47,6 +48,7 @@ class LeaderState:
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
     collisions: list[CollisionEvent] = field(default_factory=list)  # unintended, as seen
+    real: dict[str, RealRole] = field(default_factory=dict)  # robot -> its real player
 
     def __post_init__(self) -> None:
         by_kind = load_kinds()

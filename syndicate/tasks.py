@@ -21,6 +21,7 @@ from shapely.ops import unary_union
 from behaviors.tasks import group_grab, group_rotate, group_translate
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery, part_pose, robot_pose
+from syndicate.hybrid import switch_due
 from syndicate.insertion import grip_pose, posts_side
 from syndicate.layout import approach_legs
 from syndicate.ribs import (
@@ -60,6 +61,8 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
     # Farthest from the staging row first, so nobody blocks a lane.
     order = sorted(zip(carriers, range(len(grips)), grips), key=lambda c: -abs(c[2].y - staging))
     lead.progress("spar retrieval", spar, "started", ctx.now())
+    if lead.real:
+        yield switch_due(lead.real, "spar retrieval", carriers)
     for robot, i, g in order:
         here = robot_pose(state, robot)
         yield travel(lead.traffic, lead.kinds[robot], robot, approach_legs(here, g, staging)[1:])
@@ -101,6 +104,8 @@ def carry_spar(ctx, spar: str, team: list[str]):
     (px, py), row = lead.layout.routes[spar]
     turn = wrap(final.theta - slot.theta)
     lead.progress("carrying in formation", spar, "started", ctx.now())
+    if lead.real:
+        yield switch_due(lead.real, "carrying in formation", team)
     yield group_motion(team, group_rotate(team, px, py, turn), (px, py, turn))
     turned = slot.rotated_about(px, py, turn)
     for dx, dy in ((0.0, row - turned.y), (final.x - turned.x, 0.0), (0.0, final.y - row)):
@@ -121,6 +126,8 @@ def assemble_wing_ladder(ctx):
     while the rib-carrier fetches the rib; the rib goes in once both are done.
     """
     lead = leader()
+    if lead.real:  # roles played by real robots from the start
+        yield switch_due(lead.real, "", [m.name for m in lead.world.roster])
     teams = {}
     rear, front = lead.layout.carry_order
     for spar in (rear, front):
