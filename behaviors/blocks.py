@@ -157,6 +157,7 @@ class Behaviors:
                     vmax=a["vmax"],
                     amax=a["amax"],
                     start_time=a["start_time"],
+                    group=text.get("group", ""),
                 )
             ]
         return [M.Goal(0, r, "stop")]

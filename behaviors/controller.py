@@ -35,8 +35,8 @@ DONE_RAD = 1e-4
 # (deadbeat) correction that is exact for a simulated base would oscillate. It follows
 # the plan's own velocity, and corrects toward the plan at this rate instead (1/s).
 REAL_GAIN = 3.0
-REAL_DONE_M = 5e-4
-REAL_DONE_RAD = math.radians(0.03)
+REAL_DONE_M = 2e-4
+REAL_DONE_RAD = math.radians(0.01)
 
 
 class Controller:
@@ -63,8 +63,13 @@ class Controller:
         self.pose_ages: list[float] = []
         self.listening = False
         self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
+        self.lead = 0.0  # s: how far ahead its feedforward looks, for the real robot's lag
+        # A group motion: the slowest member's progress, as last reported (plan s, time).
+        self.group_key = ""
+        self.slowest: dict[str, tuple[float, float]] = {}
         bus.subscribe(M.Goal, self._on_goal)
         bus.subscribe(Switched, self._on_switched)
+        bus.subscribe(M.GroupProgress, self._on_group_progress)
         bus.subscribe(M.ControllerStatsQuery, lambda q, e: self.stats())
         bus.subscribe(RealLost, self._on_real_lost)
 
@@ -89,6 +94,8 @@ class Controller:
         if self.goal is not None:
             self._status("preempted", reason=f"replaced by goal {goal.id}")
         self.goal, self.plan, self.start = goal, None, None
+        self.group_key = f"{goal.start_time:.6f}:{goal.group}" if goal.group else ""
+        self.slowest = {}
         self.finalizing, self.jumped, self.prev_togo = goal.mode == "pose", False, None
         if goal.mode == "stop":
             self._status("succeeded")
@@ -100,9 +107,36 @@ class Controller:
             self.bus.subscribe(Poses, self._on_poses, queue_length=1)
             self.bus.hold_clock(True)
 
+    def _on_group_progress(self, p: M.GroupProgress, env: ipc.Envelope) -> None:
+        if p.group == self.group_key and p.robot != self.robot:
+            self.slowest[p.robot] = (p.progress, p.time)
+
+    def _plan_time(self, tau: float, t_next: float) -> float:
+        """The plan time to aim for at ``t_next``: where the slowest member driving a real
+        robot had got to, moved on by the time since it said so (behind or ahead of the
+        clock: the group keeps its shape around the member it cannot command exactly);
+        its own when no such member has reported."""
+        if not self.slowest:
+            return tau
+        assert self.plan is not None
+        p = min(p + max(0.0, t_next - t) for p, t in self.slowest.values())
+        return min(max(p, 0.0), self.plan.profile.duration)
+
+    def _progress(self, pose: Pose, tau: float) -> float:
+        """How far along its plan it really is (plan time whose pose is nearest)."""
+        assert self.plan is not None and self.start is not None
+        lo, hi = max(0.0, tau - 0.5), min(tau + 0.5, self.plan.profile.duration)
+        for _ in range(3):  # coarse to fine: 8 samples a round
+            ts = [lo + (hi - lo) * i / 8 for i in range(9)]
+            best = min(ts, key=lambda t: self.plan.pose(self.start, t).distance(pose))
+            span = (hi - lo) / 8
+            lo, hi = max(0.0, best - span), min(self.plan.profile.duration, best + span)
+        return (lo + hi) / 2
+
     def _on_switched(self, s: Switched, env: ipc.Envelope) -> None:
         if s.robot == self.robot:
             self.real = s.real if s.tracking else ""
+            self.lead = s.lag_s if s.tracking else 0.0
 
     def _on_real_lost(self, lost: RealLost, env: ipc.Envelope) -> None:
         # The real robot it drives stopped reporting: stop commanding it, and fail the goal
@@ -208,30 +242,45 @@ class Controller:
             twist = self._velocity_mode(pose, goal_pose, g)
         elif self.finalizing or self.plan is None:
             if self.real:
-                twist = self._limited(self._closed(pose, goal_pose, goal_pose))
+                twist = self._limited(self._closed(pose, goal_pose, goal_pose, goal_pose))
             else:
                 twist = self._limited(twist_to(pose, goal_pose, self.step))
         else:
             tau = min(t_next - self.start_time, self.plan.profile.duration)
+            if self.real and self.group_key:  # it may lag: tell the others how far it is
+                now_tau = min(max(0.0, now - self.start_time), self.plan.profile.duration)
+                self.bus.publish(
+                    M.GroupProgress(self.group_key, self.robot, self._progress(pose, now_tau), now)
+                )
+            elif self.group_key:
+                tau = self._plan_time(tau, t_next)
             target = self.plan.pose(self.start, tau)
             if self.real:
-                now_tau = min(max(0.0, now - self.start_time), self.plan.profile.duration)
-                before = self.plan.pose(self.start, now_tau)
-                twist = self._limited(self._closed(pose, before, target))
+                # The feedforward looks ahead by the robot's lag: what it commands now is
+                # what it will be doing then (a first-order lag delays it by about that).
+                end = self.plan.profile.duration
+                here_tau = min(max(0.0, now - self.start_time), end)
+                ahead = min(here_tau + self.lead, end)
+                before = self.plan.pose(self.start, ahead)
+                after = self.plan.pose(self.start, min(ahead + self.step, end))
+                reference = self.plan.pose(self.start, here_tau)
+                twist = self._limited(self._closed(pose, before, after, reference))
             else:
                 twist = twist_to(pose, target, self.step)
         self._send(*twist, poses.step)
 
-    def _closed(self, pose: Pose, before: Pose, target: Pose) -> tuple[float, float, float]:
-        """For a real robot: the plan's own twist from ``before`` to ``target`` (one step),
-        expressed in the robot's body frame, plus a correction toward ``target`` at
-        :data:`REAL_GAIN`."""
-        fx, fy, fw = twist_to(before, target, self.step)  # in the plan's body frame
+    def _closed(
+        self, pose: Pose, before: Pose, after: Pose, reference: Pose
+    ) -> tuple[float, float, float]:
+        """For a real robot: the plan's own twist from ``before`` to ``after`` (one step),
+        expressed in the robot's body frame, plus a correction toward where the plan is now
+        (``reference``) at :data:`REAL_GAIN`."""
+        fx, fy, fw = twist_to(before, after, self.step)  # in the plan's body frame
         c, s = math.cos(before.theta - pose.theta), math.sin(before.theta - pose.theta)
         ff = (c * fx - s * fy, s * fx + c * fy, fw)
-        ex, ey, ew = twist_to(pose, target, self.step)  # the error, as a twist over a step
-        k = REAL_GAIN * self.step
-        return (ff[0] + k * (ex - ff[0]), ff[1] + k * (ey - ff[1]), ff[2] + k * (ew - ff[2]))
+        e = pose.relative(reference)  # where the plan is, in its body frame
+        k = REAL_GAIN
+        return (ff[0] + k * e.x, ff[1] + k * e.y, ff[2] + k * wrap(e.theta))
 
     def _velocity_mode(self, pose: Pose, goal_pose: Pose, g: M.Goal) -> tuple[float, float, float]:
         """Constant-rate rotation about the point, watching the angle to go for a jump."""

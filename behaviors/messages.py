@@ -46,6 +46,7 @@ class Goal:
     start_time: float = -1.0
     track: str = "plan"
     stamp: float = 0.0
+    group: str = ""  # a group primitive's members (comma-separated): they keep pace
 
 
 @ipc.message("ctl.GoalStatus")
@@ -62,6 +63,17 @@ class GoalStatus:
     jumped: bool = False
     reason: str = ""
     time: float = 0.0
+
+
+@ipc.message("ctl.GroupProgress")
+class GroupProgress:
+    """How far along the group's plan a member driving a real robot really is (s of plan
+    time, from its measured pose), so that the others do not run ahead of it."""
+
+    group: str  # the members and the start time: one key per group motion
+    robot: str
+    progress: float  # s of plan time
+    time: float  # the bus clock when measured
 
 
 @ipc.message("ctl.StatsQuery")

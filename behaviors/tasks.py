@@ -184,9 +184,18 @@ def hold(ctx, robot: str, seconds: float):
 
 
 @command
-def follow(ctx, robot: str, mode: str, args: dict[str, float], timeout: float = 120.0):
-    """A group member's share of a group primitive (a shared profile and start time)."""
-    return (yield from _behave(ctx, robot, "follow", args, text={"mode": mode}, timeout=timeout))
+def follow(
+    ctx,
+    robot: str,
+    mode: str,
+    args: dict[str, float],
+    timeout: float = 120.0,
+    group: list[str] | None = None,
+):
+    """A group member's share of a group primitive (a shared profile and start time;
+    ``group``: the members, so that they keep pace with the slowest)."""
+    text = {"mode": mode, "group": ",".join(group or [])}
+    return (yield from _behave(ctx, robot, "follow", args, text=text, timeout=timeout))
 
 
 # ------------------------------------------------------------- groups
@@ -213,7 +222,11 @@ def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float
     for r in robots:
         ctx.spawn(
             follow(
-                r, "line", {"dx": dx, "dy": dy, "vmax": v, "amax": a, "start_time": start}, timeout
+                r,
+                "line",
+                {"dx": dx, "dy": dy, "vmax": v, "amax": a, "start_time": start},
+                timeout,
+                robots,
             )
         )
     return {"vmax": v, "amax": a, "duration": Profile(math.hypot(dx, dy), v, a).duration}
@@ -248,6 +261,7 @@ def group_rotate(
                 "rotate_about",
                 {"px": px, "py": py, "angle": angle, "vmax": w, "amax": a, "start_time": start},
                 timeout,
+                robots,
             )
         )
     return {"omega": w, "alpha": a, "duration": Profile(angle, w, a).duration}

@@ -297,6 +297,7 @@ class Truth:
     time: float  # s, true time since it started
     watchdog_stops: int
     commands: int
+    stamp: float = 0.0  # the wall clock (epoch s) when it was taken
 
 
 # ------------------------------------------------------------ the real/sim switch
@@ -315,6 +316,7 @@ class SwitchToReal:
     y: float
     theta: float
     max_age_s: float = 0.2  # an odometry older than this (bus clock) is not used
+    lag_s: float = 0.05  # its velocity's response time, which its controller anticipates
 
 
 @ipc.message("sim.SwitchToSim")
@@ -342,6 +344,7 @@ class Switched:
     robot: str
     real: str
     tracking: bool
+    lag_s: float = 0.0  # the real robot's velocity response time (s)
 
 
 @ipc.message("sim.RealLost")

@@ -118,7 +118,7 @@ class Simulator:
         jump = robot.pose.distance(there), abs(wrap(there.theta - robot.pose.theta))
         robot.source, robot.pose = track, there
         self.tracking[q.robot] = track
-        self.bus.publish(M.Switched(q.robot, q.real, True))
+        self.bus.publish(M.Switched(q.robot, q.real, True, q.lag_s))
         self._changed(f"{q.robot} tracks {q.real}")
         return M.SwitchResult(True, q.robot, q.real, "", *jump)
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -50,11 +51,13 @@ class StandInNode:
         rate_hz: float = 50.0,
         delay_s: float = 0.005,
         physics_dt: float = PHYSICS_DT,
+        publish_truth: bool = False,
     ) -> None:
         if rate_hz <= 0 or delay_s < 0:
             raise ValueError(f"rate must be > 0 and delay >= 0, got {rate_hz} Hz, {delay_s} s")
         self.name, self.bot, self.bus, self.send = name, bot, module, send
         self.delay = delay_s
+        self.publish_truth = publish_truth
         self.commands = 0
         # Stepped on the bus clock (a simulated clock): lockstep can wait for it.
         self.clock = "bus" if module.clock.simulated else "wall"
@@ -75,6 +78,8 @@ class StandInNode:
 
     def _odometry(self, now: float) -> None:
         self._advance(now)
+        if self.publish_truth:  # for measurements only: a real base has no such thing
+            self.bus.publish(self.truth())
         p, (vx, vy, w) = self.bot.odometry(), self.bot.velocity
         msg = M.RealOdometry(self.name, p.x, p.y, p.theta, vx, vy, w, self.bot.clock())
         if self.delay > 0:
@@ -100,9 +105,8 @@ class StandInNode:
     def truth(self) -> M.Truth:
         self._advance(self.bus.clock.now())
         p = self.bot.true_pose
-        return M.Truth(
-            p.x, p.y, p.theta, self.bot.time, self.bot.stopped_by_watchdog, self.commands
-        )
+        stops = self.bot.stopped_by_watchdog
+        return M.Truth(p.x, p.y, p.theta, self.bot.time, stops, self.commands, time.time())
 
     def time_reply(self, sent: float) -> M.TimeReply:
         self._advance(self.bus.clock.now())
@@ -190,6 +194,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     ap.add_argument("--step", type=float, default=0.02, help="lockstep: the step (s)")
     ap.add_argument("--transport", choices=("bus", "dds"), default="bus")
+    ap.add_argument(
+        "--publish-truth", action="store_true", help="also publish real.Truth (measurements)"
+    )
     ap.add_argument("--namespace", default="", help="dds: its ROS 2 namespace")
     ap.add_argument("--domain", type=int, default=None, help="dds: the domain ($ROS_DOMAIN_ID)")
     ap.add_argument("--central", default=None)
@@ -226,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         rate_hz=args.rate,
         delay_s=args.delay,
         physics_dt=args.step if lock else PHYSICS_DT,
+        publish_truth=args.publish_truth,
     )
     M.answer_ready(bus)
     print(f"simulator.realbot: {args.name} up ({args.mode}, bus)", flush=True)

@@ -1,0 +1,194 @@
+"""Hybrid benchmark: a simulated robot tracking the physical-robot stand-in, in realtime.
+
+- Two spar-carriers hold a 2 m spar; one of them is switched to the stand-in
+  (its own frame, clock, lag, noise and transport delay, the defaults), then
+  the group translates 1 m and rotates 60 degrees about a point. Measured:
+  the switch's jump; the tracking error (the simulated robot's pose in each
+  published Poses message against the stand-in's true pose at that instant,
+  interpolated from its truth stream), p50 and p99; the formation deviation
+  of the group (the simulator's: the largest change of the holders' distance).
+- Round trips, side by side in the same run: a bus query to another process
+  (the stand-in answers a time probe) against a DDS round trip on loopback to
+  an echo process (ROS 2's Twist type, rt/ topics).
+
+The last line of output is a JSON object with ``hybrid_tracking_mm_p99``,
+``hybrid_tracking_mm_p50``, ``hybrid_formation_deviation_mm``, ``switch_jump_mm``,
+``dds_rtt_us_p50``, ``bus_rtt_us_p50``. Run: ``python benchmarks/hybrid.py``
+(about half a minute).
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from behaviors import grab, group_rotate, group_translate
+from simulator import messages as M
+from simulator.geometry import Pose
+from syndicate.hybrid import switch_to_real
+from syndicate.launcher import Stack
+from tdl import goal
+
+FRAME = (5.0, -3.0, 30.0)  # the stand-in's odometry frame in the station's (m, m, deg)
+SCENARIO = {
+    "robots": [
+        {"name": "c1", "kind": "spar-carrier", "pose": {"x_m": 2.0, "y_m": 0.655, "theta_deg": 90}},
+        {"name": "c2", "kind": "spar-carrier", "pose": {"x_m": 3.5, "y_m": 0.655, "theta_deg": 90}},
+    ],
+    "parts": [
+        {
+            "name": "spar",
+            "kind": "spar",
+            "shapes": [{"box": {"center_m": [0, 0], "size_m": [2.0, 0.08]}}],
+            "pose": {"x_m": 2.75, "y_m": 1.0, "theta_deg": 0},
+        }
+    ],
+    "settings": {"pose_rate_hz": 50.0},
+}
+
+
+@goal
+def carry(ctx):
+    yield grab("c2", "spar")
+    yield grab("c1", "spar")
+    yield group_translate(["c1", "c2"], 1.0, 0.5)
+    yield group_rotate(["c1", "c2"], 4.0, 2.0, math.radians(60))
+
+
+def percentile(xs: list[float], q: float) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def tracking() -> dict:
+    with Stack(
+        SCENARIO,
+        mode="realtime",
+        executives=True,
+        leader=False,
+        client="bench",
+        real=("c1=realbot-1",),
+        real_frame=FRAME,
+        real_options=("--publish-truth", "--seed", "3"),
+    ) as stack:
+        truths: list[M.Truth] = []
+        poses: list[M.Poses] = []
+        stack.bus.subscribe(M.Truth, lambda m, e: truths.append(m))
+        stack.bus.subscribe(M.Poses, lambda m, e: poses.append(m))
+        stack.start()
+        x, y, deg = FRAME
+        switched = stack.run(switch_to_real("c1", "realbot-1", Pose(x, y, math.radians(deg))))
+        jump = switched.result.jump_m
+        mark = len(poses)
+        stack.run(carry())
+        state = stack.world()
+        # The bus round trip to another process, side by side with DDS below.
+        bus_rtt = []
+        for _ in range(300):
+            t0 = time.perf_counter()
+            stack.bus.query(M.TimeProbe(0.0), to="realbot-1")
+            bus_rtt.append((time.perf_counter() - t0) * 1e6)
+    stamps = [t.stamp for t in truths]
+    errors = []
+    for p in poses[mark:]:
+        i = bisect.bisect_left(stamps, p.stamp)
+        if i == 0 or i >= len(stamps):
+            continue
+        a, b = truths[i - 1], truths[i]
+        f = (p.stamp - a.stamp) / (b.stamp - a.stamp) if b.stamp > a.stamp else 0.0
+        tx, ty = a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)
+        me = next(r for r in p.robots if r.name == "c1")
+        errors.append(math.hypot(me.x - tx, me.y - ty) * 1000)
+    return {
+        "hybrid_tracking_mm_p50": round(percentile(errors, 0.5), 3),
+        "hybrid_tracking_mm_p99": round(percentile(errors, 0.99), 3),
+        "hybrid_formation_deviation_mm": round(state.max_formation_deviation * 1000, 3),
+        "switch_jump_mm": round(jump * 1000, 3),
+        "bus_rtt_us_p50": round(percentile(bus_rtt, 0.5), 1),
+        "tracking_samples": len(errors),
+    }
+
+
+def dds_echo(domain: int) -> None:
+    from simulator import ros2
+
+    dp = ros2.participant(domain)
+    ping = ros2.Topic(dp, "rt/bench_ping", ros2.Twist, qos=ros2.COMMAND_QOS)
+    pong = ros2.Topic(dp, "rt/bench_pong", ros2.Twist, qos=ros2.COMMAND_QOS)
+    reader = ros2.DataReader(dp, ping, qos=ros2.COMMAND_QOS)
+    writer = ros2.DataWriter(dp, pong, qos=ros2.COMMAND_QOS)
+    print("echo up", flush=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        for m in reader.take(N=10):
+            writer.write(m)
+            if m.angular.z < 0:
+                return
+        time.sleep(0.00005)
+
+
+def dds_rtt(n: int = 300) -> float:
+    from simulator import ros2
+
+    domain = random.randint(100, 200)
+    echo = subprocess.Popen(
+        [sys.executable, __file__, "--dds-echo", str(domain)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert "echo up" in echo.stdout.readline()
+        dp = ros2.participant(domain)
+        ping = ros2.Topic(dp, "rt/bench_ping", ros2.Twist, qos=ros2.COMMAND_QOS)
+        pong = ros2.Topic(dp, "rt/bench_pong", ros2.Twist, qos=ros2.COMMAND_QOS)
+        writer = ros2.DataWriter(dp, ping, qos=ros2.COMMAND_QOS)
+        reader = ros2.DataReader(dp, pong, qos=ros2.COMMAND_QOS)
+        deadline = time.monotonic() + 10
+        while not reader.take(N=10):  # discovery: until an echo comes back
+            writer.write(ros2.Twist())
+            time.sleep(0.05)
+            if time.monotonic() > deadline:
+                raise TimeoutError("no DDS echo within 10 s")
+        out = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            writer.write(ros2.Twist(ros2.Vector3(float(i), 0.0, 0.0)))
+            while True:
+                got = reader.take(N=10)
+                if any(m.linear.x == float(i) for m in got):
+                    break
+            out.append((time.perf_counter() - t0) * 1e6)
+        writer.write(ros2.Twist(angular=ros2.Vector3(0.0, 0.0, -1.0)))
+        return percentile(out, 0.5)
+    finally:
+        echo.wait(timeout=10) if echo.poll() is None else None
+        if echo.poll() is None:
+            echo.kill()
+
+
+def main() -> None:
+    if len(sys.argv) == 3 and sys.argv[1] == "--dds-echo":
+        dds_echo(int(sys.argv[2]))
+        return
+    print("tracking the stand-in through a group carry (realtime)...", flush=True)
+    result = tracking()
+    print("DDS round trips on loopback...", flush=True)
+    result["dds_rtt_us_p50"] = round(dds_rtt(), 1)
+    print(
+        f"tracking error p50 {result['hybrid_tracking_mm_p50']} mm, p99 "
+        f"{result['hybrid_tracking_mm_p99']} mm over {result['tracking_samples']} poses; "
+        f"formation deviation {result['hybrid_formation_deviation_mm']} mm; switch jump "
+        f"{result['switch_jump_mm']} mm; round trip: bus {result['bus_rtt_us_p50']} us, "
+        f"DDS {result['dds_rtt_us_p50']} us"
+    )
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
