@@ -22,7 +22,7 @@ from simulator import messages as M
 from simulator.frames import ClockFit, fit_clock
 from simulator.geometry import Pose, integrate
 
-PRESENCE_S = 1.0  # s (bus clock): silent this long, a real robot is not present
+PRESENCE_S = 0.5  # s (bus clock): silent this long (5 heartbeats), a real robot is lost
 PROBE_PERIOD_S = 0.2
 PROBE_WINDOW = 40
 

@@ -87,8 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--real",
         action="append",
         default=[],
-        metavar="ROBOT=REAL",
-        help="play ROBOT's role with a physical-robot stand-in named REAL (repeatable)",
+        metavar="ROBOT=REAL[@STEP]",
+        help="play ROBOT's role with a physical-robot stand-in named REAL, from STEP on "
+        "(default: --real-from); repeatable",
     )
     d.add_argument(
         "--real-from",

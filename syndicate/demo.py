@@ -87,12 +87,13 @@ def run(
         if robot not in names:
             print(f"syndicate: --real: no robot {robot!r} in the roster", file=sys.stderr)
             return 2
-    if real_from and real_from not in STEPS:
-        print(
-            f"syndicate: --real-from: {real_from!r} is not a step (one of: {', '.join(STEPS)})",
-            file=sys.stderr,
-        )
-        return 2
+    for role in roles.values():
+        if role.from_step and role.from_step not in STEPS:
+            print(
+                f"syndicate: --real: {role.from_step!r} is not a step (one of: {', '.join(STEPS)})",
+                file=sys.stderr,
+            )
+            return 2
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:

@@ -219,19 +219,26 @@ class RealRole:
 
 
 def parse_roles(specs: list[str], from_step: str = "", frame: Pose | None = None) -> dict:
-    """``ROBOT=REAL`` strings (``syndicate demo --real``) as roles.
+    """``ROBOT=REAL`` or ``ROBOT=REAL@STEP`` strings (``syndicate demo --real``) as roles;
+    ``from_step`` is the step of those that name none.
 
     Raises:
-        ValueError: a spec is not ``ROBOT=REAL``, or names a robot twice.
+        ValueError: a spec is not of that form, or names a robot or a real robot twice.
     """
     roles: dict[str, RealRole] = {}
     for spec in specs:
-        robot, sep, real = spec.partition("=")
-        if not sep or not robot or not real:
-            raise ValueError(f"--real: expected ROBOT=REAL (rib-catcher-1=realbot-1), got {spec!r}")
+        robot, sep, rest = spec.partition("=")
+        real, at, step = rest.partition("@")
+        if not sep or not robot or not real or (at and not step):
+            raise ValueError(
+                f"--real: expected ROBOT=REAL or ROBOT=REAL@STEP "
+                f"(rib-catcher-1=realbot-1), got {spec!r}"
+            )
         if robot in roles:
             raise ValueError(f"--real: {robot} is given twice")
-        roles[robot] = RealRole(real, from_step, frame or Pose(0.0, 0.0, 0.0))
+        if real in {r.real for r in roles.values()}:
+            raise ValueError(f"--real: {real} plays two roles")
+        roles[robot] = RealRole(real, step or from_step, frame or Pose(0.0, 0.0, 0.0))
     return roles
 
 

@@ -130,7 +130,9 @@ class Stack:
             doc = json.loads(self.scenario_file.read_text())
         self.robots = [r["name"] for r in doc["robots"]]
         self.homes = {r["name"]: r["pose"] for r in doc["robots"]}
-        self.real = dict(s.partition("=")[::2] for s in real)
+        # ROBOT=REAL or ROBOT=REAL@STEP (the leader reads the step).
+        self.real_specs = tuple(real)
+        self.real = {r: v.partition("@")[0] for r, v in (s.partition("=")[::2] for s in real)}
         unknown = [r for r in self.real if r not in self.homes]
         if unknown:
             raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
@@ -297,8 +299,8 @@ class Stack:
     def _leader_args(self) -> list[str]:
         out = ["--report", self.report_file] if self.report_file else []
         out += ["--world", self.world_dir] if self.world_dir else []
-        for robot, real in self.real.items():
-            out += ["--real", f"{robot}={real}"]
+        for spec in self.real_specs:
+            out += ["--real", spec]
         if self.real:
             out += ["--real-from", self.real_from]
             out += ["--real-frame", ",".join(str(v) for v in self.real_frame)]

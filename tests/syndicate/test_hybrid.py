@@ -112,7 +112,7 @@ def test_the_switch_in_and_out_and_a_motion_through_the_real_robot(procs, sock_d
             rig.executive.raise_failure(root)
         assert isinstance(err.value.exception, RealRobotLost)
         assert err.value.exception.real == "realbot-1"
-        assert noticed < 1.6  # the presence timeout (1 s) and a step or two
+        assert noticed < 1.0  # the presence timeout (0.5 s), a heartbeat and a step or two
         still = sim_pose(rig)
         time.sleep(0.3)
         assert sim_pose(rig).distance(still) < 1e-6

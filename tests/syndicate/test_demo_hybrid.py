@@ -1,0 +1,67 @@
+"""Whole assemblies with roles played by the physical-robot stand-in, switched mid-assembly.
+
+One lockstep run (the stand-ins stepped with the simulation, so it is deterministic and
+fast): the rib-catcher played by one stand-in from the first post attachment on, and a
+spar-carrier by another from the carry in formation on. The one-process placement: the
+stand-ins are processes of their own all the same.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def hybrid(tmp_path_factory) -> dict:
+    report = tmp_path_factory.mktemp("hybrid") / "report.json"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "syndicate.cli",
+            "demo",
+            "--placement",
+            "one",
+            "--real",
+            "rib-catcher-1=realbot-1@post attachment",
+            "--real",
+            "spar-carrier-1=realbot-2@carrying in formation",
+            "--report",
+            str(report),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    print(p.stdout[-3000:], p.stderr[-3000:])
+    assert p.returncode == 0
+    assert "starting 3 processes (one, lockstep)" in p.stdout
+    return json.loads(report.read_text())
+
+
+@pytest.mark.timeout(900)
+def test_the_assembly_completes_with_two_roles_played_by_stand_ins(hybrid) -> None:
+    data = hybrid
+    assert data["ok"] and data["ribs_installed"] == 5
+    assert data["unintended_collisions"] == 0 and data["collisions"] == []
+    assert max(data["rib_errors_mm"].values()) <= 2.0
+    assert max(data["spar_errors_mm"].values()) <= 2.0
+    # The carry with a real member kept its shape.
+    assert data["max_formation_deviation_mm"] <= 5.0
+    steps = {(s["step"], s["detail"]): s for s in data["per_step"]}
+    catcher, carrier = data["real"]["rib-catcher-1"], data["real"]["spar-carrier-1"]
+    # Each switched at its step, onto the real robot's pose with under a millimetre's jump.
+    assert catcher["real"] == "realbot-1" and catcher["from_step"] == "post attachment"
+    attach = steps[("post attachment", "rib-1")]
+    assert attach["sim_start"] <= catcher["switched_at_s"] <= attach["sim_end"]
+    carry = [s for (name, _), s in steps.items() if name == "carrying in formation"]
+    assert min(s["sim_start"] for s in carry) <= carrier["switched_at_s"]
+    assert carrier["switched_at_s"] <= max(s["sim_end"] for s in carry)
+    assert catcher["switch_jump_mm"] < 1.0 and carrier["switch_jump_mm"] < 1.0
