@@ -261,6 +261,16 @@ class RealOdometry:
     stamp: float
 
 
+@ipc.message("real.Tool")
+class RealTool:
+    """A tool command for a real base that has one: ``tool`` is ``lift`` (``on``: up) or
+    ``gripper`` (``on``: closed). Sent when the simulated robot it plays lifts or grabs."""
+
+    robot: str
+    tool: str
+    on: bool
+
+
 @ipc.message("real.Heartbeat")
 class RealHeartbeat:
     robot: str
@@ -298,6 +308,8 @@ class Truth:
     watchdog_stops: int
     commands: int
     stamp: float = 0.0  # the wall clock (epoch s) when it was taken
+    lift_up: bool = True
+    gripping: bool = False
 
 
 # ------------------------------------------------------------ the real/sim switch

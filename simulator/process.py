@@ -91,6 +91,12 @@ class Simulator:
 
     # ------------------------------------------------------- the switch
 
+    def _to_real(self, robot: str, tool: str, on: bool) -> None:
+        """A tracked robot's tool command goes to its real robot too."""
+        track = self.tracking.get(robot)
+        if track is not None:
+            self.bus.publish(M.RealTool(track.link.name, tool, on), to=track.link.name)
+
     def _on_switch_to_real(self, q: M.SwitchToReal, env: ipc.Envelope) -> M.SwitchResult:
         robot = self.world.robots.get(q.robot)
         if robot is None:
@@ -182,6 +188,7 @@ class Simulator:
             ok, part, reason = self.world.grab(r, q.part or None)
             if not ok:
                 return M.GrabResult(False, r, part, reason)
+            self._to_real(r, "gripper", True)
         self._changed(f"{', '.join(robots)} grabbed {part}")
         return M.GrabResult(True, q.robot, part, "")
 
@@ -190,6 +197,7 @@ class Simulator:
             self.world.release(q.robot, q.part or None) if q.robot in self.world.robots else []
         )
         if released:
+            self._to_real(q.robot, "gripper", False)
             self._changed(f"{q.robot} released {', '.join(released)}")
         return M.ReleaseResult(q.robot, released)
 
@@ -198,6 +206,7 @@ class Simulator:
             self.world.set_lift(q.robot, q.up)
         except (KeyError, ValueError) as exc:
             return M.LiftResult(False, str(exc).strip('"'))
+        self._to_real(q.robot, "lift", q.up)
         self._changed(f"{q.robot} lift {'up' if q.up else 'down'}")
         return M.LiftResult(True)
 

@@ -59,6 +59,7 @@ class StandInNode:
         self.delay = delay_s
         self.publish_truth = publish_truth
         self.commands = 0
+        self.tools = {"lift": True, "gripper": False}  # what its tools were told last
         # Stepped on the bus clock (a simulated clock): lockstep can wait for it.
         self.clock = "bus" if module.clock.simulated else "wall"
         self.t0 = module.clock.now()
@@ -106,7 +107,17 @@ class StandInNode:
         self._advance(self.bus.clock.now())
         p = self.bot.true_pose
         stops = self.bot.stopped_by_watchdog
-        return M.Truth(p.x, p.y, p.theta, self.bot.time, stops, self.commands, time.time())
+        return M.Truth(
+            p.x,
+            p.y,
+            p.theta,
+            self.bot.time,
+            stops,
+            self.commands,
+            time.time(),
+            self.tools["lift"],
+            self.tools["gripper"],
+        )
 
     def time_reply(self, sent: float) -> M.TimeReply:
         self._advance(self.bus.clock.now())
@@ -116,10 +127,17 @@ class StandInNode:
 def serve_on_bus(node_name: str, module: ipc.Module, bot: StandIn, **kw: Any) -> StandInNode:
     """The bus transport: the module is the robot's driver."""
     node = StandInNode(node_name, bot, module, module.publish, **kw)
-    module.subscribe(
-        M.RealTwist,
-        lambda m, env: node.on_twist(m.vx, m.vy, m.omega) if m.robot == node_name else None,
-    )
+
+    def twist(m: M.RealTwist, env: ipc.Envelope) -> None:
+        if m.robot == node_name:
+            node.on_twist(m.vx, m.vy, m.omega)
+
+    def tool(m: M.RealTool, env: ipc.Envelope) -> None:
+        if m.robot == node_name and m.tool in node.tools:
+            node.tools[m.tool] = m.on
+
+    module.subscribe(M.RealTwist, twist)
+    module.subscribe(M.RealTool, tool)
     module.subscribe(M.TimeProbe, lambda q, env: node.time_reply(q.sent))
     module.subscribe(M.TruthQuery, lambda q, env: node.truth())
     return node

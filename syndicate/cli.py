@@ -143,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--headless", action="store_true", help="write frames, open no window")
     p.add_argument("--frames", default="syndicate-replay", metavar="DIR")
     p.add_argument("--central", default=None, help="the bus to publish on (with --publish)")
+    rb = sub.add_parser(
+        "realbot",
+        help="a physical-robot stand-in (python -m simulator.realbot; --help for its options)",
+        add_help=False,
+    )
+    rb.add_argument("args", nargs=argparse.REMAINDER)
     b = sub.add_parser("bus-demo", help="a short demo of the bus across processes")
     b.add_argument("--seconds", type=_positive(float, "--seconds"), default=3.0)
     b.add_argument("--robots", type=_positive(int, "--robots"), default=3)
@@ -157,6 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["realbot"]:  # its own options, its own parser
+        from simulator.realbot import main as realbot_main
+
+        return realbot_main(argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "central":
         from ipc.central import main as central_main

@@ -20,6 +20,10 @@ from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
 from syndicate.world import load_world
 
+# The demo's stand-ins run on a clock of their own, as hardware does: 1000 s ahead of the
+# bus clock and 50 ppm fast (the rest is the stand-in's defaults: docs/hybrid.md).
+STAND_IN = ("--clock-offset", "1000", "--clock-drift", "50", "--seed", "1")
+
 # The assembly's steps, as the progress display and the report name them.
 STEPS = (
     "spar retrieval",
@@ -111,6 +115,7 @@ def run(
             real=tuple(real),
             real_from=real_from,
             real_frame=real_frame,
+            real_options=STAND_IN,
         ) as stack:
             assert stack.bus is not None
             print(

@@ -17,7 +17,7 @@ from typing import Any
 
 import ipc
 from simulator.geometry import wrap
-from simulator.messages import WorldQuery
+from simulator.messages import TrackingQuery, WorldQuery
 from syndicate.state import LeaderState
 
 WALL_FIELDS = ("wall_seconds", "pose_age_ms", "processes")
@@ -46,6 +46,24 @@ def _pose_ages(stats: list[Any]) -> dict:
         "p99": round(max(s.pose_age_ms_p99 for s in stats), 3),
         "max": round(max(s.pose_age_ms_max for s in stats), 3),
     }
+
+
+def _real(lead: LeaderState, bus: ipc.Module) -> dict:
+    """Each role played by a real robot: when it switched, the jump, and (while it still
+    tracks) the clock relation the simulator estimated, with its uncertainty."""
+    out = {}
+    for robot, role in lead.real.items():
+        out[robot] = role.report()
+        t = bus.query(TrackingQuery(robot), to="simulator", timeout=10)
+        if t.real:
+            out[robot].update(
+                clock_offset_s=round(t.clock_offset_s, 6),
+                clock_rate=round(t.clock_rate, 9),
+                clock_sd_ms=round(t.clock_sd_s * 1000, 3),
+                odometry_age_ms=round(t.odometry_age_s * 1000, 3),
+                stale_steps=t.stale,
+            )
+    return out
 
 
 def report(
@@ -92,7 +110,7 @@ def report(
         "shuffles": lead.shuffles,
         "intersections": lead.traffic.stats() if lead.traffic else {},
         "floor_waits": lead.traffic.floor_waits if lead.traffic else 0,
-        **({"real": {r: role.report() for r, role in lead.real.items()}} if lead.real else {}),
+        **({"real": _real(lead, bus)} if lead.real else {}),
         "pose_age_ms": _pose_ages(controller_stats or []),
         "per_step": lead.steps,
         "robots": lead.fleet.table(),

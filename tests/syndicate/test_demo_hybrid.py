@@ -65,3 +65,8 @@ def test_the_assembly_completes_with_two_roles_played_by_stand_ins(hybrid) -> No
     assert min(s["sim_start"] for s in carry) <= carrier["switched_at_s"]
     assert carrier["switched_at_s"] <= max(s["sim_end"] for s in carry)
     assert catcher["switch_jump_mm"] < 1.0 and carrier["switch_jump_mm"] < 1.0
+    # The stand-ins' clocks (1000 s ahead, 50 ppm fast), as the simulator estimated them
+    # from exchanged timestamps; the catcher still tracks its stand-in at the end.
+    assert catcher["clock_offset_s"] == pytest.approx(1000.0, abs=0.01)
+    assert catcher["clock_rate"] - 1 == pytest.approx(50e-6, abs=5e-6)
+    assert catcher["clock_sd_ms"] < 1.0 and catcher["odometry_age_ms"] <= 40.0

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from behaviors import RealRobotLost, move_to
+from behaviors import RealRobotLost, lift, move_to
 from simulator import messages as M
 from simulator.geometry import Pose
 from syndicate.hybrid import RealNotPresent, fit_frame, switch_to_real, switch_to_sim
@@ -20,7 +20,7 @@ from tests.behaviors.rig import Rig, robot
 FRAME = Pose(10.0, -5.0, math.radians(30))  # its odometry frame in the station's
 START = Pose(2.3, 1.2, math.radians(10))  # where it truly is, in the station
 SCENARIO = {
-    "robots": [robot("a", "spar-carrier", 2.0, 1.0, 0.0)],
+    "robots": [robot("a", "rib-carrier", 2.0, 1.0, 0.0)],
     "settings": {"pose_rate_hz": 50.0},
 }
 
@@ -85,6 +85,9 @@ def test_the_switch_in_and_out_and_a_motion_through_the_real_robot(procs, sock_d
         real_end, sim_end = truth(rig), sim_pose(rig)
         assert math.hypot(real_end.x - 2.6, real_end.y - 1.3) < 0.005
         assert sim_end.distance(real_end) < 0.003
+        # Its tools too: the simulated robot's lift, lowered, is the real one's.
+        rig.run(lift("a", False))
+        assert rig.bus.query(M.TruthQuery(), to="realbot-1").lift_up is False
         state = rig.bus.query(M.TrackingQuery("a"), to="simulator")
         assert state.real == "realbot-1" and state.probes > 5
         assert state.clock_rate - 1 == pytest.approx(100e-6, abs=300e-6)
