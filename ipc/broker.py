@@ -227,6 +227,8 @@ class Central:
             msgpack.UnpackException,
         ) as exc:
             self._count_bad(ident, exc)
+        except Exception as exc:  # no frame may take the bus down: counted, dropped
+            self._count_bad(ident, exc)
 
     def _count_bad(self, ident: bytes, exc: Exception) -> None:
         sender = self._names.get(ident, b"").decode(errors="replace") or f"<{ident.hex()}>"
@@ -261,6 +263,7 @@ class Central:
         if not isinstance(name, str) or not name:
             raise ValueError(f"bad module name {name!r}")
         name_b = name.encode()
+        peer = P.short(name_b, "module name")  # checked before anything is stored
         holder = self._ids.get(name_b)
         if holder is not None and holder != ident:
             self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
@@ -268,7 +271,7 @@ class Central:
         if holder is None:
             self._broadcast(P.CONNECT, name_b)
             self._names[ident], self._ids[name_b] = name_b, ident
-            self._peer_fields[ident] = P.short(name_b, "module name")
+            self._peer_fields[ident] = peer
             self._record("connect", name_b, b"", [])
             log.info("central: %s connected", name)
         self._last_seen[ident] = time.monotonic()
@@ -281,8 +284,8 @@ class Central:
         name = self._names.pop(ident, None)
         if name is None:
             return
-        del self._ids[name]
-        del self._peer_fields[ident]
+        self._ids.pop(name, None)
+        self._peer_fields.pop(ident, None)
         self._last_seen.pop(ident, None)
         for idents in self._subs.values():
             if ident in idents:
@@ -362,7 +365,10 @@ class Central:
 
     def _on_idle(self, ident: bytes, frame: bytes) -> None:
         sent, consumed = msgpack.unpackb(frame[P.PREFIX :])
-        self._reported[ident] = (int(sent), int(consumed))
+        for v in (sent, consumed):
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**63:
+                raise ValueError(f"an idle report's counts must be integers >= 0, got {v!r}")
+        self._reported[ident] = (sent, consumed)
 
     def counts_table(self) -> dict[str, dict[str, int]]:
         """Per module: what it reported (sent, consumed) and what central counted."""

@@ -170,6 +170,8 @@ class Module:
     ) -> None:
         if not name or not isinstance(name, str):
             raise ValueError(f"module name must be a non-empty string, got {name!r}")
+        if len(name.encode()) > 255:
+            raise ValueError(f"module name {name[:40]!r}... is longer than 255 bytes")
         self.name = name
         self.address = central_address(central)
         self.clock: Clock = clock or WallClock()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import uuid
 
 import msgpack
+import pytest
 import zmq
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -109,3 +110,32 @@ def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> No
     victim.close()
     pull.close(0)
     xpub.close(0)
+
+
+def test_frames_that_crashed_central_are_counted_and_dropped(central_thread) -> None:
+    central, address = central_thread
+    before = sum(central.bad.values())
+    # Through the normal API, an over-long name is refused at once, naming the limit.
+    with pytest.raises(ValueError, match="longer than 255 bytes"):
+        ipc.Module("x" * 256, address)
+    push = raw_push(address)
+    # A raw HELLO with an over-long name, then its BYE (central used to register the name
+    # before refusing it, then fail to forget it: KeyError, the bus down).
+    ident = uuid.uuid4().bytes
+    push.send(P.HELLO + ident + msgpack.packb(["y" * 300, {}]))
+    push.send(P.BYE + ident)
+    # An idle report carrying inf, and one with a negative count (OverflowError before).
+    other = uuid.uuid4().bytes
+    push.send(P.HELLO + other + msgpack.packb(["reporter", {}]))
+    push.send(P.IDLE + other + msgpack.packb([float("inf"), 0]))
+    push.send(P.IDLE + other + msgpack.packb([-1, 2**64 - 1]))
+    push.send(P.BYE + other)
+    push.close()
+    assert wait_until(lambda: sum(central.bad.values()) - before >= 3)
+    # Central still routes, and forgot both raw peers.
+    with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
+        b.subscribe(Ping, lambda m, e: Pong(m.n))
+        reply: list[Pong] = []
+        a.query_notify(Ping(5), lambda r, e: reply.append(r))
+        assert wait_until(lambda: reply == [Pong(5)], step=lambda: (b.listen(0.01), a.listen(0.01)))
+        assert wait_until(lambda: central.modules == ["a", "b"])
