@@ -10,7 +10,9 @@ every process within five seconds.
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 import time
 
 from simulator.model import DataError, load_kinds
@@ -98,6 +100,16 @@ def run(
                 file=sys.stderr,
             )
             return 2
+    # SIGTERM is handled as Ctrl-C: every child stopped, the folder removed (exit 143).
+    terminated: list[int] = []
+
+    def on_term(signum: int, frame: object) -> None:
+        terminated.append(signum)
+        raise KeyboardInterrupt
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, on_term)
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
     try:
@@ -140,7 +152,7 @@ def run(
             deadline = time.monotonic() + timeout
             while not got:
                 stack.bus.listen(0.1)
-                stack.check()
+                stack.check(finish_grace=15.0)
                 if time.monotonic() > deadline:
                     print(f"syndicate: no report after {timeout} s", file=sys.stderr)
                     return 1
@@ -148,8 +160,12 @@ def run(
         print(f"syndicate: {exc}; stopped every process", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("syndicate: interrupted; stopped every process", file=sys.stderr)
-        return 130
+        how = "terminated" if terminated else "interrupted"
+        print(f"syndicate: {how}; stopped every process", file=sys.stderr)
+        return 143 if terminated else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     data = got[0]
     data["processes"] = count
     data["seed"] = seed

@@ -142,6 +142,7 @@ class Stack:
         self.bus: ipc.Module | None = None
         self.executive: Executive | None = None
         self._started = False
+        self._finished: dict[str, float] = {}  # child -> when it exited 0 (monotonic s)
 
     # ----------------------------------------------------------- processes
 
@@ -158,6 +159,7 @@ class Stack:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 text=True,
+                preexec_fn=_die_with_parent,
             )
         self.children[name] = proc
         return proc
@@ -325,14 +327,26 @@ class Stack:
                 *self.real_options,
             )
 
-    def check(self) -> None:
+    def check(self, finish_grace: float | None = None) -> None:
         """Raise :class:`ChildDied` if a child has exited; the ones that end the run (the
-        simulator, the leader, the one-process system) may exit 0 once it has started."""
+        simulator, the leader, the one-process system) may exit 0 once it has started.
+        With ``finish_grace``, such an exit counts as a death too when the run has not
+        finished that many seconds later (a simulator stopped before the report came)."""
+        now = time.monotonic()
         for name, proc in self.children.items():
             code = proc.poll()
             finishes = (
                 name in ("simulator", "leader", "system", "viewer") and code == 0 and self._started
             )
+            if code is not None and finishes:
+                first = self._finished.setdefault(name, now)
+                if finish_grace is not None and now - first > finish_grace:
+                    raise ChildDied(
+                        name,
+                        code,
+                        self.log(name) + f"\nit exited before the run was over "
+                        f"(nothing came for {finish_grace:.0f} s after)",
+                    )
             if code is not None and not finishes:
                 raise ChildDied(name, code, self.log(name))
 
@@ -397,6 +411,18 @@ class Stack:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _die_with_parent() -> None:
+    """In a child, before it runs: on Linux, ask to be sent SIGTERM when the launcher dies,
+    even by SIGKILL (prctl PR_SET_PDEATHSIG), so that no child outlives it."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
 
 
 def stop_all(children: Any, grace: float = 5.0) -> None:

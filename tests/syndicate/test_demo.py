@@ -200,3 +200,84 @@ def test_ctrl_c_stops_every_process_within_five_seconds() -> None:
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+def _wait_assembling(p: subprocess.Popen) -> list[int]:
+    deadline = time.monotonic() + 120
+    line = ""
+    while "assembling" not in line:
+        line = p.stdout.readline()
+        assert line or p.poll() is None, p.stderr.read()
+        assert time.monotonic() < deadline
+    kids = descendants(p.pid)
+    assert len(kids) >= 24
+    return kids
+
+
+@pytest.mark.timeout(200)
+def test_sigterm_stops_every_process_and_removes_the_folder() -> None:
+    p = demo()
+    try:
+        kids = _wait_assembling(p)
+        folders = {Path(f"/proc/{k}/environ").read_bytes() for k in kids[:1]}
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGTERM)
+        code = p.wait(timeout=30)
+        err = p.stderr.read()
+        assert code == 143 and "terminated; stopped every process" in err
+        assert time.monotonic() - t0 < 5.0
+        time.sleep(0.3)
+        assert alive(kids) == []
+        # The run's folder (its sockets, its logs) is gone too.
+        env = next(iter(folders)).split(b"\0")
+        central = next(v for v in env if v.startswith(b"SYNDICATE_CENTRAL="))
+        folder = Path(central.split(b"=", 1)[1].decode()[len("ipc://") :]).parent
+        assert not folder.exists()
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.timeout(200)
+def test_children_die_with_the_launcher_even_when_it_is_killed() -> None:
+    p = demo()
+    try:
+        kids = _wait_assembling(p)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while alive(kids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert alive(kids) == []
+    finally:
+        for k in alive(descendants(p.pid)):
+            os.kill(k, signal.SIGKILL)
+
+
+@pytest.mark.timeout(200)
+def test_a_simulator_stopped_before_the_end_is_named_not_waited_for() -> None:
+    import ipc
+    from simulator.messages import StopRequest
+
+    p = demo()
+    try:
+        kids = _wait_assembling(p)
+        env = Path(f"/proc/{kids[0]}/environ").read_bytes().split(b"\0")
+        address = next(v for v in env if v.startswith(b"SYNDICATE_CENTRAL=")).split(b"=", 1)[1]
+        with ipc.Module("intruder", address.decode()) as bus:
+            bus.query(StopRequest(), to="simulator", timeout=10)  # a forged stop
+        t0 = time.monotonic()
+        code = p.wait(timeout=60)
+        err = p.stderr.read()
+        print(err)
+        assert code == 1
+        assert "process 'simulator' exited with code 0" in err
+        assert "it exited before the run was over" in err
+        assert time.monotonic() - t0 < 30
+        time.sleep(0.3)
+        assert alive(kids) == []
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
