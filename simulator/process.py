@@ -344,16 +344,19 @@ class Simulator:
             last = now
 
 
-def wait_ready(bus: ipc.Module, names: set[str], timeout: float = 30.0) -> set[str]:
+def wait_ready(
+    bus: ipc.Module, names: set[str], timeout: float = 30.0, answered: set[str] | None = None
+) -> set[str]:
     """Ask each named module the ready check until all have answered.
 
     A module is asked once it is connected, and again while it answers that it
-    does not handle the check yet (it is still setting up).
+    does not handle the check yet (it is still setting up). ``answered``, if given,
+    is filled as they answer (what was ready when it timed out).
 
     Raises:
         TimeoutError: naming the modules that did not answer in ``timeout`` wall seconds.
     """
-    ready: set[str] = set()
+    ready: set[str] = answered if answered is not None else set()
     asking: set[str] = set()
     deadline = time.monotonic() + timeout
 

@@ -280,19 +280,23 @@ class Stack:
             clock = ipc.lockstep_clock(self.mode == "lockstep")
             self.bus = ipc.Module(self.client, self.address, clock=clock)
             self.executive = Executive(self.bus)
-            deadline = time.monotonic() + 30
-            while True:
+            # The wait grows with the processes to start (each imports the stack).
+            names = {*self.components, "simulator"}
+            t0 = time.monotonic()
+            allowed = 30.0 + 0.5 * len(self.children)
+            ready: set[str] = set()
+            while not names <= ready:
                 self.check()
                 try:
-                    wait_ready(
-                        self.bus,
-                        {*self.components, "simulator"},
-                        timeout=min(1.0, max(0.1, deadline - time.monotonic())),
-                    )
-                    break
+                    ready |= wait_ready(self.bus, names - ready, timeout=1.0, answered=ready)
                 except TimeoutError:
-                    if time.monotonic() > deadline:
-                        raise
+                    waited = time.monotonic() - t0
+                    if waited > allowed:
+                        missing = ", ".join(sorted(names - ready))
+                        raise TimeoutError(
+                            f"not ready after {waited:.1f} s (of {allowed:.0f} s allowed "
+                            f"for {len(self.children)} processes): {missing}"
+                        ) from None
         except BaseException:
             self.close()
             raise
