@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import msgpack
 
+import ipc
 from tdl import lifecycle as L
 from tdl.errors import (
     AgentUnavailable,
@@ -44,11 +45,36 @@ log = logging.getLogger("tdl.remote")
 H, E, X, T = L.HANDLING, L.EXPANSION, L.EXECUTION, L.TERMINATION
 
 
+_MESSAGE_KEY = "__ipc_message__"  # a bus message inside a task's result or arguments
+
+
+def _message(obj: Any) -> Any:
+    """msgpack's hook for what it cannot pack: a declared bus message, by its codec."""
+    try:
+        spec = ipc.spec_of(obj)
+    except (TypeError, ipc.MessageError, KeyError):
+        raise TypeError(f"can not serialize {type(obj).__name__!r}") from None
+    return {_MESSAGE_KEY: spec.name, "payload": spec.encode(obj)}
+
+
+def _revive(obj: dict) -> Any:
+    name = obj.get(_MESSAGE_KEY) if len(obj) == 2 else None
+    if name is None:
+        return obj
+    cls = ipc.lookup(name)
+    return obj if cls is None else ipc.spec_of(cls).decode(obj["payload"])
+
+
 def _pack(value: Any, what: str) -> bytes:
     try:
-        return msgpack.packb(value, use_bin_type=True)
+        return msgpack.packb(value, use_bin_type=True, default=_message)
     except (TypeError, ValueError) as exc:
         raise ConstraintError(f"{what} must be plain data to cross agents: {exc}") from None
+
+
+def _unpack(data: bytes) -> Any:
+    """What :func:`_pack` packed, bus messages revived as themselves."""
+    return msgpack.unpackb(data, raw=False, object_hook=_revive)
 
 
 class StandIn:
@@ -241,7 +267,7 @@ class RemoteLink:
         ex._process()
 
     def _exception(self, r: Report) -> TaskException:
-        data = msgpack.unpackb(r.data, raw=False) if r.data else {}
+        data = _unpack(r.data) if r.data else {}
         cls = exception_class(r.exception)
         if cls is None:
             return RemoteFailure(r.exception, data)
@@ -275,7 +301,7 @@ class RemoteLink:
             if not goal_like:
                 ex._unblock(node, X)
         else:
-            node.result = msgpack.unpackb(r.result, raw=False) if r.result else None
+            node.result = _unpack(r.result) if r.result else None
             self.stand_ins.pop(r.ref, None)
             ex._node_done(node)
 
@@ -293,7 +319,7 @@ class RemoteLink:
                 Report(m.ref, "error", exception=f"unknown task {m.task!r} on agent {ex.agent!r}"),
             )
             return SpawnAck(m.ref)
-        args, kwargs = msgpack.unpackb(m.args, raw=False)
+        args, kwargs = _unpack(m.args)
         node = ex._spawn(None, task(*args, **kwargs), {"label": m.label} if m.label else {}, None)
         for i in L.WORKING:
             node.blocks[i] += 1  # each interval waits for the spawning side's go

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from tdl import TaskException, command, goal
+from tests.ipc.msgs import Pong
 
 
 class GripLost(TaskException):
@@ -33,3 +34,10 @@ def remote_fail(ctx, force: float):
 @command
 def long_remote(ctx):
     yield ctx.sleep(30)
+
+
+@command
+def answer_with_a_message(ctx, n: int):
+    """A result that is a bus message (a behavior's reply often is), not plain data."""
+    yield ctx.sleep(0.01)
+    return {"reply": Pong(n), "all": [Pong(n), Pong(n + 1)]}

@@ -20,8 +20,16 @@ from tdl import (
     handler,
 )
 from tdl.messages import NodeEvent
+from tests.ipc.msgs import Pong
 from tests.tdl.helpers import Trace
-from tests.tdl.remote_tasks import GripLost, foo, long_remote, remote_fail, remote_goal
+from tests.tdl.remote_tasks import (
+    GripLost,
+    answer_with_a_message,
+    foo,
+    long_remote,
+    remote_fail,
+    remote_goal,
+)
 
 SERVER = "ServerAgent"
 
@@ -204,3 +212,15 @@ def test_a_remote_agent_that_dies_fails_its_tasks(client, server) -> None:
     print(f"failed {time.monotonic() - killed:.2f} s after the kill")
     assert node.failed and isinstance(node.exception, AgentUnavailable)
     assert client.failures[-1].node is node
+
+
+@goal
+def asks_for_a_message(ctx):
+    return (yield ctx.spawn(answer_with_a_message(7), on=SERVER))
+
+
+def test_a_remote_result_that_is_a_bus_message_comes_back_as_one(client) -> None:
+    # It used to be lost: "can not serialize 'Pong' ...; sending None".
+    root = client.run(asks_for_a_message(), timeout=10)
+    assert root.result == {"reply": Pong(7), "all": [Pong(7), Pong(8)]}
+    assert type(root.result["reply"]) is Pong
