@@ -8,7 +8,7 @@ gives every member one angular profile and one start time, so the formation
 stays rigid during the rotation, not only at its ends; the script measures
 that from every pose the simulator published.
 
-Run it (about half a minute):
+Run it (about five seconds):
 
     python examples/t02_group_rotation.py
 """

@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="syndicate", description="Syndicate multi-robot architecture: bus, executive, demo."
     )
+    from syndicate import __version__
+
+    parser.add_argument("--version", action="version", version=f"syndicate {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     c = sub.add_parser("central", help="run the bus broker in the foreground")
     c.add_argument(

@@ -131,7 +131,7 @@ def run(
         ) as stack:
             assert stack.bus is not None
             print(
-                f"syndicate: {len(stack.children)} processes up in "
+                f"syndicate: {len(stack.children) - 1} processes and central up in "
                 f"{time.monotonic() - t0:.1f} s; assembling",
                 file=out,
                 flush=True,

@@ -209,11 +209,12 @@ class RealRole:
     switched_at: float = -1.0  # s, the bus clock (< 0: not yet)
     jump_m: float = 0.0
 
-    def report(self) -> dict[str, Any]:
+    def report(self, origin: float = 0.0) -> dict[str, Any]:
+        """For the run report (``origin``: the clock's reading when the run began)."""
         return {
             "real": self.real,
             "from_step": self.from_step or "(the start)",
-            "switched_at_s": round(self.switched_at, 3),
+            "switched_at_s": round(self.switched_at - origin, 3) if self.switched_at >= 0 else -1,
             "switch_jump_mm": round(self.jump_m * 1000, 6),
         }
 

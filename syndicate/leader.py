@@ -63,6 +63,7 @@ class Leader:
         # the launcher is listening.
         if self.root is None:
             self.t0 = time.monotonic()
+            self.state.origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
             self.root = self.executive.spawn(tasks.assemble_wing_ladder())
             # From now on the leader takes simulated time from what it receives (and
             # ticks only while it has timers): not woken at every step.

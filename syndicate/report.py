@@ -53,7 +53,7 @@ def _real(lead: LeaderState, bus: ipc.Module) -> dict:
     tracks) the clock relation the simulator estimated, with its uncertainty."""
     out = {}
     for robot, role in lead.real.items():
-        out[robot] = role.report()
+        out[robot] = role.report(lead.origin)
         t = bus.query(TrackingQuery(robot), to="simulator", timeout=10)
         if t.real:
             out[robot].update(

@@ -49,6 +49,9 @@ class LeaderState:
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
     collisions: list[CollisionEvent] = field(default_factory=list)  # unintended, as seen
     real: dict[str, RealRole] = field(default_factory=dict)  # robot -> its real player
+    # The clock's reading when the assembly began: 0 in lockstep; in realtime the wall
+    # clock's, so that the steps' times count from the start (not from the machine's boot).
+    origin: float = 0.0
 
     def __post_init__(self) -> None:
         by_kind = load_kinds()
@@ -87,6 +90,7 @@ class LeaderState:
 
     def progress(self, step: str, detail: str, state: str, sim_time: float) -> None:
         wall = time.monotonic()
+        sim_time -= self.origin
         if state == "started":
             self.steps.append(
                 {"step": step, "detail": detail, "sim_start": sim_time, "wall_start": wall}
