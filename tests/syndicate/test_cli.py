@@ -41,3 +41,26 @@ def test_bad_options_name_the_option() -> None:
     assert r.returncode == 2 and "--seed must be >= 0, got '-1'" in r.stderr
     r = syndicate("bus-demo", "--robots", "many")
     assert r.returncode == 2 and "--robots must be a number, got 'many'" in r.stderr
+
+
+def test_python_m_syndicate_and_its_version() -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "syndicate", "--version"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    from syndicate import __version__
+
+    assert r.returncode == 0 and r.stdout.strip() == f"syndicate {__version__}"
+
+
+def test_real_roles_are_checked_before_anything_starts() -> None:
+    r = syndicate("demo", "--real", "rib-catcher-1")
+    assert r.returncode == 2 and "expected ROBOT=REAL or ROBOT=REAL@STEP" in r.stderr
+    r = syndicate("demo", "--real", "rib-catcher-1=realbot-1@lunch")
+    assert r.returncode == 2 and "'lunch' is not a step (one of: spar retrieval" in r.stderr
+    r = syndicate("demo", "--real", "nobody-1=realbot-1")
+    assert r.returncode == 2 and "no robot 'nobody-1' in the roster" in r.stderr
+    assert "starting" not in r.stdout
