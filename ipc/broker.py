@@ -33,6 +33,12 @@ log = logging.getLogger("ipc.central")
 
 _HWM = 100_000
 _LOG_FIRST = 10  # malformed frames logged per sender before going quiet (still counted)
+# Bounds on what peers can make central keep, whatever they send:
+MAX_MESSAGE_BYTES = P.MAX_MESSAGE_BYTES  # a larger frame is refused by ZeroMQ, unread
+MAX_TOKEN = 64  # bytes of a quiescence waiter's token
+MAX_WAITERS = 1024  # quiescence waiters at once (a module's newer one replaces its older)
+MAX_TOPICS_PER_MODULE = 4096
+UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
 
 class Central:
@@ -60,6 +66,7 @@ class Central:
         record: str | Path | None = None,
         context: zmq.Context | None = None,
         liveness: float = P.LIVENESS_S,
+        max_message_bytes: int = MAX_MESSAGE_BYTES,
     ) -> None:
         self._ctx = context or zmq.Context.instance()
         self._in = self._ctx.socket(zmq.PULL)
@@ -68,6 +75,9 @@ class Central:
             sock.setsockopt(zmq.LINGER, 0)
             sock.setsockopt(zmq.SNDHWM, _HWM)
             sock.setsockopt(zmq.RCVHWM, _HWM)
+        # A frame over the limit closes its sender's connection in ZeroMQ, before it is read.
+        self._in.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
+        self.max_message_bytes = max_message_bytes
         # A full receiver makes send() fail (counted) instead of a silent drop.
         self._out.setsockopt(zmq.XPUB_NODROP, 1)
         self.address = self._bind(central_address(address))
@@ -78,6 +88,7 @@ class Central:
         self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name
         self._ids: dict[bytes, bytes] = {}  # module name -> identity
         self._subs: dict[bytes, list[bytes]] = {}  # topic -> identities, in subscription order
+        self._topics: Counter[bytes] = Counter()  # identity -> how many topics it subscribes
         self._last_seen: dict[bytes, float] = {}
         self._accepted: Counter[bytes] = Counter()
         self._delivered: Counter[bytes] = Counter()
@@ -231,7 +242,8 @@ class Central:
             self._count_bad(ident, exc)
 
     def _count_bad(self, ident: bytes, exc: Exception) -> None:
-        sender = self._names.get(ident, b"").decode(errors="replace") or f"<{ident.hex()}>"
+        # Unknown identities are counted together: random ones cannot grow the table.
+        sender = self._names.get(ident, b"").decode(errors="replace") or UNREGISTERED
         self.bad[sender] += 1
         n = self.bad[sender]
         if n <= _LOG_FIRST or n % 1000 == 0:
@@ -287,9 +299,13 @@ class Central:
         self._ids.pop(name, None)
         self._peer_fields.pop(ident, None)
         self._last_seen.pop(ident, None)
-        for idents in self._subs.values():
+        for topic, idents in list(self._subs.items()):
             if ident in idents:
                 idents.remove(ident)
+                if not idents:
+                    del self._subs[topic]
+        self._topics.pop(ident, None)
+        self._quiet_waiters = [w for w in self._quiet_waiters if w[0] != ident]
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
@@ -303,14 +319,24 @@ class Central:
                 self._remove(ident, f"no heartbeat for {self.liveness} s")
 
     def _on_sub(self, ident: bytes, frame: bytes) -> None:
-        idents = self._subs.setdefault(frame[P.PREFIX :], [])
-        if ident not in idents:
-            idents.append(ident)
+        topic = frame[P.PREFIX :]
+        if not 0 < len(topic) <= 255:
+            raise ValueError(f"a topic of {len(topic)} bytes (1 to 255)")
+        idents = self._subs.get(topic)
+        if idents is None or ident not in idents:
+            if self._topics[ident] >= MAX_TOPICS_PER_MODULE:
+                raise ValueError(f"more than {MAX_TOPICS_PER_MODULE} subscriptions")
+            self._topics[ident] += 1
+            self._subs.setdefault(topic, []).append(ident)
 
     def _on_unsub(self, ident: bytes, frame: bytes) -> None:
-        idents = self._subs.get(frame[P.PREFIX :], [])
+        topic = frame[P.PREFIX :]
+        idents = self._subs.get(topic, [])
         if ident in idents:
             idents.remove(ident)
+            self._topics[ident] -= 1
+            if not idents:
+                del self._subs[topic]
 
     def _forward(
         self, kind: bytes, ident: bytes, frame: bytes, dests: list[bytes], start: int, end: int
@@ -394,7 +420,15 @@ class Central:
         return True
 
     def _on_quiet(self, ident: bytes, frame: bytes) -> None:
-        self._quiet_waiters.append((ident, frame[P.PREFIX :]))
+        token = frame[P.PREFIX :]
+        if len(token) > MAX_TOKEN:
+            raise ValueError(f"a quiescence token of {len(token)} bytes (at most {MAX_TOKEN})")
+        # One waiter per module: a newer request replaces its older one.
+        waiters = [w for w in self._quiet_waiters if w[0] != ident]
+        if len(waiters) >= MAX_WAITERS:
+            raise ValueError(f"more than {MAX_WAITERS} modules waiting for quiescence")
+        waiters.append((ident, token))
+        self._quiet_waiters = waiters
 
     def _on_counts(self, ident: bytes, frame: bytes) -> None:
         self._send(ident + P.COUNTS + msgpack.packb(self.counts_table()))

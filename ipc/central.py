@@ -31,6 +31,12 @@ def main(argv: list[str] | None = None) -> int:
         "recording can name every field (e.g. simulator.messages,behaviors.messages)",
     )
     parser.add_argument("--verbose", action="store_true", help="log connects and disconnects")
+    parser.add_argument(
+        "--max-message-mb",
+        type=float,
+        default=64.0,
+        help="the largest frame central takes (MB); a larger one drops its sender's connection",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
@@ -43,7 +49,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"central: --types: cannot import {name!r}: {exc}", file=sys.stderr)
             return 2
     try:
-        central = Central(args.address, record=args.record)
+        central = Central(
+            args.address,
+            record=args.record,
+            max_message_bytes=int(args.max_message_mb * 1024 * 1024),
+        )
     except (ValueError, zmq.ZMQError) as exc:
         print(
             f"central: cannot listen at {args.address or central_address()}: {exc}", file=sys.stderr

@@ -172,6 +172,7 @@ class Module:
             raise ValueError(f"module name must be a non-empty string, got {name!r}")
         if len(name.encode()) > 255:
             raise ValueError(f"module name {name[:40]!r}... is longer than 255 bytes")
+        self.max_message_bytes = P.MAX_MESSAGE_BYTES
         self.name = name
         self.address = central_address(central)
         self.clock: Clock = clock or WallClock()
@@ -289,6 +290,11 @@ class Module:
     def _send(self, frame: bytes) -> None:
         if self._closed:
             raise IpcError(f"module {self.name!r} is closed")
+        if len(frame) > self.max_message_bytes:
+            raise MessageError(
+                f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
+                f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
+            )
         try:
             self._push.send(frame)
         except zmq.Again:

@@ -85,6 +85,9 @@ HEARTBEAT_PERIOD_S = 0.2
 LIVENESS_S = 0.7
 SWEEP_PERIOD_S = 0.1
 HELLO_RETRY_S = 0.05
+# The largest frame central takes (its PULL socket's ZMQ_MAXMSGSIZE; a module refuses to
+# send a larger one, with a clear error, instead of having its connection dropped).
+MAX_MESSAGE_BYTES = 64 * 1024 * 1024
 
 
 def endpoints(address: str) -> tuple[str, str]:

@@ -139,3 +139,40 @@ def test_frames_that_crashed_central_are_counted_and_dropped(central_thread) -> 
         a.query_notify(Ping(5), lambda r, e: reply.append(r))
         assert wait_until(lambda: reply == [Pong(5)], step=lambda: (b.listen(0.01), a.listen(0.01)))
         assert wait_until(lambda: central.modules == ["a", "b"])
+
+
+def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None:
+    from ipc import broker
+
+    central, address = central_thread
+    push = raw_push(address)
+    # Random identities: counted together, not one entry (and log line) each.
+    for _ in range(2000):
+        push.send(P.PUB + uuid.uuid4().bytes + b"junk")
+    # A registered raw peer: 300 quiescence requests with 1 MB tokens, and more
+    # subscriptions than a module may hold.
+    ident = uuid.uuid4().bytes
+    push.send(P.HELLO + ident + msgpack.packb(["hoarder", {}]))
+    for _ in range(300):
+        push.send(P.QUIET + ident + b"t" * 1_000_000)
+    for i in range(broker.MAX_TOPICS_PER_MODULE + 50):
+        push.send(P.SUB + ident + f"topic-{i}".encode())
+    push.close()
+    assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=20)
+    assert wait_until(lambda: central.bad["hoarder"] >= 300 + 50, timeout=20)
+    assert set(central.bad) == {broker.UNREGISTERED, "hoarder"}
+    assert central._quiet_waiters == []
+    assert central._topics[ident] == broker.MAX_TOPICS_PER_MODULE
+
+
+def test_a_message_over_the_size_limit_is_refused_at_the_sender(central_thread) -> None:
+    _central, address = central_thread
+    with ipc.Module("big", address) as big, ipc.Module("b", address) as b:
+        got: list[Ping] = []
+        b.subscribe(Ping, lambda m, e: got.append(m))
+        big.listen(0.05)
+        big.max_message_bytes = 100  # a small bus: a Ping of 200 characters is over it
+        with pytest.raises(ipc.MessageError, match="over the bus's limit of 100"):
+            big.publish(Ping(1, "x" * 200))
+        big.publish(Ping(2))  # a small one still goes
+        assert wait_until(lambda: got == [Ping(2)], step=lambda: (b.listen(0.01), big.listen(0)))
