@@ -29,7 +29,7 @@ import json
 import time
 import types
 import typing
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,8 @@ from ipc.errors import MessageError
 from ipc.protocol import HEADER
 from ipc.schema import lookup, spec_of
 
+CHUNK_BYTES = 64 * 1024  # the recorder's chunks: small, so that a crash loses little
+FLUSH_S = 1.0  # s: the recorder flushes its file at least this often
 PRESENCE = "ipc.presence"
 _META = {
     "_kind": {"type": "string", "enum": ["pub", "query", "resp", "error"]},
@@ -159,7 +161,10 @@ class McapRecorder:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._file = self.path.open("wb")
-        self._writer = Writer(self._file)
+        # Small chunks, flushed to the file at least every second: a crash of central
+        # loses at most the chunk under way (about a second of a demo's traffic).
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES)
+        self._flushed = time.monotonic()
         self._writer.start(profile="", library="syndicate-ipc")
         self._channels: dict[str, int] = {}
         self.count = 0
@@ -222,6 +227,9 @@ class McapRecorder:
             sequence=self.count & 0xFFFFFFFF,
         )
         self.count += 1
+        if time.monotonic() - self._flushed >= FLUSH_S:
+            self._file.flush()
+            self._flushed = time.monotonic()
 
     def close(self) -> None:
         if not self._file.closed:
@@ -242,24 +250,66 @@ class McapRecord:
         return self.data.get("_sim_time")
 
 
-def read_mcap(path: str | Path) -> Iterator[McapRecord]:
+def read_mcap(
+    path: str | Path, on_truncated: Callable[[int, str], None] | None = None
+) -> Iterator[McapRecord]:
     """Every record of an MCAP recording, in log-time order.
+
+    A file cut short (central killed while recording: no summary, a last chunk half
+    written) is read record by record up to its last complete chunk; ``on_truncated``
+    is then told how many messages were recovered and why the rest was not.
 
     Raises:
         FileNotFoundError: no such file.
         ValueError: the file is not an MCAP recording of JSON messages.
     """
     path = Path(path)
+    try:
+        records = list(_read_indexed(path))
+    except ValueError:
+        raise
+    except Exception as exc:  # the mcap library raises its own error types
+        records, why = _read_stream(path)
+        if not records:
+            raise ValueError(f"{path}: not a readable MCAP file ({exc})") from None
+        if on_truncated is not None:
+            on_truncated(len(records), why or str(exc))
+    yield from records
+
+
+def _read_indexed(path: Path) -> Iterator[McapRecord]:
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            yield _record(path, channel, message)
+
+
+def _record(path: Path, channel: Any, message: Any) -> McapRecord:
+    if channel.message_encoding != "json":
+        raise ValueError(
+            f"{path}: channel {channel.topic} is {channel.message_encoding!r}, not json"
+        )
+    return McapRecord(channel.topic, message.log_time / 1e9, json.loads(message.data))
+
+
+def _read_stream(path: Path) -> tuple[list[McapRecord], str]:
+    """What a truncated file holds, record by record, until the first record that fails."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    channels: dict[int, Any] = {}
+    out: list[McapRecord] = []
+    why = ""
     with path.open("rb") as f:
         try:
-            reader = make_reader(f)
-            for _schema, channel, message in reader.iter_messages(log_time_order=True):
-                if channel.message_encoding != "json":
-                    raise ValueError(
-                        f"{path}: channel {channel.topic} is {channel.message_encoding!r}, not json"
-                    )
-                yield McapRecord(channel.topic, message.log_time / 1e9, json.loads(message.data))
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    out.append(_record(path, channels[rec.channel_id], rec))
         except ValueError:
             raise
-        except Exception as exc:  # the mcap library raises its own error types
-            raise ValueError(f"{path}: not a readable MCAP file ({exc})") from None
+        except Exception as exc:  # where the file was cut
+            why = f"cut short: {exc}"
+    out.sort(key=lambda r: r.log_time)
+    return out, why

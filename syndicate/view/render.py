@@ -49,6 +49,10 @@ BEHAVIOR_COLOURS = {
 }
 
 
+def _say_truncated(count: int, why: str) -> None:
+    print(f"syndicate: the recording is truncated ({why}); {count} messages recovered")
+
+
 def timed(records: Iterable[McapRecord]) -> list[tuple[float, McapRecord]]:
     """Each record with its time: the sender's simulated time, else wall seconds since
     the first record (a wall-clocked sender's records get the latest simulated time)."""
@@ -81,7 +85,7 @@ def render(
     say = progress or (lambda text: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    records = timed(read_mcap(recording))
+    records = timed(read_mcap(recording, on_truncated=_say_truncated))
     poses = [t for t, r in records if r.topic == "sim.Poses"]
     if not poses:
         raise ValueError(f"{recording}: no sim.Poses in the recording: nothing to draw")

@@ -20,7 +20,7 @@ import ipc
 import syndicate.launcher  # MESSAGE_MODULES: the message types to rebuild
 from ipc.mcap import from_json, read_mcap
 from syndicate.view.live import Display
-from syndicate.view.render import timed
+from syndicate.view.render import _say_truncated, timed
 from syndicate.view.scene import Scene
 
 
@@ -45,7 +45,7 @@ def play(
     for name in syndicate.launcher.MESSAGE_MODULES.split(","):
         importlib.import_module(name)
     lock = lock or threading.Lock()
-    records = timed(read_mcap(recording))
+    records = timed(read_mcap(recording, on_truncated=_say_truncated))
     counts = {"records": len(records), "applied": 0, "published": 0, "unknown": 0}
     if not records:
         return counts

@@ -228,3 +228,30 @@ def test_a_part_set_down_by_its_holders_lift_is_placed_and_a_dropped_one_is_not(
     # a lowers its lift (setting r1 down) while b lets go of r2 with its lift up.
     scene.apply("sim.WorldChanged", state({"a": False, "b": True}, {"r1": [], "r2": []}))
     assert scene.parts["r1"].placed and not scene.parts["r2"].placed
+
+
+def test_a_recording_cut_short_is_read_up_to_its_last_complete_chunk(recording, tmp_path) -> None:
+    from ipc.mcap import read_mcap
+
+    path, _final = recording
+    whole = list(read_mcap(path))
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.7)])  # central killed part way: no summary
+    said: list[tuple[int, str]] = []
+    got = list(read_mcap(cut, on_truncated=lambda n, why: said.append((n, why))))
+    assert said and said[0][0] == len(got)
+    # Most of it is there, in order, the same as in the whole file.
+    assert 0.3 * len(whole) < len(got) < len(whole)
+    assert [r.log_time for r in got] == sorted(r.log_time for r in got)
+    assert got[: len(got) // 2] == whole[: len(got) // 2]
+    # render says so, and draws what there is.
+    r = subprocess.run(
+        [sys.executable, "-m", "syndicate.cli", "render", str(cut), "--out", str(tmp_path / "r")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "the recording is truncated" in r.stdout and "messages recovered" in r.stdout
