@@ -15,6 +15,7 @@ counted and logged with their sender, and dropped.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import struct
 import threading
@@ -32,6 +33,21 @@ from ipc.record import open_recorder
 log = logging.getLogger("ipc.central")
 
 _HWM = 100_000
+
+
+def _loopback_or_local(address: str) -> bool:
+    """Whether only this host can reach ``address`` (ipc://, inproc://, a loopback IP)."""
+    if not address.startswith("tcp://"):
+        return True
+    host = address[len("tcp://") :].rpartition(":")[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name, or *: any interface
+
+
 _LOG_FIRST = 10  # malformed frames logged per sender before going quiet (still counted)
 # Bounds on what peers can make central keep, whatever they send:
 MAX_MESSAGE_BYTES = P.MAX_MESSAGE_BYTES  # a larger frame is refused by ZeroMQ, unread
@@ -67,7 +83,17 @@ class Central:
         context: zmq.Context | None = None,
         liveness: float = P.LIVENESS_S,
         max_message_bytes: int = MAX_MESSAGE_BYTES,
+        insecure: bool = False,
     ) -> None:
+        address = central_address(address)
+        if not insecure and not _loopback_or_local(address):
+            # Anyone who can reach it could command the robots: nothing authenticates
+            # peers yet (CURVE is to come), so a network-facing bind must be asked for.
+            raise ValueError(
+                f"central address {address!r} is reachable from other hosts and nothing "
+                "authenticates its peers: bind a loopback address or ipc://, or pass "
+                "insecure=True (--insecure) to accept that"
+            )
         self._ctx = context or zmq.Context.instance()
         self._in = self._ctx.socket(zmq.PULL)
         self._out = self._ctx.socket(zmq.XPUB)
@@ -80,7 +106,7 @@ class Central:
         self.max_message_bytes = max_message_bytes
         # A full receiver makes send() fail (counted) instead of a silent drop.
         self._out.setsockopt(zmq.XPUB_NODROP, 1)
-        self.address = self._bind(central_address(address))
+        self.address = self._bind(address)
         self.liveness = liveness
         self._recorder = open_recorder(record) if record else None
 

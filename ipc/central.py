@@ -32,6 +32,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--verbose", action="store_true", help="log connects and disconnects")
     parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow an address other hosts can reach, with nothing authenticating peers",
+    )
+    parser.add_argument(
         "--max-message-mb",
         type=float,
         default=64.0,
@@ -53,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             args.address,
             record=args.record,
             max_message_bytes=int(args.max_message_mb * 1024 * 1024),
+            insecure=args.insecure,
         )
     except (ValueError, zmq.ZMQError) as exc:
         print(

@@ -176,3 +176,21 @@ def test_a_message_over_the_size_limit_is_refused_at_the_sender(central_thread) 
             big.publish(Ping(1, "x" * 200))
         big.publish(Ping(2))  # a small one still goes
         assert wait_until(lambda: got == [Ping(2)], step=lambda: (b.listen(0.01), big.listen(0)))
+
+
+def test_a_network_facing_central_must_be_asked_for_and_sockets_are_private(sock_dir) -> None:
+    # Nothing authenticates peers yet: an address other hosts can reach is refused...
+    with pytest.raises(ValueError, match="reachable from other hosts"):
+        ipc.Central("tcp://0.0.0.0:0")
+    # ...unless asked for; loopback and ipc:// need no asking.
+    c = ipc.Central("tcp://0.0.0.0:0", insecure=True)
+    c._close()
+    ipc.Central("tcp://127.0.0.1:0")._close()
+    # The launcher's ipc:// sockets are in a folder only this user can open.
+    from syndicate.launcher import Stack
+
+    stack = Stack({"robots": []})
+    try:
+        assert stack.dir.stat().st_mode & 0o777 == 0o700
+    finally:
+        stack.close()
