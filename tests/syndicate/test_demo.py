@@ -148,14 +148,7 @@ def test_other_placements_give_the_same_report(faithful, tmp_path, placement, co
 def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
     p = demo()
     try:
-        deadline = time.monotonic() + 120
-        line = ""
-        while "assembling" not in line:  # all 23 are up
-            line = p.stdout.readline()
-            assert line or p.poll() is None, p.stderr.read()
-            assert time.monotonic() < deadline
-        kids = descendants(p.pid)
-        assert len(kids) >= 24  # 23 and central
+        kids = _wait_assembling(p)
         victim = next(
             k
             for k in kids
@@ -180,14 +173,7 @@ def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
 def test_ctrl_c_stops_every_process_within_five_seconds() -> None:
     p = demo()
     try:
-        deadline = time.monotonic() + 120
-        line = ""
-        while "assembling" not in line:
-            line = p.stdout.readline()
-            assert line or p.poll() is None, p.stderr.read()
-            assert time.monotonic() < deadline
-        kids = descendants(p.pid)
-        assert len(kids) >= 24
+        kids = _wait_assembling(p)
         t0 = time.monotonic()
         p.send_signal(signal.SIGINT)
         code = p.wait(timeout=30)
@@ -203,6 +189,8 @@ def test_ctrl_c_stops_every_process_within_five_seconds() -> None:
 
 
 def _wait_assembling(p: subprocess.Popen) -> list[int]:
+    """Read the demo's output until all its processes are up; returns their pids (the 23
+    and central, at least)."""
     deadline = time.monotonic() + 120
     line = ""
     while "assembling" not in line:
