@@ -92,6 +92,15 @@ def _define(
     if old is not None and old.body.__code__ is not getattr(fn, "__code__", None):
         raise TypeError(f"task name {task_name!r} is already defined by {old.body!r}")
     td = TaskDef(task_name, kind, fn, inspect.isgeneratorfunction(fn), options)
+    # What a caller sees: the body's own signature without the context (a call makes a
+    # TaskCall), its docstring and its name, as inspect.signature() and help() show them.
+    sig = inspect.signature(fn)
+    td.__signature__ = sig.replace(  # type: ignore[attr-defined]
+        parameters=list(sig.parameters.values())[1:], return_annotation="TaskCall"
+    )
+    td.__doc__ = fn.__doc__
+    td.__name__, td.__qualname__ = fn.__name__, fn.__qualname__  # type: ignore[attr-defined]
+    td.__module__ = fn.__module__
     _TASKS[task_name] = td
     return td
 
