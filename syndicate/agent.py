@@ -13,11 +13,13 @@ import ipc
 import syndicate.tasks  # noqa: F401 - defines the tasks it serves
 from simulator.messages import answer_ready
 from syndicate.state import task_events
+from syndicate.usertree import load_from_env
 from tdl import Executive
 
 
 def serve(robot: str, mode: str, central: str | None = None) -> tuple[ipc.Module, Executive]:
     """Make a robot's executive (module and executive), ready to dispatch."""
+    load_from_env()  # a user's tree: its tasks may be spawned here
     clock = ipc.lockstep_clock(mode == "lockstep")
     bus = ipc.Module(robot, central, clock=clock)
     ex = Executive(bus, agent_timeout=10.0, publish_events=task_events())

@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         modules += [ctl, beh, agent]
         executives.append(ex)
     lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
-    leader = Leader(lead_bus, args.report, args.world, real_roles(args))
+    leader = Leader(lead_bus, args.report, args.world, real_roles(args), args.tree)
     modules.append(lead_bus)
 
     sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))

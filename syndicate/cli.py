@@ -38,21 +38,8 @@ def _frame(text: str) -> tuple[float, float, float]:
     return x, y, deg
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="syndicate", description="Syndicate multi-robot architecture: bus, executive, demo."
-    )
-    from syndicate import __version__
-
-    parser.add_argument("--version", action="version", version=f"syndicate {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("central", help="run the bus broker in the foreground")
-    c.add_argument(
-        "--address", help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)"
-    )
-    c.add_argument("--record", metavar="FILE", help="record all traffic to FILE")
-    c.add_argument("--verbose", action="store_true", help="log connects and disconnects")
-    d = sub.add_parser("demo", help="the wing-ladder assembly as 23 processes")
+def _add_run_options(d: argparse.ArgumentParser) -> None:
+    """The options of a run, the same for ``demo`` and ``run``."""
     d.add_argument(
         "--mode",
         choices=("lockstep", "realtime"),
@@ -122,6 +109,30 @@ def build_parser() -> argparse.ArgumentParser:
         default="syndicate-view",
         help="where a viewer without a display writes its frames",
     )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="syndicate", description="Syndicate multi-robot architecture: bus, executive, demo."
+    )
+    from syndicate import __version__
+
+    parser.add_argument("--version", action="version", version=f"syndicate {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("central", help="run the bus broker in the foreground")
+    c.add_argument(
+        "--address", help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)"
+    )
+    c.add_argument("--record", metavar="FILE", help="record all traffic to FILE")
+    c.add_argument("--verbose", action="store_true", help="log connects and disconnects")
+    d = sub.add_parser("demo", help="the wing-ladder assembly as 23 processes")
+    _add_run_options(d)
+    u = sub.add_parser(
+        "run", help="your own task tree (a .py file whose root task is main) against a world"
+    )
+    u.add_argument("tree", metavar="TREE.py", help="a Python file defining TDL tasks")
+    u.add_argument("--task", default="main", help="the root task's name (default: main)")
+    _add_run_options(u)
     r = sub.add_parser("render", help="pictures of a recorded run: PNG, GIF, Gantt, paths")
     r.add_argument("recording", metavar="FILE.mcap")
     r.add_argument("--out", default="render", metavar="DIR", help="output folder")
@@ -183,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.verbose:
             forwarded.append("--verbose")
         return central_main(forwarded)
-    if args.command == "demo":
+    if args.command in ("demo", "run"):
         from pathlib import Path
 
         from syndicate.demo import run
@@ -207,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
             real=tuple(args.real),
             real_from=args.real_from,
             real_frame=_frame(args.real_frame),
+            tree=f"{Path(args.tree).resolve()}:{args.task}" if args.command == "run" else "",
         )
     if args.command == "render":
         from syndicate.view.render import main as render_main

@@ -16,6 +16,7 @@ import threading
 import time
 
 from simulator.model import DataError, load_kinds
+from syndicate import usertree
 from syndicate.check import check_world
 from syndicate.hybrid import parse_roles
 from syndicate.launcher import ChildDied, Stack
@@ -52,6 +53,7 @@ def run(
     real: tuple[str, ...] = (),
     real_from: str = "",
     real_frame: tuple[float, float, float] = (5.0, -3.0, 30.0),
+    tree: str = "",
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -61,7 +63,9 @@ def run(
     (:func:`syndicate.check.check_world`; ``check=False`` skips the check) before any
     process starts. ``real``: ``ROBOT=REAL`` roles played by a physical-robot stand-in from
     the step ``real_from`` on (empty: from the start), its odometry frame at ``real_frame``
-    (x m, y m, deg) in the station's (see docs/hybrid.md).
+    (x m, y m, deg) in the station's (see docs/hybrid.md). ``tree``: a user's own task
+    tree, ``FILE.py[:TASK]`` (:mod:`syndicate.usertree`), run instead of the assembly
+    (``syndicate run``).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -69,7 +73,13 @@ def run(
     except DataError as exc:
         print(f"syndicate: the world is refused: {exc}", file=sys.stderr)
         return 2
-    if check:
+    if tree:
+        try:
+            usertree.root(tree)  # it imports, and has its root: before anything starts
+        except usertree.TreeError as exc:
+            print(f"syndicate: {exc}", file=sys.stderr)
+            return 2
+    if check and not tree:  # the check is the assembly's; a user's tree has its own needs
         _, problems = check_world(loaded, load_kinds())
         if problems:
             print(
@@ -128,6 +138,7 @@ def run(
             real_from=real_from,
             real_frame=real_frame,
             real_options=STAND_IN,
+            tree=tree,
         ) as stack:
             assert stack.bus is not None
             print(

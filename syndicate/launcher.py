@@ -30,6 +30,7 @@ import ipc
 from simulator import messages as S
 from simulator.process import wait_ready
 from syndicate.state import TASK_EVENTS_ENV
+from syndicate.usertree import TREE_ENV
 from tdl import Executive
 
 PLACEMENTS = ("separate", "per-robot", "one")
@@ -77,6 +78,8 @@ class Stack:
             odometry frame at ``real_frame`` (x m, y m, deg) and ``real_options``
             passed on); the leader switches each from ``real_from`` (a step's name;
             empty: from the start).
+        tree: a user's task tree, ``FILE.py[:TASK]``: the leader runs it instead of the
+            assembly, and every process imports it (:mod:`syndicate.usertree`).
     """
 
     def __init__(
@@ -99,6 +102,7 @@ class Stack:
         real_from: str = "",
         real_frame: tuple[float, float, float] = (0.0, 0.0, 0.0),
         real_options: tuple[str, ...] = (),
+        tree: str = "",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -137,6 +141,7 @@ class Stack:
         if unknown:
             raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
         self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
+        self.tree = tree
         self.address = f"ipc://{self.dir}/central"
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
@@ -149,6 +154,8 @@ class Stack:
     def _spawn(self, name: str, *args: str) -> subprocess.Popen:
         # Output to a log file per child: a pipe nobody reads would block a chatty child.
         env = {**os.environ, ipc.ENV_VAR: self.address}
+        if self.tree:
+            env[TREE_ENV] = self.tree
         if self.record_file or self.with_viewer:
             env[TASK_EVENTS_ENV] = "1"
         with (self.dir / f"{name}.log").open("w") as log:
@@ -305,6 +312,7 @@ class Stack:
     def _leader_args(self) -> list[str]:
         out = ["--report", self.report_file] if self.report_file else []
         out += ["--world", self.world_dir] if self.world_dir else []
+        out += ["--tree", self.tree] if self.tree else []
         for spec in self.real_specs:
             out += ["--real", spec]
         if self.real:

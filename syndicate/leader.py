@@ -21,6 +21,7 @@ from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
 from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
+from syndicate import usertree
 from syndicate.fleet import Fleet
 from syndicate.hybrid import parse_roles
 from syndicate.messages import Report
@@ -44,12 +45,16 @@ class Leader:
         report_file: str = "",
         world: str = "",
         real: dict | None = None,
+        tree: str = "",
     ) -> None:
         self.bus, self.report_file = bus, report_file
         world_ = load_world(directory=world or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
-        self.state = install(LeaderState(world_, Fleet.of(world_.factory, world_.roster), bus))
+        fleet = Fleet.of(world_.factory, world_.roster)
+        self.state = install(LeaderState(world_, fleet, bus, assembly=not tree))
         self.state.real = dict(real or {})
+        # The root: the wing-ladder assembly, or a user's own tree (syndicate run).
+        self.root_call = usertree.root(tree) if tree else tasks.assemble_wing_ladder()
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0
@@ -64,7 +69,7 @@ class Leader:
         if self.root is None:
             self.t0 = time.monotonic()
             self.state.origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
-            self.root = self.executive.spawn(tasks.assemble_wing_ladder())
+            self.root = self.executive.spawn(self.root_call)
             # From now on the leader takes simulated time from what it receives (and
             # ticks only while it has timers): not woken at every step.
             self.bus.unsubscribe(ClockTick, self._begin)
@@ -108,7 +113,9 @@ class Leader:
 
 
 def add_real_arguments(ap: argparse.ArgumentParser) -> None:
-    """The real/sim switch's options, shared by the processes that run the leader."""
+    """The options shared by the processes that run the leader: the real/sim switch's, and
+    a user's tree (``--tree FILE.py[:TASK]``)."""
+    ap.add_argument("--tree", default="", metavar="FILE.py[:TASK]")
     ap.add_argument("--real", action="append", default=[], metavar="ROBOT=REAL")
     ap.add_argument("--real-from", default="", metavar="STEP")
     ap.add_argument("--real-frame", default="0,0,0", metavar="X,Y,DEG")
@@ -128,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
-    leader = Leader(bus, args.report, args.world, real_roles(args))
+    leader = Leader(bus, args.report, args.world, real_roles(args), args.tree)
 
     def loop() -> None:
         while leader.code is None:

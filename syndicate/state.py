@@ -52,6 +52,8 @@ class LeaderState:
     # The clock's reading when the assembly began: 0 in lockstep; in realtime the wall
     # clock's, so that the steps' times count from the start (not from the machine's boot).
     origin: float = 0.0
+    # False for a user's own tree (syndicate run): no assembly layout is needed of the world.
+    assembly: bool = True
 
     def __post_init__(self) -> None:
         by_kind = load_kinds()
@@ -59,17 +61,18 @@ class LeaderState:
             self.kinds[m.name] = by_kind[m.kind]
             self.homes[m.name] = m.home
         ladder, factory = self.world.ladder, self.world.factory
-        self.layout = layout(self.world, by_kind)
         for s in ladder.spars:
             self.holds[s.name] = holds(s.length)
-        self.catcher = next(m.name for m in self.world.roster if m.kind == "rib-catcher")
         # Ribs go in from the larger end: the flipped end rib from outside its posts, then
         # each next one, so that no rib passes one already in place.
         self.rib_order = [r.name for r in sorted(ladder.ribs, key=lambda r: r.station)]
-        for r in ladder.ribs:
-            self.plans[r.name] = rib_plan(
-                r, ladder, factory, self.kinds[self.catcher], self.layout.lanes
-            )
+        if self.assembly:
+            self.layout = layout(self.world, by_kind)
+            self.catcher = next(m.name for m in self.world.roster if m.kind == "rib-catcher")
+            for r in ladder.ribs:
+                self.plans[r.name] = rib_plan(
+                    r, ladder, factory, self.kinds[self.catcher], self.layout.lanes
+                )
         self.traffic = IntersectionManager(
             {n: g.polygon for n, g in factory.regions.items() if g.kind == "intersection"}
         )
