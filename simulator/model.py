@@ -10,6 +10,7 @@ In memory everything is SI with radians.
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 from dataclasses import dataclass, field
@@ -184,11 +185,69 @@ class Reader:
             raise self.fail(f"{where}.{key}", "a non-empty list of shapes", v)
         return tuple(self.shape(s, f"{where}.{key}[{i}]") for i, s in enumerate(v))
 
-    def pose(self, obj: Any, where: str) -> Pose:
+    def keys(self, obj: Any, where: str, allowed: set[str] | tuple[str, ...]) -> None:
+        """Refuse a key that is not one of ``allowed`` (a typo would be ignored silently),
+        suggesting the nearest known one."""
+        if not isinstance(obj, dict):
+            raise self.fail(where, "an object", obj)
+        for key in obj:
+            if key not in allowed:
+                near = difflib.get_close_matches(str(key), [str(a) for a in allowed], 1, 0.5)
+                hint = (
+                    f"did you mean {near[0]!r}?" if near else f"known: {', '.join(sorted(allowed))}"
+                )
+                raise DataError(f"{self.source}: {where}.{key}: unknown key ({hint})")
+
+    def items(self, obj: Any, key: str, where: str, default: Any = ...) -> list:
+        """A list field (``null`` or another type is an error naming the field)."""
+        v = self.get(obj, key, where, default)
+        if not isinstance(v, list):
+            raise self.fail(f"{where}.{key}", "a list", v)
+        return v
+
+    def mapping(self, obj: Any, key: str, where: str, default: Any = ...) -> dict:
+        """An object field (``null`` or another type is an error naming the field)."""
+        v = self.get(obj, key, where, default)
+        if not isinstance(v, dict):
+            raise self.fail(f"{where}.{key}", "an object", v)
+        return v
+
+    def integer(
+        self, obj: Any, key: str, where: str, minimum: int = 0, maximum: int = 10**6
+    ) -> int:
+        """A whole number in [minimum, maximum] (2.7 is not 2: it is an error)."""
+        v = self.get(obj, key, where)
+        if isinstance(v, bool) or not isinstance(v, int | float) or v != int(v):
+            raise self.fail(f"{where}.{key}", "a whole number", v)
+        if not minimum <= v <= maximum:
+            raise self.fail(f"{where}.{key}", f"a whole number from {minimum} to {maximum}", v)
+        return int(v)
+
+    def bounded(
+        self,
+        obj: Any,
+        key: str,
+        where: str,
+        limit: float,
+        *,
+        positive: bool = False,
+        default: Any = ...,
+    ) -> float:
+        """A number whose magnitude is at most ``limit`` (a plausibility bound, in the
+        field's own unit)."""
+        v = self.number(obj, key, where, positive=positive, default=default)
+        if abs(v) > limit:
+            raise self.fail(f"{where}.{key}", f"a number within +-{limit:g} (implausible)", v)
+        return v
+
+    def pose(self, obj: Any, where: str, limit: float = 1e4) -> Pose:
+        """A pose ``{x_m, y_m, theta_deg}``: angles in degrees in every file (the API takes
+        radians); a coordinate beyond ``limit`` m is implausible."""
+        self.keys(obj, where, ("x_m", "y_m", "theta_deg"))
         return Pose(
-            self.number(obj, "x_m", where),
-            self.number(obj, "y_m", where),
-            math.radians(self.number(obj, "theta_deg", where, default=0.0)),
+            self.bounded(obj, "x_m", where, limit),
+            self.bounded(obj, "y_m", where, limit),
+            math.radians(self.bounded(obj, "theta_deg", where, 1e4, default=0.0)),
         )
 
 

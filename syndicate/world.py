@@ -27,7 +27,7 @@ from typing import Any
 from shapely.geometry import Polygon
 
 from simulator.geometry import Pose
-from simulator.model import DataError, Reader, load_json
+from simulator.model import DataError, Reader, load_json, load_kinds
 
 REGION_KINDS = ("depot", "station", "parking", "corridor", "intersection")
 LANES = (
@@ -40,6 +40,12 @@ LANES = (
     "carrier_row_y",  # behind the rear spar's carriers: a shuffled carrier's row
     "catcher_row_y",  # behind that: the rib-catcher's row
 )  # and "staging_y": the depot's row below its parts (derived when not given)
+
+
+# Plausibility bounds (m): a part longer than this, or placed farther than this from its
+# reference, is a typo (a 3,300 m spar), not a design.
+MAX_PART_M = 50.0
+MAX_FLOOR_M = 1000.0
 
 
 def _data(name: str) -> Path:
@@ -151,46 +157,67 @@ class Factory:
 def load_ladder(path: str | Path | None = None) -> Ladder:
     path = Path(path) if path else _data("wing_ladder.json")
     doc, r = load_json(path), Reader(str(path))
+    r.keys(doc, "document", ("description", "units", "spars", "ribs"))
     spars = []
-    for i, s in enumerate(r.get(doc, "spars", "document")):
+    for i, s in enumerate(r.items(doc, "spars", "document")):
         w = f"spars[{i}]"
-        posts = tuple(
-            Post(
-                r.text(p, "name", f"{w}.posts_cad[{j}]"),
-                r.number(p, "x_m", f"{w}.posts_cad[{j}]"),
-                r.number(p, "y_m", f"{w}.posts_cad[{j}]"),
-                r.number(p, "radius_m", f"{w}.posts_cad[{j}]", positive=True),
+        r.keys(s, w, ("name", "kind", "length_m", "width_m", "pose_cad", "posts_cad"))
+        posts = []
+        for j, p in enumerate(r.items(s, "posts_cad", w)):
+            pw = f"{w}.posts_cad[{j}]"
+            r.keys(p, pw, ("name", "x_m", "y_m", "radius_m"))
+            posts.append(
+                Post(
+                    r.text(p, "name", pw),
+                    r.bounded(p, "x_m", pw, MAX_PART_M),
+                    r.bounded(p, "y_m", pw, MAX_PART_M),
+                    r.bounded(p, "radius_m", pw, 1.0, positive=True),
+                )
             )
-            for j, p in enumerate(r.get(s, "posts_cad", w))
-        )
         spars.append(
             Spar(
                 r.text(s, "name", w),
-                r.number(s, "length_m", w, positive=True),
-                r.number(s, "width_m", w, positive=True),
-                r.pose(r.get(s, "pose_cad", w), f"{w}.pose_cad"),
-                posts,
+                r.bounded(s, "length_m", w, MAX_PART_M, positive=True),
+                r.bounded(s, "width_m", w, 1.0, positive=True),
+                r.pose(r.mapping(s, "pose_cad", w), f"{w}.pose_cad", MAX_PART_M),
+                tuple(posts),
             )
         )
     ribs = []
-    for i, b in enumerate(r.get(doc, "ribs", "document")):
+    for i, b in enumerate(r.items(doc, "ribs", "document")):
         w = f"ribs[{i}]"
-        holes = tuple(
-            (r.number(h, "x_m", f"{w}.holes_cad[{j}]"), r.number(h, "y_m", f"{w}.holes_cad[{j}]"))
-            for j, h in enumerate(r.get(b, "holes_cad", w))
+        r.keys(
+            b,
+            w,
+            (
+                "name",
+                "kind",
+                "station",
+                "flipped",
+                "length_m",
+                "thickness_front_m",
+                "thickness_rear_m",
+                "pose_cad",
+                "holes_cad",
+            ),
         )
+        holes = []
+        for j, h in enumerate(r.items(b, "holes_cad", w)):
+            hw = f"{w}.holes_cad[{j}]"
+            r.keys(h, hw, ("x_m", "y_m"))
+            holes.append((r.bounded(h, "x_m", hw, MAX_PART_M), r.bounded(h, "y_m", hw, MAX_PART_M)))
         if len(holes) != 2:
             raise r.fail(f"{w}.holes_cad", "two fastener holes (one at each end)", len(holes))
         ribs.append(
             Rib(
                 r.text(b, "name", w),
-                int(r.number(b, "station", w, positive=True)),
-                bool(r.get(b, "flipped", w, False)),
-                r.number(b, "length_m", w, positive=True),
-                r.number(b, "thickness_front_m", w, positive=True),
-                r.number(b, "thickness_rear_m", w, positive=True),
-                r.pose(r.get(b, "pose_cad", w), f"{w}.pose_cad"),
-                holes,
+                r.integer(b, "station", w, minimum=1, maximum=1000),
+                r.flag(b, "flipped", w, False),
+                r.bounded(b, "length_m", w, MAX_PART_M, positive=True),
+                r.bounded(b, "thickness_front_m", w, 1.0, positive=True),
+                r.bounded(b, "thickness_rear_m", w, 1.0, positive=True),
+                r.pose(r.mapping(b, "pose_cad", w), f"{w}.pose_cad", MAX_PART_M),
+                tuple(holes),
             )
         )
     if len(spars) != 2 or len(ribs) < 2:
@@ -213,16 +240,37 @@ def load_ladder(path: str | Path | None = None) -> Ladder:
 def load_factory(path: str | Path | None = None, parts: list[str] | None = None) -> Factory:
     path = Path(path) if path else _data("factory.json")
     doc, r = load_json(path), Reader(str(path))
+    r.keys(
+        doc,
+        "document",
+        (
+            "description",
+            "units",
+            "regions",
+            "connections",
+            "parking_lots",
+            "depot",
+            "station",
+            "routes",
+            "lanes",
+        ),
+    )
     regions = {}
-    for name, g in r.get(doc, "regions", "document").items():
+    for name, g in r.mapping(doc, "regions", "document").items():
         w = f"regions.{name}"
+        r.keys(g, w, ("kind", "polygon_m"))
         kind = r.text(g, "kind", w)
         if kind not in REGION_KINDS:
             raise r.fail(f"{w}.kind", f"one of {', '.join(REGION_KINDS)}", kind)
         pts = [
             r.pair({"p": p}, "p", f"{w}.polygon_m[{j}]")
-            for j, p in enumerate(r.get(g, "polygon_m", w))
+            for j, p in enumerate(r.items(g, "polygon_m", w))
         ]
+        for j, (x, y) in enumerate(pts):
+            if max(abs(x), abs(y)) > MAX_FLOOR_M:
+                raise r.fail(
+                    f"{w}.polygon_m[{j}]", f"coordinates within +-{MAX_FLOOR_M:g} m", [x, y]
+                )
         poly = Polygon(pts)
         if len(pts) < 3 or not poly.is_valid or poly.area <= 0:
             raise r.fail(f"{w}.polygon_m", "a simple polygon of 3 or more points", pts)
@@ -237,42 +285,48 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
                     f"({overlap:.3f} m^2); no two regions may"
                 )
     connections = []
-    for j, c in enumerate(r.get(doc, "connections", "document")):
+    for j, c in enumerate(r.items(doc, "connections", "document")):
         if not (isinstance(c, list) and len(c) == 2 and all(x in regions for x in c)):
             raise r.fail(f"connections[{j}]", "a pair of region names", c)
         connections.append((c[0], c[1]))
     lots = {}
-    for name, lot in r.get(doc, "parking_lots", "document").items():
+    for name, lot in r.mapping(doc, "parking_lots", "document").items():
         w = f"parking_lots.{name}"
         if name not in regions or regions[name].kind != "parking":
             raise r.fail(w, "the name of a parking region", name)
-        count = r.number(lot, "count", w, positive=True)
+        r.keys(lot, w, ("first_m", "direction_m", "count", "theta_deg"))
         lots[name] = ParkingLot(
             name,
             r.pair(lot, "first_m", w),
             r.pair(lot, "direction_m", w),
-            int(count),
+            r.integer(lot, "count", w, minimum=1, maximum=10_000),
             math.radians(r.number(lot, "theta_deg", w, default=0.0)),
         )
-    depot = r.get(doc, "depot", "document")
-    slots = {k: r.pose(v, f"depot.slots.{k}") for k, v in r.get(depot, "slots", "depot").items()}
+    depot = r.mapping(doc, "depot", "document")
+    r.keys(depot, "depot", ("region", "comment", "slots"))
+    slots = {
+        k: r.pose(v, f"depot.slots.{k}", MAX_FLOOR_M)
+        for k, v in r.mapping(depot, "slots", "depot").items()
+    }
     for part in parts or ():
         if part not in slots:
             raise DataError(f"{path}: depot.slots.{part}: missing (every part needs a slot)")
-    station = r.get(doc, "station", "document")
+    station = r.mapping(doc, "station", "document")
+    r.keys(station, "station", ("region", "cad_origin"))
     # Routes and lanes are the designer's choice where given; the rest is derived from the
     # geometry (syndicate.layout).
     routes = {}
-    for name, route in r.get(doc, "routes", "document", {}).items():
+    for name, route in r.mapping(doc, "routes", "document", {}).items():
         if name == "comment":
             continue
+        r.keys(route, f"routes.{name}", ("pivot_m", "transit_y_m"))
         if parts is not None and name not in parts:
             raise r.fail(f"routes.{name}", f"a spar of the ladder ({', '.join(parts)})", name)
         routes[name] = (
             r.pair(route, "pivot_m", f"routes.{name}"),
             r.number(route, "transit_y_m", f"routes.{name}"),
         )
-    lanes_doc = r.get(doc, "lanes", "document", {})
+    lanes_doc = r.mapping(doc, "lanes", "document", {})
     known = {f"{k}_m" for k in (*LANES, "staging_y")} | {"comment"}
     for key in lanes_doc if isinstance(lanes_doc, dict) else ():
         if key not in known:
@@ -289,7 +343,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         r.text(depot, "region", "depot"),
         slots,
         r.text(station, "region", "station"),
-        r.pose(r.get(station, "cad_origin", "station"), "station.cad_origin"),
+        r.pose(r.mapping(station, "cad_origin", "station"), "station.cad_origin", MAX_FLOOR_M),
         routes,
         lanes,
     )
@@ -305,15 +359,20 @@ class Member:
 def load_roster(factory: Factory, path: str | Path | None = None) -> list[Member]:
     path = Path(path) if path else _data("roster.json")
     doc, r = load_json(path), Reader(str(path))
+    r.keys(doc, "document", ("description", "robots", "parking_lot"))
+    kinds = load_kinds()
     lot_name = r.text(doc, "parking_lot", "document")
     if lot_name not in factory.parking:
         raise r.fail("parking_lot", f"one of {', '.join(sorted(factory.parking))}", lot_name)
     lot = factory.parking[lot_name]
     members, space = [], 0
-    for i, entry in enumerate(r.get(doc, "robots", "document")):
+    for i, entry in enumerate(r.items(doc, "robots", "document")):
         w = f"robots[{i}]"
+        r.keys(entry, w, ("kind", "count"))
         kind = r.text(entry, "kind", w)
-        for n in range(int(r.number(entry, "count", w, positive=True))):
+        if kind not in kinds:  # here, not 8 s into the launch in a child's traceback
+            raise r.fail(f"{w}.kind", f"one of {', '.join(sorted(kinds))}", kind)
+        for n in range(r.integer(entry, "count", w, minimum=1, maximum=1000)):
             if space >= lot.count:
                 raise DataError(f"{path}: {w}: more robots than {lot.name}'s {lot.count} spaces")
             members.append(Member(f"{kind}-{n + 1}", kind, lot.space(space)))

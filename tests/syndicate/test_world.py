@@ -116,3 +116,64 @@ def test_a_seed_places_the_parts_off_their_slots_the_same_way_each_time() -> Non
         assert nominal[name]["x_m"] == slot.x
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
         world.scenario(seed=-3)
+
+
+@pytest.mark.parametrize(
+    ("name", "change", "message"),
+    [
+        # an implausible value: a 3,300 m spar (a unit slip)
+        (
+            "wing_ladder.json",
+            lambda d: d["spars"][0].update(length_m=3300),
+            r"spars\[0\]\.length_m: expected a number within \+-50 \(implausible\)",
+        ),
+        # a part placed a million metres off
+        (
+            "factory.json",
+            lambda d: d["depot"]["slots"]["rib-1"].update(x_m=1e9),
+            r"depot\.slots\.rib-1\.x_m: expected a number within",
+        ),
+        # a count of 2.7 does not silently become 2
+        (
+            "roster.json",
+            lambda d: d["robots"][0].update(count=2.7),
+            r"robots\[0\]\.count: expected a whole number, got 2\.7",
+        ),
+        # null where a list belongs: named, not a bare TypeError
+        (
+            "wing_ladder.json",
+            lambda d: d.update(ribs=None),
+            r"wing_ladder\.json: document\.ribs: expected a list, got None",
+        ),
+        # an unknown key, with the nearest known one suggested
+        (
+            "wing_ladder.json",
+            lambda d: d["ribs"][0].update(lenght_m=0.8),
+            r"ribs\[0\]\.lenght_m: unknown key \(did you mean 'length_m'\?\)",
+        ),
+        # one convention for angles: degrees in files, and the other refused
+        (
+            "factory.json",
+            lambda d: d["station"]["cad_origin"].update(theta_rad=0.1),
+            r"station\.cad_origin\.theta_rad: unknown key \(did you mean 'theta_deg'\?\)",
+        ),
+        # an unknown robot kind, found when the roster is read
+        (
+            "roster.json",
+            lambda d: d["robots"][0].update(kind="spar-carier"),
+            r"roster\.json: robots\[0\]\.kind: expected one of rib-carrier, rib-catcher, "
+            r"spar-carrier, got 'spar-carier'",
+        ),
+        # a rib station beyond the ladder's ribs
+        (
+            "wing_ladder.json",
+            lambda d: d["ribs"][0].update(station=99),
+            r"ribs\[\]\.station: expected each of 1\.\.5 once",
+        ),
+    ],
+)
+def test_implausible_or_mistyped_world_data_is_named(tmp_path, name, change, message) -> None:
+    path = edited(tmp_path, name, change)
+    which = {"wing_ladder.json": "ladder", "factory.json": "factory", "roster.json": "roster"}
+    with pytest.raises(DataError, match=message):
+        load_world(**{which[name]: path})
