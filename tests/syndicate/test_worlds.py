@@ -14,6 +14,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -98,17 +99,78 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
     assert derived["west_mouth_x"] > default.factory.lanes["west_mouth_x"]
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize(
-    "name",
-    ["three-ribs", "seven-ribs", "long-spars", "more-carriers", "mirrored", "two-intersections"],
-)
-def test_a_world_from_data_alone_is_assembled_without_a_collision(name, tmp_path) -> None:
+EXAMPLES = [
+    "three-ribs",
+    "seven-ribs",
+    "long-spars",
+    "more-carriers",
+    "mirrored",
+    "two-intersections",
+]
+# One of them as the paper's processes, each reading the world it is given (the leader by
+# --world, the rest by the scenario made from it).
+SEPARATE = "three-ribs"
+
+
+@pytest.fixture(scope="module")
+def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
+    """Every example world's run, two at a time (each run of the one-process placement
+    keeps a core busy; this machine has two): their reports, shared by the tests."""
+    tmp = tmp_path_factory.mktemp("worlds")
+    pending = list(EXAMPLES)
+    running: dict[str, subprocess.Popen] = {}
+    done: dict[str, tuple[int, dict]] = {}
+    deadline = time.monotonic() + 1500
+    try:
+        while pending or running:
+            while pending and len(running) < 2:
+                name = pending.pop(0)
+                placement = "separate" if name == SEPARATE else "one"
+                running[name] = subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "syndicate.cli",
+                        "demo",
+                        "--placement",
+                        placement,
+                        "--world",
+                        str(WORLDS / name),
+                        "--report",
+                        str(tmp / f"{name}.json"),
+                    ],
+                    cwd=ROOT,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                )
+            for name, p in list(running.items()):
+                if p.poll() is not None:
+                    err = p.stderr.read()
+                    print(name, p.returncode, err[-2000:])
+                    report = tmp / f"{name}.json"
+                    done[name] = (
+                        p.returncode,
+                        json.loads(report.read_text())
+                        if report.exists()
+                        else {"ok": False, "error": err[-500:]},
+                    )
+                    del running[name]
+            assert time.monotonic() < deadline, f"still running: {sorted(running)}"
+            time.sleep(0.2)
+    finally:
+        for p in running.values():
+            p.kill()
+            p.wait()
+    return done
+
+
+@pytest.mark.timeout(1600)
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_runs) -> None:
     world = load_world(directory=WORLDS / name)
-    # One of them as the paper's processes, each reading the world it is given (the
-    # leader by --world, the rest by the scenario made from it).
-    separate = ("--placement", "separate") if name == "three-ribs" else ()
-    code, data = run_world(WORLDS / name, tmp_path, *separate)
+    separate = name == SEPARATE
+    code, data = world_runs[name]
     assert code == 0 and data["ok"], data["error"]
     assert data["processes"] == (3 * len(world.roster) + 2 if separate else 1)
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
