@@ -136,12 +136,28 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
 
 
+@pytest.fixture(scope="module")
+def grouped(tmp_path_factory) -> dict[str, tuple[dict, str]]:
+    """The per-robot and one-process runs, at the same time (two cores): their reports."""
+    runs = {}
+    for placement in ("per-robot", "one"):
+        report = tmp_path_factory.mktemp(placement) / "report.json"
+        runs[placement] = (report, demo("--report", str(report), "--placement", placement))
+    out = {}
+    for placement, (report, p) in runs.items():
+        stdout, stderr = p.communicate(timeout=550)
+        print(stdout, stderr[-3000:])
+        assert p.returncode == 0
+        out[placement] = (json.loads(report.read_text()), stdout)
+    return out
+
+
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
-def test_other_placements_give_the_same_report(faithful, tmp_path, placement, count) -> None:
-    grouped, out = run_demo(tmp_path, "--placement", placement)
+def test_other_placements_give_the_same_report(faithful, grouped, placement, count) -> None:
+    report, out = grouped[placement]
     assert f"starting {count} processes ({placement}, lockstep)" in out
-    assert comparable(grouped) == comparable(faithful[0])
+    assert comparable(report) == comparable(faithful[0])
 
 
 @pytest.mark.timeout(200)
