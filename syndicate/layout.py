@@ -3,7 +3,7 @@
 The factory file may set any of these itself (``lanes``, ``routes``: a real
 choice of the factory's designer); what it leaves out is computed here from
 the regions, the ladder at the station, the parts in the depot and the robot
-kinds' footprints (docs/assembly.md, "How the task library reads a world"):
+kinds' footprints (docs/worlds.md, "How the task library reads a world"):
 
 ============== ==================================================================
 lane           derived as
@@ -24,8 +24,9 @@ staging_y      the depot's edge toward the parking lot, in by half a base
 Spar routes (a rotation about a pivot in the depot, then a transit row through
 the link corridor to the station, then into place) are searched
 (:func:`spar_route`): the pivot and row with the shortest carry whose swept
-floor stays on the factory floor, clear of the other parts on it and of the
-rib racks, and off the rib-carrier's road and lane.
+floor stays on the factory floor, the spar clear of the parts still in the
+depot and of the rib racks, the carriers clear of the rib-carrier's road, the
+staging row, the later spar's carriers' ways and the groups already placed.
 """
 
 from __future__ import annotations
@@ -237,8 +238,6 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
     given = dict(f.lanes)
     needed = [k for k in (*LANES, "staging_y") if k not in given]
     lanes = {**derive_lanes(world, kinds), **given} if needed else given
-    if "staging_y" not in given and not needed:
-        lanes["staging_y"] = derive_lanes(world, kinds)["staging_y"]
     routes = dict(f.routes)
     order = carry_order(world.ladder)
     derived = list(needed)
@@ -337,7 +336,7 @@ def spar_route(
             d = j * 0.1
             p = slot.apply(s, d)
             turned = slot.rotated_about(p[0], p[1], turn)
-            for row in _rows(link, turned, final):
+            for row in _rows(link):
                 cost = abs(row - turned.y) + abs(final.x - turned.x) + abs(final.y - row)
                 cands.append((cost + 0.01 * abs(d), p, row))
     cands.sort(key=lambda c: c[0])
@@ -351,7 +350,7 @@ def spar_route(
     )
 
 
-def _rows(link: tuple[float, float, float, float], turned: Pose, final: Pose) -> list[float]:
+def _rows(link: tuple[float, float, float, float]) -> list[float]:
     """Candidate transit rows: across the link corridor every 5 cm."""
     lo, hi = link[1], link[3]
     n = int((hi - lo) / 0.05)
