@@ -122,6 +122,7 @@ def run(
         previous = signal.signal(signal.SIGTERM, on_term)
     print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
     got: list[dict] = []
+    stack: Stack | None = None
     try:
         with Stack(
             loaded.scenario(pose_rate=pose_rate, seed=seed),
@@ -169,6 +170,8 @@ def run(
                     return 1
     except ChildDied as exc:
         print(f"syndicate: {exc}; stopped every process", file=sys.stderr)
+        if stack is not None and stack.kept_logs is not None:
+            print(f"syndicate: every process's log is kept in {stack.kept_logs}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         how = "terminated" if terminated else "interrupted"

@@ -148,6 +148,8 @@ class Stack:
         self.executive: Executive | None = None
         self._started = False
         self._finished: dict[str, float] = {}  # child -> when it exited 0 (monotonic s)
+        self.failed = False  # a child died: its logs are kept at close (kept_logs)
+        self.kept_logs: Path | None = None
 
     # ----------------------------------------------------------- processes
 
@@ -353,6 +355,7 @@ class Stack:
             if code is not None and finishes:
                 first = self._finished.setdefault(name, now)
                 if finish_grace is not None and now - first > finish_grace:
+                    self.failed = True
                     raise ChildDied(
                         name,
                         code,
@@ -360,6 +363,7 @@ class Stack:
                         f"(nothing came for {finish_grace:.0f} s after)",
                     )
             if code is not None and not finishes:
+                self.failed = True
                 raise ChildDied(name, code, self.log(name))
 
     @property
@@ -416,7 +420,17 @@ class Stack:
                 self.bus.close()
                 self.bus = None
             stop_all(self.children.values())
+            if self.failed:
+                self._keep_logs()
             shutil.rmtree(self.dir, ignore_errors=True)
+
+    def _keep_logs(self) -> None:
+        """After a death, every child's log is worth reading: keep them (sockets aside)."""
+        kept = Path(tempfile.gettempdir()) / f"syndicate-logs-{self.dir.name}"
+        kept.mkdir(exist_ok=True)
+        for log in self.dir.glob("*.log"):
+            shutil.copy2(log, kept / log.name)
+        self.kept_logs = kept
 
     def __enter__(self) -> Stack:
         return self.launch()

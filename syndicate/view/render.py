@@ -80,8 +80,14 @@ def render(
     """Render a recording; returns what was written (paths) and what was seen (counts).
 
     Raises:
-        ValueError: the file is not an MCAP recording, or holds no poses.
+        ValueError: the file is not an MCAP recording, or holds no poses; or ``mp4`` was
+            asked for and matplotlib finds no ffmpeg (said before any work is done).
     """
+    if mp4 and not FFMpegWriter.isAvailable():
+        raise ValueError(
+            "--mp4: ffmpeg is not installed (apt-get install ffmpeg); without it, "
+            "leave --mp4 out for a GIF"
+        )
     say = progress or (lambda text: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -177,6 +178,13 @@ def test_a_child_killed_mid_run_stops_the_demo_non_zero_naming_it() -> None:
         print(err)
         assert code == 1
         assert "process 'spar-carrier-2.behaviors' exited with code -9" in err
+        # Every process's log is kept for reading (the run's folder itself is gone).
+        kept = Path(err.split("every process's log is kept in ")[1].split()[0])
+        try:
+            assert (kept / "spar-carrier-2.behaviors.log").exists()
+            assert (kept / "leader.log").exists() and (kept / "simulator.log").exists()
+        finally:
+            shutil.rmtree(kept, ignore_errors=True)
         time.sleep(0.5)
         assert alive(kids) == []  # no orphans
     finally:

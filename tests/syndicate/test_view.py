@@ -255,3 +255,29 @@ def test_a_recording_cut_short_is_read_up_to_its_last_complete_chunk(recording, 
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "the recording is truncated" in r.stdout and "messages recovered" in r.stdout
+
+
+def test_render_mp4_without_ffmpeg_is_an_error_not_a_gif(recording, tmp_path) -> None:
+    from matplotlib.animation import FFMpegWriter
+
+    if FFMpegWriter.isAvailable():
+        pytest.skip("ffmpeg is installed here: --mp4 works")
+    path, _final = recording
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "syndicate.cli",
+            "render",
+            str(path),
+            "--mp4",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 1 and "--mp4: ffmpeg is not installed" in r.stdout
+    assert not (tmp_path / "r" / "run.gif").exists()
