@@ -287,6 +287,7 @@ def test_a_simulator_stopped_before_the_end_is_named_not_waited_for() -> None:
         assert "process 'simulator' exited with code 0" in err
         assert "it exited before the run was over" in err
         assert time.monotonic() - t0 < 30
+        shutil.rmtree(err.split("every process's log is kept in ")[1].split()[0])
         time.sleep(0.3)
         assert alive(kids) == []
     finally:
