@@ -31,11 +31,12 @@ def _seed(text: str) -> int:
 
 
 def _frame(text: str) -> tuple[float, float, float]:
+    from syndicate.hybrid import parse_frame
+
     try:
-        x, y, deg = (float(v) for v in text.split(","))
-    except ValueError:
-        raise SystemExit(f"syndicate: --real-frame: expected X,Y,DEG, got {text!r}") from None
-    return x, y, deg
+        return parse_frame(text)
+    except ValueError as exc:
+        raise SystemExit(f"syndicate: {exc}") from None
 
 
 def _add_run_options(d: argparse.ArgumentParser) -> None:

@@ -219,6 +219,19 @@ class RealRole:
         }
 
 
+def parse_frame(text: str) -> tuple[float, float, float]:
+    """``X,Y,DEG`` (``--real-frame``): m, m, degrees.
+
+    Raises:
+        ValueError: not three numbers.
+    """
+    try:
+        x, y, deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--real-frame: expected X,Y,DEG, got {text!r}") from None
+    return x, y, deg
+
+
 def parse_roles(specs: list[str], from_step: str = "", frame: Pose | None = None) -> dict:
     """``ROBOT=REAL`` or ``ROBOT=REAL@STEP`` strings (``syndicate demo --real``) as roles;
     ``from_step`` is the step of those that name none.

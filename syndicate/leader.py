@@ -23,7 +23,7 @@ from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
 from syndicate import usertree
 from syndicate.fleet import Fleet
-from syndicate.hybrid import parse_roles
+from syndicate.hybrid import parse_frame, parse_roles
 from syndicate.messages import Report
 from syndicate.report import report
 from syndicate.state import LeaderState, install, task_events
@@ -122,7 +122,7 @@ def add_real_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def real_roles(args: argparse.Namespace) -> dict:
-    x, y, deg = (float(v) for v in args.real_frame.split(","))
+    x, y, deg = parse_frame(args.real_frame)
     return parse_roles(args.real, args.real_from, Pose(x, y, math.radians(deg)))
 
 

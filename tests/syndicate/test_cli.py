@@ -9,9 +9,11 @@ import sys
 from tests.conftest import ROOT
 
 
-def syndicate(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+def syndicate(
+    *args: str, timeout: float = 120, module: str = "syndicate.cli"
+) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "syndicate.cli", *args],
+        [sys.executable, "-m", module, *args],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -44,15 +46,9 @@ def test_bad_options_name_the_option() -> None:
 
 
 def test_python_m_syndicate_and_its_version() -> None:
-    r = subprocess.run(
-        [sys.executable, "-m", "syndicate", "--version"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
     from syndicate import __version__
 
+    r = syndicate("--version", module="syndicate")
     assert r.returncode == 0 and r.stdout.strip() == f"syndicate {__version__}"
 
 
@@ -61,6 +57,8 @@ def test_real_roles_are_checked_before_anything_starts() -> None:
     assert r.returncode == 2 and "expected ROBOT=REAL or ROBOT=REAL@STEP" in r.stderr
     r = syndicate("demo", "--real", "rib-catcher-1=realbot-1@lunch")
     assert r.returncode == 2 and "'lunch' is not a step (one of: spar retrieval" in r.stderr
+    r = syndicate("demo", "--real", "rib-catcher-1=realbot-1", "--real-frame", "1,2")
+    assert r.returncode != 0 and "--real-frame: expected X,Y,DEG, got '1,2'" in r.stderr
     r = syndicate("demo", "--real", "nobody-1=realbot-1")
     assert r.returncode == 2 and "no robot 'nobody-1' in the roster" in r.stderr
     assert "starting" not in r.stdout
