@@ -22,6 +22,7 @@ from simulator.process import Simulator
 from simulator.world import World
 from syndicate.agent import serve as serve_agent
 from syndicate.leader import Leader, add_real_arguments, real_roles
+from syndicate.planner.process import Planner
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,8 +52,15 @@ def main(argv: list[str] | None = None) -> int:
         modules += [ctl, beh, agent]
         executives.append(ex)
     lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
-    leader = Leader(lead_bus, args.report, args.world, real_roles(args), args.tree)
+    leader = Leader(
+        lead_bus, args.report, args.world, real_roles(args), args.tree, args.ladders, args.planned
+    )
     modules.append(lead_bus)
+    planner = None
+    if args.planned:  # the planning layer, in this process too
+        plan_bus = ipc.Module("planner", args.central, clock=ipc.lockstep_clock(lock))
+        planner = Planner(plan_bus, leader.site, args.detail, args.budget)
+        modules.append(plan_bus)
 
     sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))
     sim = Simulator(sim_bus, World(scenario), args.mode)
@@ -74,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     def tick() -> None:
         for ex in executives:
             ex.step(0)
+        if planner is not None:
+            planner.poll()
         leader.poll()
 
     def loop() -> None:

@@ -104,11 +104,35 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         "--record", metavar="FILE.mcap", help="record all bus traffic in MCAP (Foxglove, mcap)"
     )
     d.add_argument("--view", action="store_true", help="open the live viewer")
+    _add_site_options(d)
+    d.add_argument(
+        "--planner",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="the planning layer hands the leader the steps (default: on a site of several "
+        "ladders); --no-planner: the leader runs each cell's own tree",
+    )
+    d.add_argument(
+        "--detail",
+        choices=("full", "partial", "minimal"),
+        default="full",
+        help="how much the planner names: every robot, only robots from other cells, none",
+    )
     d.add_argument(
         "--view-frames",
         metavar="DIR",
         default="syndicate-view",
         help="where a viewer without a display writes its frames",
+    )
+
+
+def _add_site_options(d: argparse.ArgumentParser) -> None:
+    d.add_argument(
+        "--ladders",
+        type=_positive(int, "--ladders"),
+        default=0,
+        metavar="N",
+        help="N copies of the world's ladder, each at a station of its own (a generated site)",
     )
 
 
@@ -134,6 +158,16 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("tree", metavar="TREE.py", help="a Python file defining TDL tasks")
     u.add_argument("--task", default="main", help="the root task's name (default: main)")
     _add_run_options(u)
+    pl = sub.add_parser("plan", help="print the planning layer's plan (and a Gantt chart PNG)")
+    pl.add_argument("--world", metavar="DIR", help="a world or site folder of your own")
+    _add_site_options(pl)
+    pl.add_argument("--gantt", default="plan.png", metavar="FILE.png", help="the chart's file")
+    pl.add_argument(
+        "--budget",
+        type=_positive(float, "--budget"),
+        default=2.0,
+        help="CP-SAT's deterministic seconds to improve the greedy plan",
+    )
     r = sub.add_parser("render", help="pictures of a recorded run: PNG, GIF, Gantt, paths")
     r.add_argument("recording", metavar="FILE.mcap")
     r.add_argument("--out", default="render", metavar="DIR", help="output folder")
@@ -220,7 +254,14 @@ def main(argv: list[str] | None = None) -> int:
             real_from=args.real_from,
             real_frame=_frame(args.real_frame),
             tree=f"{Path(args.tree).resolve()}:{args.task}" if args.command == "run" else "",
+            ladders=args.ladders,
+            planner=args.planner,
+            detail=args.detail,
         )
+    if args.command == "plan":
+        from syndicate.planner.show import main as plan_main
+
+        return plan_main(args.world or "", args.ladders, args.gantt, args.budget)
     if args.command == "render":
         from syndicate.view.render import main as render_main
 

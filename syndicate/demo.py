@@ -21,7 +21,7 @@ from syndicate.check import check_world
 from syndicate.hybrid import parse_roles
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
-from syndicate.world import load_world
+from syndicate.site import load_site
 
 # The demo's stand-ins run on a clock of their own, as hardware does: 1000 s ahead of the
 # bus clock and 50 ppm fast (the rest is the stand-in's defaults: docs/hybrid.md).
@@ -54,6 +54,9 @@ def run(
     real_from: str = "",
     real_frame: tuple[float, float, float] = (5.0, -3.0, 30.0),
     tree: str = "",
+    ladders: int = 0,
+    planner: bool | None = None,
+    detail: str = "full",
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -65,13 +68,19 @@ def run(
     the step ``real_from`` on (empty: from the start), its odometry frame at ``real_frame``
     (x m, y m, deg) in the station's (see docs/hybrid.md). ``tree``: a user's own task
     tree, ``FILE.py[:TASK]`` (:mod:`syndicate.usertree`), run instead of the assembly
-    (``syndicate run``).
+    (``syndicate run``). ``ladders``: the world's ladder copied N times, each at a
+    station of its own (:mod:`syndicate.site`); ``planner``: the planning layer hands the
+    leader the steps, naming robots to ``detail`` (None: on a site of several ladders).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
-        loaded = load_world(directory=world or None)
-    except DataError as exc:
+        site = load_site(world or None, ladders or None)
+    except (DataError, ValueError) as exc:
         print(f"syndicate: the world is refused: {exc}", file=sys.stderr)
+        return 2
+    planned = (len(site.cells) > 1) if planner is None else planner
+    if planned and tree:
+        print("syndicate: a user's tree runs without the planner", file=sys.stderr)
         return 2
     if tree:
         try:
@@ -80,7 +89,7 @@ def run(
             print(f"syndicate: {exc}", file=sys.stderr)
             return 2
     if check and not tree:  # the check is the assembly's; a user's tree has its own needs
-        _, problems = check_world(loaded, load_kinds())
+        problems = [p for cell in site.cells for p in check_world(cell, load_kinds())[1]]
         if problems:
             print(
                 f"syndicate: the world is refused: {len(problems)} problem(s) found "
@@ -91,14 +100,15 @@ def run(
                 print(f"  {p}", file=sys.stderr)
             return 2
     t0 = time.monotonic()
-    n = len(loaded.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
+    n = len(site.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
     count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement] + len(real)
+    count += 1 if planned and placement != "one" else 0
     try:
         roles = parse_roles(list(real), real_from)
     except ValueError as exc:
         print(f"syndicate: {exc}", file=sys.stderr)
         return 2
-    names = {m.name for m in loaded.roster}
+    names = {m.name for m in site.roster}
     for robot in roles:
         if robot not in names:
             print(f"syndicate: --real: no robot {robot!r} in the roster", file=sys.stderr)
@@ -125,7 +135,7 @@ def run(
     stack: Stack | None = None
     try:
         with Stack(
-            loaded.scenario(pose_rate=pose_rate, seed=seed),
+            site.scenario(pose_rate=pose_rate, seed=seed),
             mode=mode,
             placement=placement,
             executives=True,
@@ -140,6 +150,9 @@ def run(
             real_frame=real_frame,
             real_options=STAND_IN,
             tree=tree,
+            ladders=ladders,
+            planned=planned,
+            planner_args=("--detail", detail),
         ) as stack:
             assert stack.bus is not None
             print(
@@ -186,7 +199,8 @@ def run(
     if report:  # the leader wrote it; the launcher adds what only it knows
         with open(report, "w") as f:
             f.write(json.dumps(data, indent=2) + "\n")
-    summary = {k: v for k, v in data.items() if k not in ("per_step", "robots", "collisions")}
+    bulky = ("per_step", "robots", "collisions", "ladders", "plan", "utilization", "replans")
+    summary = {k: v for k, v in data.items() if k not in bulky}
     print("run report:", json.dumps(summary, indent=2), file=out)
     for r in data["robots"]:
         if r["carrying"]:
@@ -200,6 +214,15 @@ def run(
             f"{c['sim_time_s']:.2f} s",
             file=out,
         )
+    for station, lad in data.get("ladders", {}).items():
+        state = "complete" if lad["complete"] else "NOT complete"
+        print(
+            f"  {station}: {state}, {lad['ribs_installed']} ribs, {lad['sim_seconds']:.1f} s, "
+            f"{lad['shuffles']} shuffles",
+            file=out,
+        )
+    for rp in data.get("replans", []):
+        print(f"  re-planned at {rp['sim_time_s']:.1f} s: {rp['why']}", file=out)
     if record:
         print(f"syndicate: recorded in {record} (syndicate render {record})", file=out)
     print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)

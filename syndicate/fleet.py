@@ -8,6 +8,7 @@ free, and assigns them (architecture.md, Toward planning: workspaces).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,9 +42,12 @@ class Fleet:
     def free(self, kind: str, workspace: str | None = None) -> list[str]:
         """Free robots of a kind (in a workspace), in name order."""
         return sorted(
-            r.name
-            for r in self.robots.values()
-            if r.kind == kind and r.free and (workspace is None or r.workspace == workspace)
+            (
+                r.name
+                for r in self.robots.values()
+                if r.kind == kind and r.free and (workspace is None or r.workspace == workspace)
+            ),
+            key=natural,
         )
 
     def claim(self, names: list[str]) -> None:
@@ -68,6 +72,11 @@ class Fleet:
 
     def table(self) -> list[dict]:
         return [vars(r).copy() for r in sorted(self.robots.values(), key=lambda r: r.name)]
+
+
+def natural(name: str) -> tuple:
+    """A sort key that puts ``spar-carrier-9`` before ``spar-carrier-10``."""
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name))
 
 
 def holds(length: float, max_span: float = 1.7) -> list[float]:

@@ -80,6 +80,9 @@ class Stack:
             empty: from the start).
         tree: a user's task tree, ``FILE.py[:TASK]``: the leader runs it instead of the
             assembly, and every process imports it (:mod:`syndicate.usertree`).
+        ladders: the world's ladder copied N times, a cell each (:mod:`syndicate.site`).
+        planned: also start the planner (``python -m syndicate.planner``), which hands
+            the leader the steps (``planner_args`` passed on).
     """
 
     def __init__(
@@ -103,6 +106,9 @@ class Stack:
         real_frame: tuple[float, float, float] = (0.0, 0.0, 0.0),
         real_options: tuple[str, ...] = (),
         tree: str = "",
+        ladders: int = 0,
+        planned: bool = False,
+        planner_args: tuple[str, ...] = (),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -142,6 +148,7 @@ class Stack:
             raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
         self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
         self.tree = tree
+        self.ladders, self.planned, self.planner_args = ladders, planned and executives, planner_args
         self.address = f"ipc://{self.dir}/central"
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
@@ -186,6 +193,7 @@ class Stack:
         names = [f"{n}.{part}" for n in self.robots for part in parts]
         if self.with_executives:
             names += [*self.robots, *(["leader"] if self.with_leader else [])]
+            names += ["planner"] if self.planned else []
         if self.with_viewer:
             names.append("viewer")
         return names + list(self.real.values())
@@ -273,6 +281,9 @@ class Stack:
                 if self.with_leader:
                     extra = self._leader_args()
                     self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
+                if self.planned:
+                    self._spawn("planner", "-m", "syndicate.planner", *mode, *self._site_args(),
+                                *self.planner_args)
             if not whole:
                 self._spawn(
                     "simulator",
@@ -311,9 +322,14 @@ class Stack:
             raise
         return self
 
+    def _site_args(self) -> list[str]:
+        out = ["--world", self.world_dir] if self.world_dir else []
+        return out + (["--ladders", str(self.ladders)] if self.ladders else [])
+
     def _leader_args(self) -> list[str]:
         out = ["--report", self.report_file] if self.report_file else []
-        out += ["--world", self.world_dir] if self.world_dir else []
+        out += self._site_args()
+        out += ["--planned", *self.planner_args] if self.planned else []
         out += ["--tree", self.tree] if self.tree else []
         for spec in self.real_specs:
             out += ["--real", spec]
@@ -350,7 +366,9 @@ class Stack:
         for name, proc in self.children.items():
             code = proc.poll()
             finishes = (
-                name in ("simulator", "leader", "system", "viewer") and code == 0 and self._started
+                name in ("simulator", "leader", "system", "viewer", "planner")
+                and code == 0
+                and self._started
             )
             if code is not None and finishes:
                 first = self._finished.setdefault(name, now)

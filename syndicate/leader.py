@@ -22,12 +22,11 @@ from ipc import ClockTick
 from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
 from syndicate import usertree
-from syndicate.fleet import Fleet
 from syndicate.hybrid import parse_frame, parse_roles
-from syndicate.messages import Report
-from syndicate.report import report
-from syndicate.state import LeaderState, install, task_events
-from syndicate.world import load_world
+from syndicate.messages import PlanDone, PlanDoneAck, Report
+from syndicate.report import report, site_report
+from syndicate.site import load_site
+from syndicate.state import install, site_states, task_events
 from tdl import Executive, UnhandledFailure
 
 
@@ -46,15 +45,28 @@ class Leader:
         world: str = "",
         real: dict | None = None,
         tree: str = "",
+        ladders: int = 0,
+        planned: bool = False,
     ) -> None:
         self.bus, self.report_file = bus, report_file
-        world_ = load_world(directory=world or None)
+        self.site = load_site(world or None, ladders or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
-        fleet = Fleet.of(world_.factory, world_.roster)
-        self.state = install(LeaderState(world_, fleet, bus, assembly=not tree))
+        self.states = site_states(self.site, bus, assembly=not tree)
+        self.state = install(*self.states)
         self.state.real = dict(real or {})
-        # The root: the wing-ladder assembly, or a user's own tree (syndicate run).
-        self.root_call = usertree.root(tree) if tree else tasks.assemble_wing_ladder()
+        # The root: the wing-ladder assembly (one per cell of a site), a user's own tree
+        # (syndicate run), or none: the planner hands the steps down (--planned).
+        self.planned = planned
+        self.account: dict | None = None  # the planner's, when it is over
+        if tree:
+            self.root_call = usertree.root(tree)
+        elif planned:
+            self.root_call = None
+        elif len(self.states) > 1:
+            self.root_call = tasks.assemble_site()
+        else:
+            self.root_call = tasks.assemble_wing_ladder()
+        bus.subscribe(PlanDone, self._plan_done)
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0
@@ -63,13 +75,20 @@ class Leader:
         bus.subscribe(ClockTick, self._begin)
         answer_ready(bus)
 
+    def _plan_done(self, m: PlanDone, env: ipc.Envelope) -> PlanDoneAck:
+        self.account = json.loads(m.json)
+        return PlanDoneAck(True)
+
     def _begin(self, tick: ClockTick, env: ipc.Envelope) -> None:
         # The assembly starts with the clock (the first tick): deterministic, and after
         # the launcher is listening.
-        if self.root is None:
+        if not self.t0:
             self.t0 = time.monotonic()
-            self.state.origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
-            self.root = self.executive.spawn(self.root_call)
+            origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
+            for st in self.states:
+                st.origin = origin
+            if self.root_call is not None:
+                self.root = self.executive.spawn(self.root_call)
             # From now on the leader takes simulated time from what it receives (and
             # ticks only while it has timers): not woken at every step.
             self.bus.unsubscribe(ClockTick, self._begin)
@@ -77,12 +96,13 @@ class Leader:
     def poll(self) -> None:
         """Run what is due; once the assembly has ended, report and stop the simulator."""
         self.executive.step(0)
-        if self.root is None or not self.root.done or self.wall is not None:
+        over = self.account is not None if self.planned else self.root is not None and self.root.done
+        if not over or self.wall is not None:
             return
         # Ask every controller for its pose-age figures without blocking: in the
         # one-process placement they answer from this very loop.
         self.wall = time.monotonic() - self.t0
-        names = [f"{m.name}.controller" for m in self.state.world.roster]
+        names = [f"{m.name}.controller" for m in self.site.roster]
         for name in names:
             self.bus.query_notify(
                 ControllerStatsQuery(),
@@ -98,11 +118,23 @@ class Leader:
             return
         got = list(self.stats.values())
         assert self.wall is not None
-        try:
-            self.executive.raise_failure(self.root)
-            data, code = report(self.state, self.bus, self.wall, True, "", got), 0
-        except UnhandledFailure as exc:
-            data, code = report(self.state, self.bus, self.wall, False, str(exc), got), 1
+        ok, error = True, ""
+        if self.planned:
+            assert self.account is not None
+            failed = self.account["failed"]
+            if failed:
+                ok, error = False, "; ".join(f"{s}: {why}" for s, why in failed.items())
+        else:
+            try:
+                self.executive.raise_failure(self.root)
+            except UnhandledFailure as exc:
+                ok, error = False, str(exc)
+        if len(self.states) > 1 or self.planned:
+            data = site_report(self.states, self.bus, self.wall, ok, error, got, self.account)
+        else:
+            data = report(self.state, self.bus, self.wall, ok, error, got)
+        ok = data["ok"]
+        code = 0 if ok else 1
         text = json.dumps(data, indent=2)
         if self.report_file:
             with open(self.report_file, "w") as f:
@@ -119,6 +151,10 @@ def add_real_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--real", action="append", default=[], metavar="ROBOT=REAL")
     ap.add_argument("--real-from", default="", metavar="STEP")
     ap.add_argument("--real-frame", default="0,0,0", metavar="X,Y,DEG")
+    ap.add_argument("--ladders", type=int, default=0, metavar="N")
+    ap.add_argument("--planned", action="store_true", help="the planner hands the steps down")
+    ap.add_argument("--detail", default="full", help="the planner's level of detail")
+    ap.add_argument("--budget", type=float, default=2.0, help="the planner's CP-SAT seconds")
 
 
 def real_roles(args: argparse.Namespace) -> dict:
@@ -135,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(args.mode == "lockstep"))
-    leader = Leader(bus, args.report, args.world, real_roles(args), args.tree)
+    leader = Leader(
+        bus, args.report, args.world, real_roles(args), args.tree, args.ladders, args.planned
+    )
 
     def loop() -> None:
         while leader.code is None:

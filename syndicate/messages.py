@@ -21,3 +21,19 @@ class Report:
     """The run report, as JSON text (see docs/assembly.md for its fields)."""
 
     json: str
+
+
+@ipc.message("syn.PlanDone")
+class PlanDone:
+    """The planner to the leader: every step it could hand down is over; its account
+    (JSON: the plan, the re-plans, utilization; see docs/planning.md). Answered with
+    ``PlanDoneAck`` once the leader has taken it."""
+
+    json: str
+
+
+@ipc.message("syn.PlanDoneAck")
+class PlanDoneAck:
+    """The leader has the planner's account."""
+
+    ok: bool

@@ -27,8 +27,9 @@ def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
     """Each part's placement error (mm, deg) against its assembled pose."""
     factory, ladder = lead.world.factory, lead.world.ladder
     mm, deg = {}, {}
+    mine = {q.name for q in (*ladder.spars, *ladder.ribs)}
     for p in state.parts:
-        if p.kind == kind:
+        if p.kind == kind and p.name in mine:  # a site's other ladders are theirs
             goal = factory.assembled(ladder.part(p.name))
             mm[p.name] = round(math.hypot(p.x - goal.x, p.y - goal.y) * 1000, 6)
             deg[p.name] = round(abs(math.degrees(wrap(p.theta - goal.theta))), 6)
@@ -115,6 +116,58 @@ def report(
         "per_step": lead.steps,
         "robots": lead.fleet.table(),
     }
+
+
+LADDER_FIELDS = (
+    "ribs_installed",
+    "rib_errors_mm",
+    "rib_errors_deg",
+    "spar_errors_mm",
+    "spar_errors_deg",
+    "shuffles",
+    "per_step",
+)
+
+
+def site_report(
+    states: list[LeaderState],
+    bus: ipc.Module,
+    wall_s: float,
+    ok: bool,
+    error: str = "",
+    controller_stats: list[Any] | None = None,
+    account: dict | None = None,
+) -> dict:
+    """The run report of a site: the whole run's figures (as :func:`report`'s), each
+    ladder's own under ``ladders`` (by station), and, when the planner ran it, its
+    account under ``plan`` with the makespan, each robot's utilization and the re-plans.
+    A ladder is complete when all its ribs are in; the run is ok when every ladder is."""
+    whole = report(states[0], bus, wall_s, ok, error, controller_stats)
+    ladders = {}
+    for st in states:
+        one = report(st, bus, wall_s, ok, error)
+        ladder = {k: one[k] for k in LADDER_FIELDS}
+        ladder["complete"] = one["ribs_installed"] == len(st.world.ladder.ribs)
+        ends = [s["sim_end"] for s in st.steps if "sim_end" in s]
+        ladder["sim_seconds"] = round(max(ends, default=0.0), 6)
+        ladders[st.station] = ladder
+    for k in LADDER_FIELDS:
+        whole.pop(k, None)
+    whole["ribs_installed"] = sum(v["ribs_installed"] for v in ladders.values())
+    whole["shuffles"] = sum(v["shuffles"] for v in ladders.values())
+    whole["ladders"] = ladders
+    whole["ladders_complete"] = sum(v["complete"] for v in ladders.values())
+    whole["makespan_s"] = max((v["sim_seconds"] for v in ladders.values()), default=0.0)
+    whole["per_step"] = [s for st in states for s in st.steps]
+    if whole["ok"] and whole["ladders_complete"] < len(ladders):
+        whole["ok"] = False
+        short = [n for n, v in ladders.items() if not v["complete"]]
+        whole["error"] = whole["error"] or f"not complete: {', '.join(short)}"
+    if account is not None:
+        whole["plan"] = account
+        whole["utilization"] = account["utilization"]
+        whole["replans"] = account["replans"]
+    return whole
 
 
 def comparable(report: dict) -> dict:

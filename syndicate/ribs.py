@@ -54,7 +54,7 @@ class CatcherLostContact(TaskException):
 
 
 def _go(robot: str, route: list[Pose]):
-    lead = leader()
+    lead = leader()  # the floor and the kinds are the site's, whichever cell
     return travel(lead.traffic, lead.kinds[robot], robot, route)
 
 
@@ -68,7 +68,7 @@ def _occupy(robot: str, area, call):
 def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
     out to the station's mouth on the rib road, tilted for travel between the spars."""
-    lead = leader()
+    lead = leader(rib)
     lanes, plan = lead.layout.lanes, lead.plans[rib]
     lead.progress("rib retrieval", rib, "started", ctx.now())
     if lead.real:
@@ -129,11 +129,11 @@ def shuffle_carriers(ctx, rib: str):
     """The carrier shuffle, when a spar-carrier is in the rib-catcher's way: a free
     carrier takes an alternative hold on the spar, then the one in the way releases it
     and parks. Nothing happens when nobody is in the way."""
-    lead = leader()
+    lead = leader(rib)
     world, plan = lead.world, lead.plans[rib]
     lanes = lead.layout.lanes
     spar = rear_spar_of(world.ladder)
-    kind = lead.kinds[next(n for n, r in lead.fleet.robots.items() if r.kind == "spar-carrier")]
+    kind = lead.kinds[next(n for n in lead.kinds if lead.fleet.robots[n].kind == "spar-carrier")]
     row = lanes["catcher_row_y"]
     state = yield ctx.query(WorldQuery(), to="simulator")
     spar_pose = part_pose(state, spar.name)  # where it is, sensed
@@ -146,9 +146,9 @@ def shuffle_carriers(ctx, rib: str):
     for offender in in_the_way(sweep, holders, kind):
         lead.progress("carrier shuffle", f"{offender} at {rib}", "started", ctx.now())
         if lead.real:
-            free = lead.fleet.free("spar-carrier")
+            free = lead.free("spar-carrier")
             yield switch_due(lead.real, "carrier shuffle", [offender, *free[:1]])
-        spare = lead.fleet.free("spar-carrier")
+        spare = lead.free("spar-carrier")
         if not spare:
             raise NoFreeCarrier(rib, offender)
         new = spare[0]
@@ -226,7 +226,7 @@ def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
 @goal
 def stage_catcher(ctx, rib: str, catcher: str):
     """The catcher goes to its row, above where it will attach for ``rib``."""
-    lead = leader()
+    lead = leader(rib)
     row, start = lead.layout.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     yield _go(catcher, [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)])
@@ -237,7 +237,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
     """Post attachment: the catcher comes down behind the rear spar turned by its swing,
     its target on the post, and rotates about the end of its arm into line, perpendicular
     to the spar, keeping the contact."""
-    lead = leader()
+    lead = leader(rib)
     plan = lead.plans[rib]
     row = lead.layout.lanes["catcher_row_y"]
     start = catcher_start(plan)
@@ -262,7 +262,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
 @goal
 def detach_catcher(ctx, rib: str, catcher: str):
     """Back up to the catcher's row, clear of the ladder."""
-    lead = leader()
+    lead = leader(rib)
     k = lead.plans[rib].catcher
     yield _go(catcher, [Pose(k.x, lead.layout.lanes["catcher_row_y"], k.theta)])
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [catcher])
@@ -273,7 +273,7 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     """Rib insertion: in between the spars tilted, turn to the entry angle, slide in to
     the pivot, rotate about it until the rib's edge taps the target; lower the lift (the
     rib stays, placed) and leave under the ladder, back out to the rib road."""
-    lead = leader()
+    lead = leader(rib)
     plan, lanes = lead.plans[rib], lead.layout.lanes
     back = lead.grips[rib].inverse()
 

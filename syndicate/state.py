@@ -43,6 +43,11 @@ class LeaderState:
     traffic: IntersectionManager | None = None
     layout: Layout | None = None  # type: ignore[assignment]  # set in __post_init__
     shuffles: int = 0
+    # What the steps (syndicate.steps) have done: spars at the station, the catcher on
+    # its row, which catcher is attached for which rib.
+    delivered: set[str] = field(default_factory=set)
+    staged: str | None = None
+    attached: dict[str, str] = field(default_factory=dict)
     installed: list[str] = field(default_factory=list)
     grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
@@ -54,11 +59,14 @@ class LeaderState:
     origin: float = 0.0
     # False for a user's own tree (syndicate run): no assembly layout is needed of the world.
     assembly: bool = True
+    # Shared by the cells of a site (one floor, one fleet): given, it is not made here.
+    shared_traffic: IntersectionManager | None = None
 
     def __post_init__(self) -> None:
         by_kind = load_kinds()
+        for rec in self.fleet.robots.values():  # every robot of the site: one floor
+            self.kinds[rec.name] = by_kind[rec.kind]
         for m in self.world.roster:
-            self.kinds[m.name] = by_kind[m.kind]
             self.homes[m.name] = m.home
         ladder, factory = self.world.ladder, self.world.factory
         for s in ladder.spars:
@@ -73,11 +81,14 @@ class LeaderState:
                 self.plans[r.name] = rib_plan(
                     r, ladder, factory, self.kinds[self.catcher], self.layout.lanes
                 )
-        self.traffic = IntersectionManager(
-            {n: g.polygon for n, g in factory.regions.items() if g.kind == "intersection"}
-        )
-        for m in self.world.roster:  # each robot holds the floor it starts on
-            self.traffic.stand(m.name, footprint(self.kinds[m.name], m.home))
+        if self.shared_traffic is not None:
+            self.traffic = self.shared_traffic
+        else:
+            self.traffic = IntersectionManager(
+                {n: g.polygon for n, g in factory.regions.items() if g.kind == "intersection"}
+            )
+            for m in self.world.roster:  # each robot holds the floor it starts on
+                self.traffic.stand(m.name, footprint(self.kinds[m.name], m.home))
         if isinstance(self.bus, ipc.Module):
             self.bus.subscribe(ContactEvent, self.on_contact)
             self.bus.subscribe(CollisionEvent, lambda c, env=None: self.collisions.append(c))
@@ -87,6 +98,19 @@ class LeaderState:
         self.touch[key] = c.touching
         if c.touching:
             self.taps.add(key)
+
+    @property
+    def station(self) -> str:
+        return self.world.factory.station
+
+    def in_cell(self, name: str) -> bool:
+        """Whether a robot is in this cell's workspaces (its regions)."""
+        return self.fleet.robots[name].workspace in self.world.factory.regions
+
+    def free(self, kind: str) -> list[str]:
+        """The free robots of a kind in this cell, in name order (a robot in another cell
+        is another station's, until it comes here)."""
+        return [n for n in self.fleet.free(kind) if self.in_cell(n)]
 
     def touching(self, robot: str, part: str) -> bool:
         return self.touch.get((robot, part), False)
@@ -117,16 +141,48 @@ def task_events() -> bool:
 
 
 LEADER: LeaderState | None = None
+# Station -> its cell's state, when the leader runs a site of several cells.
+LEADERS: dict[str, LeaderState] = {}
 
 
-def install(state: LeaderState) -> LeaderState:
+def install(state: LeaderState, *more: LeaderState) -> LeaderState:
+    """Make these the leader's states (one per cell of the site; the first is the default)."""
     global LEADER
     LEADER = state
+    LEADERS.clear()
+    for s in (state, *more):
+        LEADERS[s.station] = s
     return state
 
 
-def leader() -> LeaderState:
-    """The leader's state (tasks of the assembly run on the leader)."""
+def leader(name: str | None = None) -> LeaderState:
+    """The leader's state (tasks of the assembly run on the leader); on a site of several
+    cells, the state of the cell whose station or part ``name`` is."""
     if LEADER is None:
         raise RuntimeError("this task runs on the leader (syndicate.leader)")
-    return LEADER
+    if name is None or len(LEADERS) <= 1:
+        return LEADER
+    if name in LEADERS:
+        return LEADERS[name]
+    for s in LEADERS.values():
+        if any(p.name == name for p in (*s.world.ladder.spars, *s.world.ladder.ribs)):
+            return s
+    raise KeyError(f"no station or part {name!r} on this site ({', '.join(LEADERS)})")
+
+
+def site_states(site: Any, bus: Any, assembly: bool = True) -> list[LeaderState]:
+    """A state per cell of a site (:class:`syndicate.site.Site`), sharing one fleet table
+    and one floor (reservations): a robot may work in any cell. A site of one cell is
+    that world's state, as it always was."""
+    fleet = Fleet.of(site if len(site.cells) > 1 else site.cells[0].factory, site.roster)
+    if len(site.cells) == 1:
+        return [LeaderState(site.cells[0], fleet, bus, assembly=assembly)]
+    by_kind = load_kinds()
+    traffic = IntersectionManager(
+        {n: g.polygon for n, g in site.regions.items() if g.kind == "intersection"}
+    )
+    for m in site.roster:
+        traffic.stand(m.name, footprint(by_kind[m.kind], m.home))
+    return [
+        LeaderState(c, fleet, bus, assembly=assembly, shared_traffic=traffic) for c in site.cells
+    ]

@@ -48,7 +48,7 @@ class NotEnoughRobots(TaskException):
 @goal
 def fetch_spar(ctx, spar: str, carriers: list[str]):
     """Spar retrieval: the carriers take their holds and grab the spar (on the leader)."""
-    lead = leader()
+    lead = leader(spar)
     part = lead.world.ladder.part(spar)
     offsets = lead.holds[spar]
     staging = lead.layout.lanes["staging_y"]
@@ -96,7 +96,7 @@ def group_motion(ctx, team: list[str], call, motion: tuple[float, ...]):
 def carry_spar(ctx, spar: str, team: list[str]):
     """Carry a spar in rigid formation from the depot to its assembled pose at the station:
     rotate about the route's pivot, up to its transit row, along it, down into place."""
-    lead = leader()
+    lead = leader(spar)
     factory = lead.world.factory
     part = lead.world.ladder.part(spar)
     final = factory.assembled(part)
@@ -116,8 +116,9 @@ def carry_spar(ctx, spar: str, team: list[str]):
 
 
 @goal
-def assemble_wing_ladder(ctx):
-    """The whole assembly: both spars, then the five ribs.
+def assemble_wing_ladder(ctx, station: str = ""):
+    """The whole assembly: both spars, then the five ribs (at ``station``: on a site of
+    several cells, each cell's ladder with the cell's own robots).
 
     The rear spar's team goes first (its lane lies between the spars); the
     front spar is fetched while the rear one is carried, and carried once the
@@ -125,13 +126,13 @@ def assemble_wing_ladder(ctx):
     carried. Per rib, the catcher shuffles carriers out of its way and attaches
     while the rib-carrier fetches the rib; the rib goes in once both are done.
     """
-    lead = leader()
+    lead = leader(station or None)
     if lead.real:  # roles played by real robots from the start
         yield switch_due(lead.real, "", [m.name for m in lead.world.roster])
     teams = {}
     rear, front = lead.layout.carry_order
     for spar in (rear, front):
-        team = lead.fleet.free("spar-carrier")[: len(lead.holds[spar])]
+        team = lead.free("spar-carrier")[: len(lead.holds[spar])]
         if len(team) < len(lead.holds[spar]):
             raise NotEnoughRobots("spar-carrier", len(lead.holds[spar]), len(team))
         teams[spar] = team
@@ -140,7 +141,7 @@ def assemble_wing_ladder(ctx):
     carry_rear = ctx.spawn(carry_spar(rear, teams[rear]), serial=fetch_rear)
     fetch_front = ctx.spawn(fetch_spar(front, teams[front]), serial=fetch_rear)
     carry_front = ctx.spawn(carry_spar(front, teams[front]), serial=[carry_rear, fetch_front])
-    carrier = lead.fleet.free("rib-carrier")[0]
+    carrier = lead.free("rib-carrier")[0]
     catcher = lead.catcher
     lead.fleet.claim([carrier, catcher])
     staged = ctx.spawn(stage_catcher(lead.rib_order[0], catcher))
@@ -155,3 +156,12 @@ def assemble_wing_ladder(ctx):
     yield detached
     lead.fleet.release([carrier, catcher])
     return lead.fleet.table()
+
+
+@goal
+def assemble_site(ctx):
+    """Every cell's ladder at once, each with its own cell's robots (the leader's own
+    tree for a site; the planning layer, syndicate.planner, can do better)."""
+    from syndicate.state import LEADERS
+
+    yield [assemble_wing_ladder(station) for station in LEADERS]

@@ -1,0 +1,38 @@
+"""The planning layer: which robots serve which ladder and step, when, and by which way.
+
+- :mod:`syndicate.planner.model`: the problem (steps, roles, fleet, travel).
+- :mod:`syndicate.planner.solve`: a greedy plan at once, improved by CP-SAT.
+- :mod:`syndicate.planner.check`: a plan's validity (nothing double-booked).
+- :mod:`syndicate.planner.show`: the plan as a table and a Gantt chart.
+- :mod:`syndicate.planner.process`: the planner on the bus (``python -m syndicate.planner``),
+  handing steps to the leader and re-planning when a robot is lost or a step runs late.
+"""
+
+from syndicate.planner.model import Problem, Role, Robot, Step, load_durations, make_problem
+from syndicate.planner.solve import (
+    Plan,
+    greedy,
+    improve,
+    lower_bound,
+    plan,
+    schedule,
+    sequential_makespan,
+    utilization,
+)
+
+__all__ = [
+    "Plan",
+    "Problem",
+    "Role",
+    "Robot",
+    "Step",
+    "greedy",
+    "improve",
+    "load_durations",
+    "lower_bound",
+    "make_problem",
+    "plan",
+    "schedule",
+    "sequential_makespan",
+    "utilization",
+]

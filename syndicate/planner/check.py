@@ -1,0 +1,49 @@
+"""A plan's validity: what the tests and ``syndicate plan`` check of every plan."""
+
+from __future__ import annotations
+
+from syndicate.planner.model import Problem
+from syndicate.planner.solve import INF, Plan, role_span
+
+EPS = 1e-6
+
+
+def problems(problem: Problem, plan: Plan) -> list[str]:
+    """What is wrong with ``plan`` (empty: it is valid): a role staffed with the wrong
+    number or kind of robots; a robot in two roles at once, or in a role before it can
+    have come over from its cell; a step before its predecessors end; a robot on two
+    ladders without the travel between them."""
+    out = []
+    for rid, robots in plan.assign.items():
+        role = problem.roles[rid]
+        if len(robots) != role.count:
+            out.append(f"{rid}: {len(robots)} robots, needs {role.count}")
+        for n in robots:
+            if problem.robots[n].kind != role.kind:
+                out.append(f"{rid}: {n} is a {problem.robots[n].kind}, not a {role.kind}")
+    for s, st in problem.steps.items():
+        if plan.start.get(s, INF) == INF:
+            continue
+        for p in st.preds:
+            if plan.end.get(p, INF) > plan.start[s] + EPS:
+                out.append(f"{s} starts at {plan.start[s]:.1f} s, before {p} ends")
+    spans: dict[str, list[tuple[float, float, str]]] = {}
+    for rid, robots in plan.assign.items():
+        if plan.start.get(problem.roles[rid].first, INF) == INF:
+            continue
+        a, b = role_span(problem, plan.start, plan.end, rid)
+        if problem.roles[rid].last is None:
+            b = INF  # a spar's team holds it to the end
+        for n in robots:
+            spans.setdefault(n, []).append((a, b, rid))
+            ready = problem.robots[n].available + problem.travel_s(n, problem.roles[rid].ladder)
+            first = min(x[0] for x in spans[n])
+            if a == first and a + EPS < ready:
+                out.append(f"{n} starts {rid} at {a:.1f} s, before it can be there ({ready:.1f} s)")
+    for n, items in spans.items():
+        items.sort()
+        for (a0, b0, r0), (a1, _b1, r1) in zip(items, items[1:]):
+            hop = problem.travel.get((problem.roles[r0].ladder, problem.roles[r1].ladder), 0.0)
+            if a1 + EPS < b0 + hop:
+                out.append(f"{n} double-booked: {r0} until {b0:.1f} s, {r1} from {a1:.1f} s")
+    return out

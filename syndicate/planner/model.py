@@ -1,0 +1,214 @@
+"""The planning problem: the ladders' steps, the roles that serve them, and the fleet.
+
+The planner knows task structure, durations and connectivity, not geometry
+(architecture.md, Toward planning). Each ladder's steps and their
+precedences are the assembly's (:func:`syndicate.tasks.assemble_wing_ladder`);
+each step is served by a *role* of its ladder, and a role is a number of robots
+of one kind held for a span of time:
+
+- ``rear`` / ``front``: a spar's carriers, from its retrieval to the end of the
+  ladder (there are no fixtures: they hold it to the end);
+- ``carrier``: the rib-carrier, from the first rib's retrieval to the last insertion;
+- ``catcher``: the rib-catcher, from its staging to the last detachment;
+- ``spare``: one free spar-carrier, from the first carrier shuffle to the last.
+
+Allocation gives each role its robots; the schedule gives each step its start.
+Durations come from ``data/durations.json`` (measured on the default world).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+from simulator.model import Reader, load_json
+from syndicate.fleet import holds, natural
+from syndicate.layout import carry_order
+
+STEP_KINDS = (
+    "fetch_spar",
+    "carry_spar",
+    "stage_catcher",
+    "fetch_rib",
+    "shuffle",
+    "attach",
+    "insert",
+    "detach",
+)
+ROLE_KIND = {
+    "rear": "spar-carrier",
+    "front": "spar-carrier",
+    "spare": "spar-carrier",
+    "carrier": "rib-carrier",
+    "catcher": "rib-catcher",
+}
+
+
+@dataclass(frozen=True)
+class Step:
+    id: str  # "Station1:insert:rib-3"
+    ladder: str  # its station
+    kind: str  # one of STEP_KINDS
+    part: str  # the part's name on the site
+    roles: tuple[str, ...]  # role ids ("Station1:rear") whose robots do it
+    duration: float  # s
+    preds: tuple[str, ...]  # step ids that must end before it starts
+
+
+@dataclass(frozen=True)
+class Role:
+    id: str  # "Station1:rear"
+    ladder: str
+    name: str  # rear | front | spare | carrier | catcher
+    kind: str  # robot kind
+    count: int
+    first: str  # the step that starts its span
+    last: str | None  # the step that ends it (None: the ladder's end)
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    kind: str
+    station: str | None  # the station of the cell it is in (None: between cells)
+    available: float = 0.0  # s: when it can start a new role
+
+
+@dataclass
+class Problem:
+    steps: dict[str, Step]
+    roles: dict[str, Role]
+    robots: dict[str, Robot]
+    travel: dict[tuple[str | None, str], float]  # (from station, to station) -> s
+    ladders: list[str]
+    fixed: dict[str, list[str]] = field(default_factory=dict)  # role -> its robots, kept
+    done: set[str] = field(default_factory=set)  # steps over (re-planning)
+    started: dict[str, float] = field(default_factory=dict)  # running steps -> start (s)
+    now: float = 0.0
+
+    def travel_s(self, robot: str, ladder: str) -> float:
+        return self.travel.get((self.robots[robot].station, ladder), 0.0)
+
+    def candidates(self, role: str) -> list[str]:
+        r = self.roles[role]
+        return sorted((n for n, b in self.robots.items() if b.kind == r.kind), key=natural)
+
+
+def load_durations(path: Any = None) -> dict[str, Any]:
+    """The step durations (``data/durations.json``), validated."""
+    path = path or resources.files("syndicate") / "data" / "durations.json"
+    doc, r = load_json(path), Reader(str(path))
+    r.keys(doc, "document", ("description", "units", "steps", "travel_speed_m_s"))
+    steps = r.mapping(doc, "steps", "document")
+    out: dict[str, Any] = {}
+    for kind in STEP_KINDS:
+        if kind not in steps:
+            raise r.fail(f"steps.{kind}", "a duration for every step kind", None)
+        entry = steps[kind]
+        r.keys(entry, f"steps.{kind}", ("default_s", "measured_s"))
+        out[kind] = (
+            _seconds(r, entry, "default_s", f"steps.{kind}"),
+            {
+                k: _seconds(r, {k: v}, k, f"steps.{kind}.measured_s")
+                for k, v in r.mapping(entry, "measured_s", f"steps.{kind}", {}).items()
+            },
+        )
+    out["speed"] = r.number(doc, "travel_speed_m_s", "document", positive=True)
+    return out
+
+
+def _seconds(r: Reader, obj: Any, key: str, where: str) -> float:
+    v = r.bounded(obj, key, where, 1e5)
+    if v < 0:
+        raise r.fail(f"{where}.{key}", "a duration >= 0 s", v)
+    return v
+
+
+def _duration(durations: dict[str, Any], kind: str, part: str) -> float:
+    default, measured = durations[kind]
+    local = part.split(".", 1)[-1]
+    return measured.get(local, default)
+
+
+def ladder_steps(station: str, world: Any, durations: dict[str, Any]) -> tuple[list[Step], list[Role]]:
+    """One ladder's steps and roles, as the assembly runs them."""
+    rear, front = carry_order(world.ladder)
+    ribs = [r.name for r in sorted(world.ladder.ribs, key=lambda r: r.station)]
+    sid = lambda kind, part: f"{station}:{kind}:{part}"  # noqa: E731
+    rid = lambda name: f"{station}:{name}"  # noqa: E731
+    steps: list[Step] = []
+
+    def add(kind: str, part: str, roles: tuple[str, ...], preds: list[str]) -> str:
+        s = Step(sid(kind, part), station, kind, part, tuple(rid(r) for r in roles),
+                 _duration(durations, kind, part), tuple(preds))
+        steps.append(s)
+        return s.id
+
+    f_rear = add("fetch_spar", rear, ("rear",), [])
+    c_rear = add("carry_spar", rear, ("rear",), [f_rear])
+    f_front = add("fetch_spar", front, ("front",), [f_rear])
+    c_front = add("carry_spar", front, ("front",), [c_rear, f_front])
+    staged = add("stage_catcher", ribs[0], ("catcher",), [])
+    inserted = detached = None
+    shuffles = []
+    for rib in ribs:
+        fetch = add("fetch_rib", rib, ("carrier",), [inserted] if inserted else [])
+        after = [c_rear, c_front, staged] if detached is None else [detached]
+        shuffle = add("shuffle", rib, ("spare",), after)
+        shuffles.append(shuffle)
+        attach = add("attach", rib, ("catcher",), [shuffle])
+        inserted = add("insert", rib, ("carrier", "catcher"), [fetch, attach, c_front])
+        detached = add("detach", rib, ("catcher",), [inserted])
+    roles = [
+        Role(rid("rear"), station, "rear", "spar-carrier", len(holds(world.ladder.part(rear).length)), f_rear, None),
+        Role(rid("front"), station, "front", "spar-carrier", len(holds(world.ladder.part(front).length)), f_front, None),
+        Role(rid("carrier"), station, "carrier", "rib-carrier", 1, sid("fetch_rib", ribs[0]), inserted),
+        Role(rid("catcher"), station, "catcher", "rib-catcher", 1, staged, detached),
+    ]
+    busy = [s for s in shuffles if next(x for x in steps if x.id == s).duration > 0]
+    if busy:
+        roles.append(Role(rid("spare"), station, "spare", "spar-carrier", 1, busy[0], busy[-1]))
+    else:  # no shuffle expected: the steps need no spare
+        steps = [
+            s if s.kind != "shuffle" else Step(s.id, s.ladder, s.kind, s.part, (), 0.0, s.preds)
+            for s in steps
+        ]
+    return steps, roles
+
+
+def make_problem(site: Any, fleet: list[dict] | None = None, durations: dict | None = None) -> Problem:
+    """The problem of building every ladder of ``site`` with its fleet (the fleet table's
+    rows: name, kind, workspace, free; default: the roster where it starts)."""
+    durations = durations or load_durations()
+    steps: dict[str, Step] = {}
+    roles: dict[str, Role] = {}
+    for cell in site.cells:
+        s, r = ladder_steps(cell.factory.station, cell, durations)
+        steps.update((x.id, x) for x in s)
+        roles.update((x.id, x) for x in r)
+    rows = fleet or [
+        {"name": m.name, "kind": m.kind, "workspace": site.region_of(m.home.x, m.home.y)}
+        for m in site.roster
+    ]
+    robots = {}
+    for row in rows:
+        cell = site.cell_of(row.get("workspace"))
+        robots[row["name"]] = Robot(row["name"], row["kind"], cell.factory.station if cell else None)
+    return Problem(steps, roles, robots, travel_table(site, durations["speed"]), site.stations)
+
+
+def travel_table(site: Any, speed: float) -> dict[tuple[str | None, str], float]:
+    """Seconds from each station's cell to each other's: the shortest way through the
+    floor's graph of regions (networkx), between the cells' parking lots."""
+    import networkx as nx
+
+    g = site.graph(speed)
+    lots = {c.factory.station: next(iter(c.factory.parking), c.factory.station) for c in site.cells}
+    out: dict[tuple[str | None, str], float] = {}
+    for a, la in lots.items():
+        dist = nx.single_source_dijkstra_path_length(g, la, weight="seconds")
+        for b, lb in lots.items():
+            out[(a, b)] = 0.0 if a == b else float(dist.get(lb, float("inf")))
+        out[(None, a)] = max(out[(a, b)] for b in lots) if len(lots) > 1 else 0.0
+    return out

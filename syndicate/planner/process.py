@@ -1,0 +1,282 @@
+"""The planner on the bus: plans, hands each step to the leader, re-plans, accounts.
+
+Run: ``python -m syndicate.planner [--world DIR | --ladders N] [--detail full]``
+(the launcher starts it with ``syndicate demo --ladders N``). It plans before it
+says it is ready (so a lockstep run plans the same every time), then hands the
+leader each step once the steps before it are over and its robots are done
+with their previous roles, as a TDL task spawned on the leader's executive
+(``on="leader"``, :mod:`syndicate.steps`) at the chosen level of detail:
+
+- ``full``: every robot named (the leader checks the assignment);
+- ``partial``: robots named only where the plan takes them from another cell;
+- ``minimal``: no robot named (the leader infers them from its fleet table).
+
+It re-plans when a robot is lost (its executive leaves the bus), when a step
+fails (its robots are then not trusted with the rest) and when a step runs
+late (more than ``LATE_FACTOR`` times its estimate plus ``LATE_S``). Each
+re-plan is logged with its reason. When nothing is left to hand down it sends
+the leader its account (:class:`syndicate.messages.PlanDone`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from typing import Any
+
+import ipc
+import syndicate.steps as steps
+from ipc import ClockTick
+from simulator.messages import answer_ready
+from syndicate.messages import PlanDone
+from syndicate.planner.model import Problem, Robot, make_problem
+from syndicate.planner.solve import (
+    INF,
+    Plan,
+    greedy,
+    improve,
+    lower_bound,
+    plan,
+    sequential_makespan,
+)
+from syndicate.site import Site
+from tdl import Executive
+
+log = logging.getLogger("syndicate.planner")
+DETAILS = ("full", "partial", "minimal")
+LATE_FACTOR, LATE_S = 1.5, 30.0
+REPLAN_BUDGET_S = 1.0  # deterministic seconds of CP-SAT per re-plan
+
+
+def task_of(problem: Problem, p: Plan, step: str, detail: str) -> Any:
+    """The leader's task for a step, at ``detail``."""
+    st = problem.steps[step]
+    named = p.robots_of(step, problem) if detail != "minimal" else []
+    if detail == "partial":
+        named = [n for n in named if problem.robots[n].station != st.ladder]
+    one = named[0] if named else ""
+    match st.kind:
+        case "fetch_spar":
+            return steps.fetch_spar_at(st.ladder, st.part, named)
+        case "carry_spar":
+            return steps.carry_spar_at(st.ladder, st.part)
+        case "stage_catcher":
+            return steps.stage_catcher_at(st.ladder, one)
+        case "fetch_rib":
+            return steps.fetch_rib_at(st.ladder, st.part, one)
+        case "shuffle":
+            return steps.shuffle_at(st.ladder, st.part)
+        case "attach":
+            return steps.attach_at(st.ladder, st.part, one)
+        case "insert":
+            return steps.insert_at(st.ladder, st.part)
+        case "detach":
+            return steps.detach_at(st.ladder, st.part)
+    raise ValueError(f"unknown step kind {st.kind!r}")
+
+
+class Planner:
+    """The planning layer on a bus module (cooperative: :meth:`poll` never blocks)."""
+
+    def __init__(self, bus: ipc.Module, site: Site, detail: str = "full", budget_s: float = 2.0):
+        if detail not in DETAILS:
+            raise ValueError(f"detail: expected one of {', '.join(DETAILS)}, got {detail!r}")
+        self.bus, self.site, self.detail = bus, site, detail
+        self.problem = make_problem(site)
+        self.plan = plan(self.problem, budget_s)
+        self.first_plan = self.plan
+        self.bound = lower_bound(self.problem)
+        self.sequential = sequential_makespan(self.problem)
+        self.executive = Executive(bus, agent_timeout=10.0)
+        self.nodes: dict[str, Any] = {}  # step -> its node on the leader
+        self.began: dict[str, float] = {}  # step -> when it was handed down (sim s)
+        self.ended: dict[str, float] = {}
+        self.failed: dict[str, str] = {}  # step -> why
+        self.late: set[str] = set()
+        self.lost: set[str] = set()
+        self.replans: list[dict] = []
+        self.started = False
+        self.finished = False
+        self.acked = False  # the leader has the account (or is gone)
+        self.origin = 0.0
+        bus.on_disconnect(self._disconnected)
+        bus.subscribe(ClockTick, self._begin)
+        answer_ready(bus)
+
+    # ------------------------------------------------------------ the loop
+
+    def _begin(self, tick: ClockTick, env: ipc.Envelope) -> None:
+        if not self.started:
+            self.started = True
+            self.origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
+            self.bus.unsubscribe(ClockTick, self._begin)
+
+    def now(self) -> float:
+        return self.executive.now() - self.origin
+
+    def poll(self) -> None:
+        """Hand down what is due, notice what ended; when all is over, account."""
+        self.executive.step(0)
+        if not self.started or self.finished:
+            return
+        self._watch()
+        self._dispatch()
+        if self._over():
+            self.finished = True
+            self.bus.query_notify(
+                PlanDone(json.dumps(self.account())),
+                lambda reply, env: setattr(self, "acked", True),
+                to="leader",
+                timeout=30,
+                on_error=self._unacked,
+            )
+
+    def _unacked(self, exc: Exception) -> None:
+        log.error("planner: the leader did not take the account: %s", exc)
+        self.acked = True
+
+    def _over(self) -> bool:
+        live = [s for s in self.problem.steps if s not in self.ended and s not in self._given_up()]
+        return not live and all(n.done for n in self.nodes.values())
+
+    def _given_up(self) -> set[str]:
+        """Steps that will not run: dropped by the plan, or after a failed one."""
+        out = set(self.plan.dropped) | set(self.failed)
+        grew = True
+        while grew:
+            grew = False
+            for s, st in self.problem.steps.items():
+                if s not in out and any(p in out for p in st.preds):
+                    out.add(s)
+                    grew = True
+        return out
+
+    def _ready(self, step: str) -> bool:
+        st = self.problem.steps[step]
+        if any(p not in self.ended for p in st.preds):
+            return False
+        for rid, role in self.problem.roles.items():
+            if role.first != step:
+                continue
+            for n in self.plan.assign.get(rid, []):
+                seq = self.plan.order.get(n, [])
+                i = seq.index(rid) if rid in seq else 0
+                if i > 0:
+                    before = self.problem.roles[seq[i - 1]]
+                    if before.last is None or before.last not in self.ended:
+                        return False
+        return True
+
+    def _dispatch(self) -> None:
+        skip = self._given_up()
+        for s in sorted(self.problem.steps, key=lambda s: (self.plan.start.get(s, INF), s)):
+            if s in self.nodes or s in skip or not self._ready(s):
+                continue
+            call = task_of(self.problem, self.plan, s, self.detail)
+            self.nodes[s] = self.executive.spawn(call, on="leader")
+            self.began[s] = self.now()
+
+    def _watch(self) -> None:
+        for s, node in self.nodes.items():
+            if s in self.ended or s in self.failed:
+                continue
+            if node.done:
+                if node.failed:
+                    why = f"{type(node.exception).__name__}: {node.exception}"
+                    self.failed[s] = why
+                    robots = self.plan.robots_of(s, self.problem)
+                    self._replan(f"{s} failed ({why})", suspects=robots)
+                else:
+                    self.ended[s] = self.now()
+                continue
+            took = self.now() - self.began[s]
+            planned = self.problem.steps[s].duration
+            if s not in self.late and took > LATE_FACTOR * planned + LATE_S:
+                self.late.add(s)
+                self._replan(f"{s} late: {took:.1f} s so far, {planned:.1f} s planned")
+
+    # ------------------------------------------------------------ re-planning
+
+    def _disconnected(self, name: str) -> None:
+        if name in self.problem.robots and name not in self.lost and self.started:
+            self.lost.add(name)
+            self._replan(f"{name} lost (its executive left the bus)")
+
+    def _replan(self, why: str, suspects: list[str] | None = None) -> None:
+        now = self.now()
+        old = self.plan
+        pr = self.problem
+        running = {s: self.began[s] for s in self.nodes if s not in self.ended}
+        fixed = {}
+        for rid, role in pr.roles.items():
+            if role.first in self.nodes:  # under way: its robots stay (if they still can)
+                fixed[rid] = old.assign.get(rid, [])
+        gone = self.lost | set(suspects or [])
+        robots = {
+            n: Robot(b.name, b.kind, b.station, now) for n, b in pr.robots.items() if n not in gone
+        }
+        lost_roles = [rid for rid, team in fixed.items() if any(n in gone for n in team)]
+        fixed = {rid: team for rid, team in fixed.items() if rid not in lost_roles}
+        problem = Problem(
+            dict(pr.steps),
+            {rid: r for rid, r in pr.roles.items() if rid not in lost_roles},
+            robots,
+            pr.travel,
+            pr.ladders,
+            fixed,
+            set(self.ended) | set(self.failed),
+            running,
+            now,
+        )
+        new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
+        changed = sorted(
+            rid for rid in set(new.assign) | set(old.assign)
+            if new.assign.get(rid) != old.assign.get(rid)
+        )
+        self.problem, self.plan = problem, new
+        entry = {
+            "sim_time_s": round(now, 3),
+            "why": why,
+            "changed": {rid: new.assign.get(rid, []) for rid in changed},
+            "dropped": sorted(new.dropped),
+            "makespan_s": round(new.makespan, 3),
+        }
+        self.replans.append(entry)
+        log.warning("planner: re-planned at %.1f s: %s; changed %s", now, why, entry["changed"])
+
+    # ------------------------------------------------------------ the account
+
+    def account(self) -> dict[str, Any]:
+        ends = [t for t in self.ended.values()]
+        makespan = max(ends, default=0.0)
+        busy: dict[str, float] = {n: 0.0 for n in self.first_plan.order}
+        for s, t in self.ended.items():
+            for n in self.plan.robots_of(s, self.problem):
+                busy[n] = busy.get(n, 0.0) + t - self.began[s]
+        per_ladder = {}
+        for lad in self.problem.ladders:
+            ids = [s for s in self.problem.steps if self.problem.steps[s].ladder == lad]
+            per_ladder[lad] = {
+                "steps": len(ids),
+                "done": sum(s in self.ended for s in ids),
+                "failed": sorted(s for s in ids if s in self.failed),
+                "end_s": round(max((self.ended[s] for s in ids if s in self.ended), default=0.0), 3),
+            }
+        return {
+            "detail": self.detail,
+            "solver": self.first_plan.solver,
+            "solver_status": self.first_plan.status,
+            "plan_seconds": round(self.first_plan.seconds, 3),
+            "planned_makespan_s": round(self.first_plan.makespan, 3),
+            "lower_bound_s": round(self.bound, 3),
+            "sequential_s": round(self.sequential, 3),
+            "makespan_s": round(makespan, 3),
+            "assignment": self.plan.assign,
+            "utilization": {n: round(b / makespan, 4) if makespan else 0.0
+                            for n, b in sorted(busy.items())},
+            "replans": self.replans,
+            "lost": sorted(self.lost),
+            "failed": self.failed,
+            "per_ladder": per_ladder,
+        }
+

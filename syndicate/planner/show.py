@@ -1,0 +1,101 @@
+"""A plan shown: a table of the steps (text) and a Gantt chart (PNG, matplotlib)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from syndicate.planner.model import Problem
+from syndicate.planner.solve import INF, Plan
+
+COLOURS = {
+    "fetch_spar": "#4e79a7",
+    "carry_spar": "#76b7b2",
+    "stage_catcher": "#bab0ac",
+    "fetch_rib": "#f28e2b",
+    "shuffle": "#e15759",
+    "attach": "#59a14f",
+    "insert": "#edc948",
+    "detach": "#b07aa1",
+}
+
+
+def table(problem: Problem, plan: Plan) -> str:
+    """One line per step, by start: when, how long, what, by whom."""
+    rows = [f"{'start s':>9} {'end s':>9}  {'step':34} robots"]
+    for s in sorted(problem.steps, key=lambda s: (plan.start.get(s, INF), s)):
+        st = problem.steps[s]
+        if st.duration == 0 and not st.roles:
+            continue
+        a, b = plan.start.get(s, INF), plan.end.get(s, INF)
+        when = f"{a:9.1f} {b:9.1f}" if a < INF else f"{'-':>9} {'-':>9}"
+        rows.append(f"{when}  {s:34} {', '.join(plan.robots_of(s, problem)) or '-'}")
+    return "\n".join(rows)
+
+
+def gantt(problem: Problem, plan: Plan, path: str | Path, title: str = "") -> Path:
+    """A Gantt chart of the plan, a row per robot, a bar per step it works on."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from syndicate.fleet import natural
+
+    robots = sorted(problem.robots, key=natural)
+    fig, ax = plt.subplots(figsize=(12, 0.3 * len(robots) + 1.6))
+    for y, n in enumerate(robots):
+        for s, st in problem.steps.items():
+            if plan.start.get(s, INF) == INF or st.duration <= 0:
+                continue
+            if n in plan.robots_of(s, problem):
+                ax.barh(y, st.duration, left=plan.start[s], color=COLOURS[st.kind], height=0.7)
+    ax.set_yticks(range(len(robots)), robots, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("simulated time (s)")
+    ax.set_title(title or f"plan ({plan.solver}): makespan {plan.makespan:.1f} s")
+    ax.legend(handles=[Patch(color=c, label=k) for k, c in COLOURS.items()], fontsize=7,
+              loc="lower right", ncol=4)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> int:
+    """``syndicate plan``: the plan of a world or site, as a table and a Gantt chart."""
+    import sys
+
+    from simulator.model import DataError
+    from syndicate.planner.check import problems
+    from syndicate.planner.model import make_problem
+    from syndicate.planner.solve import lower_bound, plan, sequential_makespan
+    from syndicate.site import load_site, site_summary
+
+    out = out or sys.stdout
+    try:
+        site = load_site(world or None, ladders or None)
+    except DataError as exc:
+        print(f"syndicate plan: the world is refused: {exc}", file=sys.stderr)
+        return 2
+    problem = make_problem(site)
+    p = plan(problem, budget)
+    print(site_summary(site), file=out)
+    print(table(problem, p), file=out)
+    bound, seq = lower_bound(problem), sequential_makespan(problem)
+    print(
+        f"makespan {p.makespan:.1f} s ({p.solver}{', ' + p.status if p.status else ''}, "
+        f"planned in {p.seconds:.2f} s); lower bound {bound:.1f} s "
+        f"(x{p.makespan / bound:.3f}); one ladder after another {seq:.1f} s "
+        f"(x{seq / p.makespan:.2f} faster)",
+        file=out,
+    )
+    for why in p.dropped[:5]:
+        print(f"  no robot can serve: {why}", file=out)
+    bad = problems(problem, p)
+    for b in bad:
+        print(f"  INVALID: {b}", file=out)
+    path = gantt(problem, p, gantt_file)
+    print(f"Gantt chart: {path}", file=out)
+    return 1 if bad else 0

@@ -1,0 +1,369 @@
+"""Allocation and scheduling: a feasible plan at once (greedy), improved by CP-SAT.
+
+:func:`greedy` assigns each role, ladder by ladder, the robots of its kind that
+can start it soonest (those already in the cell first), and schedules every
+step as soon as its predecessors and its robots allow. :func:`improve` hands
+the same problem to OR-Tools' CP-SAT (intervals per step, an optional
+interval per role and candidate robot, one no-overlap per robot, travel
+between cells as set-up time), hinted with the greedy plan and bounded by a
+*deterministic* time budget (so a lockstep run plans the same every time),
+and keeps whichever plan is shorter. :func:`schedule` turns any allocation into
+start times the way the dispatcher will run them: as soon as possible.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+from syndicate.fleet import natural
+from syndicate.planner.model import Problem
+
+INF = float("inf")
+SCALE = 10  # CP-SAT works in integers: tenths of a second
+
+
+@dataclass
+class Plan:
+    assign: dict[str, list[str]]  # role -> robots
+    start: dict[str, float]  # step -> start (s)
+    end: dict[str, float]
+    makespan: float
+    solver: str  # "greedy" | "cp-sat"
+    status: str = ""  # CP-SAT's status, if it ran
+    seconds: float = 0.0  # wall time to plan
+    dropped: list[str] = field(default_factory=list)  # steps no robot can serve
+    order: dict[str, list[str]] = field(default_factory=dict)  # robot -> its roles, in order
+
+    def robots_of(self, step: str, problem: Problem) -> list[str]:
+        return [r for role in problem.steps[step].roles for r in self.assign.get(role, [])]
+
+
+def role_span(problem: Problem, start: dict, end: dict, role: str) -> tuple[float, float]:
+    r = problem.roles[role]
+    if r.last is None:
+        ladder_end = max(end[s] for s, st in problem.steps.items() if st.ladder == r.ladder)
+        return start[r.first], ladder_end
+    return start[r.first], end[r.last]
+
+
+def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, list[str]]):
+    """Start and end of every step, as soon as possible: after its predecessors, and, for
+    a role's first step, after each of its robots has ended its previous role and come
+    over (``order``: each robot's roles in turn)."""
+    steps = problem.steps
+    start: dict[str, float] = {}
+    end: dict[str, float] = {}
+    prev_role: dict[str, tuple[str, str]] = {}  # role -> (robot, role before it)
+    for robot, roles in order.items():
+        for a, b in zip(roles, roles[1:]):
+            prev_role.setdefault(b, (robot, a))
+    ready_of_role: dict[str, float] = {}
+    for role, robots in assign.items():
+        r = problem.roles[role]
+        ready_of_role[role] = max(
+            (
+                problem.robots[n].available + problem.travel_s(n, r.ladder)
+                for n in robots
+                if not order.get(n) or order[n][0] == role
+            ),
+            default=0.0,
+        )
+    pending = [s for s in steps if s not in problem.done]
+    for s in problem.done:
+        start[s] = end[s] = problem.now
+    first_of = {r.first: rid for rid, r in problem.roles.items()}
+    progress = True
+    while pending and progress:
+        progress = False
+        for s in list(pending):
+            st = steps[s]
+            if any(p not in end for p in st.preds):
+                continue
+            t = max([end[p] for p in st.preds] + [problem.now])
+            if s in problem.started:
+                t = problem.started[s]
+            role = first_of.get(s)
+            blocked = False
+            if role is not None:
+                t = max(t, ready_of_role.get(role, 0.0))
+                for robot in assign.get(role, []):
+                    seq = order.get(robot, [])
+                    i = seq.index(role) if role in seq else 0
+                    if i == 0:
+                        continue
+                    before = seq[i - 1]
+                    span = _span_if_known(problem, start, end, before)
+                    if span is None or problem.roles[before].last is None:
+                        # not known yet, or a team's robot: it holds its spar to the end
+                        blocked = span is None
+                        t = t if span is None else INF
+                        break
+                    hop = problem.travel.get(
+                        (problem.roles[before].ladder, problem.roles[role].ladder), 0.0
+                    )
+                    t = max(t, span[1] + hop)
+            if blocked or t == INF:
+                continue
+            start[s], end[s] = t, t + st.duration
+            pending.remove(s)
+            progress = True
+    for s in pending:  # unreachable (a robot's earlier role never ends): never
+        start[s] = end[s] = INF
+    return start, end
+
+
+def _span_if_known(problem: Problem, start: dict, end: dict, role: str):
+    r = problem.roles[role]
+    if r.first not in start:
+        return None
+    if r.last is None:
+        ids = [s for s, st in problem.steps.items() if st.ladder == r.ladder]
+        if any(s not in end for s in ids):
+            return None
+        return start[r.first], max(end[s] for s in ids)
+    if r.last not in end:
+        return None
+    return start[r.first], end[r.last]
+
+
+def _finish(problem: Problem, assign, order, solver: str, t0: float, status: str = "") -> Plan:
+    start, end = schedule(problem, assign, order)
+    dropped = [s for s, v in end.items() if v == INF]
+    finite = [v for v in end.values() if v != INF]
+    makespan = max(finite, default=problem.now)
+    return Plan(assign, start, end, makespan, solver, status, time.monotonic() - t0, dropped, order)
+
+
+def greedy(problem: Problem) -> Plan:
+    """A feasible plan at once: ladder by ladder, each role gets the robots of its kind that
+    can start soonest (in the ladder's own cell first, then by name)."""
+    t0 = time.monotonic()
+    free_at = {n: b.available for n, b in problem.robots.items()}
+    where = {n: b.station for n, b in problem.robots.items()}
+    assign: dict[str, list[str]] = {}
+    order: dict[str, list[str]] = {n: [] for n in problem.robots}
+    # Roles held to the ladder's end first (the spar teams), the spare last: a team robot
+    # is never free again, so the others must not take the ones a team needs.
+    rank = {"rear": 0, "front": 1, "catcher": 2, "carrier": 3, "spare": 4}
+    for ladder in problem.ladders:
+        roles = sorted(
+            (r for r in problem.roles.values() if r.ladder == ladder),
+            key=lambda r: rank.get(r.name, 9),
+        )
+        taken: set[str] = set()  # by this ladder's roles: one role each at a time
+        for role in roles:
+            if role.id in problem.fixed:
+                team = problem.fixed[role.id]
+            else:
+                cands = [
+                    n for n in problem.candidates(role.id) if free_at[n] < INF and n not in taken
+                ]
+                cands.sort(
+                    key=lambda n: (
+                        free_at[n] + problem.travel.get((where[n], ladder), 0.0),
+                        where[n] != ladder,
+                        natural(n),
+                    )
+                )
+                team = cands[: role.count]
+                if len(team) < role.count:
+                    continue  # nobody left to serve it: its steps are dropped
+            assign[role.id] = team
+            taken.update(team)
+            for n in team:
+                order.setdefault(n, []).append(role.id)
+        # Availability after this ladder: from its schedule so far.
+        start, end = schedule(problem, assign, order)
+        for role in roles:
+            for n in assign.get(role.id, []):
+                span = _span_if_known(problem, start, end, role.id)
+                free_at[n] = INF if role.last is None or span is None else span[1]
+                where[n] = ladder
+    return _finish(problem, assign, order, "greedy", t0)
+
+
+def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 1) -> Plan:
+    """CP-SAT's plan, if it finds a shorter one within ``budget_s`` of deterministic time
+    (the greedy plan otherwise). Roles it can not staff are left as the greedy plan left
+    them (dropped)."""
+    try:
+        from ortools.sat.python import cp_model
+    except ImportError:  # the planner still plans, greedily
+        return plan
+    t0 = time.monotonic()
+    m = cp_model.CpModel()
+    steps = {s: st for s, st in problem.steps.items() if s not in problem.done}
+    roles = {r: problem.roles[r] for r in plan.assign}  # the staffable ones
+    live = {
+        s for s, st in steps.items() if all(r in roles for r in st.roles) and s not in plan.dropped
+    }
+    horizon = int(
+        SCALE * (problem.now + sum(steps[s].duration for s in live)
+                 + max([v for v in problem.travel.values() if v < INF], default=0.0) * 2 + 1)
+    )
+    now = int(SCALE * problem.now)
+    dur = {s: int(round(SCALE * steps[s].duration)) for s in live}
+    st = {s: m.NewIntVar(now, horizon, f"s:{s}") for s in live}
+    for s in live:
+        for p in steps[s].preds:
+            if p in live:
+                m.Add(st[s] >= st[p] + dur[p])
+        if s in problem.started:
+            m.Add(st[s] == int(SCALE * problem.started[s]))
+    ladder_end = {}
+    for lad in problem.ladders:
+        ids = [s for s in live if steps[s].ladder == lad]
+        if not ids:
+            continue
+        e = m.NewIntVar(now, horizon, f"end:{lad}")
+        for s in ids:
+            m.Add(e >= st[s] + dur[s])
+        ladder_end[lad] = e
+    makespan = m.NewIntVar(now, horizon, "makespan")
+    for e in ladder_end.values():
+        m.Add(makespan >= e)
+    x: dict[tuple[str, str], object] = {}
+    intervals: dict[str, list] = {}
+    spans = {}
+    for rid, role in roles.items():
+        if role.first not in live:
+            continue
+        rs = st[role.first]
+        if role.last is None:  # a spar's team holds it to the end: never free again
+            re_ = m.NewConstant(horizon)
+        elif role.last in live:
+            re_ = m.NewIntVar(now, horizon, f"re:{rid}")
+            m.Add(re_ == st[role.last] + dur[role.last])
+        else:
+            continue
+        spans[rid] = (rs, re_)
+        size = m.NewIntVar(0, horizon, f"size:{rid}")
+        m.Add(size == re_ - rs)
+        cands = problem.fixed.get(rid) or problem.candidates(rid)
+        chosen = []
+        for n in cands:
+            b = m.NewBoolVar(f"x:{rid}:{n}")
+            x[(rid, n)] = b
+            chosen.append(b)
+            robot = problem.robots[n]
+            ready = int(SCALE * (robot.available + problem.travel_s(n, role.ladder)))
+            if ready >= horizon:
+                m.Add(b == 0)
+                continue
+            m.Add(rs >= ready).OnlyEnforceIf(b)
+            intervals.setdefault(n, []).append(
+                m.NewOptionalIntervalVar(rs, size, re_, b, f"i:{rid}:{n}")
+            )
+            m.AddHint(b, n in plan.assign.get(rid, []))
+        m.Add(sum(chosen) == role.count)
+    for ivs in intervals.values():
+        if len(ivs) > 1:
+            m.AddNoOverlap(ivs)
+    # Travel between two roles of one robot at different stations (set-up time), where the
+    # problem is small enough to say so pairwise.
+    pairs = [
+        (a, b, n)
+        for n in problem.robots
+        for a in spans
+        for b in spans
+        if a < b and (a, n) in x and (b, n) in x and roles[a].ladder != roles[b].ladder
+    ]
+    if len(pairs) <= 20_000:
+        for a, b, n in pairs:
+            la, lb = roles[a].ladder, roles[b].ladder
+            ab = int(SCALE * problem.travel.get((la, lb), 0.0))
+            ba = int(SCALE * problem.travel.get((lb, la), 0.0))
+            first = m.NewBoolVar(f"o:{a}:{b}:{n}")
+            both = [x[(a, n)], x[(b, n)]]
+            m.Add(spans[b][0] >= spans[a][1] + ab).OnlyEnforceIf([*both, first])
+            m.Add(spans[a][0] >= spans[b][1] + ba).OnlyEnforceIf([*both, first.Not()])
+    for s in live:
+        if s in plan.start and plan.start[s] < INF:
+            m.AddHint(st[s], int(SCALE * plan.start[s]))
+    m.Minimize(makespan * (len(ladder_end) + 1) + sum(ladder_end.values()))
+    solver = cp_model.CpSolver()
+    solver.parameters.max_deterministic_time = budget_s
+    solver.parameters.num_workers = workers
+    solver.parameters.random_seed = 1
+    code = solver.Solve(m)
+    status = solver.StatusName(code)
+    if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        plan.status = status
+        return plan
+    assign = {
+        rid: sorted(n for n in (problem.fixed.get(rid) or problem.candidates(rid))
+                    if solver.Value(x[(rid, n)]))
+        for rid in spans
+    }
+    for rid in plan.assign:
+        assign.setdefault(rid, plan.assign[rid])
+    order: dict[str, list[str]] = {}
+    for rid in sorted(spans, key=lambda r: solver.Value(spans[r][0])):
+        for n in assign[rid]:
+            order.setdefault(n, []).append(rid)
+    better = _finish(problem, assign, order, "cp-sat", t0, status)
+    better.seconds += plan.seconds
+    if better.makespan <= plan.makespan + 1e-6 and len(better.dropped) <= len(plan.dropped):
+        return better
+    plan.status = status
+    return plan
+
+
+def plan(problem: Problem, budget_s: float = 2.0) -> Plan:
+    """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only)."""
+    p = greedy(problem)
+    return improve(problem, p, budget_s) if budget_s > 0 else p
+
+
+def lower_bound(problem: Problem) -> float:
+    """The longer of the longest precedence chain and the busiest robot kind's total work
+    (step durations times robots) divided by how many robots of that kind there are."""
+    longest: dict[str, float] = {}
+
+    def chain(s: str) -> float:
+        if s not in longest:
+            st = problem.steps[s]
+            longest[s] = st.duration + max((chain(p) for p in st.preds), default=0.0)
+        return longest[s]
+
+    path = max((chain(s) for s in problem.steps), default=0.0)
+    work: dict[str, float] = {}
+    for st in problem.steps.values():
+        for rid in st.roles:
+            role = problem.roles[rid]
+            work[role.kind] = work.get(role.kind, 0.0) + st.duration * role.count
+    counts: dict[str, int] = {}
+    for b in problem.robots.values():
+        counts[b.kind] = counts.get(b.kind, 0) + 1
+    busiest = max((w / max(1, counts.get(k, 0)) for k, w in work.items()), default=0.0)
+    return max(path, busiest)
+
+
+def sequential_makespan(problem: Problem) -> float:
+    """One ladder after another with today's tree: the sum of each ladder's own makespan
+    (its steps as soon as possible, its robots always at hand)."""
+    total = 0.0
+    for lad in problem.ladders:
+        end: dict[str, float] = {}
+        for s, st in problem.steps.items():  # insertion order is topological per ladder
+            if st.ladder == lad:
+                end[s] = st.duration + max((end[p] for p in st.preds), default=0.0)
+        total += max(end.values(), default=0.0)
+    return total
+
+
+def utilization(problem: Problem, p: Plan) -> dict[str, float]:
+    """Each robot's share of the makespan spent working on steps (not merely holding)."""
+    busy = {n: 0.0 for n in problem.robots}
+    for s, st in problem.steps.items():
+        if p.end.get(s, INF) == INF:
+            continue
+        for n in p.robots_of(s, problem):
+            busy[n] += st.duration
+    return {n: round(b / p.makespan, 4) if p.makespan > 0 else 0.0 for n, b in busy.items()}
+
+
+def is_finite(v: float) -> bool:
+    return not math.isinf(v)
