@@ -113,6 +113,15 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         "ladders); --no-planner: the leader runs each cell's own tree",
     )
     d.add_argument(
+        "--break",
+        dest="breakdowns",
+        action="append",
+        default=[],
+        metavar="ROBOT@SECONDS",
+        help="that robot breaks down at that simulated time (per-robot placement); the "
+        "planner re-plans",
+    )
+    d.add_argument(
         "--detail",
         choices=("full", "partial", "minimal"),
         default="full",
@@ -124,6 +133,17 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         default="syndicate-view",
         help="where a viewer without a display writes its frames",
     )
+
+
+def _breakdowns(specs: list[str]) -> dict[str, float]:
+    out = {}
+    for spec in specs:
+        robot, _, t = spec.partition("@")
+        try:
+            out[robot] = float(t)
+        except ValueError:
+            raise SystemExit(f"syndicate demo: --break {spec!r}: expected ROBOT@SECONDS") from None
+    return out
 
 
 def _add_site_options(d: argparse.ArgumentParser) -> None:
@@ -257,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
             ladders=args.ladders,
             planner=args.planner,
             detail=args.detail,
+            breakdowns=_breakdowns(args.breakdowns),
         )
     if args.command == "plan":
         from syndicate.planner.show import main as plan_main

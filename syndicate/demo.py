@@ -57,6 +57,7 @@ def run(
     ladders: int = 0,
     planner: bool | None = None,
     detail: str = "full",
+    breakdowns: dict[str, float] | None = None,
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -71,6 +72,7 @@ def run(
     (``syndicate run``). ``ladders``: the world's ladder copied N times, each at a
     station of its own (:mod:`syndicate.site`); ``planner``: the planning layer hands the
     leader the steps, naming robots to ``detail`` (None: on a site of several ladders).
+    ``breakdowns``: robot -> the simulated second it breaks down (``per-robot`` placement).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -109,6 +111,14 @@ def run(
         print(f"syndicate: {exc}", file=sys.stderr)
         return 2
     names = {m.name for m in site.roster}
+    for robot in breakdowns or {}:
+        if robot not in names or placement != "per-robot":
+            print(
+                f"syndicate: --break {robot}: needs a robot of the roster and --placement "
+                "per-robot",
+                file=sys.stderr,
+            )
+            return 2
     for robot in roles:
         if robot not in names:
             print(f"syndicate: --real: no robot {robot!r} in the roster", file=sys.stderr)
@@ -153,6 +163,7 @@ def run(
             ladders=ladders,
             planned=planned,
             planner_args=("--detail", detail),
+            breakdowns=breakdowns,
         ) as stack:
             assert stack.bus is not None
             print(

@@ -23,6 +23,7 @@ class RobotRecord:
     carrying: str = ""  # the part it holds
     hold: int = -1  # which hold of that part (index along it), -1: none
     free: bool = True  # free to be given a task
+    lost: bool = False  # it left the bus (broke down): never free again
 
 
 @dataclass
@@ -45,7 +46,10 @@ class Fleet:
             (
                 r.name
                 for r in self.robots.values()
-                if r.kind == kind and r.free and (workspace is None or r.workspace == workspace)
+                if r.kind == kind
+                and r.free
+                and not r.lost
+                and (workspace is None or r.workspace == workspace)
             ),
             key=natural,
         )
@@ -55,6 +59,11 @@ class Fleet:
             if not self.robots[n].free:
                 raise ValueError(f"{n} is not free")
             self.robots[n].free = False
+
+    def lose(self, name: str) -> None:
+        """A robot left the bus (its executive is gone): it is given nothing more."""
+        if name in self.robots:
+            self.robots[name].lost = True
 
     def release(self, names: list[str]) -> None:
         for n in names:

@@ -83,6 +83,8 @@ class Stack:
         ladders: the world's ladder copied N times, a cell each (:mod:`syndicate.site`).
         planned: also start the planner (``python -m syndicate.planner``), which hands
             the leader the steps (``planner_args`` passed on).
+        breakdowns: robot -> simulated second at which it breaks down (its process leaves
+            the bus and exits; ``per-robot`` placement): an expected exit, not a death.
     """
 
     def __init__(
@@ -109,6 +111,7 @@ class Stack:
         ladders: int = 0,
         planned: bool = False,
         planner_args: tuple[str, ...] = (),
+        breakdowns: dict[str, float] | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -149,6 +152,12 @@ class Stack:
         self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
         self.tree = tree
         self.ladders, self.planned, self.planner_args = ladders, planned and executives, planner_args
+        self.breakdowns = dict(breakdowns or {})
+        if self.breakdowns and placement != "per-robot":
+            raise ValueError("breakdowns need the 'per-robot' placement (a process per robot)")
+        for r in self.breakdowns:
+            if r not in self.homes:
+                raise ValueError(f"breakdowns: no robot {r!r} in the scenario")
         self.address = f"ipc://{self.dir}/central"
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
@@ -250,7 +259,8 @@ class Stack:
                 # With executives, a robot's executive joins its process too.
                 runner = "syndicate.robot" if self.with_executives else "behaviors.robot"
                 for n in self.robots:
-                    self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode)
+                    fault = ["--break-at", str(self.breakdowns[n])] if n in self.breakdowns else []
+                    self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode, *fault)
             elif self.with_executives:  # "one": the whole system in one process
                 extra = self._leader_args()
                 self._spawn(
@@ -370,6 +380,8 @@ class Stack:
                 and code == 0
                 and self._started
             )
+            if code == 0 and name in self.breakdowns:
+                continue  # it broke down as it was told to
             if code is not None and finishes:
                 first = self._finished.setdefault(name, now)
                 if finish_grace is not None and now - first > finish_grace:

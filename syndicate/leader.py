@@ -16,6 +16,7 @@ import time
 from typing import Any
 
 import ipc
+import syndicate.steps  # noqa: F401 - the steps the planner hands down
 import syndicate.tasks as tasks
 from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
@@ -67,6 +68,7 @@ class Leader:
         else:
             self.root_call = tasks.assemble_wing_ladder()
         bus.subscribe(PlanDone, self._plan_done)
+        bus.on_disconnect(self.state.fleet.lose)  # a robot's executive gone: it broke down
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
         self.t0 = 0.0

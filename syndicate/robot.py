@@ -24,6 +24,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot", required=True)
     ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--central", default=None)
+    ap.add_argument(
+        "--break-at",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="break down at this simulated time: every component leaves the bus, the process "
+        "exits (a fault to test re-planning)",
+    )
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     spec = next((r for r in scenario.robots if r.name == args.robot), None)
@@ -38,7 +46,20 @@ def main(argv: list[str] | None = None) -> int:
     agent, ex = serve_agent(spec.name, args.mode, args.central)
     for m in (ctl, beh):
         answer_ready(m)
-    return ipc.run([ctl, beh, agent], tick=lambda: ex.step(0))
+
+    broken: list[float] = []
+    if args.break_at is not None:
+        # A timer on the executive's clock: in lockstep it keeps the clock ticking for this
+        # module (an idle robot is not otherwise woken), so the fault comes on time.
+        agent.call_later(args.break_at, lambda timer, now: broken.append(now))
+
+    def tick() -> None:
+        ex.step(0)
+        if broken:
+            print(f"robot: {spec.name} breaks down at {broken[0]:.2f} s", file=sys.stderr)
+            raise KeyboardInterrupt  # ipc.run closes every module (each says goodbye)
+
+    return ipc.run([ctl, beh, agent], tick=tick)
 
 
 if __name__ == "__main__":

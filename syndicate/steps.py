@@ -13,11 +13,15 @@ Part names may be the ladder's own (``rib-3``) or the site's (``L1.rib-3``).
 
 from __future__ import annotations
 
-from simulator.messages import WorldQuery
+import math
+
+from simulator.geometry import Pose
+from simulator.messages import WorldQuery, robot_pose
 from syndicate.ribs import attach_catcher, detach_catcher, fetch_rib, insert_rib, shuffle_carriers
 from syndicate.ribs import stage_catcher as _stage
 from syndicate.state import LeaderState, leader
 from syndicate.tasks import NotEnoughRobots, carry_spar, fetch_spar
+from syndicate.traffic import travel
 from tdl import TaskException, goal
 
 ARRIVAL_S = 600.0  # how long a step waits for a named robot to reach its cell (sim s)
@@ -213,3 +217,44 @@ def deliver_spars_at(ctx, station: str):
     carry_a = ctx.spawn(carry_spar_at(station, first), serial=fetch_a)
     fetch_b = ctx.spawn(fetch_spar_at(station, second), serial=fetch_a)
     yield ctx.spawn(carry_spar_at(station, second), serial=[carry_a, fetch_b])
+
+
+@goal
+def enter_cell(ctx, station: str, robot: str = "", kind: str = "", source: str = ""):
+    """"Cross to ``station`` and enter its cell": ``robot`` (or the first free robot of
+    ``kind`` in ``source``'s cell) leaves its parking space straight out to the corridor
+    row, drives along it (through the link between the cells, every leg reserved on the
+    floor) and backs into a free space of the cell's parking lot. Its workspace is the
+    cell's when this ends (the paper's "cross Intersection1 and enter Station1")."""
+    lead = leader(station)
+    if not robot:
+        if not kind or not source:
+            raise AssignmentError("", "enter_cell needs a robot, or a kind and a source")
+        free = leader(source).free(kind)
+        if not free:
+            raise NotEnoughRobots(kind, 1, 0)
+        robot = free[0]
+    lead.fleet.claim([robot])
+    lead.progress("cell change", f"{robot} to {station}", "started", ctx.now())
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    here = robot_pose(state, robot)
+    lot = next(iter(lead.world.factory.parking.values()))
+    used = [(r.x, r.y) for r in state.robots if r.name != robot]
+    space = next(
+        lot.space(i)
+        for i in range(lot.count)
+        if all(math.hypot(lot.space(i).x - x, lot.space(i).y - y) > 0.3 for x, y in used)
+    )
+    row = lead.layout.lanes["corridor_y"]
+    route = [
+        Pose(here.x, here.y, space.theta),
+        Pose(here.x, row, space.theta),
+        Pose(space.x, row, space.theta),
+        space,
+    ]
+    yield travel(lead.traffic, lead.kinds[robot], robot, route)
+    lead.homes[robot] = space
+    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [robot])
+    lead.fleet.release([robot])
+    lead.progress("cell change", f"{robot} to {station}", "done", ctx.now())
+    return robot

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 from typing import Any
 
 import ipc
@@ -89,6 +90,7 @@ class Planner:
         self.sequential = sequential_makespan(self.problem)
         self.executive = Executive(bus, agent_timeout=10.0)
         self.nodes: dict[str, Any] = {}  # step -> its node on the leader
+        self.moves: dict[tuple[str, str], Any] = {}  # (role, robot) -> its cell change
         self.began: dict[str, float] = {}  # step -> when it was handed down (sim s)
         self.ended: dict[str, float] = {}
         self.failed: dict[str, str] = {}  # step -> why
@@ -170,11 +172,43 @@ class Planner:
     def _dispatch(self) -> None:
         skip = self._given_up()
         for s in sorted(self.problem.steps, key=lambda s: (self.plan.start.get(s, INF), s)):
-            if s in self.nodes or s in skip or not self._ready(s):
+            if s in self.nodes or s in skip or not self._ready(s) or not self._moved_for(s):
                 continue
+            gone = [n for n in self.plan.robots_of(s, self.problem) if not self.bus.is_connected(n)]
+            if gone:  # left the bus, and the news is still on its way to the handler
+                for n in gone:
+                    self._disconnected(n)
+                return
             call = task_of(self.problem, self.plan, s, self.detail)
             self.nodes[s] = self.executive.spawn(call, on="leader")
             self.began[s] = self.now()
+
+    def _moved_for(self, step: str) -> bool:
+        """Whether every robot the plan brings from another cell for the roles this step
+        starts has arrived; hands the leader the moves not yet handed down."""
+        arrived = True
+        for rid, role in self.problem.roles.items():
+            if role.first != step:
+                continue
+            for n in self.plan.assign.get(rid, []):
+                robot = self.problem.robots[n]
+                if robot.station == role.ladder:
+                    continue
+                node = self.moves.get((rid, n))
+                if node is None:
+                    # The spare is a count, not a name: whichever of the kind is free there.
+                    named = n if role.name != "spare" and self.detail != "minimal" else ""
+                    call = steps.enter_cell(role.ladder, named, role.kind, robot.station or "")
+                    self.moves[(rid, n)] = self.executive.spawn(call, on="leader")
+                    arrived = False
+                elif not node.done:
+                    arrived = False
+                elif node.failed:
+                    self.failed[step] = f"moving {n} to {role.ladder}: {node.exception}"
+                    arrived = False
+                else:
+                    self.problem.robots[n] = Robot(n, robot.kind, role.ladder, self.now())
+        return arrived
 
     def _watch(self) -> None:
         for s, node in self.nodes.items():
@@ -198,6 +232,7 @@ class Planner:
     # ------------------------------------------------------------ re-planning
 
     def _disconnected(self, name: str) -> None:
+        print(f"planner: {name} left the bus at {self.now():.2f} s", file=sys.stderr, flush=True)
         if name in self.problem.robots and name not in self.lost and self.started:
             self.lost.add(name)
             self._replan(f"{name} lost (its executive left the bus)")

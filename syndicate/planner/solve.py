@@ -282,7 +282,16 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     for s in live:
         if s in plan.start and plan.start[s] < INF:
             m.AddHint(st[s], int(SCALE * plan.start[s]))
-    m.Minimize(makespan * (len(ladder_end) + 1) + sum(ladder_end.values()))
+    # Lexicographic: the makespan (and each ladder's end), then the travel it takes, then
+    # keeping the greedy plan's choices (a robot stays in its cell unless it must move).
+    travel_cost = sum(
+        int(SCALE * problem.travel_s(n, roles[rid].ladder)) * b
+        for (rid, n), b in x.items()
+        if problem.travel_s(n, roles[rid].ladder) < INF
+    )
+    changes = sum(b for (rid, n), b in x.items() if n not in plan.assign.get(rid, []))
+    primary = makespan * (len(ladder_end) + 1) + sum(ladder_end.values())
+    m.Minimize(primary * 1_000_000 + travel_cost * 100 + changes)
     solver = cp_model.CpSolver()
     solver.parameters.max_deterministic_time = budget_s
     solver.parameters.num_workers = workers
