@@ -26,6 +26,7 @@ from syndicate import usertree
 from syndicate.hybrid import parse_frame, parse_roles
 from syndicate.messages import PlanDone, PlanDoneAck, Report
 from syndicate.report import report, site_report
+from syndicate.layout import LayoutError
 from syndicate.site import load_site
 from syndicate.state import install, site_states, task_events
 from tdl import Executive, UnhandledFailure
@@ -52,7 +53,7 @@ class Leader:
         self.bus, self.report_file = bus, report_file
         self.site = load_site(world or None, ladders or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
-        self.states = site_states(self.site, bus, assembly=not tree)
+        self.states = self._states(bus, tree)
         self.state = install(*self.states)
         self.state.real = dict(real or {})
         # The root: the wing-ladder assembly (one per cell of a site), a user's own tree
@@ -76,6 +77,16 @@ class Leader:
         self.stats: dict[str, Any] = {}  # controller -> its pose-age figures (None: no answer)
         bus.subscribe(ClockTick, self._begin)
         answer_ready(bus)
+
+    def _states(self, bus: ipc.Module, tree: str) -> list:
+        # A user's tree may use the assembly's steps (syndicate.steps) where the world has
+        # what they need; a world with no ladder layout (its own robots only) runs without.
+        if not tree:
+            return site_states(self.site, bus)
+        try:
+            return site_states(self.site, bus)
+        except (LayoutError, StopIteration, KeyError, ValueError):
+            return site_states(self.site, bus, assembly=False)
 
     def _plan_done(self, m: PlanDone, env: ipc.Envelope) -> PlanDoneAck:
         self.account = json.loads(m.json)

@@ -1,0 +1,149 @@
+"""The planning layer's plans, without running them: valid, near their bound, re-planned."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from simulator.model import DataError
+from syndicate.planner import greedy, improve, lower_bound, make_problem, plan, sequential_makespan
+from syndicate.planner.check import problems
+from syndicate.planner.model import Problem, Robot
+from syndicate.planner.show import gantt, table
+from syndicate.site import generate_site, load_site
+from syndicate.world import load_world
+
+
+@pytest.fixture(scope="module")
+def three():
+    site = generate_site(3)
+    problem = make_problem(site)
+    return site, problem, plan(problem, 2.0)
+
+
+def test_a_generated_site_has_unique_names_and_a_connected_floor(three) -> None:
+    import networkx as nx
+
+    site, _, _ = three
+    assert site.stations == ["Station1", "Station2", "Station3"]
+    names = [m.name for m in site.roster]
+    assert len(names) == len(set(names)) == 21
+    parts = [p.name for c in site.cells for p in (*c.ladder.spars, *c.ladder.ribs)]
+    assert len(parts) == len(set(parts)) == 21 and "L3.rib-5" in parts
+    assert nx.is_connected(site.graph())
+    # Each cell is the default world moved along x: its parts lie 22 m further each time.
+    a, b = (site.cells[i].factory.slots[f"L{i + 1}.rib-1"] for i in (0, 1))
+    assert b.x - a.x == pytest.approx(22.0) and b.y == a.y
+
+
+def test_three_ladders_are_planned_valid_and_at_their_bound(three) -> None:
+    _, problem, p = three
+    assert problems(problem, p) == []
+    assert not p.dropped
+    bound = lower_bound(problem)
+    assert bound <= p.makespan + 1e-6
+    assert p.makespan / bound <= 1.3
+    assert sequential_makespan(problem) == pytest.approx(3 * 720.0, abs=1.0)
+    # Each ladder is served by its own cell's robots (nobody has to travel).
+    for rid, robots in p.assign.items():
+        station = problem.roles[rid].ladder
+        assert all(problem.robots[n].station == station for n in robots), (rid, robots)
+
+
+def test_robots_are_shared_between_stations_when_there_are_too_few() -> None:
+    # Two ladders, but one rib-carrier and one rib-catcher on the whole site.
+    site = generate_site(2)
+    problem = make_problem(site)
+    for n in ("rib-carrier-2", "rib-catcher-2"):
+        del problem.robots[n]
+    p = plan(problem, 2.0)
+    assert problems(problem, p) == [] and not p.dropped
+    assert p.assign["Station1:carrier"] == p.assign["Station2:carrier"] == ["rib-carrier-1"]
+    # One station's rib work waits for the other's, and for the drive between them.
+    spans = sorted(
+        (p.start[problem.roles[f"{s}:carrier"].first], p.end[problem.roles[f"{s}:carrier"].last])
+        for s in ("Station1", "Station2")
+    )
+    hop = problem.travel[("Station1", "Station2")]
+    assert hop > 0 and spans[1][0] >= spans[0][1] + hop - 1e-6
+    assert p.makespan > 720.0 + hop
+    assert p.makespan >= lower_bound(problem) - 1e-6
+
+
+def test_a_broken_plan_is_found_invalid(three) -> None:
+    _, problem, p = three
+    bad = dict(p.assign)
+    bad["Station1:front"] = bad["Station1:rear"]  # the same two robots on both spars
+    broken = type(p)(bad, p.start, p.end, p.makespan, "edited", order=p.order)
+    assert any("double-booked" in x for x in problems(problem, broken))
+    late = dict(p.start)
+    late["Station1:carry_spar:L1.rear-spar"] = 0.0  # before its retrieval ends
+    early = type(p)(p.assign, late, p.end, p.makespan, "edited", order=p.order)
+    assert any("before Station1:fetch_spar:L1.rear-spar ends" in x for x in problems(problem, early))
+
+
+def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> None:
+    _, problem, p = three
+    lost = p.assign["Station2:front"][0]
+    robots = {n: r for n, r in problem.robots.items() if n != lost}
+    again = Problem(
+        problem.steps, problem.roles, robots, problem.travel, problem.ladders,
+        fixed={"Station2:rear": p.assign["Station2:rear"]},
+    )
+    q = plan(again, 1.0)
+    assert problems(again, q) == [] and not q.dropped
+    assert lost not in q.assign["Station2:front"]
+    spare = p.assign["Station2:spare"][0]
+    assert spare in q.assign["Station2:front"]  # the fifth spar-carrier, as in the paper
+    # Its shuffles now need a spar-carrier from another cell, once that one is free.
+    helper = q.assign["Station2:spare"][0]
+    assert q.robots_of("Station2:shuffle:L2.rib-2", again) == [helper]
+    assert again.robots[helper].station != "Station2"
+    assert q.makespan > p.makespan
+
+
+def test_greedy_is_feasible_at_once_and_cp_sat_no_worse(three) -> None:
+    _, problem, _ = three
+    g = greedy(problem)
+    assert problems(problem, g) == [] and g.seconds < 1.0
+    assert improve(problem, g, 1.0).makespan <= g.makespan + 1e-6
+
+
+def test_the_plan_prints_as_a_table_and_a_gantt_chart(three, tmp_path) -> None:
+    _, problem, p = three
+    text = table(problem, p)
+    assert "Station3:insert:L3.rib-5" in text and "rib-carrier-3, rib-catcher-3" in text
+    png = gantt(problem, p, tmp_path / "plan.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_a_site_folder_of_two_cells_of_different_worlds(tmp_path) -> None:
+    from tests.conftest import ROOT
+
+    (tmp_path / "site.json").write_text(json.dumps({
+        "description": "two stations: the default cell and a three-rib one",
+        "cells": [
+            {"world": None, "offset_m": [0, 0]},
+            {"world": str(ROOT / "examples" / "worlds" / "three-ribs"), "offset_m": [22, 0]},
+        ],
+    }))
+    site = load_site(tmp_path)
+    assert site.stations == ["Station1", "Station2"] and [g.name for g in site.links] == ["Link1"]
+    assert len(site.cells[1].ladder.ribs) == 3
+    problem = make_problem(site)
+    p = plan(problem, 1.0)
+    assert problems(problem, p) == [] and not p.dropped
+    assert sum(1 for s in problem.steps if s.startswith("Station2:insert")) == 3
+
+
+def test_bad_sites_are_refused_naming_the_file_and_field(tmp_path) -> None:
+    (tmp_path / "site.json").write_text(json.dumps({"cells": [{"world": 3, "offset_m": [0, 0]}]}))
+    with pytest.raises(DataError, match=r"site.json.*cells\[0\]\.world"):
+        load_site(tmp_path)
+    (tmp_path / "site.json").write_text(json.dumps({"cells": [{"world": None, "offset_m": [0, 0]},
+                                                              {"world": None, "offset_m": [5, 0]}]}))
+    with pytest.raises(DataError, match="cells overlap"):
+        load_site(tmp_path)
+    with pytest.raises(ValueError, match="ladders"):
+        generate_site(0, load_world())

@@ -1,0 +1,74 @@
+"""The planning layer running the assembly: several ladders, re-planning, levels of detail.
+
+Each run is one ``syndicate`` command (its processes are the launcher's, stopped at its
+end, also on failure); each test checks one run's report.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT
+
+TREE = Path(__file__).parent / "trees" / "insert_rib.py"
+
+
+def syndicate(*args: str, timeout: float = 900) -> tuple[int, str]:
+    p = subprocess.run(
+        [sys.executable, "-m", "syndicate.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    print(p.stdout[-4000:], p.stderr[-4000:])
+    return p.returncode, p.stdout + p.stderr
+
+
+@pytest.mark.timeout(900)
+def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) -> None:
+    """Two ladders at two stations in one run (a process per robot); spar-carrier-3 (of
+    Station1's front spar) breaks down at 20 s: its spare takes its hold, and the spare
+    of the other cell comes over for Station1's carrier shuffles."""
+    report = tmp_path / "report.json"
+    code, out = syndicate(
+        "demo", "--ladders", "2", "--placement", "per-robot",
+        "--break", "spar-carrier-3@20", "--report", str(report),
+    )
+    data = json.loads(report.read_text())
+    assert code == 0 and data["ok"], data["error"]
+    assert data["unintended_collisions"] == 0 and data["collisions"] == []
+    assert data["ladders_complete"] == 2 and data["ribs_installed"] == 10
+    replans = data["replans"]
+    assert replans and "spar-carrier-3 lost" in replans[0]["why"]
+    front = data["plan"]["assignment"]["Station1:front"]
+    assert "spar-carrier-3" not in front and "spar-carrier-5" in front
+    table = {r["name"]: r for r in data["robots"]}
+    assert table["spar-carrier-3"]["lost"] and table["spar-carrier-3"]["workspace"] == "Parking1"
+    assert "cell change" in out
+    # The front spar went in with the spare, where it belongs.
+    assert max(data["ladders"]["Station1"]["spar_errors_mm"].values()) < 5.0
+
+
+@pytest.mark.timeout(600)
+def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> None:
+    """ "insert rib-3 at Station1" names no robot; "... rib-4 ... with rib-carrier-1"
+    names one: the leader infers the rest from its fleet table."""
+    report = tmp_path / "report.json"
+    code, out = syndicate(
+        "run", str(TREE), "--placement", "one", "--report", str(report), timeout=600
+    )
+    data = json.loads(report.read_text())
+    assert code == 0 and data["ok"], data["error"]
+    assert data["unintended_collisions"] == 0
+    assert data["ribs_installed"] == 2
+    assert set(data["rib_errors_mm"]) == {"rib-3", "rib-4"}
+    assert max(data["rib_errors_mm"].values()) < 5.0
+    steps = [(s["step"], s["detail"]) for s in data["per_step"]]
+    assert ("rib insertion", "rib-3") in steps and ("rib insertion", "rib-4") in steps
+    assert steps.index(("rib insertion", "rib-3")) < steps.index(("rib insertion", "rib-4"))
