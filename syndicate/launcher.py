@@ -151,7 +151,11 @@ class Stack:
             raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
         self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
         self.tree = tree
-        self.ladders, self.planned, self.planner_args = ladders, planned and executives, planner_args
+        self.ladders, self.planned, self.planner_args = (
+            ladders,
+            planned and executives,
+            planner_args,
+        )
         self.breakdowns = dict(breakdowns or {})
         if self.breakdowns and placement != "per-robot":
             raise ValueError("breakdowns need the 'per-robot' placement (a process per robot)")
@@ -292,8 +296,14 @@ class Stack:
                     extra = self._leader_args()
                     self._spawn("leader", "-m", "syndicate.leader", *mode, *extra)
                 if self.planned:
-                    self._spawn("planner", "-m", "syndicate.planner", *mode, *self._site_args(),
-                                *self.planner_args)
+                    self._spawn(
+                        "planner",
+                        "-m",
+                        "syndicate.planner",
+                        *mode,
+                        *self._site_args(),
+                        *self.planner_args,
+                    )
             if not whole:
                 self._spawn(
                     "simulator",

@@ -24,9 +24,9 @@ from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
 from syndicate import usertree
 from syndicate.hybrid import parse_frame, parse_roles
+from syndicate.layout import LayoutError
 from syndicate.messages import PlanDone, PlanDoneAck, Report
 from syndicate.report import report, site_report
-from syndicate.layout import LayoutError
 from syndicate.site import load_site
 from syndicate.state import install, site_states, task_events
 from tdl import Executive, UnhandledFailure
@@ -109,7 +109,9 @@ class Leader:
     def poll(self) -> None:
         """Run what is due; once the assembly has ended, report and stop the simulator."""
         self.executive.step(0)
-        over = self.account is not None if self.planned else self.root is not None and self.root.done
+        over = (
+            self.account is not None if self.planned else self.root is not None and self.root.done
+        )
         if not over or self.wall is not None:
             return
         # Ask every controller for its pose-age figures without blocking: in the

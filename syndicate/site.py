@@ -71,7 +71,9 @@ class Site:
         for c in self.cells:
             if c.factory.station == station:
                 return c
-        raise KeyError(f"no station {station!r} on this site (stations: {', '.join(self.stations)})")
+        raise KeyError(
+            f"no station {station!r} on this site (stations: {', '.join(self.stations)})"
+        )
 
     def cell_of(self, region: str | None) -> World | None:
         """The cell a region belongs to (None: a link between cells, or nowhere)."""
@@ -82,9 +84,7 @@ class Site:
         return next((g.name for g in self.regions.values() if g.polygon.covers(pt)), None)
 
     def connections(self) -> list[tuple[str, str]]:
-        return [e for c in self.cells for e in c.factory.connections] + list(
-            self.link_connections
-        )
+        return [e for c in self.cells for e in c.factory.connections] + list(self.link_connections)
 
     def graph(self, speed_m_s: float = 0.5) -> Any:
         """The floor's regions as a networkx graph: an edge per connection, weighted by the
@@ -124,8 +124,9 @@ def _shift_pose(p: Pose, dx: float, dy: float) -> Pose:
     return Pose(p.x + dx, p.y + dy, p.theta)
 
 
-def _place(world: World, dx: float, dy: float, prefix: str, regions: dict[str, int],
-           robots: dict[str, int]) -> World:
+def _place(
+    world: World, dx: float, dy: float, prefix: str, regions: dict[str, int], robots: dict[str, int]
+) -> World:
     """One cell: the world translated by (dx, dy), its names made unique across the site."""
     f = world.factory
     rn = {n: _renumber(n, regions) for n in f.regions}
@@ -142,9 +143,7 @@ def _place(world: World, dx: float, dy: float, prefix: str, regions: dict[str, i
         },
         tuple((rn[a], rn[b]) for a, b in f.connections),
         {
-            rn[n]: replace(
-                lot, name=rn[n], first=(lot.first[0] + dx, lot.first[1] + dy)
-            )
+            rn[n]: replace(lot, name=rn[n], first=(lot.first[0] + dx, lot.first[1] + dy))
             for n, lot in f.parking.items()
         },
         rn[f.depot],
@@ -177,7 +176,8 @@ def _links(cells: list[World]) -> tuple[tuple[Region, ...], tuple[tuple[str, str
             (ga, gb)
             for ga in edge_a
             for gb in edge_b
-            if ga.kind in ("corridor", "parking") and gb.kind in ("corridor", "parking")
+            if ga.kind in ("corridor", "parking")
+            and gb.kind in ("corridor", "parking")
             and min(ga.polygon.bounds[3], gb.polygon.bounds[3])
             > max(ga.polygon.bounds[1], gb.polygon.bounds[1])
         ]

@@ -191,7 +191,7 @@ def detach_at(ctx, station: str, rib: str):
 
 @goal
 def insert_rib_at(ctx, station: str, rib: str, carrier: str = "", catcher: str = ""):
-    """"Insert ``rib`` at ``station``": the whole of a rib's steps, every robot inferred
+    """ "Insert ``rib`` at ``station``": the whole of a rib's steps, every robot inferred
     unless named: the rib fetched while the carriers shuffle and the catcher attaches,
     then inserted, then the catcher detached. Needs both spars in place."""
     lead = leader(station)
@@ -221,7 +221,7 @@ def deliver_spars_at(ctx, station: str):
 
 @goal
 def enter_cell(ctx, station: str, robot: str = "", kind: str = "", source: str = ""):
-    """"Cross to ``station`` and enter its cell": ``robot`` (or the first free robot of
+    """ "Cross to ``station`` and enter its cell": ``robot`` (or the first free robot of
     ``kind`` in ``source``'s cell) leaves its parking space straight out to the corridor
     row, drives along it (through the link between the cells, every leg reserved on the
     floor) and backs into a free space of the cell's parking lot. Its workspace is the

@@ -8,7 +8,7 @@
   handing steps to the leader and re-planning when a robot is lost or a step runs late.
 """
 
-from syndicate.planner.model import Problem, Role, Robot, Step, load_durations, make_problem
+from syndicate.planner.model import Problem, Robot, Role, Step, load_durations, make_problem
 from syndicate.planner.solve import (
     Plan,
     greedy,
@@ -23,8 +23,8 @@ from syndicate.planner.solve import (
 __all__ = [
     "Plan",
     "Problem",
-    "Role",
     "Robot",
+    "Role",
     "Step",
     "greedy",
     "improve",

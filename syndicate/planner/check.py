@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from syndicate.planner.model import Problem
 from syndicate.planner.solve import INF, Plan, role_span
 
@@ -42,7 +44,7 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
                 out.append(f"{n} starts {rid} at {a:.1f} s, before it can be there ({ready:.1f} s)")
     for n, items in spans.items():
         items.sort()
-        for (a0, b0, r0), (a1, _b1, r1) in zip(items, items[1:]):
+        for (_a0, b0, r0), (a1, _b1, r1) in itertools.pairwise(items):
             hop = problem.travel.get((problem.roles[r0].ladder, problem.roles[r1].ladder), 0.0)
             if a1 + EPS < b0 + hop:
                 out.append(f"{n} double-booked: {r0} until {b0:.1f} s, {r1} from {a1:.1f} s")

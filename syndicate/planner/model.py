@@ -131,7 +131,9 @@ def _duration(durations: dict[str, Any], kind: str, part: str) -> float:
     return measured.get(local, default)
 
 
-def ladder_steps(station: str, world: Any, durations: dict[str, Any]) -> tuple[list[Step], list[Role]]:
+def ladder_steps(
+    station: str, world: Any, durations: dict[str, Any]
+) -> tuple[list[Step], list[Role]]:
     """One ladder's steps and roles, as the assembly runs them."""
     rear, front = carry_order(world.ladder)
     ribs = [r.name for r in sorted(world.ladder.ribs, key=lambda r: r.station)]
@@ -140,8 +142,15 @@ def ladder_steps(station: str, world: Any, durations: dict[str, Any]) -> tuple[l
     steps: list[Step] = []
 
     def add(kind: str, part: str, roles: tuple[str, ...], preds: list[str]) -> str:
-        s = Step(sid(kind, part), station, kind, part, tuple(rid(r) for r in roles),
-                 _duration(durations, kind, part), tuple(preds))
+        s = Step(
+            sid(kind, part),
+            station,
+            kind,
+            part,
+            tuple(rid(r) for r in roles),
+            _duration(durations, kind, part),
+            tuple(preds),
+        )
         steps.append(s)
         return s.id
 
@@ -161,9 +170,33 @@ def ladder_steps(station: str, world: Any, durations: dict[str, Any]) -> tuple[l
         inserted = add("insert", rib, ("carrier", "catcher"), [fetch, attach, c_front])
         detached = add("detach", rib, ("catcher",), [inserted])
     roles = [
-        Role(rid("rear"), station, "rear", "spar-carrier", len(holds(world.ladder.part(rear).length)), f_rear, None),
-        Role(rid("front"), station, "front", "spar-carrier", len(holds(world.ladder.part(front).length)), f_front, None),
-        Role(rid("carrier"), station, "carrier", "rib-carrier", 1, sid("fetch_rib", ribs[0]), inserted),
+        Role(
+            rid("rear"),
+            station,
+            "rear",
+            "spar-carrier",
+            len(holds(world.ladder.part(rear).length)),
+            f_rear,
+            None,
+        ),
+        Role(
+            rid("front"),
+            station,
+            "front",
+            "spar-carrier",
+            len(holds(world.ladder.part(front).length)),
+            f_front,
+            None,
+        ),
+        Role(
+            rid("carrier"),
+            station,
+            "carrier",
+            "rib-carrier",
+            1,
+            sid("fetch_rib", ribs[0]),
+            inserted,
+        ),
         Role(rid("catcher"), station, "catcher", "rib-catcher", 1, staged, detached),
     ]
     busy = [s for s in shuffles if next(x for x in steps if x.id == s).duration > 0]
@@ -177,7 +210,9 @@ def ladder_steps(station: str, world: Any, durations: dict[str, Any]) -> tuple[l
     return steps, roles
 
 
-def make_problem(site: Any, fleet: list[dict] | None = None, durations: dict | None = None) -> Problem:
+def make_problem(
+    site: Any, fleet: list[dict] | None = None, durations: dict | None = None
+) -> Problem:
     """The problem of building every ladder of ``site`` with its fleet (the fleet table's
     rows: name, kind, workspace, free; default: the roster where it starts)."""
     durations = durations or load_durations()
@@ -194,7 +229,9 @@ def make_problem(site: Any, fleet: list[dict] | None = None, durations: dict | N
     robots = {}
     for row in rows:
         cell = site.cell_of(row.get("workspace"))
-        robots[row["name"]] = Robot(row["name"], row["kind"], cell.factory.station if cell else None)
+        robots[row["name"]] = Robot(
+            row["name"], row["kind"], cell.factory.station if cell else None
+        )
     return Problem(steps, roles, robots, travel_table(site, durations["speed"]), site.stations)
 
 

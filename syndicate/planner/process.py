@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import logging
-import sys
 from typing import Any
 
 import ipc
@@ -102,6 +101,9 @@ class Planner:
         self.acked = False  # the leader has the account (or is gone)
         self.origin = 0.0
         bus.on_disconnect(self._disconnected)
+        # A timer keeps this module's clock current in lockstep (it is otherwise woken only
+        # by what it receives): re-plans are stamped with their time, late steps noticed.
+        bus.add_timer(1.0, lambda timer, now: None)
         bus.subscribe(ClockTick, self._begin)
         answer_ready(bus)
 
@@ -232,7 +234,6 @@ class Planner:
     # ------------------------------------------------------------ re-planning
 
     def _disconnected(self, name: str) -> None:
-        print(f"planner: {name} left the bus at {self.now():.2f} s", file=sys.stderr, flush=True)
         if name in self.problem.robots and name not in self.lost and self.started:
             self.lost.add(name)
             self._replan(f"{name} lost (its executive left the bus)")
@@ -265,7 +266,8 @@ class Planner:
         )
         new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
         changed = sorted(
-            rid for rid in set(new.assign) | set(old.assign)
+            rid
+            for rid in set(new.assign) | set(old.assign)
             if new.assign.get(rid) != old.assign.get(rid)
         )
         self.problem, self.plan = problem, new
@@ -295,7 +297,9 @@ class Planner:
                 "steps": len(ids),
                 "done": sum(s in self.ended for s in ids),
                 "failed": sorted(s for s in ids if s in self.failed),
-                "end_s": round(max((self.ended[s] for s in ids if s in self.ended), default=0.0), 3),
+                "end_s": round(
+                    max((self.ended[s] for s in ids if s in self.ended), default=0.0), 3
+                ),
             }
         return {
             "detail": self.detail,
@@ -307,11 +311,11 @@ class Planner:
             "sequential_s": round(self.sequential, 3),
             "makespan_s": round(makespan, 3),
             "assignment": self.plan.assign,
-            "utilization": {n: round(b / makespan, 4) if makespan else 0.0
-                            for n, b in sorted(busy.items())},
+            "utilization": {
+                n: round(b / makespan, 4) if makespan else 0.0 for n, b in sorted(busy.items())
+            },
             "replans": self.replans,
             "lost": sorted(self.lost),
             "failed": self.failed,
             "per_ladder": per_ladder,
         }
-

@@ -54,8 +54,12 @@ def gantt(problem: Problem, plan: Plan, path: str | Path, title: str = "") -> Pa
     ax.invert_yaxis()
     ax.set_xlabel("simulated time (s)")
     ax.set_title(title or f"plan ({plan.solver}): makespan {plan.makespan:.1f} s")
-    ax.legend(handles=[Patch(color=c, label=k) for k, c in COLOURS.items()], fontsize=7,
-              loc="lower right", ncol=4)
+    ax.legend(
+        handles=[Patch(color=c, label=k) for k, c in COLOURS.items()],
+        fontsize=7,
+        loc="lower right",
+        ncol=4,
+    )
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

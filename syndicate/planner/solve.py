@@ -55,10 +55,6 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
     steps = problem.steps
     start: dict[str, float] = {}
     end: dict[str, float] = {}
-    prev_role: dict[str, tuple[str, str]] = {}  # role -> (robot, role before it)
-    for robot, roles in order.items():
-        for a, b in zip(roles, roles[1:]):
-            prev_role.setdefault(b, (robot, a))
     ready_of_role: dict[str, float] = {}
     for role, robots in assign.items():
         r = problem.roles[role]
@@ -200,11 +196,16 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
         s for s, st in steps.items() if all(r in roles for r in st.roles) and s not in plan.dropped
     }
     horizon = int(
-        SCALE * (problem.now + sum(steps[s].duration for s in live)
-                 + max([v for v in problem.travel.values() if v < INF], default=0.0) * 2 + 1)
+        SCALE
+        * (
+            problem.now
+            + sum(steps[s].duration for s in live)
+            + max([v for v in problem.travel.values() if v < INF], default=0.0) * 2
+            + 1
+        )
     )
     now = int(SCALE * problem.now)
-    dur = {s: int(round(SCALE * steps[s].duration)) for s in live}
+    dur = {s: round(SCALE * steps[s].duration) for s in live}
     st = {s: m.NewIntVar(now, horizon, f"s:{s}") for s in live}
     for s in live:
         for p in steps[s].preds:
@@ -302,8 +303,11 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
         plan.status = status
         return plan
     assign = {
-        rid: sorted(n for n in (problem.fixed.get(rid) or problem.candidates(rid))
-                    if solver.Value(x[(rid, n)]))
+        rid: sorted(
+            n
+            for n in (problem.fixed.get(rid) or problem.candidates(rid))
+            if solver.Value(x[(rid, n)])
+        )
         for rid in spans
     }
     for rid in plan.assign:

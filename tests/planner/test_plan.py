@@ -9,7 +9,7 @@ import pytest
 from simulator.model import DataError
 from syndicate.planner import greedy, improve, lower_bound, make_problem, plan, sequential_makespan
 from syndicate.planner.check import problems
-from syndicate.planner.model import Problem, Robot
+from syndicate.planner.model import Problem
 from syndicate.planner.show import gantt, table
 from syndicate.site import generate_site, load_site
 from syndicate.world import load_world
@@ -80,7 +80,9 @@ def test_a_broken_plan_is_found_invalid(three) -> None:
     late = dict(p.start)
     late["Station1:carry_spar:L1.rear-spar"] = 0.0  # before its retrieval ends
     early = type(p)(p.assign, late, p.end, p.makespan, "edited", order=p.order)
-    assert any("before Station1:fetch_spar:L1.rear-spar ends" in x for x in problems(problem, early))
+    assert any(
+        "before Station1:fetch_spar:L1.rear-spar ends" in x for x in problems(problem, early)
+    )
 
 
 def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> None:
@@ -88,7 +90,11 @@ def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> 
     lost = p.assign["Station2:front"][0]
     robots = {n: r for n, r in problem.robots.items() if n != lost}
     again = Problem(
-        problem.steps, problem.roles, robots, problem.travel, problem.ladders,
+        problem.steps,
+        problem.roles,
+        robots,
+        problem.travel,
+        problem.ladders,
         fixed={"Station2:rear": p.assign["Station2:rear"]},
     )
     q = plan(again, 1.0)
@@ -121,13 +127,20 @@ def test_the_plan_prints_as_a_table_and_a_gantt_chart(three, tmp_path) -> None:
 def test_a_site_folder_of_two_cells_of_different_worlds(tmp_path) -> None:
     from tests.conftest import ROOT
 
-    (tmp_path / "site.json").write_text(json.dumps({
-        "description": "two stations: the default cell and a three-rib one",
-        "cells": [
-            {"world": None, "offset_m": [0, 0]},
-            {"world": str(ROOT / "examples" / "worlds" / "three-ribs"), "offset_m": [22, 0]},
-        ],
-    }))
+    (tmp_path / "site.json").write_text(
+        json.dumps(
+            {
+                "description": "two stations: the default cell and a three-rib one",
+                "cells": [
+                    {"world": None, "offset_m": [0, 0]},
+                    {
+                        "world": str(ROOT / "examples" / "worlds" / "three-ribs"),
+                        "offset_m": [22, 0],
+                    },
+                ],
+            }
+        )
+    )
     site = load_site(tmp_path)
     assert site.stations == ["Station1", "Station2"] and [g.name for g in site.links] == ["Link1"]
     assert len(site.cells[1].ladder.ribs) == 3
@@ -141,8 +154,11 @@ def test_bad_sites_are_refused_naming_the_file_and_field(tmp_path) -> None:
     (tmp_path / "site.json").write_text(json.dumps({"cells": [{"world": 3, "offset_m": [0, 0]}]}))
     with pytest.raises(DataError, match=r"site.json.*cells\[0\]\.world"):
         load_site(tmp_path)
-    (tmp_path / "site.json").write_text(json.dumps({"cells": [{"world": None, "offset_m": [0, 0]},
-                                                              {"world": None, "offset_m": [5, 0]}]}))
+    (tmp_path / "site.json").write_text(
+        json.dumps(
+            {"cells": [{"world": None, "offset_m": [0, 0]}, {"world": None, "offset_m": [5, 0]}]}
+        )
+    )
     with pytest.raises(DataError, match="cells overlap"):
         load_site(tmp_path)
     with pytest.raises(ValueError, match="ladders"):

@@ -37,8 +37,15 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
     of the other cell comes over for Station1's carrier shuffles."""
     report = tmp_path / "report.json"
     code, out = syndicate(
-        "demo", "--ladders", "2", "--placement", "per-robot",
-        "--break", "spar-carrier-3@20", "--report", str(report),
+        "demo",
+        "--ladders",
+        "2",
+        "--placement",
+        "per-robot",
+        "--break",
+        "spar-carrier-3@20",
+        "--report",
+        str(report),
     )
     data = json.loads(report.read_text())
     assert code == 0 and data["ok"], data["error"]
@@ -60,7 +67,7 @@ def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> N
     """ "insert rib-3 at Station1" names no robot; "... rib-4 ... with rib-carrier-1"
     names one: the leader infers the rest from its fleet table."""
     report = tmp_path / "report.json"
-    code, out = syndicate(
+    code, _out = syndicate(
         "run", str(TREE), "--placement", "one", "--report", str(report), timeout=600
     )
     data = json.loads(report.read_text())

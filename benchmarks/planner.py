@@ -1,0 +1,111 @@
+"""The planning layer: makespan against its lower bound and the sequential baseline,
+planning time as the problem grows, and (with --run) a 3-ladder, 21-robot lockstep run
+against the lockstep floor for as many processes.
+
+Run: ``python benchmarks/planner.py [--run]``. Last line: a JSON object with
+``makespan_over_lower_bound`` (3 ladders), ``speedup_vs_sequential``,
+``plan_seconds_10_ladders`` and, with --run, ``lockstep_rtf_21_robots`` and
+``floor_rtf_21_robots``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from syndicate.planner import lower_bound, make_problem, plan, sequential_makespan
+from syndicate.planner.check import problems
+from syndicate.site import generate_site
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
+    out = {}
+    for n in sizes:
+        t0 = time.monotonic()
+        problem = make_problem(generate_site(n))
+        p = plan(problem, budget)
+        took = time.monotonic() - t0
+        bad = problems(problem, p)
+        bound, seq = lower_bound(problem), sequential_makespan(problem)
+        out[n] = {
+            "robots": len(problem.robots),
+            "steps": len(problem.steps),
+            "plan_seconds": round(took, 3),
+            "solver": f"{p.solver} {p.status}".strip(),
+            "makespan_s": round(p.makespan, 1),
+            "lower_bound_s": round(bound, 1),
+            "sequential_s": round(seq, 1),
+            "valid": not bad,
+        }
+        print(
+            f"{n:3} ladders, {len(problem.robots):3} robots: planned in {took:6.2f} s "
+            f"({out[n]['solver']}), makespan {p.makespan:7.1f} s, bound {bound:7.1f} s, "
+            f"sequential {seq:8.1f} s, valid {not bad}",
+            flush=True,
+        )
+    return out
+
+
+def run_three(tmp: Path) -> dict:
+    report = tmp / "report.json"
+    t0 = time.monotonic()
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "syndicate.cli",
+            "demo",
+            "--ladders",
+            "3",
+            "--placement",
+            "per-robot",
+            "--report",
+            str(report),
+        ],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=3600,
+    )
+    wall = time.monotonic() - t0
+    data = json.loads(report.read_text())
+    return {"report": data, "wall": wall}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--run", action="store_true", help="also run 3 ladders with 21 robots")
+    args = ap.parse_args()
+    sizes = planning()
+    three = sizes[3]
+    result = {
+        "makespan_over_lower_bound": round(three["makespan_s"] / three["lower_bound_s"], 4),
+        "speedup_vs_sequential": round(three["sequential_s"] / three["makespan_s"], 3),
+        "plan_seconds_10_ladders": sizes[10]["plan_seconds"],
+        "plan_seconds": {str(n): v["plan_seconds"] for n, v in sizes.items()},
+    }
+    if args.run:
+        with tempfile.TemporaryDirectory() as tmp:
+            got = run_three(Path(tmp))
+        r = got["report"]
+        result["lockstep_rtf_21_robots"] = round(r["sim_seconds"] / r["wall_seconds"], 3)
+        result["run_ok"] = r["ok"]
+        result["run_collisions"] = r["unintended_collisions"]
+        result["run_ladders_complete"] = r["ladders_complete"]
+        # The bare tick/answer floor loop is #16's (benchmarks/demo.py's floor_rtf): not
+        # measured here yet, so not claimed.
+        result["floor_rtf_21_robots"] = None
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
