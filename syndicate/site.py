@@ -21,18 +21,18 @@ one cell to another.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from shapely import affinity
-from shapely.geometry import Point, box
+from shapely.geometry import box
 
 from simulator.geometry import Pose
 from simulator.model import DataError, Reader, load_json
-from syndicate.world import Factory, Ladder, Member, Region, World, load_world
+from syndicate.world import Factory, Ladder, Member, Region, World, load_world, region_at
 
 SITE_FILE = "site.json"
 GAP_M = 2.0  # floor between generated cells (m), where the link corridor runs
@@ -60,7 +60,7 @@ class Site:
     def roster(self) -> list[Member]:
         return [m for c in self.cells for m in c.roster]
 
-    @property
+    @cached_property
     def regions(self) -> dict[str, Region]:
         out = {n: g for c in self.cells for n, g in c.factory.regions.items()}
         out.update({g.name: g for g in self.links})
@@ -80,8 +80,8 @@ class Site:
         return next((c for c in self.cells if region in c.factory.regions), None)
 
     def region_of(self, x: float, y: float) -> str | None:
-        pt = Point(x, y)
-        return next((g.name for g in self.regions.values() if g.polygon.covers(pt)), None)
+        """The region a point is in, on the whole site (None: nowhere named)."""
+        return region_at(self.regions, x, y)
 
     def connections(self) -> list[tuple[str, str]]:
         return [e for c in self.cells for e in c.factory.connections] + list(self.link_connections)
@@ -256,7 +256,7 @@ def load_site(directory: str | Path | None = None, ladders: int | None = None) -
         except DataError as exc:
             raise DataError(f"{path}: {w}.world: {exc}") from None
         worlds.append((world, r.pair(entry, "offset_m", w)))
-    site = place_cells(worlds) if len(worlds) > 1 else place_cells(worlds[:1])
+    site = place_cells(worlds)
     regions = list(site.regions.values())
     for i, a in enumerate(regions):
         for b in regions[i + 1 :]:
@@ -276,12 +276,3 @@ def site_summary(site: Site) -> str:
         crew = ", ".join(f"{n} {k}" for k, n in kinds.items())
         lines.append(f"{c.factory.station}: {parts} parts, {crew}")
     return "\n".join(lines)
-
-
-def write_site(site_dir: Path, cells: list[tuple[str | None, tuple[float, float]]]) -> None:
-    """Write a ``site.json`` (for tools and examples)."""
-    doc = {
-        "description": "a site of several work cells",
-        "cells": [{"world": w, "offset_m": list(o)} for w, o in cells],
-    }
-    (site_dir / SITE_FILE).write_text(json.dumps(doc, indent=2) + "\n")

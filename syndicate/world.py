@@ -129,6 +129,14 @@ class ParkingLot:
         )
 
 
+def region_at(regions: dict[str, Region], x: float, y: float) -> str | None:
+    """The name of the region of ``regions`` that covers the point (None: none does)."""
+    from shapely.geometry import Point
+
+    pt = Point(x, y)
+    return next((r.name for r in regions.values() if r.polygon.covers(pt)), None)
+
+
 @dataclass(frozen=True)
 class Factory:
     regions: dict[str, Region]
@@ -144,10 +152,7 @@ class Factory:
 
     def region_of(self, x: float, y: float) -> str | None:
         """The region a point is in (None: nowhere named)."""
-        from shapely.geometry import Point
-
-        pt = Point(x, y)
-        return next((r.name for r in self.regions.values() if r.polygon.covers(pt)), None)
+        return region_at(self.regions, x, y)
 
     def assembled(self, part: Spar | Rib) -> Pose:
         """Where a part goes: its CAD pose placed at the station."""

@@ -31,17 +31,19 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
                 out.append(f"{s} starts at {plan.start[s]:.1f} s, before {p} ends")
     spans: dict[str, list[tuple[float, float, str]]] = {}
     for rid, robots in plan.assign.items():
-        if plan.start.get(problem.roles[rid].first, INF) == INF:
+        span = role_span(problem, plan.start, plan.end, rid)
+        if span is None or span[0] == INF:
             continue
-        a, b = role_span(problem, plan.start, plan.end, rid)
+        a, b = span
         if problem.roles[rid].last is None:
             b = INF  # a spar's team holds it to the end
         for n in robots:
             spans.setdefault(n, []).append((a, b, rid))
-            ready = problem.robots[n].available + problem.travel_s(n, problem.roles[rid].ladder)
-            first = min(x[0] for x in spans[n])
-            if a == first and a + EPS < ready:
-                out.append(f"{n} starts {rid} at {a:.1f} s, before it can be there ({ready:.1f} s)")
+    for n, items in spans.items():  # a robot's first role: not before it can be there
+        a, _, rid = min(items)
+        ready = problem.robots[n].available + problem.travel_s(n, problem.roles[rid].ladder)
+        if a + EPS < ready:
+            out.append(f"{n} starts {rid} at {a:.1f} s, before it can be there ({ready:.1f} s)")
     for n, items in spans.items():
         items.sort()
         for (_a0, b0, r0), (a1, _b1, r1) in itertools.pairwise(items):

@@ -13,7 +13,6 @@ start times the way the dispatcher will run them: as soon as possible.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -40,11 +39,19 @@ class Plan:
         return [r for role in problem.steps[step].roles for r in self.assign.get(role, [])]
 
 
-def role_span(problem: Problem, start: dict, end: dict, role: str) -> tuple[float, float]:
+def role_span(problem: Problem, start: dict, end: dict, role: str):
+    """When a role holds its robots, (first step's start, last step's end or the ladder's
+    end), or None while the steps that say so are not scheduled yet."""
     r = problem.roles[role]
+    if r.first not in start:
+        return None
     if r.last is None:
-        ladder_end = max(end[s] for s, st in problem.steps.items() if st.ladder == r.ladder)
-        return start[r.first], ladder_end
+        ids = [s for s, st in problem.steps.items() if st.ladder == r.ladder]
+        if any(s not in end for s in ids):
+            return None
+        return start[r.first], max(end[s] for s in ids)
+    if r.last not in end:
+        return None
     return start[r.first], end[r.last]
 
 
@@ -90,7 +97,7 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
                     if i == 0:
                         continue
                     before = seq[i - 1]
-                    span = _span_if_known(problem, start, end, before)
+                    span = role_span(problem, start, end, before)
                     if span is None or problem.roles[before].last is None:
                         # not known yet, or a team's robot: it holds its spar to the end
                         blocked = span is None
@@ -108,20 +115,6 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
     for s in pending:  # unreachable (a robot's earlier role never ends): never
         start[s] = end[s] = INF
     return start, end
-
-
-def _span_if_known(problem: Problem, start: dict, end: dict, role: str):
-    r = problem.roles[role]
-    if r.first not in start:
-        return None
-    if r.last is None:
-        ids = [s for s, st in problem.steps.items() if st.ladder == r.ladder]
-        if any(s not in end for s in ids):
-            return None
-        return start[r.first], max(end[s] for s in ids)
-    if r.last not in end:
-        return None
-    return start[r.first], end[r.last]
 
 
 def _finish(problem: Problem, assign, order, solver: str, t0: float, status: str = "") -> Plan:
@@ -174,7 +167,7 @@ def greedy(problem: Problem) -> Plan:
         start, end = schedule(problem, assign, order)
         for role in roles:
             for n in assign.get(role.id, []):
-                span = _span_if_known(problem, start, end, role.id)
+                span = role_span(problem, start, end, role.id)
                 free_at[n] = INF if role.last is None or span is None else span[1]
                 where[n] = ladder
     return _finish(problem, assign, order, "greedy", t0)
@@ -376,7 +369,3 @@ def utilization(problem: Problem, p: Plan) -> dict[str, float]:
         for n in p.robots_of(s, problem):
             busy[n] += st.duration
     return {n: round(b / p.makespan, 4) if p.makespan > 0 else 0.0 for n, b in busy.items()}
-
-
-def is_finite(v: float) -> bool:
-    return not math.isinf(v)

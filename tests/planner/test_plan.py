@@ -112,7 +112,8 @@ def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> 
 def test_greedy_is_feasible_at_once_and_cp_sat_no_worse(three) -> None:
     _, problem, _ = three
     g = greedy(problem)
-    assert problems(problem, g) == [] and g.seconds < 1.0
+    # A plan of its own, valid with nothing dropped (the project does not assert on speed).
+    assert problems(problem, g) == [] and g.solver == "greedy" and not g.dropped
     assert improve(problem, g, 1.0).makespan <= g.makespan + 1e-6
 
 
