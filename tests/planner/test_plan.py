@@ -83,6 +83,11 @@ def test_a_broken_plan_is_found_invalid(three) -> None:
     assert any(
         "before Station1:fetch_spar:L1.rear-spar ends" in x for x in problems(problem, early)
     )
+    # A robot that can not be there yet (available only at 1000 s) is caught too.
+    robots = dict(problem.robots)
+    robots["rib-catcher-1"] = Robot("rib-catcher-1", "rib-catcher", "Station1", 1000.0)
+    later = Problem(problem.steps, problem.roles, robots, problem.travel, problem.ladders)
+    assert any("rib-catcher-1 starts Station1:catcher" in x for x in problems(later, p))
 
 
 def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> None:
