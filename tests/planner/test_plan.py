@@ -9,7 +9,7 @@ import pytest
 from simulator.model import DataError
 from syndicate.planner import greedy, improve, lower_bound, make_problem, plan, sequential_makespan
 from syndicate.planner.check import problems
-from syndicate.planner.model import Problem
+from syndicate.planner.model import Problem, Robot
 from syndicate.planner.show import gantt, table
 from syndicate.site import generate_site, load_site
 from syndicate.world import load_world
