@@ -125,10 +125,39 @@ def _seconds(r: Reader, obj: Any, key: str, where: str) -> float:
     return v
 
 
-def _duration(durations: dict[str, Any], kind: str, part: str) -> float:
+def _duration(durations: dict[str, Any], kind: str, part: str, measured_here: bool) -> float:
     default, measured = durations[kind]
     local = part.split(".", 1)[-1]
-    return measured.get(local, default)
+    return measured.get(local, default) if measured_here else default
+
+
+def _layout_key(world: Any) -> tuple:
+    """A world's ladder and depot as shapes and places relative to its station, names
+    without a cell's prefix: equal for the default world and its copies on a site."""
+    o = world.factory.cad_origin
+
+    def rel(p: Any) -> tuple:
+        return (round(p.x - o.x, 6), round(p.y - o.y, 6), round(p.theta, 6))
+
+    parts = sorted(
+        (q.name.split(".", 1)[-1], type(q).__name__, rel(q.pose), rel(world.factory.slots[q.name]))
+        for q in (*world.ladder.spars, *world.ladder.ribs)
+    )
+    return tuple(parts)
+
+
+def measured_applies(world: Any) -> bool:
+    """Whether the durations measured on the default world serve this cell (the same
+    ladder in the same depot); any other takes each step kind's default."""
+    from syndicate.world import load_world
+
+    global _DEFAULT_KEY
+    if _DEFAULT_KEY is None:
+        _DEFAULT_KEY = _layout_key(load_world())
+    return _layout_key(world) == _DEFAULT_KEY
+
+
+_DEFAULT_KEY: tuple | None = None
 
 
 def ladder_steps(
@@ -136,6 +165,7 @@ def ladder_steps(
 ) -> tuple[list[Step], list[Role]]:
     """One ladder's steps and roles, as the assembly runs them."""
     rear, front = carry_order(world.ladder)
+    here = measured_applies(world)
     ribs = [r.name for r in sorted(world.ladder.ribs, key=lambda r: r.station)]
     sid = lambda kind, part: f"{station}:{kind}:{part}"  # noqa: E731
     rid = lambda name: f"{station}:{name}"  # noqa: E731
@@ -148,7 +178,7 @@ def ladder_steps(
             kind,
             part,
             tuple(rid(r) for r in roles),
-            _duration(durations, kind, part),
+            _duration(durations, kind, part, here),
             tuple(preds),
         )
         steps.append(s)

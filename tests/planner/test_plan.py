@@ -154,6 +154,10 @@ def test_a_site_folder_of_two_cells_of_different_worlds(tmp_path) -> None:
     p = plan(problem, 1.0)
     assert problems(problem, p) == [] and not p.dropped
     assert sum(1 for s in problem.steps if s.startswith("Station2:insert")) == 3
+    # What was measured on the default world serves only its copies: the three-rib cell
+    # takes each step kind's default (its rib-3 is not the default's rib-3).
+    assert problem.steps["Station1:shuffle:L1.rib-3"].duration == 0.0
+    assert problem.steps["Station2:shuffle:L2.rib-3"].duration == 54.0
 
 
 def test_bad_sites_are_refused_naming_the_file_and_field(tmp_path) -> None:
