@@ -132,7 +132,7 @@ def _duration(durations: dict[str, Any], kind: str, part: str, measured_here: bo
 
 
 def _layout_key(world: Any) -> tuple:
-    """A world's ladder and depot as shapes and places relative to its station, names
+    """A world's ladder (its CAD poses) and depot (relative to its station), names
     without a cell's prefix: equal for the default world and its copies on a site."""
     o = world.factory.cad_origin
 
@@ -140,7 +140,7 @@ def _layout_key(world: Any) -> tuple:
         return (round(p.x - o.x, 6), round(p.y - o.y, 6), round(p.theta, 6))
 
     parts = sorted(
-        (q.name.split(".", 1)[-1], type(q).__name__, rel(q.pose), rel(world.factory.slots[q.name]))
+        (q.name.split(".", 1)[-1], type(q).__name__, q.pose, rel(world.factory.slots[q.name]))
         for q in (*world.ladder.spars, *world.ladder.ribs)
     )
     return tuple(parts)
