@@ -133,6 +133,11 @@ def greedy(problem: Problem) -> Plan:
     where = {n: b.station for n, b in problem.robots.items()}
     assign: dict[str, list[str]] = {}
     order: dict[str, list[str]] = {n: [] for n in problem.robots}
+    # Roles under way keep their robots (re-planning): those robots are no other role's
+    # to take while they serve them, whichever ladder is planned first.
+    for team in problem.fixed.values():
+        for n in team:
+            free_at[n] = INF
     # Roles held to the ladder's end first (the spar teams), the spare last: a team robot
     # is never free again, so the others must not take the ones a team needs.
     rank = {"rear": 0, "front": 1, "catcher": 2, "carrier": 3, "spare": 4}
@@ -311,6 +316,10 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
             order.setdefault(n, []).append(rid)
     better = _finish(problem, assign, order, "cp-sat", t0, status)
     better.seconds += plan.seconds
+    from syndicate.planner.check import problems  # it imports this module
+
+    if problems(problem, plan) and not problems(problem, better):
+        return better  # a valid plan beats a shorter one that is not
     if better.makespan <= plan.makespan + 1e-6 and len(better.dropped) <= len(plan.dropped):
         return better
     plan.status = status

@@ -114,6 +114,46 @@ def test_re_planning_without_a_lost_robot_gives_its_role_to_the_spare(three) -> 
     assert q.makespan > p.makespan
 
 
+def test_a_re_plan_takes_no_robot_from_a_role_under_way() -> None:
+    """spar-carrier-3 lost at 20 s, both rear spars being fetched: Station1's spare must
+    come from Station2, but not from its rear team, which holds its spar to the end."""
+    site = generate_site(2)
+    problem = make_problem(site)
+    p = plan(problem, 1.0)
+    under_way = (
+        "Station1:rear",
+        "Station2:rear",
+        "Station1:carrier",
+        "Station2:carrier",
+        "Station1:catcher",
+        "Station2:catcher",
+    )
+    robots = {
+        n: Robot(n, r.kind, r.station, 20.0)
+        for n, r in problem.robots.items()
+        if n != "spar-carrier-3"
+    }
+    again = Problem(
+        problem.steps,
+        problem.roles,
+        robots,
+        problem.travel,
+        problem.ladders,
+        fixed={rid: p.assign[rid] for rid in under_way},
+        started={
+            s: 0.0 for s in ("Station1:fetch_spar:L1.rear-spar", "Station2:fetch_spar:L2.rear-spar")
+        },
+        now=20.0,
+    )
+    from syndicate.planner.solve import greedy as greedy_plan
+
+    for q in (greedy_plan(again), plan(again, 1.0)):
+        assert problems(again, q) == [] and not q.dropped, q.solver
+        helper = q.assign["Station1:spare"][0]
+        assert helper not in p.assign["Station2:rear"] and helper.startswith("spar-carrier")
+        assert "spar-carrier-3" not in q.assign["Station1:front"]
+
+
 def test_greedy_is_feasible_at_once_and_cp_sat_no_worse(three) -> None:
     _, problem, _ = three
     g = greedy(problem)
