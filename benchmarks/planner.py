@@ -18,11 +18,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from syndicate.planner import lower_bound, make_problem, plan, sequential_makespan
+from syndicate.planner import greedy, improve, lower_bound, make_problem, sequential_makespan
 from syndicate.planner.check import problems
 from syndicate.site import generate_site
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.floor import floor_rtf  # noqa: E402
 
 
 def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
@@ -30,7 +33,9 @@ def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
     for n in sizes:
         t0 = time.monotonic()
         problem = make_problem(generate_site(n))
-        p = plan(problem, budget)
+        first = greedy(problem)  # the anytime planner's plan at once
+        at_once = time.monotonic() - t0
+        p = improve(problem, first, budget)
         took = time.monotonic() - t0
         bad = problems(problem, p)
         bound, seq = lower_bound(problem), sequential_makespan(problem)
@@ -38,6 +43,8 @@ def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
             "robots": len(problem.robots),
             "steps": len(problem.steps),
             "plan_seconds": round(took, 3),
+            "feasible_plan_seconds": round(at_once, 3),
+            "feasible_makespan_s": round(first.makespan, 1),
             "solver": f"{p.solver} {p.status}".strip(),
             "makespan_s": round(p.makespan, 1),
             "lower_bound_s": round(bound, 1),
@@ -45,7 +52,8 @@ def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
             "valid": not bad,
         }
         print(
-            f"{n:3} ladders, {len(problem.robots):3} robots: planned in {took:6.2f} s "
+            f"{n:3} ladders, {len(problem.robots):3} robots: feasible in {at_once:5.2f} s, "
+            f"planned in {took:6.2f} s "
             f"({out[n]['solver']}), makespan {p.makespan:7.1f} s, bound {bound:7.1f} s, "
             f"sequential {seq:8.1f} s, valid {not bad}",
             flush=True,
@@ -91,6 +99,7 @@ def main() -> int:
         "speedup_vs_sequential": round(three["sequential_s"] / three["makespan_s"], 3),
         "plan_seconds_10_ladders": sizes[10]["plan_seconds"],
         "plan_seconds": {str(n): v["plan_seconds"] for n, v in sizes.items()},
+        "feasible_plan_seconds": {str(n): v["feasible_plan_seconds"] for n, v in sizes.items()},
     }
     if args.run:
         with tempfile.TemporaryDirectory() as tmp:
@@ -100,9 +109,16 @@ def main() -> int:
         result["run_ok"] = r["ok"]
         result["run_collisions"] = r["unintended_collisions"]
         result["run_ladders_complete"] = r["ladders_complete"]
-        # The bare tick/answer floor loop is #16's (benchmarks/demo.py's floor_rtf): not
-        # measured here yet, so not claimed.
-        result["floor_rtf_21_robots"] = None
+        # The floor, side by side: a bare tick/answer loop over as many processes as the
+        # run had besides the simulator (the report's count leaves central out).
+        answerers = r["processes"] - 1
+        floors = [floor_rtf(1000, answerers) for _ in range(3)]
+        print(f"floor, {answerers} answering processes: rtf {max(floors):.2f}", flush=True)
+        result["processes"] = r["processes"]
+        result["floor_rtf_21_robots"] = round(max(floors), 3)
+        result["lockstep_over_floor"] = round(
+            result["lockstep_rtf_21_robots"] / result["floor_rtf_21_robots"], 3
+        )
     print(json.dumps(result))
     return 0
 

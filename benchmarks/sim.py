@@ -24,68 +24,17 @@ import multiprocessing as mp
 import os
 import statistics
 import sys
-import tempfile
 import time
-
-import zmq
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviors.messages import ControllerStatsQuery, Goal
+from benchmarks.floor import floor_rtf
 from simulator.messages import Poses
 from syndicate.launcher import Stack
 
 ROBOTS = 7
 STEP = 0.02
-
-
-def _answerer(addr_tick: str, addr_answer: str, i: int) -> None:
-    ctx = zmq.Context()
-    sub = ctx.socket(zmq.SUB)
-    sub.setsockopt(zmq.SUBSCRIBE, b"")
-    sub.connect(addr_tick)
-    push = ctx.socket(zmq.PUSH)
-    push.connect(addr_answer)
-    while True:
-        msg = sub.recv()
-        if msg == b"stop":
-            return
-        push.send(msg + b"%d" % i)
-
-
-def floor_rtf(steps: int) -> float:
-    d = tempfile.mkdtemp()
-    tick, answer = f"ipc://{d}/tick", f"ipc://{d}/answer"
-    ctx = zmq.Context()
-    pub = ctx.socket(zmq.PUB)
-    pub.bind(tick)
-    pull = ctx.socket(zmq.PULL)
-    pull.bind(answer)
-    procs = [mp.Process(target=_answerer, args=(tick, answer, i)) for i in range(ROBOTS)]
-    for p in procs:
-        p.start()
-    # Until every answerer is subscribed, ticks are lost: warm up until all answer.
-    while True:
-        pub.send(b"warm")
-        got = set()
-        t_end = time.monotonic() + 0.2
-        while time.monotonic() < t_end and len(got) < ROBOTS:
-            if pull.poll(20):
-                got.add(pull.recv())
-        if len(got) == ROBOTS:
-            break
-    while pull.poll(50):
-        pull.recv()
-    t0 = time.perf_counter()
-    for k in range(steps):
-        pub.send(b"t%d" % k)
-        for _ in range(ROBOTS):
-            pull.recv()
-    dt = time.perf_counter() - t0
-    pub.send(b"stop")
-    for p in procs:
-        p.join(5)
-    return steps * STEP / dt
 
 
 def scenario(rate_hz: float) -> dict:
@@ -150,7 +99,7 @@ def main() -> None:
     mp.set_start_method("spawn")
     floors, ours = [], []
     for r in range(args.rounds):
-        floors.append(floor_rtf(int(args.sim_seconds / STEP)))
+        floors.append(floor_rtf(int(args.sim_seconds / STEP), ROBOTS, STEP))
         rtf, n = lockstep_rtf(args.sim_seconds)
         ours.append(rtf)
         print(

@@ -11,6 +11,15 @@ with their previous roles, as a TDL task spawned on the leader's executive
 - ``partial``: robots named only where the plan takes them from another cell;
 - ``minimal``: no robot named (the leader infers them from its fleet table).
 
+The planner is anytime where the clock is the wall's (realtime): a greedy plan,
+feasible, is there at once (under a second for 30 ladders), and CP-SAT improves
+it in a thread (:class:`Improver`) while steps are handed down; the improvement
+is taken when it keeps every robot already given a step or a move
+(:func:`adoptable`), and is logged either way. In lockstep the improvement is
+waited for instead, before the planner says it is ready (or, re-planning, with the
+clock held): simulated time does not pass while it plans, and a run plans the
+same every time.
+
 It re-plans when a robot is lost (its executive leaves the bus), when a step
 fails (its robots are then not trusted with the rest) and when a step runs
 late (more than ``LATE_FACTOR`` times its estimate plus ``LATE_S``). Each
@@ -22,6 +31,7 @@ from __future__ import annotations
 
 import json
 import logging
+import threading
 from typing import Any
 
 import ipc
@@ -75,6 +85,43 @@ def task_of(problem: Problem, p: Plan, step: str, detail: str) -> Any:
     raise ValueError(f"unknown step kind {st.kind!r}")
 
 
+class Improver:
+    """CP-SAT's improvement of ``plan`` for ``problem``, in a thread of its own (the GIL is
+    released while CP-SAT searches); :meth:`result` is the plan once it is done."""
+
+    def __init__(self, problem: Problem, plan: Plan, budget_s: float):
+        self.problem, self.base = problem, plan
+        self._out: Plan | None = None
+        self._thread = threading.Thread(
+            target=self._run, args=(budget_s,), name="planner-improve", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self, budget_s: float) -> None:
+        try:
+            self._out = improve(self.problem, self.base, budget_s)
+        except Exception:  # the greedy plan stands; say why
+            log.exception("planner: CP-SAT's improvement failed; the greedy plan stands")
+            self._out = self.base
+
+    def result(self) -> Plan | None:
+        return None if self._thread.is_alive() else self._out
+
+    def wait(self) -> Plan:
+        self._thread.join()
+        return self._out or self.base
+
+
+def adoptable(
+    problem: Problem, old: Plan, new: Plan, given: set[str], moves: set[tuple[str, str]]
+) -> bool:
+    """Whether ``new`` can replace ``old`` now: every step handed down (``given``) keeps its
+    robots, and every move handed down ((role, robot) in ``moves``) is still the plan's."""
+    if any(new.robots_of(s, problem) != old.robots_of(s, problem) for s in given):
+        return False
+    return all(n in new.assign.get(rid, []) for rid, n in moves)
+
+
 class Planner:
     """The planning layer on a bus module (cooperative: :meth:`poll` never blocks)."""
 
@@ -83,7 +130,15 @@ class Planner:
             raise ValueError(f"detail: expected one of {', '.join(DETAILS)}, got {detail!r}")
         self.bus, self.site, self.detail = bus, site, detail
         self.problem = make_problem(site)
-        self.plan = plan(self.problem, budget_s)
+        # Anytime where time is the wall's; in lockstep planning takes no simulated time.
+        self.anytime = not bus.clock.simulated
+        self.improver: Improver | None = None
+        self.improvements: list[dict] = []
+        if self.anytime:
+            self.plan = greedy(self.problem)
+            self.improver = Improver(self.problem, self.plan, budget_s)
+        else:
+            self.plan = plan(self.problem, budget_s)
         self.first_plan = self.plan
         self.bound = lower_bound(self.problem)
         self.sequential = sequential_makespan(self.problem)
@@ -121,6 +176,7 @@ class Planner:
     def poll(self) -> None:
         """Hand down what is due, notice what ended; when all is over, account."""
         self.executive.step(0)
+        self._adopt()
         if not self.started or self.finished:
             return
         self._watch()
@@ -138,6 +194,42 @@ class Planner:
     def _unacked(self, exc: Exception) -> None:
         log.error("planner: the leader did not take the account: %s", exc)
         self.acked = True
+
+    def _adopt(self) -> None:
+        """Take CP-SAT's improvement, once it is there, if it still fits what was handed down."""
+        got = self.improver.result() if self.improver else None
+        if got is None:
+            return
+        imp, self.improver = self.improver, None
+        if got is imp.base or imp.problem is not self.problem:
+            return  # nothing better, or a re-plan has overtaken it
+        # Not longer (CP-SAT's also travels less, changes less), and it fits what is under way.
+        shorter = got.makespan <= self.plan.makespan + 1e-6
+        fits = adoptable(self.problem, self.plan, got, set(self.nodes), set(self.moves))
+        ok = shorter and fits
+        self.improvements.append(
+            {
+                "sim_time_s": round(self.now(), 3),
+                "makespan_s": round(got.makespan, 3),
+                "from_s": round(self.plan.makespan, 3),
+                "plan_seconds": round(got.seconds, 3),
+                "adopted": ok,
+            }
+        )
+        log.info(
+            "planner: CP-SAT's plan (%.1f s against %.1f s) %s",
+            got.makespan,
+            self.plan.makespan,
+            "taken"
+            if ok
+            else "not taken: it is longer"
+            if not shorter
+            else "not taken: it moves robots already given their steps",
+        )
+        if ok:
+            if self.plan is self.first_plan:
+                self.first_plan = got
+            self.plan = got
 
     def _over(self) -> bool:
         live = [s for s in self.problem.steps if s not in self.ended and s not in self._given_up()]
@@ -264,7 +356,11 @@ class Planner:
             running,
             now,
         )
-        new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
+        if self.anytime:  # the greedy plan now, CP-SAT's when it comes
+            new = greedy(problem)
+            self.improver = Improver(problem, new, REPLAN_BUDGET_S)
+        else:
+            new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
         changed = sorted(
             rid
             for rid in set(new.assign) | set(old.assign)
@@ -314,6 +410,8 @@ class Planner:
             "utilization": {
                 n: round(b / makespan, 4) if makespan else 0.0 for n, b in sorted(busy.items())
             },
+            "anytime": self.anytime,
+            "improvements": self.improvements,
             "replans": self.replans,
             "lost": sorted(self.lost),
             "failed": self.failed,

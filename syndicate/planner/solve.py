@@ -178,6 +178,21 @@ def greedy(problem: Problem) -> Plan:
     return _finish(problem, assign, order, "greedy", t0)
 
 
+NEAR_CELLS = 3  # CP-SAT considers a role's robots from this many of the nearest cells
+
+
+def _near(problem: Problem, role: str, plan: Plan) -> list[str]:
+    """A role's candidates for CP-SAT: the robots of its kind in the ``NEAR_CELLS`` cells
+    nearest its own (by travel), and whoever the greedy plan gave it. Robots from farther
+    cells would only lengthen the makespan by their travel, and with them the model grows
+    as the square of the site (the 30-ladder model took a minute to build)."""
+    r = problem.roles[role]
+    cands = problem.candidates(role)
+    cells = sorted({problem.travel_s(n, r.ladder) for n in cands})[:NEAR_CELLS]
+    keep = set(plan.assign.get(role, []))
+    return [n for n in cands if n in keep or (cells and problem.travel_s(n, r.ladder) <= cells[-1])]
+
+
 def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 1) -> Plan:
     """CP-SAT's plan, if it finds a shorter one within ``budget_s`` of deterministic time
     (the greedy plan otherwise). Roles it can not staff are left as the greedy plan left
@@ -223,6 +238,7 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     makespan = m.NewIntVar(now, horizon, "makespan")
     for e in ladder_end.values():
         m.Add(makespan >= e)
+    near = {rid: _near(problem, rid, plan) for rid in roles}
     x: dict[tuple[str, str], object] = {}
     intervals: dict[str, list] = {}
     spans = {}
@@ -240,7 +256,7 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
         spans[rid] = (rs, re_)
         size = m.NewIntVar(0, horizon, f"size:{rid}")
         m.Add(size == re_ - rs)
-        cands = problem.fixed.get(rid) or problem.candidates(rid)
+        cands = problem.fixed.get(rid) or near[rid]
         chosen = []
         for n in cands:
             b = m.NewBoolVar(f"x:{rid}:{n}")
@@ -262,12 +278,16 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
             m.AddNoOverlap(ivs)
     # Travel between two roles of one robot at different stations (set-up time), where the
     # problem is small enough to say so pairwise.
+    roles_of: dict[str, list[str]] = {}
+    for rid, n in x:
+        if rid in spans:
+            roles_of.setdefault(n, []).append(rid)
     pairs = [
         (a, b, n)
-        for n in problem.robots
-        for a in spans
-        for b in spans
-        if a < b and (a, n) in x and (b, n) in x and roles[a].ladder != roles[b].ladder
+        for n, rids in roles_of.items()
+        for a in rids
+        for b in rids
+        if a < b and roles[a].ladder != roles[b].ladder
     ]
     if len(pairs) <= 20_000:
         for a, b, n in pairs:
@@ -301,11 +321,7 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
         plan.status = status
         return plan
     assign = {
-        rid: sorted(
-            n
-            for n in (problem.fixed.get(rid) or problem.candidates(rid))
-            if solver.Value(x[(rid, n)])
-        )
+        rid: sorted(n for n in (problem.fixed.get(rid) or near[rid]) if solver.Value(x[(rid, n)]))
         for rid in spans
     }
     for rid in plan.assign:

@@ -213,3 +213,43 @@ def test_bad_sites_are_refused_naming_the_file_and_field(tmp_path) -> None:
         load_site(tmp_path)
     with pytest.raises(ValueError, match="ladders"):
         generate_site(0, load_world())
+
+
+def test_a_plan_that_moves_a_robot_given_its_step_is_not_adoptable(three) -> None:
+    from syndicate.planner.process import adoptable
+
+    _, problem, p = three
+    other = type(p)(dict(p.assign), p.start, p.end, p.makespan, "edited", order=p.order)
+    a, b = p.assign["Station1:carrier"], p.assign["Station2:carrier"]
+    other.assign["Station1:carrier"], other.assign["Station2:carrier"] = b, a
+    fetch = "Station1:fetch_rib:L1.rib-1"
+    assert problem.steps[fetch].roles == ("Station1:carrier",)
+    assert adoptable(problem, p, other, {"Station1:fetch_spar:L1.rear-spar"}, set())
+    assert not adoptable(problem, p, other, {fetch}, set())
+    assert not adoptable(problem, p, other, set(), {("Station1:carrier", a[0])})
+
+
+def test_in_realtime_the_planner_has_a_greedy_plan_at_once_and_takes_cp_sat_s(
+    central_thread,
+) -> None:
+    """Anytime: the plan is there when the planner is built, CP-SAT's comes from a thread."""
+    import ipc
+    from syndicate.planner.process import Planner
+    from tests.conftest import wait_until
+
+    _, address = central_thread
+    bus = ipc.Module("planner", address, clock=ipc.lockstep_clock(False))
+    try:
+        planner = Planner(bus, generate_site(3), budget_s=2.0)
+        assert planner.anytime and planner.plan.solver == "greedy"
+        assert planner.improver is not None
+        problem = planner.problem
+        assert problems(problem, planner.plan) == [] and not planner.plan.dropped
+        assert wait_until(
+            lambda: planner.improver is None, 60, lambda: (bus.listen(0.02), planner.poll())
+        )
+        assert [i["adopted"] for i in planner.improvements] == [True]
+        assert planner.plan.solver == "cp-sat" and problems(problem, planner.plan) == []
+        assert planner.plan.makespan <= planner.improvements[0]["from_s"] + 1e-6
+    finally:
+        bus.close()
