@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 
 from syndicate.planner.model import Problem
-from syndicate.planner.solve import INF, Plan, role_span
+from syndicate.planner.solve import INF, Plan, clashes, moves_of, role_span
 
 EPS = 1e-6
 
@@ -14,7 +14,8 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
     """What is wrong with ``plan`` (empty: it is valid): a role staffed with the wrong
     number or kind of robots; a robot in two roles at once, or in a role before it can
     have come over from its cell; a step before its predecessors end; a robot on two
-    ladders without the travel between them."""
+    ladders without the travel between them; a robot's route that meets another's in a
+    region at the same time, or that arrives after its role has begun."""
     out = []
     for rid, robots in plan.assign.items():
         role = problem.roles[rid]
@@ -48,6 +49,18 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
         items.sort()
         for (_a0, b0, r0), (a1, _b1, r1) in itertools.pairwise(items):
             hop = problem.travel.get((problem.roles[r0].ladder, problem.roles[r1].ladder), 0.0)
-            if a1 + EPS < b0 + hop:
+            if a1 + EPS < b0 + hop + plan.wait.get((n, r1), 0.0):
                 out.append(f"{n} double-booked: {r0} until {b0:.1f} s, {r1} from {a1:.1f} s")
+    moves = moves_of(problem, plan.assign, plan.order, plan.start, plan.end, plan.wait)
+    if sorted(moves, key=repr) != sorted(plan.moves, key=repr):
+        out.append("the plan's routes are not the ones its schedule implies")
+    for m in moves:
+        begin = plan.start.get(problem.roles[m.role].first, INF)
+        if begin + EPS < m.arrive:
+            out.append(f"{m.robot} arrives for {m.role} at {m.arrive:.1f} s, after {begin:.1f} s")
+    for a, b, region, by in clashes(moves):
+        out.append(
+            f"routes meet in {region}: {a.robot} ({a.src} to {a.dst}) and {b.robot} "
+            f"({b.src} to {b.dst}), {by:.1f} s"
+        )
     return out

@@ -86,6 +86,9 @@ class Problem:
     done: set[str] = field(default_factory=set)  # steps over (re-planning)
     started: dict[str, float] = field(default_factory=dict)  # running steps -> start (s)
     now: float = 0.0
+    # (from station, to station) -> the regions crossed on the way, each with when the
+    # robot is in it (s from its departure): the lots at either end aside.
+    paths: dict[tuple[str, str], tuple[tuple[str, float, float], ...]] = field(default_factory=dict)
 
     def travel_s(self, robot: str, ladder: str) -> float:
         return self.travel.get((self.robots[robot].station, ladder), 0.0)
@@ -262,20 +265,33 @@ def make_problem(
         robots[row["name"]] = Robot(
             row["name"], row["kind"], cell.factory.station if cell else None
         )
-    return Problem(steps, roles, robots, travel_table(site, durations["speed"]), site.stations)
+    travel, paths = floor_routes(site, durations["speed"])
+    return Problem(steps, roles, robots, travel, site.stations, paths=paths)
 
 
-def travel_table(site: Any, speed: float) -> dict[tuple[str | None, str], float]:
-    """Seconds from each station's cell to each other's: the shortest way through the
-    floor's graph of regions (networkx), between the cells' parking lots."""
+def floor_routes(site: Any, speed: float) -> tuple[dict, dict]:
+    """The shortest way from each station's cell to each other's through the floor's graph
+    of regions (networkx), between the cells' parking lots: the seconds it takes, and the
+    regions it crosses with when the robot is in each (from half-way along the edge in to
+    half-way along the edge out, s from its departure)."""
     import networkx as nx
 
     g = site.graph(speed)
     lots = {c.factory.station: next(iter(c.factory.parking), c.factory.station) for c in site.cells}
-    out: dict[tuple[str | None, str], float] = {}
+    travel: dict[tuple[str | None, str], float] = {}
+    paths: dict[tuple[str, str], tuple[tuple[str, float, float], ...]] = {}
     for a, la in lots.items():
-        dist = nx.single_source_dijkstra_path_length(g, la, weight="seconds")
+        dist, way = nx.single_source_dijkstra(g, la, weight="seconds")
         for b, lb in lots.items():
-            out[(a, b)] = 0.0 if a == b else float(dist.get(lb, float("inf")))
-        out[(None, a)] = max(out[(a, b)] for b in lots) if len(lots) > 1 else 0.0
-    return out
+            travel[(a, b)] = 0.0 if a == b else float(dist.get(lb, float("inf")))
+            if a == b or lb not in way:
+                continue
+            nodes, crossed, t = way[lb], [], 0.0
+            for i in range(1, len(nodes) - 1):
+                e_in = g[nodes[i - 1]][nodes[i]]["seconds"]
+                e_out = g[nodes[i]][nodes[i + 1]]["seconds"]
+                t += e_in
+                crossed.append((nodes[i], t - e_in / 2, t + e_out / 2))
+            paths[(a, b)] = tuple(crossed)
+        travel[(None, a)] = max(travel[(a, b)] for b in lots) if len(lots) > 1 else 0.0
+    return travel, paths

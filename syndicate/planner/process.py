@@ -265,6 +265,7 @@ class Planner:
 
     def _dispatch(self) -> None:
         skip = self._given_up()
+        self._start_moves(skip)
         for s in sorted(self.problem.steps, key=lambda s: (self.plan.start.get(s, INF), s)):
             if s in self.nodes or s in skip or not self._ready(s) or not self._moved_for(s):
                 continue
@@ -276,6 +277,31 @@ class Planner:
             call = task_of(self.problem, self.plan, s, self.detail)
             self.nodes[s] = self.executive.spawn(call, on="leader")
             self.began[s] = self.now()
+
+    def _start_moves(self, skip: set[str]) -> None:
+        """Send robots to other cells when the plan says: once each is done with its previous
+        role and its departure time (which keeps its route clear of others') has come,
+        whether or not the steps before its new role are over (it drives meanwhile)."""
+        for m in self.plan.moves:
+            first = self.problem.roles[m.role].first
+            if (m.role, m.robot) in self.moves or first in skip or first in self.nodes:
+                continue
+            if self.now() + 1e-6 < m.depart:
+                continue
+            seq = self.plan.order.get(m.robot, [])
+            i = seq.index(m.role) if m.role in seq else 0
+            if i > 0:
+                last = self.problem.roles[seq[i - 1]].last
+                if last is None or last not in self.ended:
+                    continue
+            self._send_over(m.role, m.robot)
+
+    def _send_over(self, rid: str, n: str) -> None:
+        role, robot = self.problem.roles[rid], self.problem.robots[n]
+        # The spare is a count, not a name: whichever of the kind is free there.
+        named = n if role.name != "spare" and self.detail != "minimal" else ""
+        call = steps.enter_cell(role.ladder, named, role.kind, robot.station or "")
+        self.moves[(rid, n)] = self.executive.spawn(call, on="leader")
 
     def _moved_for(self, step: str) -> bool:
         """Whether every robot the plan brings from another cell for the roles this step
@@ -289,11 +315,8 @@ class Planner:
                 if robot.station == role.ladder:
                     continue
                 node = self.moves.get((rid, n))
-                if node is None:
-                    # The spare is a count, not a name: whichever of the kind is free there.
-                    named = n if role.name != "spare" and self.detail != "minimal" else ""
-                    call = steps.enter_cell(role.ladder, named, role.kind, robot.station or "")
-                    self.moves[(rid, n)] = self.executive.spawn(call, on="leader")
+                if node is None:  # not sent ahead (the plan has no route for it): now
+                    self._send_over(rid, n)
                     arrived = False
                 elif not node.done:
                     arrived = False
@@ -355,6 +378,7 @@ class Planner:
             set(self.ended) | set(self.failed),
             running,
             now,
+            pr.paths,
         )
         if self.anytime:  # the greedy plan now, CP-SAT's when it comes
             new = greedy(problem)

@@ -23,6 +23,21 @@ INF = float("inf")
 SCALE = 10  # CP-SAT works in integers: tenths of a second
 
 
+@dataclass(frozen=True)
+class Move:
+    """A robot's drive from one cell to another for a role: when it leaves (its previous
+    role over, or when it is free, plus any wait the plan gives it to keep its route
+    clear), when it arrives, and when it is in each region on the way."""
+
+    robot: str
+    role: str
+    src: str
+    dst: str
+    depart: float
+    arrive: float
+    crossing: tuple[tuple[str, float, float], ...]  # (region, from s, to s), absolute
+
+
 @dataclass
 class Plan:
     assign: dict[str, list[str]]  # role -> robots
@@ -34,6 +49,8 @@ class Plan:
     seconds: float = 0.0  # wall time to plan
     dropped: list[str] = field(default_factory=list)  # steps no robot can serve
     order: dict[str, list[str]] = field(default_factory=dict)  # robot -> its roles, in order
+    moves: list[Move] = field(default_factory=list)  # robots changing cells, and their routes
+    wait: dict[tuple[str, str], float] = field(default_factory=dict)  # (robot, role) -> s held
 
     def robots_of(self, step: str, problem: Problem) -> list[str]:
         return [r for role in problem.steps[step].roles for r in self.assign.get(role, [])]
@@ -55,10 +72,17 @@ def role_span(problem: Problem, start: dict, end: dict, role: str):
     return start[r.first], end[r.last]
 
 
-def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, list[str]]):
+def schedule(
+    problem: Problem,
+    assign: dict[str, list[str]],
+    order: dict[str, list[str]],
+    wait: dict[tuple[str, str], float] | None = None,
+):
     """Start and end of every step, as soon as possible: after its predecessors, and, for
     a role's first step, after each of its robots has ended its previous role and come
-    over (``order``: each robot's roles in turn)."""
+    over (``order``: each robot's roles in turn; ``wait``: seconds a robot is held before
+    it leaves for a role, to keep its route clear)."""
+    wait = wait or {}
     steps = problem.steps
     start: dict[str, float] = {}
     end: dict[str, float] = {}
@@ -67,7 +91,9 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
         r = problem.roles[role]
         ready_of_role[role] = max(
             (
-                problem.robots[n].available + problem.travel_s(n, r.ladder)
+                problem.robots[n].available
+                + problem.travel_s(n, r.ladder)
+                + wait.get((n, role), 0.0)
                 for n in robots
                 if not order.get(n) or order[n][0] == role
             ),
@@ -106,7 +132,7 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
                     hop = problem.travel.get(
                         (problem.roles[before].ladder, problem.roles[role].ladder), 0.0
                     )
-                    t = max(t, span[1] + hop)
+                    t = max(t, span[1] + wait.get((robot, role), 0.0) + hop)
             if blocked or t == INF:
                 continue
             start[s], end[s] = t, t + st.duration
@@ -117,12 +143,78 @@ def schedule(problem: Problem, assign: dict[str, list[str]], order: dict[str, li
     return start, end
 
 
+def moves_of(problem: Problem, assign, order, start, end, wait) -> list[Move]:
+    """Every drive from one cell to another that a schedule implies, with its route."""
+    out = []
+    for n, seq in order.items():
+        robot = problem.robots[n]
+        here, free = robot.station, robot.available
+        for i, rid in enumerate(seq):
+            role = problem.roles[rid]
+            if i > 0:
+                before = problem.roles[seq[i - 1]]
+                span = role_span(problem, start, end, seq[i - 1])
+                if before.last is None or span is None or span[1] == INF:
+                    break  # held to its ladder's end: it goes nowhere after
+                here, free = before.ladder, span[1]
+            if here is not None and here != role.ladder and role.first in start:
+                leave = free + wait.get((n, rid), 0.0)
+                path = problem.paths.get((here, role.ladder), ())
+                crossing = tuple((g, leave + a, leave + b) for g, a, b in path)
+                hop = problem.travel.get((here, role.ladder), 0.0)
+                out.append(Move(n, rid, here, role.ladder, leave, leave + hop, crossing))
+    return out
+
+
+def clashes(moves: list[Move]) -> list[tuple[Move, Move, str, float]]:
+    """Pairs of drives in one region at once (the earlier leaver first), with how long the
+    later one must wait for the region to be clear: the plan's routes hold a region one
+    robot at a time, as the floor's reservations would."""
+    out = []
+    for i, a in enumerate(moves):
+        for b in moves[i + 1 :]:
+            if a.robot == b.robot:
+                continue
+            first, then = (a, b) if (a.depart, a.robot) <= (b.depart, b.robot) else (b, a)
+            for g, a0, a1 in first.crossing:
+                for h, b0, b1 in then.crossing:
+                    if g == h and b0 < a1 - EPS and a0 < b1 - EPS:
+                        out.append((first, then, g, a1 - b0))
+    return out
+
+
+EPS = 1e-6
+
+
 def _finish(problem: Problem, assign, order, solver: str, t0: float, status: str = "") -> Plan:
-    start, end = schedule(problem, assign, order)
+    # As soon as possible, then a drive that meets another on the way waits for it: the
+    # later leaver is held until the region is clear, and the schedule recomputed.
+    wait: dict[tuple[str, str], float] = {}
+    for _ in range(10 * max(1, len(problem.robots))):
+        start, end = schedule(problem, assign, order, wait)
+        moves = moves_of(problem, assign, order, start, end, wait)
+        found = clashes(moves)
+        if not found:
+            break
+        _, then, _, by = min(found, key=lambda c: (c[1].depart, c[1].robot))
+        key = (then.robot, then.role)
+        wait[key] = wait.get(key, 0.0) + by + 0.1
     dropped = [s for s, v in end.items() if v == INF]
     finite = [v for v in end.values() if v != INF]
     makespan = max(finite, default=problem.now)
-    return Plan(assign, start, end, makespan, solver, status, time.monotonic() - t0, dropped, order)
+    return Plan(
+        assign,
+        start,
+        end,
+        makespan,
+        solver,
+        status,
+        time.monotonic() - t0,
+        dropped,
+        order,
+        moves,
+        wait,
+    )
 
 
 def greedy(problem: Problem) -> Plan:

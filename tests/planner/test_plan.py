@@ -253,3 +253,28 @@ def test_in_realtime_the_planner_has_a_greedy_plan_at_once_and_takes_cp_sat_s(
         assert planner.plan.makespan <= planner.improvements[0]["from_s"] + 1e-6
     finally:
         bus.close()
+
+
+def test_routes_that_would_meet_on_the_link_are_kept_apart_in_time() -> None:
+    """One rib-carrier and one rib-catcher serve both stations: both drive from Station1 to
+    Station2 when its ribs are done. Link1 holds one robot at a time in the plan, so one
+    of them waits for the other to be through."""
+    site = generate_site(2)
+    problem = make_problem(site)
+    for n in ("rib-carrier-1", "rib-catcher-2"):
+        del problem.robots[n]
+    p = plan(problem, 1.0)
+    assert problems(problem, p) == [] and not p.dropped
+    over = [m for m in p.moves if (m.src, m.dst) == ("Station1", "Station2")]
+    assert {m.robot for m in over} == {"rib-carrier-2", "rib-catcher-1"}
+    (a, a0, a1), (b, b0, b1) = sorted(m.crossing[0] for m in over)[:2]
+    assert a == b == "Link1" and (a1 <= b0 + 1e-6 or b1 <= a0 + 1e-6)
+    assert sum(p.wait.values()) > 0
+    # The same plan without the wait: its routes meet, and the check says where.
+    from syndicate.planner.solve import moves_of
+
+    start, end = p.start, p.end
+    bare = type(p)(p.assign, start, end, p.makespan, "edited", order=p.order)
+    bare.moves = moves_of(problem, p.assign, p.order, start, end, {})
+    found = problems(problem, bare)
+    assert any(x.startswith("routes meet in Link1: ") for x in found), found
