@@ -15,8 +15,10 @@ counted and logged with their sender, and dropped.
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import logging
+import os
 import struct
 import threading
 import time
@@ -120,6 +122,8 @@ class Central:
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
+        self.instance = os.urandom(8)  # told to modules in beats: a restart is a new one
+        self._next_beat = 0.0
         self.bad: Counter[str] = Counter()  # malformed frames by sender
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
@@ -340,6 +344,13 @@ class Central:
         log.info("central: %s disconnected (%s)", name.decode(), why)
 
     def _sweep(self, now: float) -> None:
+        if now >= self._next_beat:
+            # One beat per module, not a broadcast: a broadcast waits for the fullest
+            # receiver's queue (XPUB_NODROP), and a stalled reader would silence central.
+            self._next_beat = now + P.HEARTBEAT_PERIOD_S
+            for ident in self._names:
+                with contextlib.suppress(zmq.Again):
+                    self._out.send(ident + P.BEAT + self.instance, zmq.NOBLOCK)
         for ident, seen in list(self._last_seen.items()):
             if now - seen > self.liveness:
                 self._remove(ident, f"no heartbeat for {self.liveness} s")

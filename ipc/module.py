@@ -114,24 +114,80 @@ class _Subscription:
 
 
 class _Heartbeat(threading.Thread):
-    """Sends a heartbeat to central from its own socket, so a busy handler never starves it."""
+    """Sends a heartbeat to central from its own socket, so a busy handler never starves it,
+    and hears central's beats on a socket of its own, so a busy module still tells a lost
+    central from a slow one. Its findings (``state``: "up", "lost" or "back"; ``changes``,
+    counted) are read by the module's own thread, which acts on them."""
 
-    def __init__(self, ctx: zmq.Context, inbound: str, identity: bytes) -> None:
+    def __init__(
+        self,
+        ctx: zmq.Context,
+        inbound: str,
+        outbound: str,
+        identity: bytes,
+        name: str,
+        hello: bytes,
+    ) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
-        self._ctx, self._inbound, self._frame = ctx, inbound, P.BEAT + identity
+        self._ctx, self._inbound, self._outbound = ctx, inbound, outbound
+        self._frame, self._listen = P.BEAT + identity, identity + P.BEAT
+        self._name, self._hello = name, hello
         self._stop_event = threading.Event()
+        self.state = "up"
+        self.changes = 0
+        self.instance = b""
+        self.last_beat = time.monotonic()
+        self.lost_at = 0.0
 
     def run(self) -> None:
-        sock = self._ctx.socket(zmq.PUSH)
-        sock.setsockopt(zmq.LINGER, 0)
-        sock.connect(self._inbound)
+        push = self._ctx.socket(zmq.PUSH)
+        push.setsockopt(zmq.LINGER, 0)
+        push.connect(self._inbound)
+        sub = self._ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.LINGER, 0)
+        sub.setsockopt(zmq.SUBSCRIBE, self._listen)
+        sub.connect(self._outbound)
+        next_beat = 0.0
         try:
             while not self._stop_event.is_set():
-                with contextlib.suppress(zmq.Again):
-                    sock.send(self._frame, zmq.NOBLOCK)
-                self._stop_event.wait(P.HEARTBEAT_PERIOD_S)
+                now = time.monotonic()
+                if now >= next_beat:
+                    with contextlib.suppress(zmq.Again):
+                        push.send(self._frame, zmq.NOBLOCK)
+                        if self.state == "lost":
+                            # A central that comes back does not know us, and beats only
+                            # to modules it knows: our hello is how it learns of us.
+                            push.send(self._hello, zmq.NOBLOCK)
+                    next_beat = now + P.HEARTBEAT_PERIOD_S
+                if sub.poll(max(1, int((next_beat - now) * 1000))):
+                    while True:
+                        try:
+                            frame = sub.recv(zmq.NOBLOCK)
+                        except zmq.Again:
+                            break
+                        self._heard(frame[P.PREFIX : P.PREFIX + 8])
+                elif self.state != "lost" and time.monotonic() - self.last_beat > P.CENTRAL_LOST_S:
+                    self.state, self.lost_at = "lost", time.monotonic()
+                    self.changes += 1
+                    log.warning(
+                        "%s: central lost (no beat for %.1f s); holding what is sent until "
+                        "it is back",
+                        self._name,
+                        time.monotonic() - self.last_beat,
+                    )
         finally:
-            sock.close()
+            push.close()
+            sub.close()
+
+    def _heard(self, instance: bytes) -> None:
+        self.last_beat = time.monotonic()
+        if not self.instance:
+            self.instance = instance
+        elif self.state == "lost" or instance != self.instance:
+            new = instance != self.instance
+            self.instance, self.state = instance, "back"
+            self.changes += 1
+            log.warning("%s: central is back%s", self._name, " (restarted)" if new else "")
 
     def stop(self) -> None:
         self._stop_event.set()
@@ -216,11 +272,24 @@ class Module:
         self._demand_clock = bool(getattr(self.clock, "on_demand", False))
         self._clock_holds = 0
         self._clock_on = False
+        # Central's presence (see _Heartbeat): what is sent while it is lost is held here.
+        self._central_state = "up"
+        self._central_seen = 0  # the heartbeat thread's changes acted on
+        self._central_handlers: list[Callable[[str], None]] = []
+        self._held: deque[bytes] = deque()
+        self.held_dropped = 0  # frames dropped from a full hold while central was lost
+        self._rejoin_hello = b""
+        self._rejoin_retry = 0.0
+        self._flush_at = 0.0
+        self._regrace: tuple[float, set[str]] | None = None  # peers to hear again, by when
+        self._base = (0, 0)  # (sent, consumed) before the present central
 
         self._sock.connect(outbound)
         self._push.connect(inbound)
         self._register(connect_timeout)
-        self._heartbeat = _Heartbeat(self._ctx, inbound, self._identity)
+        self._heartbeat = _Heartbeat(
+            self._ctx, inbound, outbound, self._identity, name, self._hello_frame()
+        )
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
         if attach is not None and not self._demand_clock:
@@ -228,9 +297,12 @@ class Module:
 
     # ------------------------------------------------------------------ setup
 
-    def _register(self, timeout: float) -> None:
+    def _hello_frame(self) -> bytes:
         info = {"pid": os.getpid(), "host": socket.gethostname()}
-        hello = P.HELLO + self._identity + msgpack.packb([self.name, info])
+        return P.HELLO + self._identity + msgpack.packb([self.name, info])
+
+    def _register(self, timeout: float) -> None:
+        hello = self._hello_frame()
         deadline = time.monotonic() + timeout
         refused_until: float | None = None
         while True:
@@ -295,6 +367,14 @@ class Module:
                 f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
                 f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
             )
+        if self._central_state != "up":
+            if frame[:1] == P.IDLE:
+                return  # stale by the time central is back: a fresh one follows the rejoin
+            if len(self._held) >= P.HELD_MAX:
+                self._held.popleft()
+                self.held_dropped += 1
+            self._held.append(frame)
+            return
         try:
             self._push.send(frame)
         except zmq.Again:
@@ -505,6 +585,12 @@ class Module:
         self._stopped = True
 
     def _step(self, timeout: float | None, until: PendingQuery | None = None) -> int:
+        if (
+            self._heartbeat.changes != self._central_seen
+            or self._central_state in ("rejoining", "settling")
+            or self._regrace is not None
+        ):
+            self._watch_central()
         n = self._timers.fire_due(self.clock.now())
         n += self._run_ready(until)
         if n == 0 and not self._stopped and not (until is not None and until.done):
@@ -533,6 +619,89 @@ class Module:
         if self._demand_clock:
             self._update_clock()
         return n
+
+    # ------------------------------------------------------------ central's presence
+
+    @property
+    def central_state(self) -> str:
+        """Central as this module knows it: "up"; "lost" (no beat from it for
+        ``ipc.protocol.CENTRAL_LOST_S``: what is sent is held, up to ``HELD_MAX`` frames);
+        "rejoining" (a central is back, and this module is saying hello again); "settling"
+        (welcomed and subscribed again: what was held goes ``REJOIN_SETTLE_S`` later, once
+        the other modules have rejoined too)."""
+        return self._central_state
+
+    @property
+    def held(self) -> int:
+        """Frames held for central while it is lost."""
+        return len(self._held)
+
+    def on_central(self, handler: Callable[[str], None]) -> None:
+        """Call ``handler(state)`` when central is lost ("lost") and when this module has
+        rejoined it ("up"): its subscriptions renewed and what it held delivered."""
+        self._central_handlers.append(handler)
+
+    def _central_event(self, state: str) -> None:
+        for h in list(self._central_handlers):
+            self._events.append(lambda h=h: self._call(h, state))
+
+    def _watch_central(self) -> None:
+        beat = self._heartbeat
+        if beat.changes != self._central_seen:
+            self._central_seen = beat.changes
+            if beat.state == "lost" and self._central_state == "up":
+                self._central_state = "lost"
+                self._central_event("lost")
+            elif beat.state == "back":
+                beat.state = "up"
+                if self._central_state != "up":
+                    self._central_state = "rejoining"
+                    self._rejoin_hello = self._hello_frame()
+                    self._rejoin_retry = 0.0
+        if self._central_state == "rejoining" and time.monotonic() >= self._rejoin_retry:
+            # Repeated until welcomed: our subscription may not have reached it yet.
+            self._rejoin_retry = time.monotonic() + P.HELLO_RETRY_S * 4
+            with contextlib.suppress(zmq.Again):
+                self._push.send(self._rejoin_hello, zmq.NOBLOCK)
+        if self._central_state == "settling" and time.monotonic() >= self._flush_at:
+            self._flush_held()
+        if self._regrace is not None and time.monotonic() >= self._regrace[0]:
+            # Peers the new central has not heard from by now are gone.
+            _, seen = self._regrace
+            self._regrace = None
+            for name in sorted(self._peers - seen):
+                self._peers.discard(name)
+                for h in list(self._disconnect_handlers):
+                    self._events.append(lambda h=h, name=name: self._call(h, name))
+
+    def _rejoined(self, welcome: bytes) -> None:
+        """Welcomed by a central that came back: subscriptions renewed, the hold sent."""
+        now = set(msgpack.unpackb(welcome)) - {self.name}
+        self._regrace = (time.monotonic() + 2 * P.CENTRAL_LOST_S + 1.0, now)
+        self._peers |= now
+        for topic in self._subs:
+            self._push.send(P.SUB + self._identity + topic)
+        # The new central counts from here: what was sent before, but not held, it never saw.
+        consumed = self._handled + self._inbox.dropped + self._bad + len(self._inbox)
+        self._base = (self._sent - len(self._held), consumed)
+        self._reported = None
+        # What was held waits a moment more, for the other modules to rejoin and subscribe
+        # (they heard central's return within a beat of us): sent now, it would find none.
+        self._central_state = "settling"
+        self._flush_at = time.monotonic() + P.REJOIN_SETTLE_S
+
+    def _flush_held(self) -> None:
+        held, self._held = self._held, deque()
+        self._central_state = "up"
+        for frame in held:
+            self._push.send(frame)
+        log.warning(
+            "%s: rejoined central (%d held messages sent, %d dropped)",
+            self.name,
+            len(held),
+            self.held_dropped,
+        )
+        self._central_event("up")
 
     def hold_clock(self, hold: bool = True) -> None:
         """Keep an on-demand simulated clock taking every tick (``hold``), or stop keeping it
@@ -624,14 +793,30 @@ class Module:
                 self._on_query_error(qid, QueryError(text))
             elif kind == P.CONNECT or kind == P.DISCONNECT:
                 name = frame[P.PREFIX :].decode()
+                if name == self.name:
+                    return  # news of our own (re)joining
                 handlers = self._connect_handlers
                 if kind == P.CONNECT:
+                    if self._regrace is not None and name in self._peers:
+                        self._regrace[1].add(name)  # a peer rejoining, not a new one
+                        return
                     self._peers.add(name)
                 else:
                     self._peers.discard(name)
                     handlers = self._disconnect_handlers
                 for h in list(handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
+            elif kind == P.BEAT:
+                pass  # central's beat: its heartbeat thread hears it too, and acts on it
+            elif kind == P.WELCOME and self._central_state in ("lost", "rejoining"):
+                self._rejoined(frame[P.PREFIX :])
+            elif kind == P.REFUSE and self._central_state in ("lost", "rejoining"):
+                log.error(
+                    "%s: the central that came back refused us: %s",
+                    self.name,
+                    frame[P.PREFIX :].decode(errors="replace"),
+                )
+                self._central_state = "lost"
             elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET):
                 self._replies[kind] = frame[P.PREFIX :]
             else:
@@ -812,7 +997,10 @@ class Module:
         )
 
     def _report_idle(self) -> None:
-        now = (self._sent, self._handled + self._inbox.dropped + self._bad)
+        now = (
+            self._sent - self._base[0],
+            self._handled + self._inbox.dropped + self._bad - self._base[1],
+        )
         if now != self._reported:
             self._reported = now
             self._control(P.IDLE, msgpack.packb(list(now)))

@@ -26,7 +26,8 @@ kind              body                                        meaning
 ``WHO``           topic                                       who would handle a query
 ``QUIET``         msgpack token                               answer when the system is
                                                               quiescent (lockstep barrier)
-``BEAT``          -                                           heartbeat (own socket)
+``BEAT``          -                                           heartbeat (own socket);
+                                                              from central: its instance id
 ================  ==========================================  ============================
 
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
@@ -84,6 +85,14 @@ HEARTBEAT_PERIOD_S = 0.2
 # below that makes "within one second" with margin.
 LIVENESS_S = 0.7
 SWEEP_PERIOD_S = 0.1
+# Central beats to every module at the heartbeat period, with its instance id (8 bytes);
+# a module that hears none for this long takes central as lost, and rejoins the first
+# central it hears again (docs/reliability.md).
+CENTRAL_LOST_S = 0.8
+# What a module holds while central is lost (frames; the oldest dropped and counted).
+HELD_MAX = 10_000
+# After rejoining, what was held is sent this much later: the others rejoin meanwhile.
+REJOIN_SETTLE_S = 0.5
 HELLO_RETRY_S = 0.05
 # The largest frame central takes (its PULL socket's ZMQ_MAXMSGSIZE; a module refuses to
 # send a larger one, with a clear error, instead of having its connection dropped).

@@ -1,0 +1,85 @@
+"""Central killed and restarted on the same address: modules notice, hold, rejoin, resume."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import ipc
+from tests.conftest import wait_until
+from tests.ipc.msgs import Ping, Pong
+from tests.ipc.test_query import start_peer
+
+
+def _central(procs, address: str):
+    proc = procs.start("-m", "ipc.central", "--address", address)
+    line = proc.stdout.readline()
+    assert line.startswith("central: listening at"), (line, proc.stderr.read())
+    return proc
+
+
+def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock_dir) -> None:
+    address = f"ipc://{sock_dir}/central"
+    central = _central(procs, address)
+    with ipc.Module("sender", address) as tx, ipc.Module("receiver", address) as rx:
+        got: list[int] = []
+        rx.subscribe(Ping, lambda m, e: got.append(m.n))
+        tx.subscribe(Pong, lambda m, e: Pong(m.n + 1, "sender"))  # answers queries
+        states: dict[str, list[str]] = {"sender": [], "receiver": []}
+        tx.on_central(states["sender"].append)
+        rx.on_central(states["receiver"].append)
+        gone: list[str] = []
+        rx.on_disconnect(gone.append)
+
+        def both() -> None:
+            tx.listen(0.01)
+            rx.listen(0.01)
+
+        assert wait_until(lambda: rx.is_connected("sender"), step=both)
+        time.sleep(0.2)  # the subscription reaches central
+        for n in range(3):
+            tx.publish(Ping(n))
+        assert wait_until(lambda: got == [0, 1, 2], step=both)
+
+        central.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        assert wait_until(lambda: tx.central_state == rx.central_state == "lost", 3, both)
+        noticed = time.monotonic() - killed
+        for n in range(3, 8):  # while central is down: held, not lost
+            tx.publish(Ping(n))
+        assert tx.held == 5 and tx.held_dropped == 0
+
+        central.wait()
+        _central(procs, address)
+        back = time.monotonic()
+        assert wait_until(lambda: tx.central_state == rx.central_state == "up", 5, both)
+        rejoined = time.monotonic() - back
+        assert wait_until(lambda: got == list(range(8)), 3, step=both), got
+        tx.publish(Ping(8))
+        assert wait_until(lambda: got[-1:] == [8], 3, step=both)
+        # Handlers are renewed too: a query reaches the sender and its answer comes back.
+        answers: list[int] = []
+        rx.query_notify(Pong(41), lambda m, e: answers.append(m.n), to="sender", timeout=3)
+        assert wait_until(lambda: answers == [42], 3, step=both)
+        assert states == {"sender": ["lost", "up"], "receiver": ["lost", "up"]}
+        both()
+        assert rx.is_connected("sender") and gone == []
+    print(f"lost noticed in {noticed:.3f} s, rejoined {rejoined:.3f} s after the restart")
+    assert noticed < 1.5  # CENTRAL_LOST_S (0.8 s) and a beat period of polling
+
+
+def test_a_peer_that_died_while_central_was_down_is_reported_gone(procs, sock_dir) -> None:
+    address = f"ipc://{sock_dir}/central"
+    central = _central(procs, address)
+    with ipc.Module("watcher", address) as bus:
+        peer = start_peer(procs, address, "idle", "mortal")
+        gone: list[str] = []
+        bus.on_disconnect(gone.append)
+        assert wait_until(lambda: bus.is_connected("mortal"), step=lambda: bus.listen(0.01))
+        central.send_signal(signal.SIGKILL)
+        central.wait()
+        peer.send_signal(signal.SIGKILL)  # it dies too, with nobody to tell
+        peer.wait()
+        _central(procs, address)
+        assert wait_until(lambda: gone == ["mortal"], 6, lambda: bus.listen(0.02)), gone
+        assert bus.central_state == "up" and not bus.is_connected("mortal")
