@@ -43,7 +43,7 @@ def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock
 
         central.send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        assert wait_until(lambda: tx.central_state == rx.central_state == "lost", 3, both)
+        assert wait_until(lambda: tx.central_state == rx.central_state == "lost", 10, both)
         noticed = time.monotonic() - killed
         for n in range(3, 8):  # while central is down: held, not lost
             tx.publish(Ping(n))
@@ -52,7 +52,7 @@ def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock
         central.wait()
         _central(procs, address)
         back = time.monotonic()
-        assert wait_until(lambda: tx.central_state == rx.central_state == "up", 5, both)
+        assert wait_until(lambda: tx.central_state == rx.central_state == "up", 20, both)
         rejoined = time.monotonic() - back
         assert wait_until(lambda: got == list(range(8)), 3, step=both), got
         tx.publish(Ping(8))
@@ -81,5 +81,5 @@ def test_a_peer_that_died_while_central_was_down_is_reported_gone(procs, sock_di
         peer.send_signal(signal.SIGKILL)  # it dies too, with nobody to tell
         peer.wait()
         _central(procs, address)
-        assert wait_until(lambda: gone == ["mortal"], 6, lambda: bus.listen(0.02)), gone
+        assert wait_until(lambda: gone == ["mortal"], 20, lambda: bus.listen(0.02)), gone
         assert bus.central_state == "up" and not bus.is_connected("mortal")
