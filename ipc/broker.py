@@ -339,6 +339,8 @@ class Central:
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
+        if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
+            self._send(ident + P.GONE + why.encode())
         self._broadcast(P.DISCONNECT, name)
         self._record("disconnect", name, b"", [])
         log.info("central: %s disconnected (%s)", name.decode(), why)

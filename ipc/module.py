@@ -135,9 +135,9 @@ class _Heartbeat(threading.Thread):
         self._stop_event = threading.Event()
         self.state = "up"
         self.changes = 0
-        self.instance = b""
+        self.instance = b""  # the central heard last
+        self.first_instance = b""  # the central heard first
         self.last_beat = time.monotonic()
-        self.lost_at = 0.0
 
     def run(self) -> None:
         push = self._ctx.socket(zmq.PUSH)
@@ -167,7 +167,7 @@ class _Heartbeat(threading.Thread):
                             break
                         self._heard(frame[P.PREFIX : P.PREFIX + 8])
                 elif self.state != "lost" and time.monotonic() - self.last_beat > P.CENTRAL_LOST_S:
-                    self.state, self.lost_at = "lost", time.monotonic()
+                    self.state = "lost"
                     self.changes += 1
                     log.warning(
                         "%s: central lost (no beat for %.1f s); holding what is sent until "
@@ -182,7 +182,7 @@ class _Heartbeat(threading.Thread):
     def _heard(self, instance: bytes) -> None:
         self.last_beat = time.monotonic()
         if not self.instance:
-            self.instance = instance
+            self.instance = self.first_instance = instance
         elif self.state == "lost" or instance != self.instance:
             new = instance != self.instance
             self.instance, self.state = instance, "back"
@@ -283,6 +283,9 @@ class Module:
         self._flush_at = 0.0
         self._regrace: tuple[float, set[str]] | None = None  # peers to hear again, by when
         self._base = (0, 0)  # (sent, consumed) before the present central
+        self._base_then = (0, 0)  # what the base becomes if the central is a new one
+        self._joined = b""  # the instance of the central we last (re)joined
+        self._forgotten = False  # central said we were gone (swept): it counts afresh
 
         self._sock.connect(outbound)
         self._push.connect(inbound)
@@ -654,10 +657,8 @@ class Module:
                 self._central_event("lost")
             elif beat.state == "back":
                 beat.state = "up"
-                if self._central_state != "up":
-                    self._central_state = "rejoining"
-                    self._rejoin_hello = self._hello_frame()
-                    self._rejoin_retry = 0.0
+                if self._central_state == "lost":
+                    self._start_rejoining()
         if self._central_state == "rejoining" and time.monotonic() >= self._rejoin_retry:
             # Repeated until welcomed: our subscription may not have reached it yet.
             self._rejoin_retry = time.monotonic() + P.HELLO_RETRY_S * 4
@@ -674,6 +675,11 @@ class Module:
                 for h in list(self._disconnect_handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
 
+    def _start_rejoining(self) -> None:
+        self._central_state = "rejoining"
+        self._rejoin_hello = self._hello_frame()
+        self._rejoin_retry = 0.0
+
     def _rejoined(self, welcome: bytes) -> None:
         """Welcomed by a central that came back: subscriptions renewed, the hold sent."""
         now = set(msgpack.unpackb(welcome)) - {self.name}
@@ -681,16 +687,23 @@ class Module:
         self._peers |= now
         for topic in self._subs:
             self._push.send(P.SUB + self._identity + topic)
-        # The new central counts from here: what was sent before, but not held, it never saw.
+        # A new central counts from here: what was sent before, but not held, it never saw.
+        # Whether it is new is known for sure by the flush (its beats come by then).
         consumed = self._handled + self._inbox.dropped + self._bad + len(self._inbox)
-        self._base = (self._sent - len(self._held), consumed)
-        self._reported = None
+        self._base_then = (self._sent - len(self._held), consumed)
         # What was held waits a moment more, for the other modules to rejoin and subscribe
         # (they heard central's return within a beat of us): sent now, it would find none.
         self._central_state = "settling"
         self._flush_at = time.monotonic() + P.REJOIN_SETTLE_S
 
     def _flush_held(self) -> None:
+        beat = self._heartbeat
+        joined = self._joined or beat.first_instance
+        if self._forgotten or beat.instance != joined:
+            # A central that restarted, or one that forgot us: its counts begin at our hello.
+            self._base = self._base_then
+        self._joined, self._forgotten = beat.instance, False
+        self._reported = None
         held, self._held = self._held, deque()
         self._central_state = "up"
         for frame in held:
@@ -794,7 +807,7 @@ class Module:
             elif kind == P.CONNECT or kind == P.DISCONNECT:
                 name = frame[P.PREFIX :].decode()
                 if name == self.name:
-                    return  # news of our own (re)joining
+                    return  # news of our own joining, or of a module that had our name
                 handlers = self._connect_handlers
                 if kind == P.CONNECT:
                     if self._regrace is not None and name in self._peers:
@@ -806,6 +819,15 @@ class Module:
                     handlers = self._disconnect_handlers
                 for h in list(handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
+            elif kind == P.GONE:
+                if self._central_state == "up":
+                    # Central gave up on us (no beat of ours reached it in time): what we
+                    # send it now it drops. Say hello again, holding meanwhile.
+                    why = frame[P.PREFIX :].decode(errors="replace")
+                    log.warning("%s: central took us for gone (%s); rejoining", self.name, why)
+                    self._forgotten = True
+                    self._start_rejoining()
+                    self._central_event("lost")
             elif kind == P.BEAT:
                 pass  # central's beat: its heartbeat thread hears it too, and acts on it
             elif kind == P.WELCOME and self._central_state in ("lost", "rejoining"):

@@ -33,7 +33,8 @@ kind              body                                        meaning
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
 (reason), ``PUB``/``QUERY``/``RESP`` (data body, peer = sender, asker,
 responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
-``DISCONNECT`` (name; to :data:`BROADCAST`), ``COUNTS`` (msgpack table),
+``DISCONNECT`` (name; to :data:`BROADCAST`), ``GONE`` (to a module central
+removed without its goodbye: the reason; it says hello again), ``COUNTS`` (msgpack table),
 ``WHO`` (msgpack [topic, name or ""]), ``QUIET`` (the token, once every
 module's reported counts balance central's).
 
@@ -67,6 +68,7 @@ REFUSE = b"F"
 ERROR = b"E"
 CONNECT = b"C"
 DISCONNECT = b"D"
+GONE = b"G"  # central -> a module it has removed (no heartbeat in time): the reason
 
 IDENT_LEN = 16
 BROADCAST = b"\xff" * IDENT_LEN

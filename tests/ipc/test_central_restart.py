@@ -64,6 +64,11 @@ def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock
         assert states == {"sender": ["lost", "up"], "receiver": ["lost", "up"]}
         both()
         assert rx.is_connected("sender") and gone == []
+        # The new central's counts and the modules' agree: the lockstep barrier would hold.
+        both()
+        rx.await_quiet(5)
+        table = rx.system_counts()
+        assert table["sender"]["sent"] == table["sender"]["accepted"], table
     print(f"lost noticed in {noticed:.3f} s, rejoined {rejoined:.3f} s after the restart")
     assert noticed < 1.5  # CENTRAL_LOST_S (0.8 s) and a beat period of polling
 
@@ -83,3 +88,34 @@ def test_a_peer_that_died_while_central_was_down_is_reported_gone(procs, sock_di
         _central(procs, address)
         assert wait_until(lambda: gone == ["mortal"], 20, lambda: bus.listen(0.02)), gone
         assert bus.central_state == "up" and not bus.is_connected("mortal")
+
+
+def test_a_module_central_gave_up_on_rejoins_and_its_counts_balance(central_thread) -> None:
+    """Central sweeps a module it has not heard from in time (a loaded machine): the module
+    hears of its own disconnection, says hello again, and its counts start afresh, as
+    central's do, so quiescence still holds."""
+    central, address = central_thread
+    with ipc.Module("sender", address) as tx, ipc.Module("receiver", address) as rx:
+        got: list[int] = []
+        rx.subscribe(Ping, lambda m, e: got.append(m.n))
+        states: list[str] = []
+        tx.on_central(states.append)
+
+        def both() -> None:
+            tx.listen(0.01)
+            rx.listen(0.01)
+
+        assert wait_until(lambda: "sender" in central.modules, step=both)
+        time.sleep(0.2)
+        tx.publish(Ping(0))
+        assert wait_until(lambda: got == [0], step=both)
+        ident = central._ids[b"sender"]
+        central._remove(ident, "a test's sweep")  # as the liveness sweep would
+        tx.publish(Ping(1))  # sent before it hears: dropped at central, it no longer knows it
+        assert wait_until(lambda: states == ["lost", "up"], 10, both), states
+        tx.publish(Ping(2))
+        assert wait_until(lambda: got[-1:] == [2], 5, both), got
+        both()
+        rx.await_quiet(5)
+        table = rx.system_counts()
+        assert table["sender"]["sent"] == table["sender"]["accepted"], table
