@@ -5,9 +5,7 @@ from __future__ import annotations
 import itertools
 
 from syndicate.planner.model import Problem
-from syndicate.planner.solve import INF, Plan, clashes, moves_of, role_span
-
-EPS = 1e-6
+from syndicate.planner.solve import EPS, INF, Plan, clashes, moves_of, role_span
 
 
 def problems(problem: Problem, plan: Plan) -> list[str]:

@@ -107,10 +107,6 @@ class Improver:
     def result(self) -> Plan | None:
         return None if self._thread.is_alive() else self._out
 
-    def wait(self) -> Plan:
-        self._thread.join()
-        return self._out or self.base
-
 
 def adoptable(
     problem: Problem, old: Plan, new: Plan, given: set[str], moves: set[tuple[str, str]]

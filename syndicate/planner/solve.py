@@ -20,6 +20,7 @@ from syndicate.fleet import natural
 from syndicate.planner.model import Problem
 
 INF = float("inf")
+EPS = 1e-6  # s: times this close are the same
 SCALE = 10  # CP-SAT works in integers: tenths of a second
 
 
@@ -181,9 +182,6 @@ def clashes(moves: list[Move]) -> list[tuple[Move, Move, str, float]]:
                     if g == h and b0 < a1 - EPS and a0 < b1 - EPS:
                         out.append((first, then, g, a1 - b0))
     return out
-
-
-EPS = 1e-6
 
 
 def _finish(problem: Problem, assign, order, solver: str, t0: float, status: str = "") -> Plan:

@@ -51,12 +51,17 @@ def test_three_ladders_are_planned_valid_and_at_their_bound(three) -> None:
         assert all(problem.robots[n].station == station for n in robots), (rid, robots)
 
 
+def two_ladders_without(*robots: str) -> Problem:
+    """Two ladders' problem with ``robots`` taken off the site's roster."""
+    problem = make_problem(generate_site(2))
+    for n in robots:
+        del problem.robots[n]
+    return problem
+
+
 def test_robots_are_shared_between_stations_when_there_are_too_few() -> None:
     # Two ladders, but one rib-carrier and one rib-catcher on the whole site.
-    site = generate_site(2)
-    problem = make_problem(site)
-    for n in ("rib-carrier-2", "rib-catcher-2"):
-        del problem.robots[n]
+    problem = two_ladders_without("rib-carrier-2", "rib-catcher-2")
     p = plan(problem, 2.0)
     assert problems(problem, p) == [] and not p.dropped
     assert p.assign["Station1:carrier"] == p.assign["Station2:carrier"] == ["rib-carrier-1"]
@@ -259,10 +264,7 @@ def test_routes_that_would_meet_on_the_link_are_kept_apart_in_time() -> None:
     """One rib-carrier and one rib-catcher serve both stations: both drive from Station1 to
     Station2 when its ribs are done. Link1 holds one robot at a time in the plan, so one
     of them waits for the other to be through."""
-    site = generate_site(2)
-    problem = make_problem(site)
-    for n in ("rib-carrier-1", "rib-catcher-2"):
-        del problem.robots[n]
+    problem = two_ladders_without("rib-carrier-1", "rib-catcher-2")
     p = plan(problem, 1.0)
     assert problems(problem, p) == [] and not p.dropped
     over = [m for m in p.moves if (m.src, m.dst) == ("Station1", "Station2")]
