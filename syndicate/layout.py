@@ -19,6 +19,9 @@ outer_column_x the station's side away from the depot, in by a carrier's radius
 carrier_row_y  behind the rear spar's carriers (every hold) by :data:`ROW_GAP`
 catcher_row_y  behind a carrier on that row by :data:`ROW_GAP` and more
 staging_y      the depot's edge toward the parking lot, in by half a base
+return_row_y   beside the rib road toward the parking lot, a rib-carrier's width and
+               :data:`MARGIN` off it: where a rib-carrier drives back from a mouth
+               while another waits on the road (none if it is not on the floor)
 ============== ==================================================================
 
 Spar routes (a rotation about a pivot in the depot, then a transit row through
@@ -250,7 +253,32 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
             routes[name] = spar_route(world, kinds, spar, lanes, others, placed)
             derived.append(f"routes.{name}")
         placed.append(group_shape(spar, f.assembled(spar), kinds["spar-carrier"]))
+    back = return_row(world, kinds, lanes)
+    if back is not None:
+        lanes["return_row_y"] = back
+        derived.append("return_row_y")
     return Layout(lanes, routes, tuple(derived), order)
+
+
+def return_row(world: World, kinds: dict[str, RobotKind], lanes: dict[str, float]) -> float | None:
+    """The return row (see the module's docstring): beside the rib road toward the parking
+    corridor, clear of a carrier on the road and of the corridor row, its way from each
+    mouth down to it and along it to the depot lane on the factory floor; None if not."""
+    rc = kinds["rib-carrier"]
+    r = radius(rc)
+    road, row = lanes["rib_road_y"], lanes["corridor_y"]
+    toward = -1.0 if row < road else 1.0
+    y = round(road + toward * (2 * r + MARGIN), 4)
+    if abs(y - row) < 2 * r + MARGIN:
+        return None  # the corridor row is too near: no room between
+    room = floor(world.factory)
+    lane = lanes["depot_lane_x"]
+    for mouth in (lanes["west_mouth_x"], lanes["east_mouth_x"]):
+        down = swept(rc, Pose(mouth, road, 0.0), Pose(mouth, y, 0.0))
+        along = swept(rc, Pose(mouth, y, 0.0), Pose(lane, y, 0.0))
+        if not room.contains(unary_union([down, along])):
+            return None
+    return y
 
 
 def floor(factory: Factory) -> Polygon | MultiPolygon:

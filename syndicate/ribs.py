@@ -14,6 +14,8 @@ reserved); positions are re-sampled from the simulator after every action.
 
 from __future__ import annotations
 
+import math
+
 from behaviors.tasks import grab, lift, move_to, release, rotate_about
 from simulator.geometry import Pose
 from simulator.messages import AllowContact, WorldQuery, part_pose, robot_pose
@@ -27,6 +29,7 @@ from syndicate.insertion import (
     posts_side,
     rear_spar_of,
 )
+from syndicate.parking import park_robot
 from syndicate.state import leader
 from syndicate.traffic import occupy, swept, swept_about, travel
 from tdl import TaskException, goal
@@ -64,20 +67,69 @@ def _occupy(robot: str, area, call):
     return occupy(lead.traffic, lead.kinds, [robot], area, call, on=robot)
 
 
+MOUTH_WAIT = 1.5  # m: short of its mouth on the rib road, a carrier waits for the one inserting
+
+
 @goal
 def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
-    out to the station's mouth on the rib road, tilted for travel between the spars."""
+    out to the station's mouth on the rib road, tilted for travel between the spars
+    (:func:`pick_rib` then :func:`bring_rib`, in one task)."""
     lead = leader(rib)
-    lanes, plan = lead.layout.lanes, lead.plans[rib]
     lead.progress("rib retrieval", rib, "started", ctx.now())
+    at = yield from _pick(ctx, lead, rib, carrier)
+    yield from _bring(ctx, lead, rib, carrier, at)
+    lead.progress("rib retrieval", rib, "done", ctx.now())
+
+
+@goal
+def pick_rib(ctx, rib: str, carrier: str):
+    """The first half of rib retrieval: the rib grabbed from its rack and lifted, the
+    carrier still under the rack (the planning layer's step, so that a second rib-carrier
+    can pick the next rib while the first inserts). With another rib-carrier at work in
+    the cell, which may be waiting on the rib road, a carrier at its mouth comes back
+    beside the road (the layout's return row) or, where there is none, by the corridor."""
+    lead = leader(rib)
+    lead.progress("rib retrieval", rib, "started", ctx.now())
+    yield from _pick(ctx, lead, rib, carrier)
+
+
+@goal
+def bring_rib(ctx, rib: str, carrier: str):
+    """The second half of rib retrieval: from the rack out to the rib road and along it to
+    the station's mouth, or, with another rib-carrier in the cell, to :data:`MOUTH_WAIT`
+    short of it (clear of the one inserting there, which comes back down to the mouth)."""
+    lead = leader(rib)
+    yield from _bring(ctx, lead, rib, carrier)
+    lead.progress("rib retrieval", rib, "done", ctx.now())
+
+
+def _others(lead, carrier: str) -> list[str]:
+    """The other rib-carriers at work in this cell: claimed, or out of the parking lot."""
+    regions = lead.world.factory.regions
+    return [
+        n
+        for n, r in lead.fleet.robots.items()
+        if n != carrier
+        and r.kind == "rib-carrier"
+        and lead.in_cell(n)
+        and (not r.free or regions[r.workspace].kind != "parking")
+    ]
+
+
+def _pick(ctx, lead, rib: str, carrier: str):
+    lanes = lead.layout.lanes
     if lead.real:
         yield switch_due(lead.real, "rib retrieval", [carrier])
     state = yield ctx.query(WorldQuery(), to="simulator")
     here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
-    lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
+    lane = lanes["depot_lane_x"]
     yield ctx.spawn(lift(carrier, False), on=carrier)
     out = _out_of_parking(lead, here, slot.theta, lane)
+    if _others(lead, carrier) and _on_road(lead, here):
+        # Another may be waiting on the road: back by the return row, or the corridor.
+        back = lanes.get("return_row_y", lanes["corridor_y"])
+        out = [*out, Pose(here.x, back, slot.theta)]
     yield _go(
         carrier,
         [
@@ -93,19 +145,51 @@ def fetch_rib(ctx, rib: str, carrier: str):
     # The rib's pose on the carrier, as grabbed: every pose of the insertion is the rib's,
     # turned into the carrier's through it.
     state = yield ctx.query(WorldQuery(), to="simulator")
-    grip = lead.grips[rib] = robot_pose(state, carrier).relative(part_pose(state, rib))
-    heading = plan.travel_heading - grip.theta
+    lead.grips[rib] = robot_pose(state, carrier).relative(part_pose(state, rib))
+    return Pose(slot.x, slot.y, slot.theta)
+
+
+def _bring(ctx, lead, rib: str, carrier: str, here: Pose | None = None):
+    """From under the rack (``here``: where it was sent; sensed if not given) to the rib
+    road and along it."""
+    lanes, plan = lead.layout.lanes, lead.plans[rib]
+    lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
+    if here is None:
+        here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), carrier)
+    heading = plan.travel_heading - lead.grips[rib].theta
+    stop = plan.mouth[0]
+    if _others(lead, carrier):
+        stop -= math.copysign(MOUTH_WAIT, plan.mouth[0] - lane)
+        lead.short.add(rib)
     yield _go(
         carrier,
         [
-            Pose(lane, slot.y, slot.theta),
-            Pose(lane, road, slot.theta),
+            Pose(lane, here.y, here.theta),
+            Pose(lane, road, here.theta),
             Pose(lane, road, heading),
-            Pose(plan.mouth[0], road, heading),
+            Pose(stop, road, heading),
         ],
     )
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
-    lead.progress("rib retrieval", rib, "done", ctx.now())
+
+
+def _clear_mouth(ctx, lead, carrier: str, mouth_x: float):
+    """Send a free rib-carrier standing at the mouth (done with its ribs, nothing more to
+    do here) off the rib road to the parking lot; ``carrier``'s way up to the mouth then
+    waits for the floor, not for the whole drive."""
+    state = yield ctx.query(WorldQuery(), to="simulator")
+    road = lead.layout.lanes["rib_road_y"]
+    for n in lead.free("rib-carrier"):
+        at = robot_pose(state, n)
+        if n != carrier and math.hypot(at.x - mouth_x, at.y - road) < MOUTH_WAIT:
+            lead.fleet.claim([n])
+            ctx.executive.spawn(park_robot(lead.station, n, claimed=True))
+
+
+def _on_road(lead, at: Pose) -> bool:
+    """Whether ``at`` is on the rib road, past the depot lane (where a carrier waits)."""
+    lanes = lead.layout.lanes
+    return abs(at.y - lanes["rib_road_y"]) < 0.3 and abs(at.x - lanes["depot_lane_x"]) > 0.3
 
 
 def _out_of_parking(lead, here: Pose, heading: float, to_x: float) -> list[Pose]:
@@ -285,15 +369,17 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     lead.progress("rib insertion", rib, "started", ctx.now())
     if lead.real:
         yield switch_due(lead.real, "rib insertion", [carrier])
-    yield _go(
-        carrier,
-        [
-            held(travel),
-            held(Pose(plan.turn.x, plan.turn.y, plan.travel_heading)),
-            held(plan.turn),
-            held(plan.contact),
-        ],
-    )
+    route = [
+        held(travel),
+        held(Pose(plan.turn.x, plan.turn.y, plan.travel_heading)),
+        held(plan.turn),
+        held(plan.contact),
+    ]
+    if rib in lead.short:  # waiting short of the mouth: up to it, once it is clear
+        lead.short.discard(rib)
+        yield from _clear_mouth(ctx, lead, carrier, plan.mouth[0])
+        route.insert(0, Pose(plan.mouth[0], lanes["rib_road_y"], route[0].theta))
+    yield _go(carrier, route)
     lead.taps.discard((catcher, rib))
     turn = final.theta - plan.contact.theta
     yield _occupy(

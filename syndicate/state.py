@@ -50,6 +50,7 @@ class LeaderState:
     attached: dict[str, str] = field(default_factory=dict)
     installed: list[str] = field(default_factory=list)
     grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
+    short: set[str] = field(default_factory=set)  # ribs brought short of their mouth (waiting)
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
     collisions: list[CollisionEvent] = field(default_factory=list)  # unintended, as seen

@@ -13,15 +13,20 @@ Part names may be the ladder's own (``rib-3``) or the site's (``L1.rib-3``).
 
 from __future__ import annotations
 
-import math
-
-from simulator.geometry import Pose
-from simulator.messages import WorldQuery, robot_pose
-from syndicate.ribs import attach_catcher, detach_catcher, fetch_rib, insert_rib, shuffle_carriers
+from simulator.messages import WorldQuery
+from syndicate.parking import park
+from syndicate.ribs import (
+    attach_catcher,
+    bring_rib,
+    detach_catcher,
+    fetch_rib,
+    insert_rib,
+    pick_rib,
+    shuffle_carriers,
+)
 from syndicate.ribs import stage_catcher as _stage
 from syndicate.state import LeaderState, leader
 from syndicate.tasks import NotEnoughRobots, carry_spar, fetch_spar
-from syndicate.traffic import travel
 from tdl import TaskException, goal
 
 ARRIVAL_S = 600.0  # how long a step waits for a named robot to reach its cell (sim s)
@@ -144,6 +149,29 @@ def fetch_rib_at(ctx, station: str, rib: str, carrier: str = ""):
 
 
 @goal
+def pick_rib_at(ctx, station: str, rib: str, carrier: str = ""):
+    """The first half of rib retrieval: ``carrier`` (or the cell's free rib-carrier) grabs
+    ``rib`` and lifts it, and waits under its rack (claimed) to bring it."""
+    lead = leader(station)
+    rib = part_name(lead, rib)
+    (robot,) = yield from _assign(ctx, lead, "rib-carrier", 1, [carrier] if carrier else [])
+    yield pick_rib(rib, robot)
+    return robot
+
+
+@goal
+def bring_rib_at(ctx, station: str, rib: str):
+    """The second half: the robot holding ``rib`` brings it to the station's mouth."""
+    lead = leader(station)
+    rib = part_name(lead, rib)
+    carrier = _holding(lead, rib)
+    if not carrier:
+        raise AssignmentError(rib, "nobody holds it (pick it first)")
+    yield bring_rib(rib, carrier[0])
+    return carrier[0]
+
+
+@goal
 def shuffle_at(ctx, station: str, rib: str):
     """The carrier shuffle for ``rib`` (nothing when nobody is in the catcher's way)."""
     lead = leader(station)
@@ -236,25 +264,7 @@ def enter_cell(ctx, station: str, robot: str = "", kind: str = "", source: str =
         robot = free[0]
     lead.fleet.claim([robot])
     lead.progress("cell change", f"{robot} to {station}", "started", ctx.now())
-    state = yield ctx.query(WorldQuery(), to="simulator")
-    here = robot_pose(state, robot)
-    lot = next(iter(lead.world.factory.parking.values()))
-    used = [(r.x, r.y) for r in state.robots if r.name != robot]
-    space = next(
-        lot.space(i)
-        for i in range(lot.count)
-        if all(math.hypot(lot.space(i).x - x, lot.space(i).y - y) > 0.3 for x, y in used)
-    )
-    row = lead.layout.lanes["corridor_y"]
-    route = [
-        Pose(here.x, here.y, space.theta),
-        Pose(here.x, row, space.theta),
-        Pose(space.x, row, space.theta),
-        space,
-    ]
-    yield travel(lead.traffic, lead.kinds[robot], robot, route)
-    lead.homes[robot] = space
-    lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [robot])
+    yield from park(ctx, lead, robot)
     lead.fleet.release([robot])
     lead.progress("cell change", f"{robot} to {station}", "done", ctx.now())
     return robot

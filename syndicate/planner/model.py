@@ -8,7 +8,10 @@ of one kind held for a span of time:
 
 - ``rear`` / ``front``: a spar's carriers, from its retrieval to the end of the
   ladder (there are no fixtures: they hold it to the end);
-- ``carrier``: the rib-carrier, from the first rib's retrieval to the last insertion;
+- ``carrier:<rib>``: a rib-carrier, from the rib's retrieval (picked from its rack, then
+  brought to the station's mouth) to its insertion: one per rib, so two rib-carriers can
+  serve one station (one picks the next rib while the other inserts) and one rib-carrier
+  serves every rib in turn;
 - ``catcher``: the rib-catcher, from its staging to the last detachment;
 - ``spare``: one free spar-carrier, from the first carrier shuffle to the last.
 
@@ -31,6 +34,7 @@ STEP_KINDS = (
     "carry_spar",
     "stage_catcher",
     "fetch_rib",
+    "bring_rib",
     "shuffle",
     "attach",
     "insert",
@@ -194,14 +198,18 @@ def ladder_steps(
     staged = add("stage_catcher", ribs[0], ("catcher",), [])
     inserted = detached = None
     shuffles = []
+    carriers = []
     for rib in ribs:
-        fetch = add("fetch_rib", rib, ("carrier",), [inserted] if inserted else [])
+        carrier = f"carrier:{rib}"
+        fetch = add("fetch_rib", rib, (carrier,), [])
+        bring = add("bring_rib", rib, (carrier,), [fetch])
         after = [c_rear, c_front, staged] if detached is None else [detached]
         shuffle = add("shuffle", rib, ("spare",), after)
         shuffles.append(shuffle)
         attach = add("attach", rib, ("catcher",), [shuffle])
-        inserted = add("insert", rib, ("carrier", "catcher"), [fetch, attach, c_front])
+        inserted = add("insert", rib, (carrier, "catcher"), [bring, attach, c_front])
         detached = add("detach", rib, ("catcher",), [inserted])
+        carriers.append(Role(rid(carrier), station, "carrier", "rib-carrier", 1, fetch, inserted))
     roles = [
         Role(
             rid("rear"),
@@ -221,15 +229,7 @@ def ladder_steps(
             f_front,
             None,
         ),
-        Role(
-            rid("carrier"),
-            station,
-            "carrier",
-            "rib-carrier",
-            1,
-            sid("fetch_rib", ribs[0]),
-            inserted,
-        ),
+        *carriers,
         Role(rid("catcher"), station, "catcher", "rib-catcher", 1, staged, detached),
     ]
     busy = [s for s in shuffles if next(x for x in steps if x.id == s).duration > 0]

@@ -39,6 +39,7 @@ import syndicate.steps as steps
 from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
+from syndicate.parking import park_robot
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -73,7 +74,9 @@ def task_of(problem: Problem, p: Plan, step: str, detail: str) -> Any:
         case "stage_catcher":
             return steps.stage_catcher_at(st.ladder, one)
         case "fetch_rib":
-            return steps.fetch_rib_at(st.ladder, st.part, one)
+            return steps.pick_rib_at(st.ladder, st.part, one)
+        case "bring_rib":
+            return steps.bring_rib_at(st.ladder, st.part)
         case "shuffle":
             return steps.shuffle_at(st.ladder, st.part)
         case "attach":
@@ -141,6 +144,7 @@ class Planner:
         self.executive = Executive(bus, agent_timeout=10.0)
         self.nodes: dict[str, Any] = {}  # step -> its node on the leader
         self.moves: dict[tuple[str, str], Any] = {}  # (role, robot) -> its cell change
+        self.parks: dict[str, Any] = {}  # robot -> its drive to the parking lot
         self.began: dict[str, float] = {}  # step -> when it was handed down (sim s)
         self.ended: dict[str, float] = {}
         self.failed: dict[str, str] = {}  # step -> why
@@ -197,12 +201,21 @@ class Planner:
         if got is None:
             return
         imp, self.improver = self.improver, None
-        if got is imp.base or imp.problem is not self.problem:
-            return  # nothing better, or a re-plan has overtaken it
+        if imp.problem is not self.problem:
+            return  # a re-plan has overtaken it
         # Not longer (CP-SAT's also travels less, changes less), and it fits what is under way.
-        shorter = got.makespan <= self.plan.makespan + 1e-6
+        shorter = got is not imp.base and got.makespan <= self.plan.makespan + 1e-6
         fits = adoptable(self.problem, self.plan, got, set(self.nodes), set(self.moves))
         ok = shorter and fits
+        why = (
+            "taken"
+            if ok
+            else "no better plan found"
+            if got is imp.base
+            else "not taken: it is longer"
+            if not shorter
+            else "not taken: it moves robots already given their steps"
+        )
         self.improvements.append(
             {
                 "sim_time_s": round(self.now(), 3),
@@ -210,17 +223,14 @@ class Planner:
                 "from_s": round(self.plan.makespan, 3),
                 "plan_seconds": round(got.seconds, 3),
                 "adopted": ok,
+                "why": why,
             }
         )
         log.info(
-            "planner: CP-SAT's plan (%.1f s against %.1f s) %s",
+            "planner: CP-SAT's plan (%.1f s against %.1f s): %s",
             got.makespan,
             self.plan.makespan,
-            "taken"
-            if ok
-            else "not taken: it is longer"
-            if not shorter
-            else "not taken: it moves robots already given their steps",
+            why,
         )
         if ok:
             if self.plan is self.first_plan:
@@ -229,7 +239,8 @@ class Planner:
 
     def _over(self) -> bool:
         live = [s for s in self.problem.steps if s not in self.ended and s not in self._given_up()]
-        return not live and all(n.done for n in self.nodes.values())
+        under_way = [*self.nodes.values(), *self.parks.values()]
+        return not live and all(n.done for n in under_way)
 
     def _given_up(self) -> set[str]:
         """Steps that will not run: dropped by the plan, or after a failed one."""
@@ -335,12 +346,31 @@ class Planner:
                     self._replan(f"{s} failed ({why})", suspects=robots)
                 else:
                     self.ended[s] = self.now()
+                    self._park_if_done(s, node.result)
                 continue
             took = self.now() - self.began[s]
             planned = self.problem.steps[s].duration
             if s not in self.late and took > LATE_FACTOR * planned + LATE_S:
                 self.late.add(s)
                 self._replan(f"{s} late: {took:.1f} s so far, {planned:.1f} s planned")
+
+    def _park_if_done(self, step: str, robot: Any) -> None:
+        """A rib-carrier that has inserted its last rib here, while another still has ribs to
+        bring, goes to the parking lot: off the rib road, where the other's way lies."""
+        pr = self.problem
+        role = next((r for r in pr.roles.values() if r.last == step and r.name == "carrier"), None)
+        if role is None or self.detail == "minimal" or not isinstance(robot, str):
+            return
+        seq = self.plan.order.get(robot, [])
+        if role.id in seq and seq.index(role.id) + 1 < len(seq):
+            return  # it has more to do (here, or it drives to another cell)
+        later = [
+            r
+            for r in pr.roles.values()
+            if r.ladder == role.ladder and r.name == "carrier" and r.last not in self.ended
+        ]
+        if later:
+            self.parks[robot] = self.executive.spawn(park_robot(role.ladder, robot), on="leader")
 
     # ------------------------------------------------------------ re-planning
 
@@ -436,4 +466,8 @@ class Planner:
             "lost": sorted(self.lost),
             "failed": self.failed,
             "per_ladder": per_ladder,
+            "steps": {
+                s: [round(self.began[s], 3), round(self.ended[s], 3)]
+                for s in sorted(self.ended, key=lambda s: (self.ended[s], s))
+            },
         }

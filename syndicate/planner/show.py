@@ -12,6 +12,7 @@ COLOURS = {
     "carry_spar": "#76b7b2",
     "stage_catcher": "#bab0ac",
     "fetch_rib": "#f28e2b",
+    "bring_rib": "#ff9da7",
     "shuffle": "#e15759",
     "attach": "#59a14f",
     "insert": "#edc948",

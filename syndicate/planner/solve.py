@@ -13,6 +13,7 @@ start times the way the dispatcher will run them: as soon as possible.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -215,6 +216,13 @@ def _finish(problem: Problem, assign, order, solver: str, t0: float, status: str
     )
 
 
+RIB_CARRIERS = 2  # the most rib-carriers the greedy plan gives one ladder
+
+
+def _carriers(roles) -> list[str]:
+    return [r.id for r in roles if r.name == "carrier"]
+
+
 def greedy(problem: Problem) -> Plan:
     """A feasible plan at once: ladder by ladder, each role gets the robots of its kind that
     can start soonest (in the ladder's own cell first, then by name)."""
@@ -236,10 +244,17 @@ def greedy(problem: Problem) -> Plan:
             (r for r in problem.roles.values() if r.ladder == ladder),
             key=lambda r: rank.get(r.name, 9),
         )
-        taken: set[str] = set()  # by this ladder's roles: one role each at a time
+        # Taken by this ladder's roles: one role each at a time (the ribs' carrier roles
+        # follow one another, each robot's in turn).
+        taken: set[str] = set()
+        turns: list[str] = []  # the ladder's rib-carriers, serving its ribs in turn
         for role in roles:
             if role.id in problem.fixed:
                 team = problem.fixed[role.id]
+                if role.name == "carrier":  # under way: it serves the later ribs in turn
+                    turns += [n for n in team if n not in turns]
+            elif role.name == "carrier" and turns:
+                team = [turns[sum(r in assign for r in _carriers(roles)) % len(turns)]]
             else:
                 cands = [
                     n for n in problem.candidates(role.id) if free_at[n] < INF and n not in taken
@@ -254,6 +269,12 @@ def greedy(problem: Problem) -> Plan:
                 team = cands[: role.count]
                 if len(team) < role.count:
                     continue  # nobody left to serve it: its steps are dropped
+                if role.name == "carrier":
+                    # A second rib-carrier as free, in the cell, picks the next rib while
+                    # the first inserts; more would only wait for the rib road.
+                    soon = free_at[team[0]] + problem.travel.get((where[team[0]], ladder), 0.0)
+                    also = [n for n in cands[1:] if where[n] == ladder and free_at[n] <= soon + EPS]
+                    turns = [team[0], *also[: RIB_CARRIERS - 1]]
             assign[role.id] = team
             taken.update(team)
             for n in team:
@@ -278,9 +299,20 @@ def _near(problem: Problem, role: str, plan: Plan) -> list[str]:
     as the square of the site (the 30-ladder model took a minute to build)."""
     r = problem.roles[role]
     cands = problem.candidates(role)
+    if r.name == "carrier":
+        # A rib's carrier: the ladder's own cell's rib-carriers, and whoever the greedy plan
+        # gave any of its ribs (five roles a ladder, each open to three cells' carriers,
+        # made CP-SAT take 20 s for 10 ladders instead of one).
+        mine = {n for rid in plan.assign if _same_ladder(problem, rid, r) for n in plan.assign[rid]}
+        return [n for n in cands if n in mine or problem.robots[n].station == r.ladder]
     cells = sorted({problem.travel_s(n, r.ladder) for n in cands})[:NEAR_CELLS]
     keep = set(plan.assign.get(role, []))
     return [n for n in cands if n in keep or (cells and problem.travel_s(n, r.ladder) <= cells[-1])]
+
+
+def _same_ladder(problem: Problem, rid: str, role) -> bool:
+    other = problem.roles[rid]
+    return other.ladder == role.ladder and other.name == role.name
 
 
 def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 1) -> Plan:
@@ -366,6 +398,17 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     for ivs in intervals.values():
         if len(ivs) > 1:
             m.AddNoOverlap(ivs)
+    # A ladder's ribs are inserted in order, so one robot serves its carrier roles in that
+    # order: said outright, so that CP-SAT need not search the no-overlap for it.
+    for lad in problem.ladders:
+        turns = [r for r in roles if roles[r].ladder == lad and roles[r].name == "carrier"]
+        for i, a in enumerate(turns):
+            for b in turns[i + 1 :]:
+                if a not in spans or b not in spans:
+                    continue
+                for n in set(near[a]) & set(near[b]):
+                    if (a, n) in x and (b, n) in x:
+                        m.Add(spans[b][0] >= spans[a][1]).OnlyEnforceIf([x[(a, n)], x[(b, n)]])
     # Travel between two roles of one robot at different stations (set-up time), where the
     # problem is small enough to say so pairwise.
     roles_of: dict[str, list[str]] = {}
@@ -464,13 +507,17 @@ def lower_bound(problem: Problem) -> float:
 
 def sequential_makespan(problem: Problem) -> float:
     """One ladder after another with today's tree: the sum of each ladder's own makespan
-    (its steps as soon as possible, its robots always at hand)."""
+    (its steps as soon as possible, its robots always at hand, one rib-carrier for all
+    its ribs in turn, as the tree has)."""
     total = 0.0
     for lad in problem.ladders:
+        carriers = [r for r in problem.roles.values() if r.ladder == lad and r.name == "carrier"]
+        turn = {b.first: a.last for a, b in itertools.pairwise(carriers)}
         end: dict[str, float] = {}
         for s, st in problem.steps.items():  # insertion order is topological per ladder
             if st.ladder == lad:
-                end[s] = st.duration + max((end[p] for p in st.preds), default=0.0)
+                preds = [*st.preds, *([turn[s]] if s in turn else [])]
+                end[s] = st.duration + max((end[p] for p in preds), default=0.0)
         total += max(end.values(), default=0.0)
     return total
 

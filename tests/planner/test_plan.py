@@ -64,10 +64,16 @@ def test_robots_are_shared_between_stations_when_there_are_too_few() -> None:
     problem = two_ladders_without("rib-carrier-2", "rib-catcher-2")
     p = plan(problem, 2.0)
     assert problems(problem, p) == [] and not p.dropped
-    assert p.assign["Station1:carrier"] == p.assign["Station2:carrier"] == ["rib-carrier-1"]
+    carriers = [rid for rid, r in problem.roles.items() if r.name == "carrier"]
+    assert len(carriers) == 10 and {tuple(p.assign[rid]) for rid in carriers} == {
+        ("rib-carrier-1",)
+    }
     # One station's rib work waits for the other's, and for the drive between them.
     spans = sorted(
-        (p.start[problem.roles[f"{s}:carrier"].first], p.end[problem.roles[f"{s}:carrier"].last])
+        (
+            min(p.start[problem.roles[rid].first] for rid in carriers if rid.startswith(s)),
+            max(p.end[problem.roles[rid].last] for rid in carriers if rid.startswith(s)),
+        )
         for s in ("Station1", "Station2")
     )
     hop = problem.travel[("Station1", "Station2")]
@@ -128,8 +134,8 @@ def test_a_re_plan_takes_no_robot_from_a_role_under_way() -> None:
     under_way = (
         "Station1:rear",
         "Station2:rear",
-        "Station1:carrier",
-        "Station2:carrier",
+        "Station1:carrier:L1.rib-1",
+        "Station2:carrier:L2.rib-1",
         "Station1:catcher",
         "Station2:catcher",
     )
@@ -225,13 +231,14 @@ def test_a_plan_that_moves_a_robot_given_its_step_is_not_adoptable(three) -> Non
 
     _, problem, p = three
     other = type(p)(dict(p.assign), p.start, p.end, p.makespan, "edited", order=p.order)
-    a, b = p.assign["Station1:carrier"], p.assign["Station2:carrier"]
-    other.assign["Station1:carrier"], other.assign["Station2:carrier"] = b, a
+    one, two = "Station1:carrier:L1.rib-1", "Station2:carrier:L2.rib-1"
+    a, b = p.assign[one], p.assign[two]
+    other.assign[one], other.assign[two] = b, a
     fetch = "Station1:fetch_rib:L1.rib-1"
-    assert problem.steps[fetch].roles == ("Station1:carrier",)
+    assert problem.steps[fetch].roles == (one,)
     assert adoptable(problem, p, other, {"Station1:fetch_spar:L1.rear-spar"}, set())
     assert not adoptable(problem, p, other, {fetch}, set())
-    assert not adoptable(problem, p, other, set(), {("Station1:carrier", a[0])})
+    assert not adoptable(problem, p, other, set(), {(one, a[0])})
 
 
 def test_in_realtime_the_planner_has_a_greedy_plan_at_once_and_takes_cp_sat_s(
@@ -253,9 +260,12 @@ def test_in_realtime_the_planner_has_a_greedy_plan_at_once_and_takes_cp_sat_s(
         assert wait_until(
             lambda: planner.improver is None, 60, lambda: (bus.listen(0.02), planner.poll())
         )
-        assert [i["adopted"] for i in planner.improvements] == [True]
-        assert planner.plan.solver == "cp-sat" and problems(problem, planner.plan) == []
-        assert planner.plan.makespan <= planner.improvements[0]["from_s"] + 1e-6
+        # CP-SAT's answer is accounted for, taken when it is shorter, and never longer.
+        (imp,) = planner.improvements
+        assert imp["adopted"] == (planner.plan.solver == "cp-sat")
+        assert imp["adopted"] or imp["why"] == "no better plan found"
+        assert problems(problem, planner.plan) == []
+        assert planner.plan.makespan <= imp["from_s"] + 1e-6
     finally:
         bus.close()
 

@@ -86,9 +86,9 @@ def test_the_example_worlds_are_what_they_say() -> None:
 def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agree() -> None:
     default = load_world()
     lay = layout(default, KINDS)
-    assert lay.lanes == {**default.factory.lanes, "staging_y": 0.5}
+    assert lay.lanes == {**default.factory.lanes, "staging_y": 0.5, "return_row_y": 0.419}
     assert lay.routes == default.factory.routes
-    assert lay.derived == ("staging_y",)
+    assert lay.derived == ("staging_y", "return_row_y")
     # Derived from the same geometry, the lanes the default's designer set come out
     # within a few centimetres, but for two of the designer's own choices.
     derived = layout(load_world(directory=WORLDS / "more-carriers"), KINDS).lanes
