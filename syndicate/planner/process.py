@@ -22,9 +22,12 @@ same every time.
 
 It re-plans when a robot is lost (its executive leaves the bus), when a step
 fails (its robots are then not trusted with the rest) and when a step runs
-late (more than ``LATE_FACTOR`` times its estimate plus ``LATE_S``). Each
-re-plan is logged with its reason. When nothing is left to hand down it sends
-the leader its account (:class:`syndicate.messages.PlanDone`).
+late (more than ``LATE_FACTOR`` times its estimate plus ``LATE_S``; not a
+rib's bring, which waits short of the mouth while another rib goes in). Each
+re-plan is logged with its reason. A rib-carrier done with its ribs while
+another still brings some is sent to the parking lot, off the rib road. When
+nothing is left to hand down it sends the leader its account
+(:class:`syndicate.messages.PlanDone`).
 """
 
 from __future__ import annotations
@@ -349,7 +352,10 @@ class Planner:
                     self._park_if_done(s, node.result)
                 continue
             took = self.now() - self.began[s]
-            planned = self.problem.steps[s].duration
+            st = self.problem.steps[s]
+            if st.kind == "bring_rib":
+                continue  # it waits short of the mouth for the insertion before it, by design
+            planned = st.duration
             if s not in self.late and took > LATE_FACTOR * planned + LATE_S:
                 self.late.add(s)
                 self._replan(f"{s} late: {took:.1f} s so far, {planned:.1f} s planned")
