@@ -3,7 +3,8 @@ planning time as the problem grows, and (with --run) a 3-ladder, 21-robot lockst
 against the lockstep floor for as many processes.
 
 Run: ``python benchmarks/planner.py [--run]``. Last line: a JSON object with
-``makespan_over_lower_bound`` (3 ladders), ``speedup_vs_sequential``,
+``makespan_over_lower_bound`` (3 ladders; and with a second rib-carrier in each
+cell, ``makespan_over_lower_bound_two_rib_carriers``), ``speedup_vs_sequential``,
 ``plan_seconds_10_ladders`` and, with --run, ``lockstep_rtf_21_robots`` and
 ``floor_rtf_21_robots``.
 """
@@ -21,6 +22,7 @@ from pathlib import Path
 from syndicate.planner import greedy, improve, lower_bound, make_problem, sequential_makespan
 from syndicate.planner.check import problems
 from syndicate.site import generate_site
+from syndicate.world import load_world
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -28,11 +30,11 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.floor import floor_rtf  # noqa: E402
 
 
-def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
+def planning(sizes=(1, 3, 10, 30), budget=2.0, world=None, label="") -> dict:
     out = {}
     for n in sizes:
         t0 = time.monotonic()
-        problem = make_problem(generate_site(n))
+        problem = make_problem(generate_site(n, world))
         first = greedy(problem)  # the anytime planner's plan at once
         at_once = time.monotonic() - t0
         p = improve(problem, first, budget)
@@ -52,13 +54,21 @@ def planning(sizes=(1, 3, 10, 30), budget=2.0) -> dict:
             "valid": not bad,
         }
         print(
-            f"{n:3} ladders, {len(problem.robots):3} robots: feasible in {at_once:5.2f} s, "
+            f"{n:3} ladders, {len(problem.robots):3} robots{label}: feasible in {at_once:5.2f} s, "
             f"planned in {took:6.2f} s "
             f"({out[n]['solver']}), makespan {p.makespan:7.1f} s, bound {bound:7.1f} s, "
             f"sequential {seq:8.1f} s, valid {not bad}",
             flush=True,
         )
     return out
+
+
+def two_rib_carriers(tmp: Path):
+    """The default world with a second rib-carrier (each cell of a generated site has it)."""
+    roster = json.loads((ROOT / "syndicate" / "data" / "roster.json").read_text())
+    roster["robots"][1]["count"] = 2
+    (tmp / "roster.json").write_text(json.dumps(roster))
+    return load_world(directory=tmp)
 
 
 def run_three(tmp: Path) -> dict:
@@ -94,8 +104,16 @@ def main() -> int:
     args = ap.parse_args()
     sizes = planning()
     three = sizes[3]
+    with tempfile.TemporaryDirectory() as tmp:
+        world = two_rib_carriers(Path(tmp))
+    two = planning((3,), world=world, label=" (two rib-carriers a cell)")[3]
     result = {
         "makespan_over_lower_bound": round(three["makespan_s"] / three["lower_bound_s"], 4),
+        "makespan_over_lower_bound_two_rib_carriers": round(
+            two["makespan_s"] / two["lower_bound_s"], 4
+        ),
+        "makespan_s": three["makespan_s"],
+        "makespan_two_rib_carriers_s": two["makespan_s"],
         "speedup_vs_sequential": round(three["sequential_s"] / three["makespan_s"], 3),
         "plan_seconds_10_ladders": sizes[10]["plan_seconds"],
         "plan_seconds": {str(n): v["plan_seconds"] for n, v in sizes.items()},
