@@ -727,6 +727,35 @@ class Module:
         if self._demand_clock:
             self._update_clock()
 
+    def _wants_step(self) -> int:
+        """What a step now would do, received or not (for :func:`ipc.serve`, which steps
+        only the modules that are ready or want to): 2, work that one step settles (queued
+        messages or events, a timer due, the clock to attach or detach, counts not yet
+        reported idle); 1, something to watch that may take a while (queries to expire,
+        readers, central's state); 0, nothing."""
+        if self._inbox or self._events:
+            return 2
+        deadline = self._timers.next_deadline()
+        if deadline is not None and deadline <= self.clock.now():
+            return 2
+        if self._demand_clock and (self._clock_holds > 0 or deadline is not None) != self._clock_on:
+            return 2
+        counts = (
+            self._sent - self._base[0],
+            self._handled + self._inbox.dropped + self._bad - self._base[1],
+        )
+        if counts != self._reported:
+            return 2
+        if (
+            self._readers
+            or self._pending
+            or self._heartbeat.changes != self._central_seen
+            or self._central_state != "up"
+            or self._regrace is not None
+        ):
+            return 1
+        return 0
+
     def _update_clock(self) -> None:
         want = self._clock_holds > 0 or self._timers.next_deadline() is not None
         if want != self._clock_on:

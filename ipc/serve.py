@@ -8,6 +8,7 @@ system) can share a process, each with its own :class:`ipc.Module`, and
 from __future__ import annotations
 
 import signal
+import time
 from collections.abc import Callable, Sequence
 
 import zmq
@@ -23,21 +24,38 @@ def serve(
 ) -> None:
     """Service ``modules`` until ``until()`` is true (or forever), waiting on all their sockets.
 
-    ``tick`` is called every round (an executive's agenda, for instance).
+    ``tick`` is called every round (an executive's agenda, for instance). Each round
+    steps only the modules with something to do (a frame waiting on the socket, work
+    queued, a timer due, counts to report: :meth:`Module._wants_step`), found by one poll
+    of every socket at once; every module is stepped at least each ``poll`` seconds all
+    the same. (Stepping all 25 modules of the one-process demo every round took most of
+    its time.)
     """
     poller = zmq.Poller()
+    owner = {}
     for m in modules:
         poller.register(m._sock, zmq.POLLIN)
+        owner[m._sock] = m
+    due = list(modules)
+    swept = time.monotonic()
     while until is None or not until():
         busy = 0
-        for m in modules:
+        for m in due:
             busy += m.listen(0)
         if tick is not None:
             tick()
-        if busy:
+        ready = {owner[s] for s, _ in poller.poll(0)}
+        wants = {m: m._wants_step() for m in modules}
+        now = time.monotonic()
+        if now - swept >= poll:
+            due, swept = list(modules), now
+        else:
+            due = [m for m in modules if m in ready or wants[m]]
+        if busy or ready or 2 in wants.values():
             continue
         waits = [w for m in modules if (w := m._wait_time(poll)) is not None]
         poller.poll(max(0.0, min(waits, default=poll)) * 1000)  # negative: forever, to zmq
+        due = list(modules)
 
 
 def run(
