@@ -34,12 +34,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--world", default="", help="a world folder (default: the package's world)")
     add_real_arguments(ap)
     ap.add_argument("--central", default=None)
+    ap.add_argument(
+        "--apart", default="", help="robots not in this process (each in one of its own)"
+    )
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     lock = args.mode == "lockstep"
     modules: list[ipc.Module] = []
     executives = []
+    apart = {n for n in args.apart.split(",") if n}
     for spec in scenario.robots:
+        if spec.name in apart:
+            continue
         ctl = ipc.Module(
             f"{spec.name}.controller", args.central, clock=ipc.lockstep_clock(lock, S.Poses)
         )

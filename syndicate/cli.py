@@ -118,8 +118,8 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="ROBOT@SECONDS",
-        help="that robot breaks down at that simulated time (per-robot placement); the "
-        "planner re-plans",
+        help="that robot breaks down at that simulated time (per-robot or one placement: "
+        "the robot runs as a process of its own); the planner re-plans",
     )
     d.add_argument(
         "--detail",

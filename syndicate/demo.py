@@ -105,6 +105,7 @@ def run(
     n = len(site.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
     count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement] + len(real)
     count += 1 if planned and placement != "one" else 0
+    count += len(breakdowns or {}) if placement == "one" else 0  # each in a process of its own
     try:
         roles = parse_roles(list(real), real_from)
     except ValueError as exc:
@@ -112,10 +113,10 @@ def run(
         return 2
     names = {m.name for m in site.roster}
     for robot in breakdowns or {}:
-        if robot not in names or placement != "per-robot":
+        if robot not in names or placement == "separate":
             print(
                 f"syndicate: --break {robot}: needs a robot of the roster and --placement "
-                "per-robot",
+                "per-robot or one",
                 file=sys.stderr,
             )
             return 2

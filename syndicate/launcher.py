@@ -157,8 +157,11 @@ class Stack:
             planner_args,
         )
         self.breakdowns = dict(breakdowns or {})
-        if self.breakdowns and placement != "per-robot":
-            raise ValueError("breakdowns need the 'per-robot' placement (a process per robot)")
+        if self.breakdowns and placement == "separate":
+            raise ValueError(
+                "breakdowns need the 'per-robot' or 'one' placement (a robot that breaks down "
+                "is a process of its own: in 'one', it alone)"
+            )
         for r in self.breakdowns:
             if r not in self.homes:
                 raise ValueError(f"breakdowns: no robot {r!r} in the scenario")
@@ -267,6 +270,12 @@ class Stack:
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode, *fault)
             elif self.with_executives:  # "one": the whole system in one process
                 extra = self._leader_args()
+                # A robot that breaks down is a process of its own, so that it can leave.
+                apart = sorted(self.breakdowns)
+                for n in apart:
+                    at = ["--break-at", str(self.breakdowns[n])]
+                    robot = ["--scenario", sc, "--robot", n]
+                    self._spawn(n, "-m", "syndicate.robot", *robot, *mode, *at)
                 self._spawn(
                     "system",
                     "-m",
@@ -280,8 +289,11 @@ class Stack:
                             self.client,
                             *(["viewer"] if self.with_viewer else []),
                             *self.real.values(),
+                            *(f"{n}.{part}" for n in apart for part in ("controller", "behaviors")),
+                            *apart,
                         ]
                     ),
+                    *(["--apart", ",".join(apart)] if apart else []),
                     *extra,
                 )
             else:

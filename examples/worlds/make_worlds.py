@@ -131,10 +131,12 @@ def factory(ribs: int, spar_length: float = 3.3) -> dict:
     return doc
 
 
-def roster(spar_carriers: int = 5) -> dict:
+def roster(spar_carriers: int = 5, rib_carriers: int = 1) -> dict:
     doc = json.loads((DATA / "roster.json").read_text())
     doc["robots"][0]["count"] = spar_carriers
-    doc["description"] = f"{spar_carriers} spar-carriers, a rib-carrier and a rib-catcher."
+    doc["robots"][1]["count"] = rib_carriers
+    ribs = "a rib-carrier" if rib_carriers == 1 else f"{rib_carriers} rib-carriers"
+    doc["description"] = f"{spar_carriers} spar-carriers, {ribs} and a rib-catcher."
     return doc
 
 
@@ -220,7 +222,7 @@ def main() -> None:
         factory=factory(5, 4.6),
         roster=roster(7),
     )
-    write("more-carriers", roster=roster(7), factory=factory(5))
+    write("more-carriers", roster=roster(7, 2), factory=factory(5))
     write("mirrored", factory=mirrored_factory())
     write("two-intersections", factory=two_intersections())
 

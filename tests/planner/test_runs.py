@@ -6,7 +6,6 @@ end, also on failure); each test checks one run's report.
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -34,8 +33,10 @@ def syndicate(*args: str, timeout: float = 900) -> tuple[int, str]:
 @pytest.mark.timeout(900)
 def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) -> None:
     """Two ladders at two stations in one run (a process per robot); spar-carrier-3 (of
-    Station1's front spar) breaks down at 20 s: its spare takes its hold, and the spare
-    of the other cell comes over for Station1's carrier shuffles."""
+    Station1's front spar) breaks down at 20 s: its process leaves the bus, its spare
+    takes its hold, and the spare of the other cell comes over for Station1's carrier
+    shuffles. (The one-process placement, spar-carrier-3 in a process of its own, gives
+    the same on one core, in 714 s against 427 s here.)"""
     report = tmp_path / "report.json"
     code, out = syndicate(
         "demo",
@@ -50,6 +51,7 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
     )
     data = json.loads(report.read_text())
     assert code == 0 and data["ok"], data["error"]
+    assert "starting 16 processes (per-robot, lockstep)" in out
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     assert data["ladders_complete"] == 2 and data["ribs_installed"] == 10
     replans = data["replans"]
@@ -80,33 +82,3 @@ def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> N
     steps = [(s["step"], s["detail"]) for s in data["per_step"]]
     assert ("rib insertion", "rib-3") in steps and ("rib insertion", "rib-4") in steps
     assert steps.index(("rib insertion", "rib-3")) < steps.index(("rib insertion", "rib-4"))
-
-
-@pytest.mark.timeout(900)
-def test_two_rib_carriers_serve_one_station_in_turn(tmp_path) -> None:
-    """The default ladder with a second rib-carrier, the planner handing the steps down (in
-    one process): the carriers take the ribs in turn, one picking the next rib while the
-    other inserts, and the ladder is done sooner than with one (716.7 s)."""
-    world = tmp_path / "world"
-    world.mkdir()
-    roster = json.loads((ROOT / "syndicate" / "data" / "roster.json").read_text())
-    roster["robots"][1]["count"] = 2
-    (world / "roster.json").write_text(json.dumps(roster))
-    report = tmp_path / "report.json"
-    code, _out = syndicate(
-        "demo", "--world", str(world), "--planner", "--placement", "one", "--report", str(report)
-    )
-    data = json.loads(report.read_text())
-    assert code == 0 and data["ok"], data["error"]
-    assert data["unintended_collisions"] == 0 and data["collisions"] == []
-    assert data["ladders_complete"] == 1 and data["ribs_installed"] == 5
-    assign = data["plan"]["assignment"]
-    turns = [assign[f"Station1:carrier:rib-{k}"] for k in range(1, 6)]
-    assert turns == [["rib-carrier-1"], ["rib-carrier-2"]] * 2 + [["rib-carrier-1"]]
-    times = data["plan"]["steps"]
-    for k in range(1, 5):  # the next rib picked while this one went in
-        assert times[f"Station1:fetch_rib:rib-{k + 1}"][0] < times[f"Station1:insert:rib-{k}"][1]
-    inserts = [times[f"Station1:insert:rib-{k}"] for k in range(1, 6)]
-    assert all(a[1] <= b[0] for a, b in itertools.pairwise(inserts))
-    assert data["makespan_s"] < 660.0
-    assert not data["plan"]["failed"]

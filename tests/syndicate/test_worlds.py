@@ -10,6 +10,7 @@ exits non-zero.
 
 from __future__ import annotations
 
+import itertools
 import json
 import shutil
 import subprocess
@@ -107,9 +108,11 @@ EXAMPLES = [
     "mirrored",
     "two-intersections",
 ]
-# One of them as the paper's processes, each reading the world it is given (the leader by
-# --world, the rest by the scenario made from it).
-SEPARATE = "three-ribs"
+# The planning layer hands the steps down where a world has more than one rib-carrier
+# (two serve the station in turn). Every run is of the one-process placement: each process
+# reading the world it is given is shown by a user's tree on a world of its own across
+# processes (tests/syndicate/test_run.py), in a fraction of the time.
+PLANNED = {"more-carriers"}
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +128,6 @@ def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
         while pending or running:
             while pending and len(running) < 2:
                 name = pending.pop(0)
-                placement = "separate" if name == SEPARATE else "one"
                 running[name] = subprocess.Popen(
                     [
                         sys.executable,
@@ -133,11 +135,12 @@ def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
                         "syndicate.cli",
                         "demo",
                         "--placement",
-                        placement,
+                        "one",
                         "--world",
                         str(WORLDS / name),
                         "--report",
                         str(tmp / f"{name}.json"),
+                        *(["--planner"] if name in PLANNED else []),
                     ],
                     cwd=ROOT,
                     stdout=subprocess.DEVNULL,
@@ -169,10 +172,9 @@ def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_runs) -> None:
     world = load_world(directory=WORLDS / name)
-    separate = name == SEPARATE
     code, data = world_runs[name]
     assert code == 0 and data["ok"], data["error"]
-    assert data["processes"] == (3 * len(world.roster) + 2 if separate else 1)
+    assert data["processes"] == 1
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     ribs = {r.name for r in world.ladder.ribs}
     assert data["ribs_installed"] == len(ribs)
@@ -198,6 +200,25 @@ def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_ru
     for r in data["robots"]:
         if r["kind"] == "spar-carrier" and not r["carrying"]:
             assert r["workspace"] == "Parking1" and r["free"]
+
+
+@pytest.mark.timeout(1600)
+def test_two_rib_carriers_serve_one_station_in_turn(world_runs) -> None:
+    """more-carriers has a second rib-carrier, and the planner hands the steps down: the
+    carriers take the ribs in turn, one picking the next rib while the other inserts, and
+    the ladder is done sooner than with one (716.7 s on the default world)."""
+    code, data = world_runs["more-carriers"]
+    assert code == 0 and data["ok"], data["error"]
+    assign = data["plan"]["assignment"]
+    turns = [assign[f"Station1:carrier:rib-{k}"] for k in range(1, 6)]
+    assert turns == [["rib-carrier-1"], ["rib-carrier-2"]] * 2 + [["rib-carrier-1"]]
+    times = data["plan"]["steps"]
+    for k in range(1, 5):  # the next rib picked while this one went in
+        assert times[f"Station1:fetch_rib:rib-{k + 1}"][0] < times[f"Station1:insert:rib-{k}"][1]
+    inserts = [times[f"Station1:insert:rib-{k}"] for k in range(1, 6)]
+    assert all(a[1] <= b[0] for a, b in itertools.pairwise(inserts))
+    assert data["makespan_s"] < 660.0
+    assert not data["plan"]["failed"]
 
 
 def test_a_parking_lot_too_small_for_the_roster_is_refused_naming_it(tmp_path) -> None:
