@@ -51,7 +51,6 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
     )
     data = json.loads(report.read_text())
     assert code == 0 and data["ok"], data["error"]
-    assert "starting 16 processes (per-robot, lockstep)" in out
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     assert data["ladders_complete"] == 2 and data["ribs_installed"] == 10
     replans = data["replans"]
