@@ -178,11 +178,13 @@ def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_ru
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     ribs = {r.name for r in world.ladder.ribs}
     assert data["ribs_installed"] == len(ribs)
-    assert set(data["rib_errors_mm"]) == ribs
-    assert max(data["rib_errors_mm"].values()) <= 1.0
-    assert max(data["rib_errors_deg"].values()) <= 0.1
+    # A run the planner led reports each ladder's figures under its station.
+    ladder = data["ladders"][world.factory.station] if name in PLANNED else data
+    assert set(ladder["rib_errors_mm"]) == ribs
+    assert max(ladder["rib_errors_mm"].values()) <= 1.0
+    assert max(ladder["rib_errors_deg"].values()) <= 0.1
     for spar in world.ladder.spars:
-        assert data["spar_errors_mm"][spar.name] <= 1.0
+        assert ladder["spar_errors_mm"][spar.name] <= 1.0
     assert data["max_formation_deviation_mm"] <= 1.0
     assert all(s["state"] == "done" for s in data["per_step"])
     # Every intersection on the way was crossed, one robot at a time, by reservation.
