@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -252,10 +253,25 @@ def test_sigterm_stops_every_process_and_removes_the_folder() -> None:
 
 
 @pytest.mark.timeout(200)
+def _run_folders(pids: list[int]) -> set[Path]:
+    """The launcher's run folders (``syn-*`` in the temporary directory) named on these
+    processes' command lines."""
+    out = set()
+    for pid in pids:
+        try:
+            line = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        out.update(Path(m) for m in re.findall(r"(/[^\s]*/syn-[A-Za-z0-9_]+)", line))
+    return out
+
+
 def test_children_die_with_the_launcher_even_when_it_is_killed() -> None:
     p = demo()
+    folders: set[Path] = set()
     try:
         kids = _wait_assembling(p)
+        folders = _run_folders(kids)
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=10)
         deadline = time.monotonic() + 10
@@ -265,6 +281,9 @@ def test_children_die_with_the_launcher_even_when_it_is_killed() -> None:
     finally:
         for k in alive(descendants(p.pid)):
             os.kill(k, signal.SIGKILL)
+        # A launcher killed outright cannot remove its folder: the test does.
+        for f in folders:
+            shutil.rmtree(f, ignore_errors=True)
 
 
 @pytest.mark.timeout(200)
