@@ -24,10 +24,8 @@ It re-plans when a robot is lost (its executive leaves the bus), when a step
 fails (its robots are then not trusted with the rest) and when a step runs
 late (more than ``LATE_FACTOR`` times its estimate plus ``LATE_S``; not a
 rib's bring, which waits short of the mouth while another rib goes in). Each
-re-plan is logged with its reason. A rib-carrier done with its ribs while
-another still brings some is sent to the parking lot, off the rib road. When
-nothing is left to hand down it sends the leader its account
-(:class:`syndicate.messages.PlanDone`).
+re-plan is logged with its reason. When nothing is left to hand down it sends
+the leader its account (:class:`syndicate.messages.PlanDone`).
 """
 
 from __future__ import annotations
@@ -42,7 +40,6 @@ import syndicate.steps as steps
 from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
-from syndicate.parking import park_robot
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -147,7 +144,6 @@ class Planner:
         self.executive = Executive(bus, agent_timeout=10.0)
         self.nodes: dict[str, Any] = {}  # step -> its node on the leader
         self.moves: dict[tuple[str, str], Any] = {}  # (role, robot) -> its cell change
-        self.parks: dict[str, Any] = {}  # robot -> its drive to the parking lot
         self.began: dict[str, float] = {}  # step -> when it was handed down (sim s)
         self.ended: dict[str, float] = {}
         self.failed: dict[str, str] = {}  # step -> why
@@ -242,8 +238,7 @@ class Planner:
 
     def _over(self) -> bool:
         live = [s for s in self.problem.steps if s not in self.ended and s not in self._given_up()]
-        under_way = [*self.nodes.values(), *self.parks.values()]
-        return not live and all(n.done for n in under_way)
+        return not live and all(n.done for n in self.nodes.values())
 
     def _given_up(self) -> set[str]:
         """Steps that will not run: dropped by the plan, or after a failed one."""
@@ -349,7 +344,6 @@ class Planner:
                     self._replan(f"{s} failed ({why})", suspects=robots)
                 else:
                     self.ended[s] = self.now()
-                    self._park_if_done(s, node.result)
                 continue
             took = self.now() - self.began[s]
             st = self.problem.steps[s]
@@ -359,24 +353,6 @@ class Planner:
             if s not in self.late and took > LATE_FACTOR * planned + LATE_S:
                 self.late.add(s)
                 self._replan(f"{s} late: {took:.1f} s so far, {planned:.1f} s planned")
-
-    def _park_if_done(self, step: str, robot: Any) -> None:
-        """A rib-carrier that has inserted its last rib here, while another still has ribs to
-        bring, goes to the parking lot: off the rib road, where the other's way lies."""
-        pr = self.problem
-        role = next((r for r in pr.roles.values() if r.last == step and r.name == "carrier"), None)
-        if role is None or self.detail == "minimal" or not isinstance(robot, str):
-            return
-        seq = self.plan.order.get(robot, [])
-        if role.id in seq and seq.index(role.id) + 1 < len(seq):
-            return  # it has more to do (here, or it drives to another cell)
-        later = [
-            r
-            for r in pr.roles.values()
-            if r.ladder == role.ladder and r.name == "carrier" and r.last not in self.ended
-        ]
-        if later:
-            self.parks[robot] = self.executive.spawn(park_robot(role.ladder, robot), on="leader")
 
     # ------------------------------------------------------------ re-planning
 
