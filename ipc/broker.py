@@ -22,7 +22,7 @@ import os
 import struct
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 
 import msgpack
@@ -35,6 +35,10 @@ from ipc.record import open_recorder
 log = logging.getLogger("ipc.central")
 
 _HWM = 100_000
+# What central keeps for one receiver whose socket is full (a stalled reader), beyond
+# ZeroMQ's own queue of _OUT_HWM frames: the oldest is dropped and counted for it alone.
+BACKLOG_MAX = 10_000
+_OUT_HWM = 10_000
 
 
 def _loopback_or_local(address: str) -> bool:
@@ -97,17 +101,16 @@ class Central:
                 "insecure=True (--insecure) to accept that"
             )
         self._ctx = context or zmq.Context.instance()
-        self._in = self._ctx.socket(zmq.PULL)
-        self._out = self._ctx.socket(zmq.XPUB)
-        for sock in (self._in, self._out):
-            sock.setsockopt(zmq.LINGER, 0)
-            sock.setsockopt(zmq.SNDHWM, _HWM)
-            sock.setsockopt(zmq.RCVHWM, _HWM)
+        self._sock = sock = self._ctx.socket(zmq.ROUTER)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.SNDHWM, _OUT_HWM)
+        sock.setsockopt(zmq.RCVHWM, _HWM)
         # A frame over the limit closes its sender's connection in ZeroMQ, before it is read.
-        self._in.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
+        sock.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
         self.max_message_bytes = max_message_bytes
-        # A full receiver makes send() fail (counted) instead of a silent drop.
-        self._out.setsockopt(zmq.XPUB_NODROP, 1)
+        # A full receiver makes send() fail with EAGAIN (and an unknown one EHOSTUNREACH)
+        # instead of a silent drop: central keeps a backlog for that receiver alone.
+        sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
         self.address = self._bind(address)
         self.liveness = liveness
         self._recorder = open_recorder(record) if record else None
@@ -122,9 +125,13 @@ class Central:
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
+        # Per receiver (routing id), what its full socket could not take yet, in order;
+        # each entry: the frame and whether it was counted as delivered (a data message).
+        self._backlog: dict[bytes, deque[tuple[bytes, bool]]] = {}
         self.instance = os.urandom(8)  # told to modules in beats: a restart is a new one
         self._next_beat = 0.0
         self.bad: Counter[str] = Counter()  # malformed frames by sender
+        self.forged: Counter[str] = Counter()  # frames claiming another's identity, by sender
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -142,24 +149,14 @@ class Central:
         }
 
     def _bind(self, address: str) -> str:
-        if address.startswith("tcp://") and address.endswith(":0"):
-            # Pick a free port pair: the inbound port and the one after it.
-            host = address[len("tcp://") : -2]
-            for _ in range(50):
-                port = self._in.bind_to_random_port(f"tcp://{host}")
-                try:
-                    self._out.bind(f"tcp://{host}:{port + 1}")
-                    return f"tcp://{host}:{port}"
-                except zmq.ZMQError:
-                    self._in.unbind(f"tcp://{host}:{port}")
-            raise zmq.ZMQError(zmq.EADDRINUSE, f"no free port pair on {host}")
-        inbound, outbound = P.endpoints(address)
-        self._in.bind(inbound)
         try:
-            self._out.bind(outbound)
+            if address.startswith("tcp://") and address.endswith(":0"):
+                host = address[len("tcp://") : -2]
+                port = self._sock.bind_to_random_port(f"tcp://{host}")
+                return f"tcp://{host}:{port}"
+            self._sock.bind(address)
         except zmq.ZMQError:
-            self._in.close(0)
-            self._out.close(0)
+            self._sock.close(0)
             raise
         return address
 
@@ -167,23 +164,27 @@ class Central:
 
     def run(self) -> None:
         """Serve until :meth:`stop` is called (or the process is signalled)."""
-        inbound, on_frame = self._in, self._on_frame
-        poller = zmq.Poller()
-        poller.register(self._in, zmq.POLLIN)
-        poller.register(self._out, zmq.POLLIN)  # subscription notices: read and discard
+        sock, on_frame = self._sock, self._on_frame
+        recv, more = sock.recv, zmq.RCVMORE
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
         try:
             while not self._stop.is_set():
-                ready = dict(poller.poll(int(P.SWEEP_PERIOD_S * 1000)))
-                if self._out in ready:
-                    self._drain_subscriptions()
-                if inbound in ready:
+                # A backlog is retried every millisecond: ZeroMQ cannot say which
+                # receiver's queue has room again.
+                wait = 1 if self._backlog else int(P.SWEEP_PERIOD_S * 1000)
+                if sock.poll(wait, zmq.POLLIN):
                     for _ in range(10_000):
                         try:
-                            frame = inbound.recv(zmq.NOBLOCK)
+                            rid = recv(zmq.NOBLOCK)
                         except zmq.Again:
                             break
-                        on_frame(frame)
+                        frame = recv()
+                        while sock.getsockopt(more):  # not ours: a frame is one part
+                            frame = recv()
+                            rid = b""
+                        on_frame(rid, frame)
+                if self._backlog:
+                    self._flush_backlog()
                 now = time.monotonic()
                 if now >= next_sweep:
                     self._sweep(now)
@@ -194,13 +195,6 @@ class Central:
                         self._send(ident + P.QUIET + token)
         finally:
             self._close()
-
-    def _drain_subscriptions(self) -> None:
-        while True:
-            try:
-                self._out.recv(zmq.NOBLOCK)
-            except zmq.Again:
-                return
 
     def start(self) -> Central:
         """Serve from a background thread (for the one-process placement and tests)."""
@@ -221,12 +215,10 @@ class Central:
         self.stop()
 
     def _close(self) -> None:
-        self._in.close(0)
-        self._out.close(0)
+        self._sock.close(0)
         if self.address.startswith("ipc://"):
             # libzmq leaves Unix socket files behind; they are ours to remove.
-            for endpoint in P.endpoints(self.address):
-                Path(endpoint[len("ipc://") :]).unlink(missing_ok=True)
+            Path(self.address[len("ipc://") :]).unlink(missing_ok=True)
         if self._recorder is not None:
             self._recorder.close()
 
@@ -237,12 +229,18 @@ class Central:
 
     # ---------------------------------------------------------- frames
 
-    def _on_frame(self, frame: bytes) -> None:
+    def _on_frame(self, rid: bytes, frame: bytes) -> None:
         kind = frame[:1]
         ident = frame[1 : P.PREFIX]
         try:
             if len(frame) < P.PREFIX:
                 raise ValueError(f"frame of {len(frame)} bytes is too short")
+            # The identity field must be the connection's own (or, for beats and the
+            # hellos sent with them, the heartbeat socket's): no frame speaks for another.
+            if rid != ident and (rid != ident + b"b" or kind not in (P.BEAT, P.HELLO)):
+                ident = rid[: P.IDENT_LEN]
+                self.forged[self._names.get(ident, b"").decode() or UNREGISTERED] += 1
+                raise ValueError("frame claims an identity not its connection's")
             if kind == P.BEAT:
                 if len(frame) != P.PREFIX:
                     raise ValueError("heartbeat of the wrong length")
@@ -279,26 +277,61 @@ class Central:
         if n <= _LOG_FIRST or n % 1000 == 0:
             log.warning("central: malformed frame from %s dropped (%s; %d so far)", sender, exc, n)
 
-    def _send(self, frame: bytes) -> bool:
-        try:
-            self._out.send(frame, zmq.NOBLOCK)
-            return True
-        except zmq.Again:
-            dest = frame[: P.IDENT_LEN]
-            name = self._names.get(dest, dest.hex().encode()).decode(errors="replace")
-            self.dropped[name] += 1
-            if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
-                log.warning("central: message to %s dropped (its queue is full)", name)
-            return False
+    def _send(self, frame: bytes, rid: bytes | None = None, counted: bool = False) -> bool:
+        """Send ``frame`` (it starts with its receiver's identity) to the connection ``rid``
+        (default: that identity's); a full receiver's frames wait in its backlog."""
+        rid = rid or frame[: P.IDENT_LEN]
+        backlog = self._backlog.get(rid)
+        if backlog is None:
+            try:
+                self._sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
+                self._sock.send(frame, zmq.NOBLOCK)
+                return True
+            except zmq.Again:
+                backlog = self._backlog[rid] = deque()
+            except zmq.ZMQError:  # EHOSTUNREACH: not connected (gone, or not yet)
+                return False
+        if len(backlog) >= BACKLOG_MAX:
+            # IPC's queue length: the receiver's oldest is dropped, for it alone.
+            _, was_counted = backlog.popleft()
+            self._count_dropped(rid[: P.IDENT_LEN], was_counted)
+        backlog.append((frame, counted))
+        return True
+
+    def _count_dropped(self, ident: bytes, counted: bool) -> None:
+        if counted:  # never consumed now: quiescence must not wait for it
+            self._delivered[ident] -= 1
+        name = self._names.get(ident, ident.hex().encode()).decode(errors="replace")
+        self.dropped[name] += 1
+        if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
+            log.warning("central: message to %s dropped (it is not reading)", name)
+
+    def _flush_backlog(self) -> None:
+        send, again = self._sock.send, zmq.Again
+        for rid, backlog in list(self._backlog.items()):
+            try:
+                while backlog:
+                    send(rid, zmq.SNDMORE | zmq.NOBLOCK)
+                    send(backlog[0][0], zmq.NOBLOCK)
+                    backlog.popleft()
+            except again:
+                continue
+            except zmq.ZMQError:  # the receiver left: what waited for it is dropped
+                for _, counted in backlog:
+                    self._count_dropped(rid[: P.IDENT_LEN], counted)
+                backlog.clear()
+            del self._backlog[rid]
 
     def _deliver(self, frame: bytes) -> bool:
-        if self._send(frame):
+        if self._send(frame, counted=True):
             self._delivered[frame[: P.IDENT_LEN]] += 1
             return True
         return False
 
     def _broadcast(self, kind: bytes, body: bytes) -> None:
-        self._send(P.BROADCAST + kind + body)
+        frame = P.BROADCAST + kind + body
+        for ident in self._names:
+            self._send(frame, ident)
 
     def _on_hello(self, ident: bytes, body: bytes) -> None:
         name, _info = msgpack.unpackb(body)
@@ -339,6 +372,7 @@ class Central:
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
+        self._backlog.pop(ident, None)
         if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
             self._send(ident + P.GONE + why.encode())
         self._broadcast(P.DISCONNECT, name)
@@ -350,9 +384,12 @@ class Central:
             # One beat per module, not a broadcast: a broadcast waits for the fullest
             # receiver's queue (XPUB_NODROP), and a stalled reader would silence central.
             self._next_beat = now + P.HEARTBEAT_PERIOD_S
+            beat = P.BEAT + self.instance
             for ident in self._names:
-                with contextlib.suppress(zmq.Again):
-                    self._out.send(ident + P.BEAT + self.instance, zmq.NOBLOCK)
+                beat_rid = ident + b"b"
+                with contextlib.suppress(zmq.ZMQError):  # full or gone: beats are not kept
+                    self._sock.send(beat_rid, zmq.SNDMORE | zmq.NOBLOCK)
+                    self._sock.send(ident + beat, zmq.NOBLOCK)
         for ident, seen in list(self._last_seen.items()):
             if now - seen > self.liveness:
                 self._remove(ident, f"no heartbeat for {self.liveness} s")

@@ -33,7 +33,6 @@ import os
 import socket
 import threading
 import time
-import uuid
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -122,15 +121,14 @@ class _Heartbeat(threading.Thread):
     def __init__(
         self,
         ctx: zmq.Context,
-        inbound: str,
-        outbound: str,
+        address: str,
         identity: bytes,
         name: str,
         hello: bytes,
     ) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
-        self._ctx, self._inbound, self._outbound = ctx, inbound, outbound
-        self._frame, self._listen = P.BEAT + identity, identity + P.BEAT
+        self._ctx, self._address, self._identity = ctx, address, identity
+        self._frame = P.BEAT + identity
         self._name, self._hello = name, hello
         self._stop_event = threading.Event()
         self.state = "up"
@@ -140,13 +138,12 @@ class _Heartbeat(threading.Thread):
         self.last_beat = time.monotonic()
 
     def run(self) -> None:
-        push = self._ctx.socket(zmq.PUSH)
-        push.setsockopt(zmq.LINGER, 0)
-        push.connect(self._inbound)
-        sub = self._ctx.socket(zmq.SUB)
-        sub.setsockopt(zmq.LINGER, 0)
-        sub.setsockopt(zmq.SUBSCRIBE, self._listen)
-        sub.connect(self._outbound)
+        sock = self._ctx.socket(zmq.DEALER)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.ROUTING_ID, P.beat_id(self._identity))
+        sock.setsockopt(zmq.SNDHWM, 10)  # beats that cannot go are stale: never queue many
+        sock.connect(self._address)
+        push = sub = sock
         next_beat = 0.0
         try:
             while not self._stop_event.is_set():
@@ -176,8 +173,7 @@ class _Heartbeat(threading.Thread):
                         time.monotonic() - self.last_beat,
                     )
         finally:
-            push.close()
-            sub.close()
+            sock.close()
 
     def _heard(self, instance: bytes) -> None:
         self.last_beat = time.monotonic()
@@ -234,17 +230,15 @@ class Module:
         self.clock: Clock = clock or WallClock()
         self.strict = strict
         self._ctx = context or zmq.Context.instance()
-        self._identity = uuid.uuid4().bytes
-        inbound, outbound = P.endpoints(self.address)
-        self._push = self._ctx.socket(zmq.PUSH)
-        self._push.setsockopt(zmq.LINGER, 500)
-        self._push.setsockopt(zmq.SNDHWM, _HWM)
-        self._push.setsockopt(zmq.SNDTIMEO, 5000)
-        self._sock = self._ctx.socket(zmq.SUB)
-        self._sock.setsockopt(zmq.LINGER, 0)
+        self._identity = P.new_identity()
+        # One socket both ways (protocol.py): its routing id is our identity, so central
+        # knows every frame on it as ours, and delivers to it only what is ours.
+        self._sock = self._ctx.socket(zmq.DEALER)
+        self._sock.setsockopt(zmq.ROUTING_ID, self._identity)
+        self._sock.setsockopt(zmq.LINGER, 500)
+        self._sock.setsockopt(zmq.SNDHWM, _HWM)
         self._sock.setsockopt(zmq.RCVHWM, _HWM)
-        self._sock.setsockopt(zmq.SUBSCRIBE, self._identity)
-        self._sock.setsockopt(zmq.SUBSCRIBE, P.BROADCAST)
+        self._sock.setsockopt(zmq.SNDTIMEO, 5000)
         self._poller = zmq.Poller()
         self._poller.register(self._sock, zmq.POLLIN)
         self._readers: dict[Any, Callable[[Any], None]] = {}
@@ -287,11 +281,10 @@ class Module:
         self._joined = b""  # the instance of the central we last (re)joined
         self._forgotten = False  # central said we were gone (swept): it counts afresh
 
-        self._sock.connect(outbound)
-        self._push.connect(inbound)
+        self._sock.connect(self.address)
         self._register(connect_timeout)
         self._heartbeat = _Heartbeat(
-            self._ctx, inbound, outbound, self._identity, name, self._hello_frame()
+            self._ctx, self.address, self._identity, name, self._hello_frame()
         )
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
@@ -311,7 +304,7 @@ class Module:
         while True:
             # Repeat HELLO until central's answer gets through: our subscription
             # to central's outbound socket takes a moment to reach it.
-            self._push.send(hello)
+            self._sock.send(hello)
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 self._close_sockets()
@@ -340,7 +333,6 @@ class Module:
                 self._on_frame(frame)  # presence of others, racing ahead
 
     def _close_sockets(self) -> None:
-        self._push.close(0)
         self._sock.close(0)
 
     def close(self) -> None:
@@ -350,9 +342,8 @@ class Module:
         self._closed = True
         self._heartbeat.stop()
         with contextlib.suppress(zmq.ZMQError):
-            self._push.send(P.BYE + self._identity, zmq.NOBLOCK)
-        self._push.close()
-        self._sock.close(0)
+            self._sock.send(P.BYE + self._identity, zmq.NOBLOCK)
+        self._sock.close()  # with its linger: what was sent, the goodbye last, goes
 
     def __enter__(self) -> Module:
         return self
@@ -379,7 +370,7 @@ class Module:
             self._held.append(frame)
             return
         try:
-            self._push.send(frame)
+            self._sock.send(frame)
         except zmq.Again:
             raise IpcError(
                 f"module {self.name!r}: central at {self.address} is not taking messages"
@@ -663,7 +654,7 @@ class Module:
             # Repeated until welcomed: our subscription may not have reached it yet.
             self._rejoin_retry = time.monotonic() + P.HELLO_RETRY_S * 4
             with contextlib.suppress(zmq.Again):
-                self._push.send(self._rejoin_hello, zmq.NOBLOCK)
+                self._sock.send(self._rejoin_hello, zmq.NOBLOCK)
         if self._central_state == "settling" and time.monotonic() >= self._flush_at:
             self._flush_held()
         if self._regrace is not None and time.monotonic() >= self._regrace[0]:
@@ -686,7 +677,7 @@ class Module:
         self._regrace = (time.monotonic() + 2 * P.CENTRAL_LOST_S + 1.0, now)
         self._peers |= now
         for topic in self._subs:
-            self._push.send(P.SUB + self._identity + topic)
+            self._sock.send(P.SUB + self._identity + topic)
         # A new central counts from here: what was sent before, but not held, it never saw.
         # Whether it is new is known for sure by the flush (its beats come by then).
         consumed = self._handled + self._inbox.dropped + self._bad + len(self._inbox)
@@ -707,7 +698,7 @@ class Module:
         held, self._held = self._held, deque()
         self._central_state = "up"
         for frame in held:
-            self._push.send(frame)
+            self._sock.send(frame)
         log.warning(
             "%s: rejoined central (%d held messages sent, %d dropped)",
             self.name,

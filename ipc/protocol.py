@@ -1,11 +1,15 @@
 """The bus protocol in one place: endpoints, frames, the message header, the bus's own messages.
 
-Transport. Central listens on two ZeroMQ endpoints derived from its one
-address (:func:`endpoints`): modules PUSH frames to central's PULL
-(``inbound``), and central sends to modules on an XPUB (``outbound``) where
-every frame starts with the receiver's 16-byte identity; each module's SUB
-socket subscribes to its own identity and to :data:`BROADCAST`. Every frame
-is one ZeroMQ frame (multipart costs pyzmq about a microsecond a part).
+Transport. Central listens on one ZeroMQ ROUTER socket at its address;
+each module connects one DEALER whose routing id is its 16-byte identity
+(random, never told to anyone else: central delivers each frame to its one
+receiver, so no module sees another's), and its heartbeat thread a second
+DEALER whose routing id is the identity plus ``b"b"`` (:func:`beat_id`). The
+routing id is bound to the connection by ZeroMQ (a second connection with
+one in use is refused), and central drops any frame whose identity field is
+not its connection's: that is what binds a module's name to its connection.
+Every frame is one ZeroMQ frame (multipart costs pyzmq about a microsecond a
+part); the ROUTER's routing-id part is ZeroMQ's own.
 
 Frames, module -> central: ``kind (1) + identity (16) + body``; central ->
 module: ``identity (16) + kind (1) + body``.
@@ -33,10 +37,11 @@ kind              body                                        meaning
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
 (reason), ``PUB``/``QUERY``/``RESP`` (data body, peer = sender, asker,
 responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
-``DISCONNECT`` (name; to :data:`BROADCAST`), ``GONE`` (to a module central
-removed without its goodbye: the reason; it says hello again), ``COUNTS`` (msgpack table),
-``WHO`` (msgpack [topic, name or ""]), ``QUIET`` (the token, once every
-module's reported counts balance central's).
+``DISCONNECT`` (name; to each module, with :data:`BROADCAST` for the identity),
+``GONE`` (to a module central removed without its goodbye: the reason; it
+says hello again), ``COUNTS`` (msgpack table), ``WHO`` (msgpack [topic, name
+or ""]), ``QUIET`` (the token, once every module's reported counts balance
+central's).
 
 A data body is ``header (24) + len (1) + topic + len (1) + peer + payload``;
 central forwards it by swapping the peer field, never decoding the payload.
@@ -46,6 +51,7 @@ counted for quiescence and recorded.
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass
 
@@ -101,18 +107,17 @@ HELLO_RETRY_S = 0.05
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
 
 
-def endpoints(address: str) -> tuple[str, str]:
-    """The (inbound, outbound) endpoints of central at ``address``.
+def new_identity() -> bytes:
+    """A module's identity: 16 random bytes, the first never zero (ZeroMQ keeps routing ids
+    that start with a zero byte for the ones it makes up)."""
+    ident = bytearray(os.urandom(IDENT_LEN))
+    ident[0] = ident[0] or 1
+    return bytes(ident)
 
-    TCP uses the port and the next one; Unix sockets and inproc names get a
-    ``.out`` suffix for the outbound side.
-    """
-    if address.startswith("tcp://"):
-        host, _, port = address[len("tcp://") :].rpartition(":")
-        if not port.isdigit():
-            raise ValueError(f"central address {address!r}: expected tcp://HOST:PORT")
-        return address, f"tcp://{host}:{int(port) + 1}"
-    return address, address + ".out"
+
+def beat_id(identity: bytes) -> bytes:
+    """The routing id of a module's heartbeat socket."""
+    return identity + b"b"
 
 
 def short(field: bytes, what: str) -> bytes:

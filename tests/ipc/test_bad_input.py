@@ -20,10 +20,14 @@ _SETTINGS = settings(
 )
 
 
-def raw_push(address: str) -> zmq.Socket:
-    s = zmq.Context.instance().socket(zmq.PUSH)
+def raw_push(address: str, ident: bytes | None = None) -> zmq.Socket:
+    """A raw connection to central; with ``ident``, that is its routing id (a module's
+    identity is its connection's)."""
+    s = zmq.Context.instance().socket(zmq.DEALER)
     s.setsockopt(zmq.LINGER, 2000)  # deliver what was sent before close
-    s.connect(P.endpoints(address)[0])
+    if ident is not None:
+        s.setsockopt(zmq.ROUTING_ID, ident)
+    s.connect(address)
     return s
 
 
@@ -59,8 +63,8 @@ def test_random_payloads_through_central_at_a_module(central_thread, payload: by
         victim.subscribe(Ping, lambda m, e: got.append(m))
         victim.listen(0.02)
         # A registered raw sender whose payloads are not what test.Ping declares.
-        push = raw_push(address)
-        ident = uuid.uuid4().bytes
+        ident = P.new_identity()
+        push = raw_push(address, ident)
         push.send(P.HELLO + ident + msgpack.packb(["vandal", {}]))
         topic = ipc.spec_of(Ping).topic_field
         push.send(P.data_frame(P.PUB, ident, P.pack_header(1, 0.0, 0), topic, b"", payload))
@@ -85,22 +89,20 @@ def test_random_payloads_through_central_at_a_module(central_thread, payload: by
 def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> None:
     # A stand-in central that welcomes the module, then sends it garbage.
     ctx = zmq.Context.instance()
-    pull, xpub = ctx.socket(zmq.PULL), ctx.socket(zmq.XPUB)
+    router = ctx.socket(zmq.ROUTER)
     address = f"ipc://{sock_dir}/fake-{uuid.uuid4().hex[:6]}"
-    inbound, outbound = P.endpoints(address)
-    pull.bind(inbound)
-    xpub.bind(outbound)
+    router.bind(address)
     import threading
 
     def fake_central() -> None:
-        hello = pull.recv()
+        rid, hello = router.recv_multipart()
         ident = hello[1 : P.PREFIX]
-        xpub.send(ident + P.WELCOME + msgpack.packb(["victim"]))
-        while pull.poll(50):  # HELLO retries
-            pull.recv()
+        router.send_multipart([rid, ident + P.WELCOME + msgpack.packb(["victim"])])
+        while router.poll(50):  # HELLO retries, the heartbeat's beats
+            router.recv_multipart()
         for f in frames:
-            xpub.send(ident + f)
-        xpub.send(ident + P.CONNECT + b"friend")
+            router.send_multipart([rid, ident + f])
+        router.send_multipart([rid, ident + P.CONNECT + b"friend"])
 
     th = threading.Thread(target=fake_central)
     th.start()
@@ -108,8 +110,7 @@ def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> No
     th.join()
     assert wait_until(lambda: victim.is_connected("friend"), step=lambda: victim.listen(0.02))
     victim.close()
-    pull.close(0)
-    xpub.close(0)
+    router.close(0)
 
 
 def test_frames_that_crashed_central_are_counted_and_dropped(central_thread) -> None:
@@ -118,14 +119,16 @@ def test_frames_that_crashed_central_are_counted_and_dropped(central_thread) -> 
     # Through the normal API, an over-long name is refused at once, naming the limit.
     with pytest.raises(ValueError, match="longer than 255 bytes"):
         ipc.Module("x" * 256, address)
-    push = raw_push(address)
     # A raw HELLO with an over-long name, then its BYE (central used to register the name
     # before refusing it, then fail to forget it: KeyError, the bus down).
-    ident = uuid.uuid4().bytes
+    ident = P.new_identity()
+    push = raw_push(address, ident)
     push.send(P.HELLO + ident + msgpack.packb(["y" * 300, {}]))
     push.send(P.BYE + ident)
+    push.close()
     # An idle report carrying inf, and one with a negative count (OverflowError before).
-    other = uuid.uuid4().bytes
+    other = P.new_identity()
+    push = raw_push(address, other)
     push.send(P.HELLO + other + msgpack.packb(["reporter", {}]))
     push.send(P.IDLE + other + msgpack.packb([float("inf"), 0]))
     push.send(P.IDLE + other + msgpack.packb([-1, 2**64 - 1]))
@@ -149,9 +152,11 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
     # Random identities: counted together, not one entry (and log line) each.
     for _ in range(2000):
         push.send(P.PUB + uuid.uuid4().bytes + b"junk")
+    push.close()
     # A registered raw peer: 300 quiescence requests with 1 MB tokens, and more
     # subscriptions than a module may hold.
-    ident = uuid.uuid4().bytes
+    ident = P.new_identity()
+    push = raw_push(address, ident)
     push.send(P.HELLO + ident + msgpack.packb(["hoarder", {}]))
     for _ in range(300):
         push.send(P.QUIET + ident + b"t" * 1_000_000)
