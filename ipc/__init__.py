@@ -11,6 +11,7 @@ from ipc.broker import Central
 from ipc.clock import Clock, SimClock, WallClock, lockstep_clock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.module import Envelope, Module, PendingQuery, quiescent
+from ipc.permissions import Permissions
 from ipc.protocol import ClockTick, Counts
 from ipc.record import Record, read_recording
 from ipc.schema import MessageSpec, lookup, message, registered, spec_of
@@ -31,6 +32,7 @@ __all__ = [
     "MessageSpec",
     "Module",
     "PendingQuery",
+    "Permissions",
     "QueryError",
     "QueryTimeout",
     "Record",

@@ -30,6 +30,7 @@ import zmq
 
 from ipc import protocol as P
 from ipc.address import central_address
+from ipc.permissions import Permissions
 from ipc.record import open_recorder
 
 log = logging.getLogger("ipc.central")
@@ -60,6 +61,7 @@ MAX_MESSAGE_BYTES = P.MAX_MESSAGE_BYTES  # a larger frame is refused by ZeroMQ, 
 MAX_TOKEN = 64  # bytes of a quiescence waiter's token
 MAX_WAITERS = 1024  # quiescence waiters at once (a module's newer one replaces its older)
 MAX_TOPICS_PER_MODULE = 4096
+MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
 
@@ -76,6 +78,10 @@ class Central:
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
         liveness: seconds without a heartbeat before a module is declared gone.
+        max_message_bytes: the largest frame taken; a larger one closes its sender's
+            connection unread.
+        insecure: allow an address other hosts can reach with nothing authenticating peers.
+        permissions: who may send what (:class:`ipc.Permissions`); default: everyone all.
 
     Raises:
         zmq.ZMQError: the address is in use.
@@ -90,6 +96,7 @@ class Central:
         liveness: float = P.LIVENESS_S,
         max_message_bytes: int = MAX_MESSAGE_BYTES,
         insecure: bool = False,
+        permissions: Permissions | None = None,
     ) -> None:
         address = central_address(address)
         if not insecure and not _loopback_or_local(address):
@@ -125,6 +132,8 @@ class Central:
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
+        # (asker, query id) -> the one module asked: only it may answer.
+        self._asked: dict[tuple[bytes, int], bytes] = {}
         # Per receiver (routing id), what its full socket could not take yet, in order;
         # each entry: the frame and whether it was counted as delivered (a data message).
         self._backlog: dict[bytes, deque[tuple[bytes, bool]]] = {}
@@ -132,6 +141,15 @@ class Central:
         self._next_beat = 0.0
         self.bad: Counter[str] = Counter()  # malformed frames by sender
         self.forged: Counter[str] = Counter()  # frames claiming another's identity, by sender
+        self.refused: Counter[str] = Counter()  # messages its permissions refused, by sender
+        self._refusals_logged: Counter[tuple[str, str]] = Counter()
+        self.permissions = permissions
+        restricted = permissions.restricted if permissions else {}
+        self._restricted = {t.encode() for t in restricted}
+        self._rights: dict[bytes, dict[bytes, bool]] = {}  # ident -> restricted topic -> may
+        self._clock_name = permissions.clock.encode() if permissions and permissions.clock else None
+        # The latest simulated time the clock's source sent; clocks start at 0 (SimClock).
+        self._clock_time = 0.0
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -373,6 +391,9 @@ class Central:
             counter.pop(ident, None)
         self._reported.pop(ident, None)
         self._backlog.pop(ident, None)
+        self._rights.pop(ident, None)
+        for key in [k for k in self._refusals_logged if k[0] == name.decode()]:
+            del self._refusals_logged[key]
         if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
             self._send(ident + P.GONE + why.encode())
         self._broadcast(P.DISCONNECT, name)
@@ -422,9 +443,41 @@ class Central:
         body = kind + frame[P.PREFIX : start] + self._peer_fields[ident] + frame[end:]
         return [d for d in dests if self._deliver(d + body)]
 
+    def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
+        """Whether the permissions let ``ident`` send this data frame (counted if not)."""
+        if topic in self._restricted:
+            rights = self._rights.setdefault(ident, {})
+            may = rights.get(topic)
+            if may is None:
+                assert self.permissions is not None
+                may = self.permissions.allows(self._names[ident].decode(), topic.decode())
+                rights[topic] = may
+            if not may:
+                return self._refuse(ident, f"may not send {topic.decode()!r}")
+        if self._clock_name is not None:
+            sim = P.sim_time(frame)
+            if self._names[ident] == self._clock_name:
+                self._clock_time = max(self._clock_time, sim)
+            elif sim > self._clock_time:
+                return self._refuse(ident, "a simulated time ahead of the clock's", f": {sim}")
+        return True
+
+    def _refuse(self, ident: bytes, why: str, detail: str = "") -> bool:
+        name = self._names[ident].decode()
+        self.refused[name] += 1
+        # Logged the first few times for each sender and reason (a bounded table:
+        # modules times restricted topics, and the clock).
+        self._refusals_logged[name, why] += 1
+        n = self._refusals_logged[name, why]
+        if n <= _LOG_FIRST or n % 1000 == 0:
+            log.warning("central: a message from %s refused (%s%s)", name, why, detail)
+        return False
+
     def _on_pub(self, ident: bytes, frame: bytes) -> None:
         self._accepted[ident] += 1
         start, end, topic = P.peer_span(frame)
+        if self.permissions is not None and not self._may_send(ident, topic, frame):
+            return
         receivers = self._subs.get(topic)
         if receivers and end > start + 1:  # directed: only the named module
             dest = self._ids.get(frame[start + 1 : end])
@@ -437,6 +490,10 @@ class Central:
         start, end, topic = P.peer_span(frame)
         target = frame[start + 1 : end]
         self._accepted[ident] += 1
+        if self.permissions is not None and not self._may_send(ident, topic, frame):
+            qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
+            self._deliver(ident + P.ERROR + qid_b + b"query %s: not permitted" % topic)
+            return
         handlers = self._subs.get(topic, [])
         if target:
             dest = self._ids.get(target)
@@ -456,13 +513,27 @@ class Central:
             return
         assert dest is not None
         got = self._forward(P.QUERY, ident, frame, [dest], start, end)
+        if got:
+            asked = self._asked
+            if len(asked) >= MAX_OPEN_QUERIES:  # unanswered ones (timed out) are forgotten
+                del asked[next(iter(asked))]
+            asked[ident, P.query_id(frame)] = dest
         self._record("query", self._names[ident], topic, got, frame)
 
     def _on_resp(self, ident: bytes, frame: bytes) -> None:
         start, end, topic = P.peer_span(frame)
         self._accepted[ident] += 1
+        if self._clock_name is not None and not self._may_send(ident, b"", frame):
+            return
         dest = self._ids.get(frame[start + 1 : end])
-        got = self._forward(P.RESP, ident, frame, [dest], start, end) if dest else []
+        # Only the module asked answers, once: any other reply is forged (counted, dropped).
+        key = (dest, P.query_id(frame)) if dest is not None else None
+        if key is None or self._asked.get(key) != ident:
+            self.forged[self._names[ident].decode()] += 1
+            self._record("resp", self._names[ident], topic, [], frame)
+            raise ValueError("a reply to a query this module was not asked")
+        del self._asked[key]
+        got = self._forward(P.RESP, ident, frame, [dest], start, end)
         self._record("resp", self._names[ident], topic, got, frame)
 
     def _on_idle(self, ident: bytes, frame: bytes) -> None:

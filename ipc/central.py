@@ -12,6 +12,7 @@ import zmq
 
 from ipc.address import central_address
 from ipc.broker import Central
+from ipc.permissions import Permissions
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
         default=64.0,
         help="the largest frame central takes (MB); a larger one drops its sender's connection",
     )
+    parser.add_argument(
+        "--permissions",
+        metavar="FILE",
+        help="a JSON file of who may send what (ipc.Permissions); default: everyone all",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
@@ -54,11 +60,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"central: --types: cannot import {name!r}: {exc}", file=sys.stderr)
             return 2
     try:
+        permissions = Permissions.load(args.permissions) if args.permissions else None
+    except ValueError as exc:
+        print(f"central: --permissions: {exc}", file=sys.stderr)
+        return 2
+    try:
         central = Central(
             args.address,
             record=args.record,
             max_message_bytes=int(args.max_message_mb * 1024 * 1024),
             insecure=args.insecure,
+            permissions=permissions,
         )
     except (ValueError, zmq.ZMQError) as exc:
         print(

@@ -214,16 +214,31 @@ class Stack:
             names.append("viewer")
         return names + list(self.real.values())
 
+    def permissions(self) -> ipc.Permissions:
+        """Who may send what in this system: only controllers command the robots' wheels,
+        only the leader and this stack's own client stop the simulator, and the simulator
+        alone keeps the clock."""
+        return ipc.Permissions(
+            publish={
+                ipc.spec_of(S.VelocityCommand).name: ("*.controller",),
+                ipc.spec_of(S.StopRequest).name: ("leader", self.client),
+            },
+            clock="simulator",
+        )
+
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
         try:
             record = ["--record", self.record_file, "--types", MESSAGE_MODULES]
+            permissions = self.permissions().save(self.dir / "permissions.json")
             central = self._spawn(
                 "central",
                 "-m",
                 "ipc.central",
                 "--address",
                 self.address,
+                "--permissions",
+                str(permissions),
                 *(record if self.record_file else []),
             )
             deadline = time.monotonic() + 10

@@ -1,0 +1,47 @@
+"""A running system under a local attacker: forged commands to the robots and a forged stop
+are refused by central's permissions (the launcher's), and the run goes on as if they had
+never been sent. (Before: one forged VelocityCommand broke the demo, and a forged
+StopRequest made the simulator exit.)"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import ipc
+from simulator import messages as S
+from syndicate.launcher import Stack
+from tests.syndicate.test_view import SCENARIO, errand
+
+
+@pytest.mark.timeout(300)
+def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> None:
+    with Stack(SCENARIO, client="test.exec") as stack:
+        evil = ipc.Module("evil", stack.address)
+        try:
+            # Full speed to c1's wheels, and a stop to the simulator.
+            for _ in range(10):
+                evil.publish(S.VelocityCommand("c1", 1.0, 0.0, 2.0, 0, time.time()))
+            t0 = time.monotonic()
+            with pytest.raises(ipc.QueryError, match="not permitted"):
+                evil.query(S.StopRequest(), to="simulator", timeout=10)
+            assert time.monotonic() - t0 < 5
+            # Nor can it take a controller's name: the name is bound to its connection.
+            with pytest.raises(ipc.ConnectError, match="already in use"):
+                ipc.Module("c1.controller", stack.address, connect_timeout=5)
+        finally:
+            evil.close()
+        stack.run(errand())
+        final = stack.world()
+        central_log = stack.log("central")
+    robots = {r.name: r for r in final.robots}
+    # Where the errand, and only the errand, took them.
+    assert robots["c1"].x == pytest.approx(1.0, abs=0.005)
+    assert robots["c1"].y == pytest.approx(-0.59, abs=0.005)
+    assert robots["c2"].x == pytest.approx(2.5, abs=0.005)
+    assert robots["c2"].y == pytest.approx(0.5, abs=0.005)
+    # And when: the same lockstep run as without the attack (578 steps, 11.56 s).
+    assert final.step == 578 and final.time == pytest.approx(11.56)
+    assert "a message from evil refused (may not send 'sim.Velocity')" in central_log
+    assert "a message from evil refused (may not send 'sim.Stop')" in central_log
