@@ -7,6 +7,7 @@ quiescence detection, and traffic recording. See ``docs/ipc.md``.
 """
 
 from ipc.address import DEFAULT_ADDRESS, ENV_VAR, central_address
+from ipc.auth import KEYS_ENV, make_keys
 from ipc.broker import Central
 from ipc.clock import Clock, SimClock, WallClock, lockstep_clock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
@@ -21,6 +22,7 @@ from ipc.timers import Timer
 __all__ = [
     "DEFAULT_ADDRESS",
     "ENV_VAR",
+    "KEYS_ENV",
     "Central",
     "Clock",
     "ClockTick",
@@ -42,6 +44,7 @@ __all__ = [
     "central_address",
     "lockstep_clock",
     "lookup",
+    "make_keys",
     "message",
     "quiescent",
     "read_recording",

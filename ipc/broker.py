@@ -30,6 +30,7 @@ import zmq
 
 from ipc import protocol as P
 from ipc.address import central_address
+from ipc.auth import KeyAuthenticator, may_take, server_keys
 from ipc.permissions import Permissions
 from ipc.record import open_recorder
 
@@ -82,6 +83,8 @@ class Central:
             connection unread.
         insecure: allow an address other hosts can reach with nothing authenticating peers.
         permissions: who may send what (:class:`ipc.Permissions`); default: everyone all.
+        keys: a key folder (:mod:`ipc.auth`): CURVE on, only its public keys let in, and
+            each key may register only the module names it is named for.
 
     Raises:
         zmq.ZMQError: the address is in use.
@@ -97,18 +100,33 @@ class Central:
         max_message_bytes: int = MAX_MESSAGE_BYTES,
         insecure: bool = False,
         permissions: Permissions | None = None,
+        keys: str | Path | None = None,
     ) -> None:
         address = central_address(address)
-        if not insecure and not _loopback_or_local(address):
-            # Anyone who can reach it could command the robots: nothing authenticates
-            # peers yet (CURVE is to come), so a network-facing bind must be asked for.
+        if keys is None and not insecure and not _loopback_or_local(address):
+            # Anyone who can reach it could command the robots: a network-facing bind
+            # needs CURVE (keys), or to be asked for without it.
             raise ValueError(
                 f"central address {address!r} is reachable from other hosts and nothing "
-                "authenticates its peers: bind a loopback address or ipc://, or pass "
-                "insecure=True (--insecure) to accept that"
+                "authenticates its peers: bind a loopback address or ipc://, give it keys "
+                "(keys=DIR, --keys DIR: CURVE), or pass insecure=True (--insecure)"
             )
-        self._ctx = context or zmq.Context.instance()
+        self.keys = Path(keys) if keys is not None else None
+        self._auth: KeyAuthenticator | None = None
+        if self.keys is not None:
+            if address.startswith("inproc://"):
+                raise ValueError("keys: CURVE is for tcp:// and ipc:// (inproc is one process)")
+            public, secret = server_keys(self.keys)
+            # A context of its own: its ZAP handler then answers for this central alone.
+            self._ctx = zmq.Context()
+            self._auth = KeyAuthenticator(self._ctx, self.keys)
+            self._auth.start()
+        else:
+            self._ctx = context or zmq.Context.instance()
         self._sock = sock = self._ctx.socket(zmq.ROUTER)
+        if self.keys is not None:
+            sock.curve_publickey, sock.curve_secretkey = public, secret
+            sock.curve_server = True
         sock.setsockopt(zmq.LINGER, 0)
         sock.setsockopt(zmq.SNDHWM, _OUT_HWM)
         sock.setsockopt(zmq.RCVHWM, _HWM)
@@ -150,6 +168,7 @@ class Central:
         self._clock_name = permissions.clock.encode() if permissions and permissions.clock else None
         # The latest simulated time the clock's source sent; clocks start at 0 (SimClock).
         self._clock_time = 0.0
+        self._key_name = ""  # the key of the hello being handled (CURVE on)
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -184,6 +203,7 @@ class Central:
         """Serve until :meth:`stop` is called (or the process is signalled)."""
         sock, on_frame = self._sock, self._on_frame
         recv, more = sock.recv, zmq.RCVMORE
+        curve = self.keys is not None
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
         try:
             while not self._stop.is_set():
@@ -193,13 +213,17 @@ class Central:
                 if sock.poll(wait, zmq.POLLIN):
                     for _ in range(10_000):
                         try:
-                            rid = recv(zmq.NOBLOCK)
+                            part = recv(zmq.NOBLOCK, copy=not curve)
                         except zmq.Again:
                             break
                         frame = recv()
+                        rid = part if not curve else part.bytes
                         while sock.getsockopt(more):  # not ours: a frame is one part
                             frame = recv()
                             rid = b""
+                        if curve and frame[:1] == P.HELLO:
+                            # The key's name (our ZAP handler's User-Id) for the hello's check.
+                            self._key_name = part.get("User-Id")
                         on_frame(rid, frame)
                 if self._backlog:
                     self._flush_backlog()
@@ -234,6 +258,9 @@ class Central:
 
     def _close(self) -> None:
         self._sock.close(0)
+        if self._auth is not None:
+            self._auth.stop()
+            self._ctx.term()
         if self.address.startswith("ipc://"):
             # libzmq leaves Unix socket files behind; they are ours to remove.
             Path(self.address[len("ipc://") :]).unlink(missing_ok=True)
@@ -357,6 +384,13 @@ class Central:
             raise ValueError(f"bad module name {name!r}")
         name_b = name.encode()
         peer = P.short(name_b, "module name")  # checked before anything is stored
+        if self.keys is not None and not may_take(self._key_name, name):
+            self._send(
+                ident
+                + P.REFUSE
+                + f"the key {self._key_name!r} may not take the name {name!r}".encode()
+            )
+            return
         holder = self._ids.get(name_b)
         if holder is not None and holder != ident:
             self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)

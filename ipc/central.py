@@ -48,6 +48,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FILE",
         help="a JSON file of who may send what (ipc.Permissions); default: everyone all",
     )
+    parser.add_argument(
+        "--keys",
+        metavar="DIR",
+        help="a key folder (syndicate keys): CURVE on, only its public keys let in",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
@@ -71,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             max_message_bytes=int(args.max_message_mb * 1024 * 1024),
             insecure=args.insecure,
             permissions=permissions,
+            keys=args.keys,
         )
     except (ValueError, zmq.ZMQError) as exc:
         print(

@@ -36,6 +36,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import msgpack
@@ -43,6 +44,7 @@ import zmq
 
 from ipc import protocol as P
 from ipc.address import central_address
+from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.inbox import Inbox, Incoming
@@ -125,9 +127,11 @@ class _Heartbeat(threading.Thread):
         identity: bytes,
         name: str,
         hello: bytes,
+        keys: tuple[bytes, bytes, bytes] | None = None,
     ) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
         self._ctx, self._address, self._identity = ctx, address, identity
+        self._keys = keys
         self._frame = P.BEAT + identity
         self._name, self._hello = name, hello
         self._stop_event = threading.Event()
@@ -142,6 +146,8 @@ class _Heartbeat(threading.Thread):
         sock.setsockopt(zmq.LINGER, 0)
         sock.setsockopt(zmq.ROUTING_ID, P.beat_id(self._identity))
         sock.setsockopt(zmq.SNDHWM, 10)  # beats that cannot go are stale: never queue many
+        if self._keys is not None:
+            apply_client_keys(sock, self._keys)
         sock.connect(self._address)
         push = sub = sock
         next_beat = 0.0
@@ -203,6 +209,8 @@ class Module:
         canonical_order: dispatch messages of equal priority by (sender,
             sequence number) rather than arrival: for deterministic lockstep runs.
         connect_timeout: seconds to wait for central to accept us.
+        keys: a key folder (:mod:`ipc.auth`; default ``$SYNDICATE_KEYS``): connect with
+            CURVE, with the key named for this module.
         strict: re-raise exceptions from handlers instead of logging them.
 
     Raises:
@@ -219,6 +227,7 @@ class Module:
         canonical_order: bool = False,
         connect_timeout: float = 5.0,
         strict: bool = False,
+        keys: str | Path | None = None,
     ) -> None:
         if not name or not isinstance(name, str):
             raise ValueError(f"module name must be a non-empty string, got {name!r}")
@@ -231,6 +240,8 @@ class Module:
         self.strict = strict
         self._ctx = context or zmq.Context.instance()
         self._identity = P.new_identity()
+        keys = keys or keys_from_env()
+        self._keys = client_keys(keys, name) if keys else None  # before any socket exists
         # One socket both ways (protocol.py): its routing id is our identity, so central
         # knows every frame on it as ours, and delivers to it only what is ours.
         self._sock = self._ctx.socket(zmq.DEALER)
@@ -239,6 +250,8 @@ class Module:
         self._sock.setsockopt(zmq.SNDHWM, _HWM)
         self._sock.setsockopt(zmq.RCVHWM, _HWM)
         self._sock.setsockopt(zmq.SNDTIMEO, 5000)
+        if self._keys is not None:
+            apply_client_keys(self._sock, self._keys)
         self._poller = zmq.Poller()
         self._poller.register(self._sock, zmq.POLLIN)
         self._readers: dict[Any, Callable[[Any], None]] = {}
@@ -284,7 +297,7 @@ class Module:
         self._sock.connect(self.address)
         self._register(connect_timeout)
         self._heartbeat = _Heartbeat(
-            self._ctx, self.address, self._identity, name, self._hello_frame()
+            self._ctx, self.address, self._identity, name, self._hello_frame(), self._keys
         )
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
@@ -302,9 +315,11 @@ class Module:
         deadline = time.monotonic() + timeout
         refused_until: float | None = None
         while True:
-            # Repeat HELLO until central's answer gets through: our subscription
-            # to central's outbound socket takes a moment to reach it.
-            self._sock.send(hello)
+            # Repeat HELLO until central's answer gets through (a slow joiner, a central
+            # still starting). A connection not made yet (or refused by CURVE) takes
+            # nothing: that is a central that does not answer.
+            with contextlib.suppress(zmq.Again):
+                self._sock.send(hello, zmq.NOBLOCK)
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 self._close_sockets()

@@ -148,6 +148,11 @@ def _breakdowns(specs: list[str]) -> dict[str, float]:
 
 def _add_site_options(d: argparse.ArgumentParser) -> None:
     d.add_argument(
+        "--curve",
+        action="store_true",
+        help="CURVE on the bus: a key for every process, central lets in only those",
+    )
+    d.add_argument(
         "--ladders",
         type=_positive(int, "--ladders"),
         default=0,
@@ -164,12 +169,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"syndicate {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("central", help="run the bus broker in the foreground")
-    c.add_argument(
-        "--address", help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)"
+    c = sub.add_parser(
+        "central", help="run the bus broker in the foreground (options: syndicate central -h)"
     )
-    c.add_argument("--record", metavar="FILE", help="record all traffic to FILE")
-    c.add_argument("--verbose", action="store_true", help="log connects and disconnects")
+    c.add_argument("args", nargs=argparse.REMAINDER)
+    k = sub.add_parser("keys", help="make CURVE keys for central and the named modules")
+    k.add_argument("dir", metavar="DIR", help="the key folder (made, mode 0700)")
+    k.add_argument(
+        "names",
+        metavar="NAME",
+        nargs="*",
+        help="a key per name; a key NAME takes the module names NAME and NAME.* (e.g. c1 for "
+        "c1.controller and c1.behaviors)",
+    )
     d = sub.add_parser("demo", help="the wing-ladder assembly as 23 processes")
     _add_run_options(d)
     u = sub.add_parser(
@@ -237,18 +249,23 @@ def main(argv: list[str] | None = None) -> int:
         from simulator.realbot import main as realbot_main
 
         return realbot_main(argv[1:])
-    args = build_parser().parse_args(argv)
-    if args.command == "central":
+    if argv[:1] == ["central"]:  # the same: every option of python -m ipc.central
         from ipc.central import main as central_main
 
-        forwarded = []
-        if args.address:
-            forwarded += ["--address", args.address]
-        if args.record:
-            forwarded += ["--record", args.record]
-        if args.verbose:
-            forwarded.append("--verbose")
-        return central_main(forwarded)
+        return central_main(argv[1:])
+    args = build_parser().parse_args(argv)
+    if args.command == "keys":
+        from ipc.auth import make_keys
+
+        try:
+            made = make_keys(args.dir, args.names)
+        except (ValueError, OSError) as exc:
+            print(f"syndicate keys: {exc}", file=sys.stderr)
+            return 2
+        for path in made:
+            print(f"syndicate keys: made {path} (and its .key_secret)")
+        print(f"syndicate keys: {len(made)} new key pair(s) in {args.dir}")
+        return 0
     if args.command in ("demo", "run"):
         from pathlib import Path
 
@@ -278,6 +295,7 @@ def main(argv: list[str] | None = None) -> int:
             planner=args.planner,
             detail=args.detail,
             breakdowns=_breakdowns(args.breakdowns),
+            curve=args.curve,
         )
     if args.command == "plan":
         from syndicate.planner.show import main as plan_main

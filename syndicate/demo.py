@@ -58,6 +58,7 @@ def run(
     planner: bool | None = None,
     detail: str = "full",
     breakdowns: dict[str, float] | None = None,
+    curve: bool = False,
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -73,6 +74,7 @@ def run(
     station of its own (:mod:`syndicate.site`); ``planner``: the planning layer hands the
     leader the steps, naming robots to ``detail`` (None: on a site of several ladders).
     ``breakdowns``: robot -> the simulated second it breaks down (``per-robot`` placement).
+    ``curve``: CURVE on the bus, a key for every process (:mod:`ipc.auth`).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -165,6 +167,7 @@ def run(
             planned=planned,
             planner_args=("--detail", detail),
             breakdowns=breakdowns,
+            curve=curve,
         ) as stack:
             assert stack.bus is not None
             print(

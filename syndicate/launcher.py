@@ -112,6 +112,7 @@ class Stack:
         planned: bool = False,
         planner_args: tuple[str, ...] = (),
         breakdowns: dict[str, float] | None = None,
+        curve: bool = False,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -166,6 +167,7 @@ class Stack:
             if r not in self.homes:
                 raise ValueError(f"breakdowns: no robot {r!r} in the scenario")
         self.address = f"ipc://{self.dir}/central"
+        self.keys: Path | None = self.dir / "keys" if curve else None
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
         self.executive: Executive | None = None
@@ -179,6 +181,8 @@ class Stack:
     def _spawn(self, name: str, *args: str) -> subprocess.Popen:
         # Output to a log file per child: a pipe nobody reads would block a chatty child.
         env = {**os.environ, ipc.ENV_VAR: self.address}
+        if self.keys is not None:
+            env[ipc.KEYS_ENV] = str(self.keys)
         if self.tree:
             env[TREE_ENV] = self.tree
         if self.record_file or self.with_viewer:
@@ -226,11 +230,19 @@ class Stack:
             clock="simulator",
         )
 
+    def key_names(self) -> list[str]:
+        """The keys of a run with CURVE: one per robot (for its controller, behaviors and
+        executive), one per other process, one for this stack's client."""
+        names = [*self.components, self.client, "simulator", "leader", "planner"]
+        return sorted({n.split(".")[0] for n in names})
+
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
         try:
             record = ["--record", self.record_file, "--types", MESSAGE_MODULES]
             permissions = self.permissions().save(self.dir / "permissions.json")
+            if self.keys is not None:
+                ipc.make_keys(self.keys, self.key_names())
             central = self._spawn(
                 "central",
                 "-m",
@@ -239,6 +251,7 @@ class Stack:
                 self.address,
                 "--permissions",
                 str(permissions),
+                *(["--keys", str(self.keys)] if self.keys is not None else []),
                 *(record if self.record_file else []),
             )
             deadline = time.monotonic() + 10
@@ -345,7 +358,7 @@ class Stack:
                     str(self.quiet_timeout),
                 )
             clock = ipc.lockstep_clock(self.mode == "lockstep")
-            self.bus = ipc.Module(self.client, self.address, clock=clock)
+            self.bus = ipc.Module(self.client, self.address, clock=clock, keys=self.keys)
             self.executive = Executive(self.bus)
             # The wait grows with the processes to start (each imports the stack).
             names = {*self.components, "simulator"}

@@ -45,3 +45,26 @@ def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> 
     assert final.step == 578 and final.time == pytest.approx(11.56)
     assert "a message from evil refused (may not send 'sim.Velocity')" in central_log
     assert "a message from evil refused (may not send 'sim.Stop')" in central_log
+
+
+@pytest.mark.timeout(300)
+def test_a_run_with_curve_lets_in_its_own_keys_only(monkeypatch) -> None:
+    monkeypatch.delenv(ipc.KEYS_ENV, raising=False)
+    with Stack(SCENARIO, client="test.exec", curve=True) as stack:
+        assert stack.keys is not None
+        assert sorted(p.stem for p in stack.keys.glob("*.key")) == [
+            "c1",
+            "c2",
+            "central",
+            "leader",
+            "planner",
+            "simulator",
+            "test",
+        ]
+        with pytest.raises(ipc.ConnectError, match="did not answer"):
+            ipc.Module("evil", stack.address, connect_timeout=1.5)
+        stack.run(errand())
+        final = stack.world()
+    robots = {r.name: r for r in final.robots}
+    assert robots["c1"].x == pytest.approx(1.0, abs=0.005)
+    assert final.step == 578

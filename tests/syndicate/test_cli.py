@@ -62,3 +62,25 @@ def test_real_roles_are_checked_before_anything_starts() -> None:
     r = syndicate("demo", "--real", "nobody-1=realbot-1")
     assert r.returncode == 2 and "no robot 'nobody-1' in the roster" in r.stderr
     assert "starting" not in r.stdout
+
+
+def test_keys_are_made_once_each_in_a_private_folder(tmp_path) -> None:
+    keys = tmp_path / "keys"
+    cmd = [sys.executable, "-m", "syndicate.cli", "keys", str(keys), "leader", "c1"]
+    first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert first.returncode == 0 and "3 new key pair(s)" in first.stdout
+    assert sorted(p.name for p in keys.iterdir()) == [
+        "c1.key",
+        "c1.key_secret",
+        "central.key",
+        "central.key_secret",
+        "leader.key",
+        "leader.key_secret",
+    ]
+    assert keys.stat().st_mode & 0o777 == 0o700
+    before = (keys / "leader.key_secret").read_text()
+    again = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert "0 new key pair(s)" in again.stdout  # an existing key is never replaced
+    assert (keys / "leader.key_secret").read_text() == before
+    bad = subprocess.run([*cmd[:-2], "../x"], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert bad.returncode == 2 and "cannot name a key" in bad.stderr
