@@ -85,6 +85,9 @@ class Central:
         permissions: who may send what (:class:`ipc.Permissions`); default: everyone all.
         keys: a key folder (:mod:`ipc.auth`): CURVE on, only its public keys let in, and
             each key may register only the module names it is named for.
+        backlog: frames kept for one receiver whose socket is full, beyond ZeroMQ's own
+            queue; past it the receiver's oldest are dropped and counted
+            (:attr:`dropped`), for it alone.
 
     Raises:
         zmq.ZMQError: the address is in use.
@@ -101,6 +104,7 @@ class Central:
         insecure: bool = False,
         permissions: Permissions | None = None,
         keys: str | Path | None = None,
+        backlog: int = BACKLOG_MAX,
     ) -> None:
         address = central_address(address)
         if keys is None and not insecure and not _loopback_or_local(address):
@@ -155,6 +159,7 @@ class Central:
         # Per receiver (routing id), what its full socket could not take yet, in order;
         # each entry: the frame and whether it was counted as delivered (a data message).
         self._backlog: dict[bytes, deque[tuple[bytes, bool]]] = {}
+        self.backlog_max = backlog
         self.instance = os.urandom(8)  # told to modules in beats: a restart is a new one
         self._next_beat = 0.0
         self.bad: Counter[str] = Counter()  # malformed frames by sender
@@ -336,7 +341,7 @@ class Central:
                 backlog = self._backlog[rid] = deque()
             except zmq.ZMQError:  # EHOSTUNREACH: not connected (gone, or not yet)
                 return False
-        if len(backlog) >= BACKLOG_MAX:
+        if len(backlog) >= self.backlog_max:
             # IPC's queue length: the receiver's oldest is dropped, for it alone.
             _, was_counted = backlog.popleft()
             self._count_dropped(rid[: P.IDENT_LEN], was_counted)
