@@ -154,8 +154,9 @@ class Central:
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
-        # (asker, query id) -> the one module asked: only it may answer.
+        # (asker's name, query id) -> the one module asked: only it may answer.
         self._asked: dict[tuple[bytes, int], bytes] = {}
+        self._welcomed_at: dict[bytes, float] = {}  # ident -> when it (re)joined this central
         # Per receiver (routing id), what its full socket could not take yet, in order;
         # each entry: the frame and whether it was counted as delivered (a data message).
         self._backlog: dict[bytes, deque[tuple[bytes, bool]]] = {}
@@ -188,6 +189,7 @@ class Central:
             P.WHO: self._on_who,
             P.QUIET: self._on_quiet,
             P.BYE: self._on_bye,
+            P.ASKED: self._on_asked,
         }
 
     def _bind(self, address: str) -> str:
@@ -404,6 +406,7 @@ class Central:
             self._broadcast(P.CONNECT, name_b)
             self._names[ident], self._ids[name_b] = name_b, ident
             self._peer_fields[ident] = peer
+            self._welcomed_at[ident] = time.monotonic()
             self._record("connect", name_b, b"", [])
             log.info("central: %s connected", name)
         self._last_seen[ident] = time.monotonic()
@@ -431,6 +434,7 @@ class Central:
         self._reported.pop(ident, None)
         self._backlog.pop(ident, None)
         self._rights.pop(ident, None)
+        self._welcomed_at.pop(ident, None)
         for key in [k for k in self._refusals_logged if k[0] == name.decode()]:
             del self._refusals_logged[key]
         if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
@@ -556,7 +560,7 @@ class Central:
             asked = self._asked
             if len(asked) >= MAX_OPEN_QUERIES:  # unanswered ones (timed out) are forgotten
                 del asked[next(iter(asked))]
-            asked[ident, P.query_id(frame)] = dest
+            asked[self._names[ident], P.query_id(frame)] = dest
         self._record("query", self._names[ident], topic, got, frame)
 
     def _on_resp(self, ident: bytes, frame: bytes) -> None:
@@ -564,16 +568,32 @@ class Central:
         self._accepted[ident] += 1
         if self._clock_name is not None and not self._may_send(ident, b"", frame):
             return
-        dest = self._ids.get(frame[start + 1 : end])
+        asker = frame[start + 1 : end]
+        dest = self._ids.get(asker)
         # Only the module asked answers, once: any other reply is forged (counted, dropped).
-        key = (dest, P.query_id(frame)) if dest is not None else None
-        if key is None or self._asked.get(key) != ident:
+        key = (asker, P.query_id(frame))
+        if dest is None or self._asked.get(key) != ident:
             self.forged[self._names[ident].decode()] += 1
             self._record("resp", self._names[ident], topic, [], frame)
             raise ValueError("a reply to a query this module was not asked")
         del self._asked[key]
         got = self._forward(P.RESP, ident, frame, [dest], start, end)
         self._record("resp", self._names[ident], topic, got, frame)
+
+    def _on_asked(self, ident: bytes, frame: bytes) -> None:
+        if time.monotonic() - self._welcomed_at.get(ident, 0.0) > P.ASKED_WINDOW_S:
+            raise ValueError("claims to be answering queries long after it joined")
+        claims = msgpack.unpackb(frame[P.PREFIX :])
+        if not isinstance(claims, list) or len(claims) > P.MAX_ANSWERING:
+            raise ValueError(f"at most {P.MAX_ANSWERING} [asker, query id] pairs")
+        for claim in claims:
+            asker, qid = claim
+            if not isinstance(asker, str) or isinstance(qid, bool) or not isinstance(qid, int):
+                raise ValueError(f"a claim is [asker, query id], got {claim!r}")
+            # Never over a query this central saw asked of another.
+            self._asked.setdefault((asker.encode(), qid), ident)
+        while len(self._asked) > MAX_OPEN_QUERIES:
+            del self._asked[next(iter(self._asked))]
 
     def _on_idle(self, ident: bytes, frame: bytes) -> None:
         sent, consumed = msgpack.unpackb(frame[P.PREFIX :])

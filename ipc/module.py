@@ -260,6 +260,7 @@ class Module:
         self._inbox = Inbox(canonical=canonical_order)
         self._timers = TimerQueue()
         self._pending: dict[int, PendingQuery] = {}
+        self._answering: dict[tuple[str, int], None] = {}  # (asker, query id) not answered
         self._events: deque[Callable[[], None]] = deque()
         self._replies: dict[bytes, bytes] = {}
         self._connect_handlers: list[Callable[[str], None]] = []
@@ -285,6 +286,7 @@ class Module:
         self._central_handlers: list[Callable[[str], None]] = []
         self._held: deque[bytes] = deque()
         self.held_dropped = 0  # frames dropped from a full hold while central was lost
+        self.stale_dropped = 0  # messages of types not held (hold=False) while it was lost
         self._rejoin_hello = b""
         self._rejoin_retry = 0.0
         self._flush_at = 0.0
@@ -472,6 +474,9 @@ class Module:
         """
         spec = spec_of(msg)
         payload = spec.encode(msg)
+        if not spec.hold and self._central_state != "up":
+            self.stale_dropped += 1  # stale by the time central is back: not held
+            return
         if to is None:
             self._send(
                 P.PUB + self._identity + self._header() + spec.topic_field + b"\x00" + payload
@@ -563,6 +568,7 @@ class Module:
         spec = spec_of(reply)
         payload = spec.encode(reply)
         env.responded = True
+        self._answering.pop((env.sender, env.query_id), None)
         header = self._header(env.query_id)
         self._send(
             P.data_frame(
@@ -663,6 +669,11 @@ class Module:
                 self._central_event("lost")
             elif beat.state == "back":
                 beat.state = "up"
+                if self._central_state == "up":
+                    # Lost and back between two looks (a loaded machine): the loss, unseen
+                    # here, still needs its rejoining (the new central knows none of ours).
+                    self._central_state = "lost"
+                    self._central_event("lost")
                 if self._central_state == "lost":
                     self._start_rejoining()
         if self._central_state == "rejoining" and time.monotonic() >= self._rejoin_retry:
@@ -693,6 +704,11 @@ class Module:
         self._peers |= now
         for topic in self._subs:
             self._sock.send(P.SUB + self._identity + topic)
+        if self._answering:
+            # The new central never saw the queries we are still answering: without this,
+            # it would take our replies to them for forgeries.
+            claims = [[asker, qid] for asker, qid in self._answering]
+            self._sock.send(P.ASKED + self._identity + msgpack.packb(claims))
         # A new central counts from here: what was sent before, but not held, it never saw.
         # Whether it is new is known for sure by the flush (its beats come by then).
         consumed = self._handled + self._inbox.dropped + self._bad + len(self._inbox)
@@ -954,6 +970,11 @@ class Module:
             sub.spec.name, item.peer, item.seq, item.sent_at, item.received_at, item.query_id
         )
         self._handled += 1
+        if is_query:  # open until answered: a central that restarts meanwhile is told
+            answering = self._answering
+            if len(answering) >= P.MAX_ANSWERING:
+                del answering[next(iter(answering))]
+            answering[item.peer, item.query_id] = None
         for handler in list(sub.handlers):
             result = self._call(handler, msg, env)
             if is_query and result is not None:

@@ -32,6 +32,9 @@ kind              body                                        meaning
                                                               quiescent (lockstep barrier)
 ``BEAT``          -                                           heartbeat (own socket);
                                                               from central: its instance id
+``ASKED``         msgpack [[asker, query id], ...]            after a rejoin: queries it
+                                                              still answers (taken only
+                                                              within ASKED_WINDOW_S)
 ================  ==========================================  ============================
 
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
@@ -69,6 +72,7 @@ COUNTS = b"K"
 WHO = b"O"
 QUIET = b"Z"
 BEAT = b"B"
+ASKED = b"A"  # after a rejoin: the queries this module is still answering
 WELCOME = b"W"
 REFUSE = b"F"
 ERROR = b"E"
@@ -102,6 +106,10 @@ HELD_MAX = 10_000
 # After rejoining, what was held is sent this much later: the others rejoin meanwhile.
 REJOIN_SETTLE_S = 0.5
 HELLO_RETRY_S = 0.05
+# A module that rejoins tells central the queries it is still answering, within this long
+# of its hello (later claims are refused: they would let it answer others' queries).
+ASKED_WINDOW_S = 5.0
+MAX_ANSWERING = 4096  # queries a module keeps open (the oldest forgotten)
 # The largest frame central takes (its PULL socket's ZMQ_MAXMSGSIZE; a module refuses to
 # send a larger one, with a clear error, instead of having its connection dropped).
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
@@ -203,7 +211,7 @@ class Counts:
         return self.handled + self.dropped + self.bad
 
 
-@message("ipc.ClockTick", priority=100)
+@message("ipc.ClockTick", priority=100, hold=False)
 class ClockTick:
     """Simulated time, published by whoever owns the clock (the simulator).
 

@@ -224,10 +224,11 @@ def _codec_for(tp: Any, where: str) -> _Codec:
 class MessageSpec:
     """The wire description of one message type: its name, fields and codecs."""
 
-    def __init__(self, name: str, cls: type, priority: int) -> None:
+    def __init__(self, name: str, cls: type, priority: int, hold: bool = True) -> None:
         self.name = name
         self.cls = cls
         self.priority = priority
+        self.hold = hold
         self.topic = name.encode()
         if not 0 < len(self.topic) <= 255:
             raise TypeError(f"message name {name!r} must be 1 to 255 bytes long")
@@ -314,13 +315,19 @@ def _bad_length(data: Any, where: str, n: int) -> typing.NoReturn:
     raise MessageError(f"{where}: expected a list of {n} fields, got {got}")
 
 
-def message(name: str | None = None, *, priority: int = 0) -> Callable[[type[T]], type[T]]:
+def message(
+    name: str | None = None, *, priority: int = 0, hold: bool = True
+) -> Callable[[type[T]], type[T]]:
     """Declare a message type.
 
     Args:
         name: the name on the bus (default: the class name). Names are global:
             declaring another layout under a name already taken raises TypeError.
         priority: the default dispatch priority at receivers (higher first).
+        hold: while central is lost, a module holds what it publishes of this type and
+            sends it once central is back (True, the default: task spawns, results,
+            requests), or drops it and counts it (False: what is stale by then, such as
+            poses, velocity commands and clock ticks; :attr:`ipc.Module.stale_dropped`).
 
     Returns:
         A decorator that turns the class into a slotted dataclass with an
@@ -330,7 +337,7 @@ def message(name: str | None = None, *, priority: int = 0) -> Callable[[type[T]]
     def wrap(cls: type[T]) -> type[T]:
         dc = cls if dataclasses.is_dataclass(cls) else dataclasses.dataclass(slots=True)(cls)
         msg_name = name or cls.__name__
-        spec = MessageSpec(msg_name, dc, priority)
+        spec = MessageSpec(msg_name, dc, priority, hold)
         old = _REGISTRY.get(msg_name)
         if old is not None and spec_of(old).layout != spec.layout:
             raise TypeError(

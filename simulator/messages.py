@@ -31,7 +31,7 @@ class RobotPose:
     theta: float
 
 
-@ipc.message("sim.Poses")
+@ipc.message("sim.Poses", hold=False)
 class Poses:
     """Every robot's pose at simulated ``time`` (the state at the start of ``step``)."""
 
@@ -41,7 +41,7 @@ class Poses:
     stamp: float = 0.0
 
 
-@ipc.message("sim.Velocity")
+@ipc.message("sim.Velocity", hold=False)
 class VelocityCommand:
     """A body twist for one robot (m/s, m/s, rad/s), computed from the poses of ``step``."""
 

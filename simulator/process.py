@@ -69,6 +69,7 @@ class Simulator:
         bus.subscribe(M.SwitchToReal, self._on_switch_to_real)
         bus.subscribe(M.SwitchToSim, self._on_switch_to_sim)
         bus.subscribe(M.TrackingQuery, self._on_tracking_query)
+        bus.on_central(self._on_central)
         M.answer_ready(bus)  # others may ask before the clock starts
 
     # ------------------------------------------------------------- handlers
@@ -88,6 +89,14 @@ class Simulator:
                 M.RealTwist(track.link.name, cmd.vx, cmd.vy, cmd.omega, self.bus.clock.now()),
                 to=track.link.name,
             )
+
+    def _on_central(self, state: str) -> None:
+        if state == "lost":
+            # Nobody can command the robots while the bus is down: stop them all, as a real
+            # base's driver does for want of commands; their controllers resume after.
+            for name in self.world.robots:
+                self.world.command(name, 0.0, 0.0, 0.0, self.world.steps)
+            log.warning("central lost: every robot stopped until it is back")
 
     # ------------------------------------------------------- the switch
 

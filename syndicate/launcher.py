@@ -168,6 +168,7 @@ class Stack:
                 raise ValueError(f"breakdowns: no robot {r!r} in the scenario")
         self.address = f"ipc://{self.dir}/central"
         self.keys: Path | None = self.dir / "keys" if curve else None
+        self.central_restarts = 0
         self.children: dict[str, subprocess.Popen] = {}
         self.bus: ipc.Module | None = None
         self.executive: Executive | None = None
@@ -230,6 +231,45 @@ class Stack:
             clock="simulator",
         )
 
+    def _start_central(self, record: str) -> None:
+        permissions = self.permissions().save(self.dir / "permissions.json")
+        central = self._spawn(
+            "central",
+            "-m",
+            "ipc.central",
+            "--address",
+            self.address,
+            "--permissions",
+            str(permissions),
+            *(["--keys", str(self.keys)] if self.keys is not None else []),
+            *(["--record", record, "--types", MESSAGE_MODULES] if record else []),
+        )
+        deadline = time.monotonic() + 10
+        while "central: listening" not in self.log("central"):
+            if central.poll() is not None or time.monotonic() > deadline:
+                raise ChildDied("central", central.poll() or -1, self.log("central"))
+            time.sleep(0.01)
+
+    def _restart_central(self, code: int) -> None:
+        """The restart policy: in realtime, a central that dies is started again on the
+        same address (at most CENTRAL_RESTARTS times a run); every module notices the
+        loss within a second and rejoins it (docs/reliability.md)."""
+        self.central_restarts += 1
+        old = self.dir / "central.log"
+        old.rename(self.dir / f"central.{self.central_restarts}.log")
+        record = self.record_file
+        if record:  # a recording of its own: the first is kept, readable to its last chunk
+            stem = record[: -len(".mcap")] if record.endswith(".mcap") else record
+            record = f"{stem}.{self.central_restarts}.mcap"
+        print(
+            f"syndicate: central died (exit {code}); restarting it "
+            f"({self.central_restarts} of {CENTRAL_RESTARTS})"
+            + (f", recording to {record}" if record else ""),
+            file=sys.stderr,
+            flush=True,
+        )
+        self._start_central(record)
+
     def key_names(self) -> list[str]:
         """The keys of a run with CURVE: one per robot (for its controller, behaviors and
         executive), one per other process, one for this stack's client."""
@@ -239,26 +279,9 @@ class Stack:
     def launch(self) -> Stack:
         """Start every process and wait until each is ready (not yet stepping)."""
         try:
-            record = ["--record", self.record_file, "--types", MESSAGE_MODULES]
-            permissions = self.permissions().save(self.dir / "permissions.json")
             if self.keys is not None:
                 ipc.make_keys(self.keys, self.key_names())
-            central = self._spawn(
-                "central",
-                "-m",
-                "ipc.central",
-                "--address",
-                self.address,
-                "--permissions",
-                str(permissions),
-                *(["--keys", str(self.keys)] if self.keys is not None else []),
-                *(record if self.record_file else []),
-            )
-            deadline = time.monotonic() + 10
-            while "central: listening" not in self.log("central"):
-                if central.poll() is not None or time.monotonic() > deadline:
-                    raise ChildDied("central", central.poll() or -1, self.log("central"))
-                time.sleep(0.01)
+            self._start_central(self.record_file)
             sc, mode = str(self.scenario_file), ["--mode", self.mode]
             self._spawn_stand_ins()
             if self.with_viewer:
@@ -423,8 +446,16 @@ class Stack:
         With ``finish_grace``, such an exit counts as a death too when the run has not
         finished that many seconds later (a simulator stopped before the report came)."""
         now = time.monotonic()
-        for name, proc in self.children.items():
+        for name, proc in list(self.children.items()):
             code = proc.poll()
+            if (
+                name == "central"
+                and code is not None
+                and self.mode == "realtime"
+                and self.central_restarts < CENTRAL_RESTARTS
+            ):
+                self._restart_central(code)
+                continue
             finishes = (
                 name in ("simulator", "leader", "system", "viewer", "planner")
                 and code == 0
@@ -517,6 +548,11 @@ class Stack:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+# How many times a run restarts a central that dies (realtime; in lockstep a lost step
+# cannot be replayed, so central's death ends the run).
+CENTRAL_RESTARTS = 3
 
 
 def _die_with_parent() -> None:

@@ -47,7 +47,8 @@ def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock
         noticed = time.monotonic() - killed
         for n in range(3, 8):  # while central is down: held, not lost
             tx.publish(Ping(n))
-        assert tx.held == 5 and tx.held_dropped == 0
+        tx.publish(ipc.ClockTick(1.0, 50))  # a type not held (hold=False): stale by then
+        assert tx.held == 5 and tx.held_dropped == 0 and tx.stale_dropped == 1
 
         central.wait()
         _central(procs, address)
@@ -119,3 +120,33 @@ def test_a_module_central_gave_up_on_rejoins_and_its_counts_balance(central_thre
         rx.await_quiet(5)
         table = rx.system_counts()
         assert table["sender"]["sent"] == table["sender"]["accepted"], table
+
+
+def test_a_loss_and_return_unseen_between_two_looks_still_rejoins(procs, sock_dir) -> None:
+    """On a loaded machine the module's own thread may not look while its heartbeat thread
+    sees central lost and back: it must still rejoin (before, it stayed 'up' at a central
+    that had none of its subscriptions)."""
+    address = f"ipc://{sock_dir}/central"
+    central = _central(procs, address)
+    with ipc.Module("sleeper", address) as a, ipc.Module("sender", address) as b:
+        got: list[int] = []
+        a.subscribe(Ping, lambda m, e: got.append(m.n))
+        assert wait_until(
+            lambda: b.is_connected("sleeper"), step=lambda: (a.listen(0.01), b.listen(0.01))
+        )
+        central.send_signal(signal.SIGKILL)
+        central.wait()
+        assert wait_until(lambda: a._heartbeat.state == "lost", 5)  # a never looks
+        _central(procs, address)
+        assert wait_until(lambda: a._heartbeat.state == "back", 10)
+        states: list[str] = []
+        a.on_central(states.append)
+
+        def both() -> None:
+            a.listen(0.01)
+            b.listen(0.01)
+
+        assert wait_until(lambda: states == ["lost", "up"], 20, both), states
+        assert wait_until(lambda: b.central_state == "up" and b.held == 0, 20, both)
+        b.publish(Ping(1))
+        assert wait_until(lambda: got == [1], 5, both), got

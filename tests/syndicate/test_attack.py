@@ -68,3 +68,30 @@ def test_a_run_with_curve_lets_in_its_own_keys_only(monkeypatch) -> None:
     robots = {r.name: r for r in final.robots}
     assert robots["c1"].x == pytest.approx(1.0, abs=0.005)
     assert final.step == 578
+
+
+@pytest.mark.timeout(300)
+def test_a_realtime_run_goes_on_after_central_is_killed_and_restarted() -> None:
+    import os
+    import signal
+    import threading
+
+    with Stack(SCENARIO, mode="realtime", client="test.exec") as stack:
+        first = stack.pids["central"]
+        killer = threading.Timer(3.0, os.kill, (first, signal.SIGKILL))
+        killer.start()
+        try:
+            stack.run(errand(), timeout=120)
+        finally:
+            killer.cancel()
+        final = stack.world()
+        assert stack.central_restarts == 1 and stack.pids["central"] != first
+        sim_log = stack.log("simulator")
+        lost = [stack.bus.name, "simulator"]
+    robots = {r.name: r for r in final.robots}
+    # The errand finished where it always does, after the robots stood still meanwhile.
+    assert robots["c1"].x == pytest.approx(1.0, abs=0.005)
+    assert robots["c1"].y == pytest.approx(-0.59, abs=0.005)
+    assert robots["c2"].x == pytest.approx(2.5, abs=0.005)
+    assert robots["c2"].y == pytest.approx(0.5, abs=0.005)
+    assert "central lost: every robot stopped" in sim_log, lost
