@@ -41,6 +41,9 @@ _HWM = 100_000
 # ZeroMQ's own queue of _OUT_HWM frames: the oldest is dropped and counted for it alone.
 BACKLOG_MAX = 10_000
 _OUT_HWM = 10_000
+# Frames ZeroMQ queues here from one connection before it stops reading that connection
+# (the sender then waits): a flood stays in the flooder's memory, not central's.
+_IN_HWM = 1_000
 
 
 def _loopback_or_local(address: str) -> bool:
@@ -133,7 +136,7 @@ class Central:
             sock.curve_server = True
         sock.setsockopt(zmq.LINGER, 0)
         sock.setsockopt(zmq.SNDHWM, _OUT_HWM)
-        sock.setsockopt(zmq.RCVHWM, _HWM)
+        sock.setsockopt(zmq.RCVHWM, _IN_HWM)
         # A frame over the limit closes its sender's connection in ZeroMQ, before it is read.
         sock.setsockopt(zmq.MAXMSGSIZE, max_message_bytes)
         self.max_message_bytes = max_message_bytes

@@ -1,0 +1,335 @@
+"""Faults benchmark: central under fuzz with legitimate traffic beside it, central killed
+and restarted, and a stalled reader; every figure from separate processes, in one run.
+
+1. Legitimate stream alone, then the same stream while two fuzzing processes throw
+   random frames at central as fast as they can (garbage, every frame kind with random
+   fields, random and spoofed identities, new connections, 1 MB quiescence tokens):
+   delivered / sent, the stream's p99 latency in both phases (their ratio is the
+   fuzz's cost, measured side by side), central's peak resident memory.
+2. Central SIGKILLed under two modules, then started again on the same address: how long
+   the modules take to notice, and how long from the new central's start until both
+   have rejoined and a message goes through.
+3. A reader that never reads, subscribed beside a legitimate one, under a burst: what
+   the legitimate one gets of it.
+
+The last line of output is a JSON object. Run: ``python benchmarks/faults.py [--seconds S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import msgpack
+import zmq
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import ipc
+from ipc import protocol as P
+
+
+@ipc.message("bench.Tick")
+class Tick:
+    n: int
+
+
+TICK = ipc.spec_of(Tick)
+RATE = 2000  # legitimate messages a second
+
+
+def start_central(address: str) -> subprocess.Popen:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ipc.central", "--address", address],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    line = proc.stdout.readline() if proc.stdout else ""
+    assert line.startswith("central: listening"), line
+    return proc
+
+
+def rss_peak_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+# ------------------------------------------------------------------- fuzz
+
+
+def _fuzz(address: str, seconds: float, seed: int, out) -> None:
+    rng = random.Random(seed)
+    ctx = zmq.Context()
+    socks = []
+
+    def new_sock() -> tuple[zmq.Socket, bytes]:
+        s = ctx.socket(zmq.DEALER)
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.SNDHWM, 1000)
+        s.setsockopt(zmq.RCVHWM, 10)  # never reads: central's queue for it fills
+        ident = P.new_identity()
+        s.setsockopt(zmq.ROUTING_ID, ident)
+        s.connect(address)
+        socks.append(s)
+        return s, ident
+
+    peers = [new_sock() for _ in range(8)]
+    for s, ident in peers:
+        s.send(P.HELLO + ident + msgpack.packb([f"fuzz-{seed}-{ident.hex()[:6]}", {}]))
+    kinds = [P.HELLO, P.BYE, P.SUB, P.UNSUB, P.PUB, P.QUERY, P.RESP, P.IDLE, P.COUNTS]
+    kinds += [P.WHO, P.QUIET, P.BEAT, P.ASKED, b"?"]
+    big = b"t" * 1_000_000
+    sent = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        s, ident = rng.choice(peers)
+        r = rng.random()
+        if r < 0.002:  # now and then a new connection, a huge token
+            s, ident = new_sock()
+            frame = P.QUIET + ident + big
+        elif r < 0.2:
+            frame = os.urandom(rng.randrange(0, 64))
+        elif r < 0.3:  # another's identity
+            frame = rng.choice(kinds) + os.urandom(16) + os.urandom(rng.randrange(0, 40))
+        elif r < 0.5:
+            header = P.pack_header(rng.randrange(2**40), rng.random(), rng.randrange(2**40))
+            topic = rng.choice([TICK.topic, os.urandom(rng.randrange(1, 20))])
+            frame = P.data_frame(
+                rng.choice([P.PUB, P.QUERY, P.RESP]),
+                ident,
+                header,
+                bytes((len(topic),)) + topic,
+                rng.choice([b"", b"legit-rx", os.urandom(5)]),
+                os.urandom(rng.randrange(0, 30)),
+            )
+        elif r < 0.6:
+            frame = P.SUB + ident + os.urandom(rng.randrange(1, 30))
+        elif r < 0.7:
+            frame = P.IDLE + ident + msgpack.packb([rng.randrange(2**63), -1])
+        else:
+            frame = rng.choice(kinds) + ident + os.urandom(rng.randrange(0, 50))
+        try:
+            s.send(frame, zmq.NOBLOCK)
+            sent += 1
+        except zmq.Again:
+            pass
+    out.send(sent)
+    for s in socks:
+        s.close(0)
+    ctx.term()
+
+
+def _legit_tx(address: str, seconds: float, out) -> None:
+    with ipc.Module("legit-tx", address) as tx:
+        time.sleep(0.5)  # the receiver subscribed
+        n = 0
+        start = time.monotonic()
+        while time.monotonic() - start < seconds:
+            due = start + n / RATE
+            if time.monotonic() < due:
+                time.sleep(max(0.0, due - time.monotonic()))
+            tx.publish(Tick(n))
+            n += 1
+        time.sleep(0.5)
+        out.send(n)
+
+
+def stream(address: str, seconds: float, fuzzers: int, central_pid: int) -> dict:
+    got: list[int] = []
+    lat: list[float] = []
+    peak = [0.0]
+    with ipc.Module("legit-rx", address) as rx:
+
+        def on(m: Tick, e: ipc.Envelope) -> None:
+            got.append(m.n)
+            lat.append(e.received_at - e.sent_at)
+
+        rx.subscribe(Tick, on)
+        rx.listen(0.1)
+        pipes, procs = [], []
+        tx_r, tx_w = mp.Pipe(False)
+        procs.append(mp.Process(target=_legit_tx, args=(address, seconds, tx_w)))
+        for i in range(fuzzers):
+            r, w = mp.Pipe(False)
+            pipes.append(r)
+            procs.append(mp.Process(target=_fuzz, args=(address, seconds + 0.5, i, w)))
+        for p in procs:
+            p.start()
+        stop = threading.Event()
+
+        def sample() -> None:
+            while not stop.wait(0.1):
+                peak[0] = max(peak[0], rss_peak_mb(central_pid))
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
+        deadline = time.monotonic() + seconds + 30
+        sent = None
+        while time.monotonic() < deadline:
+            rx.listen(0.01)
+            if sent is None and tx_r.poll():
+                sent = tx_r.recv()
+            if sent is not None and len(got) >= sent:
+                break
+        fuzzed = sum(r.recv() for r in pipes)
+        for p in procs:
+            p.join()
+        stop.set()
+        sampler.join()
+        rx.listen(0.2)
+    lat.sort()
+    sent = sent or 1
+    return {
+        "sent": sent,
+        "delivered": len(got),
+        "in_order": got == sorted(got),
+        "p99_ms": 1000 * lat[int(0.99 * (len(lat) - 1))] if lat else float("nan"),
+        "fuzz_frames": fuzzed,
+        "central_peak_rss_mb": max(peak[0], rss_peak_mb(central_pid)),
+    }
+
+
+# ------------------------------------------------------------- restart
+
+
+def restart(address: str, central: subprocess.Popen) -> tuple[float, float]:
+    with ipc.Module("tx", address) as tx, ipc.Module("rx", address) as rx:
+        got: list[int] = []
+        rx.subscribe(Tick, lambda m, e: got.append(m.n))
+
+        def both() -> None:
+            tx.listen(0.002)
+            rx.listen(0.002)
+
+        t_end = time.monotonic() + 1.0
+        while time.monotonic() < t_end:
+            both()
+        central.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        while not (tx.central_state == rx.central_state == "lost"):
+            both()
+        detect = time.monotonic() - killed
+        central.wait()
+        started = time.monotonic()
+        new = start_central(address)
+        n = 0
+        while True:  # rejoined, and a message through
+            both()
+            if tx.central_state == "up" and rx.central_state == "up":
+                tx.publish(Tick(n))
+                n += 1
+                t_wait = time.monotonic() + 0.05
+                while time.monotonic() < t_wait and not got:
+                    both()
+                if got:
+                    break
+        recover = time.monotonic() - started
+    new.terminate()
+    new.wait()
+    return detect, recover
+
+
+# -------------------------------------------------------------- stalled
+
+
+def stalled(address: str, burst: int) -> dict:
+    ctx = zmq.Context.instance()
+    ident = P.new_identity()
+    sock = ctx.socket(zmq.DEALER)
+    sock.setsockopt(zmq.ROUTING_ID, ident)
+    sock.setsockopt(zmq.RCVHWM, 10)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.connect(address)
+    sock.send(P.HELLO + ident + msgpack.packb(["stalled", {}]))
+    sock.send(P.SUB + ident + TICK.topic)
+    beat = ctx.socket(zmq.DEALER)
+    beat.setsockopt(zmq.ROUTING_ID, P.beat_id(ident))
+    beat.setsockopt(zmq.LINGER, 0)
+    beat.connect(address)
+    stop = threading.Event()
+
+    def beating() -> None:
+        while not stop.wait(P.HEARTBEAT_PERIOD_S):
+            beat.send(P.BEAT + ident, zmq.NOBLOCK)
+
+    th = threading.Thread(target=beating, daemon=True)
+    th.start()
+    got: list[int] = []
+    try:
+        with ipc.Module("pub", address) as pub, ipc.Module("reader", address) as reader:
+            reader.subscribe(Tick, lambda m, e: got.append(m.n))
+            reader.listen(0.3)
+            for i in range(burst):
+                pub.publish(Tick(i))
+                if i % 200 == 0:
+                    reader.listen(0)
+            deadline = time.monotonic() + 60
+            while len(got) < burst and time.monotonic() < deadline:
+                reader.listen(0.01)
+    finally:
+        stop.set()
+        th.join()
+        sock.close()
+        beat.close()
+    return {"sent": burst, "delivered": len(got), "in_order": got == list(range(len(got)))}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="each stream phase")
+    parser.add_argument("--burst", type=int, default=150_000, help="the stalled-reader burst")
+    args = parser.parse_args()
+    folder = tempfile.mkdtemp(prefix="syn-faults-")
+    address = f"ipc://{folder}/central"
+    central = start_central(address)
+    try:
+        quiet = stream(address, args.seconds, 0, central.pid)
+        print(f"quiet: {quiet}", flush=True)
+        fuzzed = stream(address, args.seconds, 2, central.pid)
+        print(f"under fuzz: {fuzzed}", flush=True)
+        detect, recover = restart(address, central)
+        print(f"central lost noticed in {detect:.3f} s; recovered {recover:.3f} s after restart")
+        central = start_central(address)
+        st = stalled(address, args.burst)
+        print(f"stalled reader beside: {st}", flush=True)
+    finally:
+        central.terminate()
+        central.wait()
+    result = {
+        "fuzz_frames": fuzzed["fuzz_frames"],
+        "fuzz_frames_per_s": round(fuzzed["fuzz_frames"] / args.seconds),
+        "legit_delivered_ratio": round(fuzzed["delivered"] / fuzzed["sent"], 4),
+        "legit_in_order": fuzzed["in_order"],
+        "legit_p99_ms_quiet": round(quiet["p99_ms"], 2),
+        "legit_p99_ms_under_fuzz": round(fuzzed["p99_ms"], 2),
+        "p99_under_fuzz_over_quiet": round(fuzzed["p99_ms"] / quiet["p99_ms"], 2),
+        "central_peak_rss_mb": round(fuzzed["central_peak_rss_mb"], 1),
+        "central_loss_detect_s": round(detect, 3),
+        "central_recover_s": round(recover, 3),
+        "stalled_reader_other_delivery_ratio": round(st["delivered"] / st["sent"], 4),
+    }
+    result["targets_met"] = (
+        result["legit_delivered_ratio"] == 1.0
+        and result["central_peak_rss_mb"] <= 100
+        and result["central_loss_detect_s"] <= 1
+        and result["central_recover_s"] <= 2
+        and result["stalled_reader_other_delivery_ratio"] == 1.0
+    )
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
