@@ -148,6 +148,22 @@ def _breakdowns(specs: list[str]) -> dict[str, float]:
 
 def _add_site_options(d: argparse.ArgumentParser) -> None:
     d.add_argument(
+        "--central",
+        metavar="ADDRESS",
+        default="",
+        help="central's address (default: a Unix socket in the run's folder); for other "
+        "hosts, tcp://IP:PORT on an address they reach (with --curve)",
+    )
+    d.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="GROUP=PREFIX",
+        dest="hosts",
+        help="run a group of processes (central, system, robots) under a command prefix, "
+        "e.g. robots='ip netns exec ns-robots' or robots='ssh robot1' (docs/reliability.md)",
+    )
+    d.add_argument(
         "--curve",
         action="store_true",
         help="CURVE on the bus: a key for every process, central lets in only those",
@@ -243,6 +259,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _hosts(specs: list[str]) -> dict[str, tuple[str, ...]]:
+    """``GROUP=PREFIX`` options as {group: the prefix's words}."""
+    import shlex
+
+    hosts = {}
+    for spec in specs:
+        group, eq, prefix = spec.partition("=")
+        if not eq or not prefix.strip():
+            raise SystemExit(f"syndicate: --host: expected GROUP=PREFIX, got {spec!r}")
+        hosts[group] = tuple(shlex.split(prefix))
+    return hosts
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["realbot"]:  # its own options, its own parser
@@ -296,6 +325,8 @@ def main(argv: list[str] | None = None) -> int:
             detail=args.detail,
             breakdowns=_breakdowns(args.breakdowns),
             curve=args.curve,
+            central=args.central,
+            hosts=_hosts(args.hosts),
         )
     if args.command == "plan":
         from syndicate.planner.show import main as plan_main

@@ -59,6 +59,8 @@ def run(
     detail: str = "full",
     breakdowns: dict[str, float] | None = None,
     curve: bool = False,
+    central: str = "",
+    hosts: dict[str, tuple[str, ...]] | None = None,
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -74,7 +76,9 @@ def run(
     station of its own (:mod:`syndicate.site`); ``planner``: the planning layer hands the
     leader the steps, naming robots to ``detail`` (None: on a site of several ladders).
     ``breakdowns``: robot -> the simulated second it breaks down (``per-robot`` placement).
-    ``curve``: CURVE on the bus, a key for every process (:mod:`ipc.auth`).
+    ``curve``: CURVE on the bus, a key for every process (:mod:`ipc.auth`). ``central``:
+    central's address; ``hosts``: group (central, system, robots) -> a command prefix that
+    runs its processes on another host or network namespace.
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -168,6 +172,8 @@ def run(
             planner_args=("--detail", detail),
             breakdowns=breakdowns,
             curve=curve,
+            central=central,
+            hosts=hosts,
         ) as stack:
             assert stack.bus is not None
             print(

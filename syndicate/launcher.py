@@ -113,6 +113,8 @@ class Stack:
         planner_args: tuple[str, ...] = (),
         breakdowns: dict[str, float] | None = None,
         curve: bool = False,
+        central: str = "",
+        hosts: dict[str, tuple[str, ...]] | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -166,7 +168,13 @@ class Stack:
         for r in self.breakdowns:
             if r not in self.homes:
                 raise ValueError(f"breakdowns: no robot {r!r} in the scenario")
-        self.address = f"ipc://{self.dir}/central"
+        self.address = central or f"ipc://{self.dir}/central"
+        self.hosts = dict(hosts or {})
+        unknown_groups = sorted(set(self.hosts) - set(HOST_GROUPS))
+        if unknown_groups:
+            raise ValueError(
+                f"hosts: unknown group(s) {unknown_groups} (expected {', '.join(HOST_GROUPS)})"
+            )
         self.keys: Path | None = self.dir / "keys" if curve else None
         self.central_restarts = 0
         self.children: dict[str, subprocess.Popen] = {}
@@ -179,19 +187,32 @@ class Stack:
 
     # ----------------------------------------------------------- processes
 
+    def host_group(self, name: str) -> str:
+        """Which of :data:`HOST_GROUPS` a child belongs to: central, a robot's processes
+        (its executive, controller, behaviours), or the rest of the system."""
+        if name == "central":
+            return "central"
+        return "robots" if name.split(".")[0] in self.homes else "system"
+
     def _spawn(self, name: str, *args: str) -> subprocess.Popen:
         # Output to a log file per child: a pipe nobody reads would block a chatty child.
-        env = {**os.environ, ipc.ENV_VAR: self.address}
+        ours = {ipc.ENV_VAR: self.address}
         if self.keys is not None:
-            env[ipc.KEYS_ENV] = str(self.keys)
+            ours[ipc.KEYS_ENV] = str(self.keys)
         if self.tree:
-            env[TREE_ENV] = self.tree
+            ours[TREE_ENV] = self.tree
         if self.record_file or self.with_viewer:
-            env[TASK_EVENTS_ENV] = "1"
+            ours[TASK_EVENTS_ENV] = "1"
+        command = [sys.executable, *args]
+        prefix = self.hosts.get(self.host_group(name))
+        if prefix:
+            # Another host (or network namespace): what it needs of our environment goes
+            # on the command line, since a prefix such as ssh passes none of it.
+            command = [*prefix, "env", *(f"{k}={v}" for k, v in ours.items()), *command]
         with (self.dir / f"{name}.log").open("w") as log:
             proc = subprocess.Popen(
-                [sys.executable, *args],
-                env=env,
+                command,
+                env={**os.environ, **ours},
                 stdin=subprocess.DEVNULL,
                 stdout=log,
                 stderr=subprocess.STDOUT,
@@ -553,6 +574,8 @@ class Stack:
 # How many times a run restarts a central that dies (realtime; in lockstep a lost step
 # cannot be replayed, so central's death ends the run).
 CENTRAL_RESTARTS = 3
+# The groups of processes a run can place on other hosts (Stack(hosts=...), --host).
+HOST_GROUPS = ("central", "system", "robots")
 
 
 def _die_with_parent() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -16,6 +17,7 @@ import pytest
 
 from syndicate.fleet import holds
 from syndicate.report import comparable
+from tests import netns
 from tests.conftest import ROOT
 
 
@@ -49,9 +51,9 @@ def alive(pids: list[int]) -> list[int]:
     return left
 
 
-def demo(*args: str) -> subprocess.Popen:
+def demo(*args: str, prefix: tuple[str, ...] = ()) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "syndicate.cli", "demo", *args],
+        [*prefix, sys.executable, "-m", "syndicate.cli", "demo", *args],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -138,28 +140,103 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     assert data["sim_seconds"] == pytest.approx(data["steps"] * 0.02)
 
 
+def _placed(pid: int, spaces: dict[int, str]) -> dict[str, str]:
+    """Which namespace (by the test's names) each of a run's processes is in."""
+    seen = {}
+    for k in descendants(pid):
+        try:
+            cmd = Path(f"/proc/{k}/cmdline").read_text().split("\x00")
+            where = spaces.get(netns.netns_of(k), "elsewhere")
+        except OSError:
+            continue
+        if "-m" not in cmd or cmd[0] in ("ip", "env"):
+            continue
+        module = cmd[cmd.index("-m") + 1]
+        name = cmd[cmd.index("--robot") + 1] if "--robot" in cmd else module
+        seen[name] = where
+    return seen
+
+
 @pytest.fixture(scope="module")
-def grouped(tmp_path_factory) -> dict[str, tuple[dict, str]]:
-    """The per-robot and one-process runs, at the same time (two cores): their reports."""
+def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
+    """The per-robot and one-process runs, at the same time (two cores): their reports.
+
+    Where the machine can make network namespaces, the per-robot run spans three hosts
+    with CURVE on: central in one, the launcher, simulator and leader in another, the
+    robots' processes in a third (tests/netns.py). Its third item says where each
+    process ran, and whether this host's own namespace could reach central."""
     runs = {}
-    for placement in ("per-robot", "one"):
-        report = tmp_path_factory.mktemp(placement) / "report.json"
-        runs[placement] = (report, demo("--report", str(report), "--placement", placement))
-    out = {}
-    for placement, (report, p) in runs.items():
-        stdout, stderr = p.communicate(timeout=550)
-        print(stdout, stderr[-3000:])
-        assert p.returncode == 0
-        out[placement] = (json.loads(report.read_text()), stdout)
+    with contextlib.ExitStack() as cleanup:
+        hosts = cleanup.enter_context(netns.hosts(HOSTS)) if not netns.available() else None
+        for placement in ("per-robot", "one"):
+            report = tmp_path_factory.mktemp(placement) / "report.json"
+            args: tuple[str, ...] = ("--report", str(report), "--placement", placement)
+            prefix: tuple[str, ...] = ()
+            if hosts and placement == "per-robot":
+                (c_ns, c_ip), (s_ns, _), (r_ns, _) = (hosts[h] for h in HOSTS)
+                args += ("--curve", "--central", f"tcp://{c_ip}:1381")
+                args += ("--host", f"central=ip netns exec {c_ns}")
+                args += ("--host", f"robots=ip netns exec {r_ns}")
+                prefix = ("ip", "netns", "exec", s_ns)
+            runs[placement] = (report, demo(*args, prefix=prefix))
+        placed: dict[str, str] = {}
+        listening: dict[str, list[str]] = {}
+        traffic: dict[str, int] = {}
+        if hosts:
+            spaces = {netns.inode(ns): h for h, (ns, _) in hosts.items()}
+            proc = runs["per-robot"][1]
+            while proc.poll() is None:
+                placed.update(_placed(proc.pid, spaces))
+                if "ipc.central" in placed and not listening:
+                    time.sleep(2.0)  # central is listening by now
+                    listening = {h: netns.listeners(1381, ns) for h, (ns, _) in hosts.items()}
+                    listening["this host"] = netns.listeners(1381)
+                time.sleep(1.0)
+            traffic = {h: netns.traffic_bytes(ns) for h, (ns, _) in hosts.items()}
+        out = {}
+        for placement, (report, p) in runs.items():
+            stdout, stderr = p.communicate(timeout=550)
+            print(stdout, stderr[-3000:])
+            assert p.returncode == 0
+            extra = (
+                {"placed": placed, "listening": listening, "traffic": traffic}
+                if placement == "per-robot"
+                else {}
+            )
+            out[placement] = (json.loads(report.read_text()), stdout, extra)
     return out
+
+
+HOSTS = ["central", "system", "robots"]
 
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
 def test_other_placements_give_the_same_report(faithful, grouped, placement, count) -> None:
-    report, out = grouped[placement]
+    report, out, _ = grouped[placement]
     assert f"starting {count} processes ({placement}, lockstep)" in out
     assert comparable(report) == comparable(faithful[0])
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.skipif(bool(netns.available()), reason=netns.available() or "")
+def test_the_per_robot_run_spans_three_hosts_with_curve(grouped) -> None:
+    report, out, extra = grouped["per-robot"]
+    assert "starting 9 processes (per-robot, lockstep)" in out
+    robots = [r["name"] for r in report["robots"]]
+    placed = extra["placed"]
+    assert placed["ipc.central"] == "central"
+    assert placed["simulator"] == placed["syndicate.leader"] == "system"
+    assert {r: placed[r] for r in robots} == dict.fromkeys(robots, "robots")
+    # Central listened on the hosts' network alone, and the traffic crossed their links.
+    assert extra["listening"] == {
+        "central": [f"{netns.SUBNET}.1"],
+        "system": [],
+        "robots": [],
+        "this host": [],
+    }
+    assert extra["traffic"]["system"] > 1e6 and extra["traffic"]["robots"] > 1e6
+    print(extra["traffic"])
 
 
 @pytest.mark.timeout(200)
