@@ -448,8 +448,7 @@ class Central:
 
     def _sweep(self, now: float) -> None:
         if now >= self._next_beat:
-            # One beat per module, not a broadcast: a broadcast waits for the fullest
-            # receiver's queue (XPUB_NODROP), and a stalled reader would silence central.
+            # To each module's heartbeat socket; a full one is skipped (beats are not kept).
             self._next_beat = now + P.HEARTBEAT_PERIOD_S
             beat = P.BEAT + self.instance
             for ident in self._names:
