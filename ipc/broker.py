@@ -22,24 +22,24 @@ import os
 import struct
 import threading
 import time
-from collections import Counter, deque
+from collections import Counter
 from pathlib import Path
 
 import msgpack
 import zmq
 
+from ipc import backlog as backlog_bounds
 from ipc import protocol as P
 from ipc.address import central_address
 from ipc.auth import KeyAuthenticator, may_take, server_keys
+from ipc.backlog import Backlogs
 from ipc.permissions import Permissions
 from ipc.record import open_recorder
 
 log = logging.getLogger("ipc.central")
 
 _HWM = 100_000
-# What central keeps for one receiver whose socket is full (a stalled reader), beyond
-# ZeroMQ's own queue of _OUT_HWM frames: the oldest is dropped and counted for it alone.
-BACKLOG_MAX = 10_000
+# ZeroMQ's own queue to one receiver; beyond it central keeps a backlog (ipc.backlog).
 _OUT_HWM = 10_000
 # Frames ZeroMQ queues here from one connection before it stops reading that connection
 # (the sender then waits): a flood stays in the flooder's memory, not central's.
@@ -88,8 +88,9 @@ class Central:
         permissions: who may send what (:class:`ipc.Permissions`); default: everyone all.
         keys: a key folder (:mod:`ipc.auth`): CURVE on, only its public keys let in, and
             each key may register only the module names it is named for.
-        backlog: frames kept for one receiver whose socket is full, beyond ZeroMQ's own
-            queue; past it the receiver's oldest are dropped and counted
+        backlog, backlog_bytes: frames and bytes kept for one receiver whose socket is
+            full, beyond ZeroMQ's own queue (:mod:`ipc.backlog`; 64 MB over all
+            receivers); past them the receiver's oldest are dropped and counted
             (:attr:`dropped`), for it alone.
 
     Raises:
@@ -107,7 +108,8 @@ class Central:
         insecure: bool = False,
         permissions: Permissions | None = None,
         keys: str | Path | None = None,
-        backlog: int = BACKLOG_MAX,
+        backlog: int = backlog_bounds.FRAMES,
+        backlog_bytes: int = backlog_bounds.BYTES,
     ) -> None:
         address = central_address(address)
         if keys is None and not insecure and not _loopback_or_local(address):
@@ -162,8 +164,7 @@ class Central:
         self._welcomed_at: dict[bytes, float] = {}  # ident -> when it (re)joined this central
         # Per receiver (routing id), what its full socket could not take yet, in order;
         # each entry: the frame and whether it was counted as delivered (a data message).
-        self._backlog: dict[bytes, deque[tuple[bytes, bool]]] = {}
-        self.backlog_max = backlog
+        self._backlog = Backlogs(backlog, backlog_bytes)
         self.instance = os.urandom(8)  # told to modules in beats: a restart is a new one
         self._next_beat = 0.0
         self.bad: Counter[str] = Counter()  # malformed frames by sender
@@ -336,21 +337,18 @@ class Central:
         """Send ``frame`` (it starts with its receiver's identity) to the connection ``rid``
         (default: that identity's); a full receiver's frames wait in its backlog."""
         rid = rid or frame[: P.IDENT_LEN]
-        backlog = self._backlog.get(rid)
-        if backlog is None:
+        if rid not in self._backlog:
             try:
                 self._sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
                 self._sock.send(frame, zmq.NOBLOCK)
                 return True
             except zmq.Again:
-                backlog = self._backlog[rid] = deque()
+                pass
             except zmq.ZMQError:  # EHOSTUNREACH: not connected (gone, or not yet)
                 return False
-        if len(backlog) >= self.backlog_max:
-            # IPC's queue length: the receiver's oldest is dropped, for it alone.
-            _, was_counted = backlog.popleft()
+        # IPC's queue length: past its bounds the receiver's oldest are dropped, for it alone.
+        for was_counted in self._backlog.push(rid, frame, counted):
             self._count_dropped(rid[: P.IDENT_LEN], was_counted)
-        backlog.append((frame, counted))
         return True
 
     def _count_dropped(self, ident: bytes, counted: bool) -> None:
@@ -362,20 +360,15 @@ class Central:
             log.warning("central: message to %s dropped (it is not reading)", name)
 
     def _flush_backlog(self) -> None:
-        send, again = self._sock.send, zmq.Again
-        for rid, backlog in list(self._backlog.items()):
-            try:
-                while backlog:
-                    send(rid, zmq.SNDMORE | zmq.NOBLOCK)
-                    send(backlog[0][0], zmq.NOBLOCK)
-                    backlog.popleft()
-            except again:
-                continue
-            except zmq.ZMQError:  # the receiver left: what waited for it is dropped
-                for _, counted in backlog:
-                    self._count_dropped(rid[: P.IDENT_LEN], counted)
-                backlog.clear()
-            del self._backlog[rid]
+        sock = self._sock
+
+        def send(rid: bytes, frame: bytes) -> None:
+            sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
+            sock.send(frame, zmq.NOBLOCK)
+
+        for rid, flags in self._backlog.flush(send).items():  # receivers gone meanwhile
+            for counted in flags:
+                self._count_dropped(rid[: P.IDENT_LEN], counted)
 
     def _deliver(self, frame: bytes) -> bool:
         if self._send(frame, counted=True):
@@ -416,6 +409,9 @@ class Central:
         self._send(ident + P.WELCOME + msgpack.packb([n.decode() for n in self._ids]))
 
     def _on_bye(self, ident: bytes, frame: bytes) -> None:
+        # The goodbye is last on its connection: all the module sent is here. Say so; its
+        # close waits for this before the process may exit.
+        self._send(ident + P.GONE + b"left")
         self._remove(ident, "left")
 
     def _remove(self, ident: bytes, why: str) -> None:
@@ -435,7 +431,7 @@ class Central:
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
-        self._backlog.pop(ident, None)
+        self._backlog.forget(ident)
         self._rights.pop(ident, None)
         self._welcomed_at.pop(ident, None)
         for key in [k for k in self._refusals_logged if k[0] == name.decode()]:

@@ -352,15 +352,41 @@ class Module:
     def _close_sockets(self) -> None:
         self._sock.close(0)
 
-    def close(self) -> None:
-        """Leave the bus: tell central, stop the heartbeat, close the sockets. Idempotent."""
+    def close(self, wait: float = P.CLOSE_LINGER_S) -> None:
+        """Leave the bus: tell central, stop the heartbeat, close the sockets. Idempotent.
+
+        What was sent and is still queued (central takes a connection's frames at its own
+        pace) goes first, the goodbye last: close waits up to ``wait`` seconds for
+        central to acknowledge the goodbye while central is up, not at all while it is
+        lost (what is held then is not delivered, and said so)."""
         if self._closed:
             return
         self._closed = True
+        up = self._central_state == "up"
+        if self._held:
+            log.warning(
+                "%s: closing with %d messages held for a central that is lost: not delivered",
+                self.name,
+                len(self._held),
+            )
+        try:
+            self._sock.send(P.BYE + self._identity)  # behind all we sent, on one connection
+        except zmq.ZMQError:
+            up = False
+        if up:
+            # A process may exit as soon as this returns, and ZeroMQ would then drop what
+            # is still queued for central (it takes a connection's frames at its own pace):
+            # wait for central's word that the goodbye, so everything before it, is in.
+            # Beating meanwhile, so that central does not take us for dead.
+            deadline = time.monotonic() + wait
+            while (left := deadline - time.monotonic()) > 0 and self._sock.poll(
+                int(left * 1000) + 1
+            ):
+                frame = self._sock.recv()
+                if frame[P.IDENT_LEN : P.PREFIX] == P.GONE:
+                    break
+        self._sock.close(linger=0)
         self._heartbeat.stop()
-        with contextlib.suppress(zmq.ZMQError):
-            self._sock.send(P.BYE + self._identity, zmq.NOBLOCK)
-        self._sock.close()  # with its linger: what was sent, the goodbye last, goes
 
     def __enter__(self) -> Module:
         return self

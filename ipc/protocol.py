@@ -106,6 +106,9 @@ HELD_MAX = 10_000
 # After rejoining, what was held is sent this much later: the others rejoin meanwhile.
 REJOIN_SETTLE_S = 0.5
 HELLO_RETRY_S = 0.05
+# How long a module's close waits for what it sent to reach central (a burst queued behind
+# central's per-connection receive queue drains at central's pace).
+CLOSE_LINGER_S = 10.0
 # A module that rejoins tells central the queries it is still answering, within this long
 # of its hello (later claims are refused: they would let it answer others' queries).
 ASKED_WINDOW_S = 5.0

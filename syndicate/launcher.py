@@ -551,7 +551,9 @@ class Stack:
             if self.bus is not None:
                 self.bus.close()
                 self.bus = None
-            stop_all(self.children.values())
+            # Central last: a module's goodbye waits for central's answer (ipc.Module.close).
+            stop_all(p for n, p in self.children.items() if n != "central")
+            stop_all(p for n, p in self.children.items() if n == "central")
             if self.failed:
                 self._keep_logs()
             shutil.rmtree(self.dir, ignore_errors=True)

@@ -109,7 +109,7 @@ def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> No
     victim = ipc.Module("victim", address)
     th.join()
     assert wait_until(lambda: victim.is_connected("friend"), step=lambda: victim.listen(0.02))
-    victim.close()
+    victim.close(wait=0)  # the stand-in is gone: no goodbye to wait for
     router.close(0)
 
 
@@ -162,9 +162,10 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
         push.send(P.QUIET + ident + b"t" * 1_000_000)
     for i in range(broker.MAX_TOPICS_PER_MODULE + 50):
         push.send(P.SUB + ident + f"topic-{i}".encode())
-    push.close()
     assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=20)
-    assert wait_until(lambda: central.bad["hoarder"] >= 300 + 50, timeout=20)
+    # 300 MB queued behind central's receive queue of 1,000 frames: open until it is in.
+    assert wait_until(lambda: central.bad["hoarder"] >= 300 + 50, timeout=60)
+    push.close()
     assert set(central.bad) == {broker.UNREGISTERED, "hoarder"}
     assert central._quiet_waiters == []
     assert central._topics[ident] == broker.MAX_TOPICS_PER_MODULE

@@ -154,7 +154,7 @@ class CentralUnderFuzz(RuleBasedStateMachine):
         assert len(c.bad) <= len(c.modules) + 1 + self.hellos  # names, plus <unregistered>
         assert len(c._quiet_waiters) <= len(c.modules)
         assert len(c._asked) <= broker.MAX_OPEN_QUERIES
-        assert all(len(b) <= c.backlog_max for b in c._backlog.values())
+        assert c._backlog.size <= c._backlog.total_bytes
 
     def teardown(self) -> None:
         try:
