@@ -149,23 +149,22 @@ class _Heartbeat(threading.Thread):
         if self._keys is not None:
             apply_client_keys(sock, self._keys)
         sock.connect(self._address)
-        push = sub = sock
         next_beat = 0.0
         try:
             while not self._stop_event.is_set():
                 now = time.monotonic()
                 if now >= next_beat:
                     with contextlib.suppress(zmq.Again):
-                        push.send(self._frame, zmq.NOBLOCK)
+                        sock.send(self._frame, zmq.NOBLOCK)
                         if self.state == "lost":
                             # A central that comes back does not know us, and beats only
                             # to modules it knows: our hello is how it learns of us.
-                            push.send(self._hello, zmq.NOBLOCK)
+                            sock.send(self._hello, zmq.NOBLOCK)
                     next_beat = now + P.HEARTBEAT_PERIOD_S
-                if sub.poll(max(1, int((next_beat - now) * 1000))):
+                if sock.poll(max(1, int((next_beat - now) * 1000))):
                     while True:
                         try:
-                            frame = sub.recv(zmq.NOBLOCK)
+                            frame = sock.recv(zmq.NOBLOCK)
                         except zmq.Again:
                             break
                         self._heard(frame[P.PREFIX : P.PREFIX + 8])
