@@ -365,28 +365,22 @@ def test_children_die_with_the_launcher_even_when_it_is_killed() -> None:
 
 @pytest.mark.timeout(200)
 def test_a_simulator_stopped_before_the_end_is_named_not_waited_for() -> None:
-    import ipc
-    from simulator.messages import StopRequest
+    # A forged stop cannot do it any more (central's permissions refuse it:
+    # tests/syndicate/test_attack.py), so a simulator process that exits 0 at once stands
+    # for one stopped early: the launcher names it a death once the grace is over.
+    from syndicate.launcher import ChildDied, Stack
 
-    p = demo()
+    stack = Stack({"robots": []})
     try:
-        kids = _wait_assembling(p)
-        env = Path(f"/proc/{kids[0]}/environ").read_bytes().split(b"\0")
-        address = next(v for v in env if v.startswith(b"SYNDICATE_CENTRAL=")).split(b"=", 1)[1]
-        with ipc.Module("intruder", address.decode()) as bus:
-            bus.query(StopRequest(), to="simulator", timeout=10)  # a forged stop
-        t0 = time.monotonic()
-        code = p.wait(timeout=60)
-        err = p.stderr.read()
-        print(err)
-        assert code == 1
-        assert "process 'simulator' exited with code 0" in err
-        assert "it exited before the run was over" in err
-        assert time.monotonic() - t0 < 30
-        shutil.rmtree(err.split("every process's log is kept in ")[1].split()[0])
-        time.sleep(0.3)
-        assert alive(kids) == []
+        stack.children["simulator"] = subprocess.Popen([sys.executable, "-c", "pass"])
+        stack.children["simulator"].wait()
+        stack._started = True
+        stack.check(finish_grace=0.5)  # within its grace: a run that may be finishing
+        time.sleep(0.6)
+        with pytest.raises(ChildDied, match="it exited before the run was over"):
+            stack.check(finish_grace=0.5)
+        assert stack.failed
+        stack.failed = False  # nothing worth keeping: no logs to copy out at close
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
+        stack.children.clear()
+        stack.close()
