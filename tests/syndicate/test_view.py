@@ -114,9 +114,13 @@ def test_a_recording_is_mcap_with_a_json_schema_for_every_message(recording) -> 
                 times.append(data["_sim_time"])
     print(checked, poses, final.step)
     assert checked == summary.statistics.message_count
-    # One pose snapshot per lockstep step (and the last), in simulated-time order.
-    assert poses == final.step + 1 and times == sorted(times)
-    assert times[-1] == pytest.approx(final.time)
+    # One pose snapshot per lockstep step, in simulated-time order, to the last: the one
+    # the world was read at, or the step the simulator took while the stop came (what it
+    # sends as it stops is no longer lost at its close).
+    assert len(set(times)) in (final.step + 1, final.step + 2)
+    assert poses in (len(set(times)), len(set(times)) + 1)
+    assert times == sorted(times)
+    assert final.time - 1e-9 <= times[-1] <= final.time + 0.02 + 1e-9
 
 
 def test_the_scene_from_the_recording_ends_where_the_world_did(recording) -> None:
