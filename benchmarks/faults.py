@@ -22,6 +22,7 @@ import json
 import multiprocessing as mp
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -307,6 +308,7 @@ def main() -> int:
     finally:
         central.terminate()
         central.wait()
+        shutil.rmtree(folder, ignore_errors=True)
     result = {
         "fuzz_frames": fuzzed["fuzz_frames"],
         "fuzz_frames_per_s": round(fuzzed["fuzz_frames"] / args.seconds),
