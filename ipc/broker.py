@@ -24,6 +24,7 @@ import threading
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import msgpack
 import zmq
@@ -73,12 +74,12 @@ class Central:
     """The broker.
 
     Args:
-        address: where to listen (see :func:`ipc.central_address`); central
-            also takes the derived outbound endpoint (:func:`ipc.protocol.endpoints`).
-            A TCP port of 0 picks a free pair (read :attr:`address` after).
+        address: where to listen (see :func:`ipc.central_address`). A TCP port
+            of 0 picks a free one (read :attr:`address` after).
         record: a file to record every data message and presence event to: MCAP
             if its name ends in ``.mcap`` (:mod:`ipc.mcap`), else ``.ipclog``
-            (:mod:`ipc.record`).
+            (:mod:`ipc.record`); or a recorder made already (for example an
+            :class:`ipc.mcap.McapRecorder` with annotators).
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
         liveness: seconds without a heartbeat before a module is declared gone.
@@ -101,7 +102,7 @@ class Central:
         self,
         address: str | None = None,
         *,
-        record: str | Path | None = None,
+        record: Any = None,
         context: zmq.Context | None = None,
         liveness: float = P.LIVENESS_S,
         max_message_bytes: int = MAX_MESSAGE_BYTES,
@@ -147,7 +148,10 @@ class Central:
         sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
         self.address = self._bind(address)
         self.liveness = liveness
-        self._recorder = open_recorder(record) if record else None
+        if hasattr(record, "write"):
+            self._recorder: Any = record
+        else:
+            self._recorder = open_recorder(record) if record else None
 
         self._names: dict[bytes, bytes] = {}  # identity -> module name
         self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name

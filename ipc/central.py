@@ -31,6 +31,21 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated Python modules declaring message types, imported so that the "
         "recording can name every field (e.g. simulator.messages,behaviors.messages)",
     )
+    parser.add_argument(
+        "--log-time",
+        choices=("wall", "sim"),
+        default="wall",
+        help="an MCAP recording's log times: central's clock (wall) or the simulated time "
+        "the messages carry (sim: for lockstep runs)",
+    )
+    parser.add_argument(
+        "--annotate",
+        metavar="MODULE:NAME",
+        action="append",
+        default=[],
+        help="an annotator adding channels of its own to an MCAP recording (repeatable), "
+        "e.g. syndicate.view.foxglove:FoxgloveAnnotator",
+    )
     parser.add_argument("--verbose", action="store_true", help="log connects and disconnects")
     parser.add_argument(
         "--insecure",
@@ -69,10 +84,23 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"central: --permissions: {exc}", file=sys.stderr)
         return 2
+    record = args.record
+    if record and str(record).endswith(".mcap"):
+        from ipc.mcap import McapRecorder, load_annotator
+
+        try:
+            annotators = [load_annotator(spec) for spec in args.annotate]
+        except ValueError as exc:
+            print(f"central: --annotate: {exc}", file=sys.stderr)
+            return 2
+        record = McapRecorder(record, log_time=args.log_time, annotators=annotators)
+    elif args.annotate or args.log_time != "wall":
+        print("central: --annotate and --log-time need an MCAP --record FILE.mcap", file=sys.stderr)
+        return 2
     try:
         central = Central(
             args.address,
-            record=args.record,
+            record=record,
             max_message_bytes=int(args.max_message_mb * 1024 * 1024),
             insecure=args.insecure,
             permissions=permissions,

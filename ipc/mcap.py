@@ -16,8 +16,15 @@ Presence (modules connecting, disconnecting) is the channel ``ipc.presence``.
 A message whose type central does not know (its module was not imported:
 ``--types``) is still recorded, as ``{"_fields": [...]}``.
 
-The log time of a record is central's wall clock when it routed it (ns).
-:func:`read_mcap` gives the records back, in order.
+The log time of a record is central's wall clock when it routed it (ns), or,
+with ``log_time="sim"`` (the launcher's choice in lockstep), the simulated
+time: the latest any message's header carried, so that a 720 s assembly
+reads as 720 s in a player. :func:`read_mcap` gives the records back, in order.
+
+Annotators (:class:`Annotator`) add channels of their own, derived from what
+is recorded: ``syndicate.view.foxglove`` writes Foxglove's well-known schemas
+from the simulator's and the leader's messages, so that Foxglove shows the run
+with no set-up (``python -m ipc.central --annotate MODULE:FACTORY``).
 """
 
 from __future__ import annotations
@@ -29,10 +36,10 @@ import json
 import time
 import types
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import msgpack
 from mcap.reader import make_reader
@@ -155,10 +162,43 @@ def from_json(cls: type, data: dict[str, Any]) -> Any:
     return obj
 
 
-class McapRecorder:
-    """Writes central's events to an MCAP file (same calls as :class:`ipc.record.Recorder`)."""
+@dataclass(frozen=True, slots=True)
+class Extra:
+    """A message an annotator adds to the recording: on ``topic``, with ``schema`` (a JSON
+    Schema whose ``title`` names it, registered once per title) and ``data``."""
 
-    def __init__(self, path: str | Path) -> None:
+    topic: str
+    schema: dict[str, Any]
+    data: dict[str, Any]
+
+
+class Annotator(Protocol):
+    """Derives messages of its own from what is recorded (see :class:`Extra`)."""
+
+    def annotate(self, topic: str, data: dict[str, Any], log_time_ns: int) -> Iterable[Extra]:
+        """What to add after the record ``data`` on ``topic`` (logged at ``log_time_ns``)."""
+        ...
+
+
+class McapRecorder:
+    """Writes central's events to an MCAP file (same calls as :class:`ipc.record.Recorder`).
+
+    Args:
+        path: the file (replaced).
+        log_time: ``"wall"`` (central's clock when it routed the record) or ``"sim"``
+            (the latest simulated time any header carried, from 0: for lockstep runs).
+        annotators: each is shown every record and may add messages of its own.
+    """
+
+    def __init__(
+        self, path: str | Path, log_time: str = "wall", annotators: Sequence[Annotator] = ()
+    ) -> None:
+        if log_time not in ("wall", "sim"):
+            raise ValueError(f"log_time: expected 'wall' or 'sim', got {log_time!r}")
+        self.sim_log_time = log_time == "sim"
+        self._sim_ns = 0  # the latest simulated time seen (ns)
+        self.annotators = list(annotators)
+        self._schemas: dict[str, int] = {}
         self.path = Path(path)
         self._file = self.path.open("wb")
         # Small chunks, flushed to the file at least every second: a crash of central
@@ -199,7 +239,7 @@ class McapRecorder:
         header: bytes = b"",
         payload: bytes = b"",
     ) -> None:
-        now = time.time_ns()
+        now = self._sim_ns if self.sim_log_time else time.time_ns()
         if kind in ("connect", "disconnect"):
             data: dict[str, Any] = {"kind": kind, "module": sender}
             topic = PRESENCE
@@ -219,22 +259,63 @@ class McapRecorder:
                 data["_sent_at"], data["_query_id"] = sent_at, qid
                 if sim >= 0:
                     data["_sim_time"] = sim
+                    if self.sim_log_time and sim * 1e9 > self._sim_ns:
+                        now = self._sim_ns = round(sim * 1e9)
+        self._add(self._channel(topic, cls), now, data)
+        for annotator in self.annotators:
+            for extra in annotator.annotate(topic, data, now):
+                self._add(self._extra_channel(extra), now, extra.data)
+        if time.monotonic() - self._flushed >= FLUSH_S:
+            self._file.flush()
+            self._flushed = time.monotonic()
+
+    def _add(self, channel: int, log_time: int, data: dict[str, Any]) -> None:
         self._writer.add_message(
-            channel_id=self._channel(topic, cls),
-            log_time=now,
-            publish_time=now,
+            channel_id=channel,
+            log_time=log_time,
+            publish_time=log_time,
             data=json.dumps(data).encode(),
             sequence=self.count & 0xFFFFFFFF,
         )
         self.count += 1
-        if time.monotonic() - self._flushed >= FLUSH_S:
-            self._file.flush()
-            self._flushed = time.monotonic()
+
+    def _extra_channel(self, extra: Extra) -> int:
+        cid = self._channels.get(extra.topic)
+        if cid is None:
+            title = extra.schema["title"]
+            sid = self._schemas.get(title)
+            if sid is None:
+                sid = self._schemas[title] = self._writer.register_schema(
+                    name=title, encoding="jsonschema", data=json.dumps(extra.schema).encode()
+                )
+            cid = self._writer.register_channel(
+                topic=extra.topic, message_encoding="json", schema_id=sid
+            )
+            self._channels[extra.topic] = cid
+        return cid
 
     def close(self) -> None:
         if not self._file.closed:
             self._writer.finish()
             self._file.close()
+
+
+def load_annotator(spec: str) -> Annotator:
+    """``MODULE:NAME``: import MODULE and call NAME (a class or factory) with no arguments.
+
+    Raises:
+        ValueError: the spec is malformed, or the module or name cannot be found.
+    """
+    import importlib
+
+    module, colon, name = spec.partition(":")
+    if not colon or not module or not name:
+        raise ValueError(f"expected MODULE:NAME, got {spec!r}")
+    try:
+        factory = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"{spec}: {exc}") from None
+    return factory()
 
 
 @dataclass(frozen=True, slots=True)

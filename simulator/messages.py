@@ -110,14 +110,19 @@ class PartShape:
 
 @ipc.message("sim.RobotShape")
 class RobotShape:
+    """A robot and its kind's outlines, in the robot's frame (m)."""
+
     name: str
     kind: str
+    footprint: list[list[tuple[float, float]]]  # the base: one outline per shape
+    tool: list[tuple[float, float]]  # where it grips
+    arm: list[list[tuple[float, float]]]  # the catcher's arm, if any
 
 
 @ipc.message("sim.Layout")
 class Layout:
-    """What is in the world (published once, when the run starts): enough, with the
-    robot kinds' data, for a viewer or a recording to draw it."""
+    """What is in the world (published once, when the run starts): enough for a viewer
+    or a recording to draw it (with the leader's ``syn.Floor`` for the regions)."""
 
     robots: list[RobotShape]
     parts: list[PartShape]

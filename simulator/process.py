@@ -256,7 +256,16 @@ class Simulator:
     def layout(self) -> M.Layout:
         w = self.world
         return M.Layout(
-            [M.RobotShape(r.name, r.kind.name) for r in w.robots.values()],
+            [
+                M.RobotShape(
+                    r.name,
+                    r.kind.name,
+                    [s.vertices() for s in r.kind.footprint],
+                    r.kind.tool.vertices(),
+                    [s.vertices() for s in r.kind.arm],
+                )
+                for r in w.robots.values()
+            ],
             [
                 M.PartShape(p.name, p.kind, [s.vertices() for s in p.spec.shapes])
                 for p in w.parts.values()

@@ -264,12 +264,23 @@ class Stack:
             str(permissions),
             *(["--keys", str(self.keys)] if self.keys is not None else []),
             *(["--record", record, "--types", MESSAGE_MODULES] if record else []),
+            *(self._mcap_options() if record.endswith(".mcap") else []),
         )
         deadline = time.monotonic() + 10
         while "central: listening" not in self.log("central"):
             if central.poll() is not None or time.monotonic() > deadline:
                 raise ChildDied("central", central.poll() or -1, self.log("central"))
             time.sleep(0.01)
+
+    def _mcap_options(self) -> list[str]:
+        """An MCAP recording carries Foxglove's well-known schemas, and in lockstep its log
+        times are the simulated time (a 720 s assembly reads as 720 s)."""
+        return [
+            "--annotate",
+            "syndicate.view.foxglove:FoxgloveAnnotator",
+            "--log-time",
+            "sim" if self.mode == "lockstep" else "wall",
+        ]
 
     def _restart_central(self, code: int) -> None:
         """The restart policy: in realtime, a central that dies is started again on the

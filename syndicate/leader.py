@@ -25,11 +25,23 @@ from simulator.messages import StopRequest, answer_ready
 from syndicate import usertree
 from syndicate.hybrid import parse_frame, parse_roles
 from syndicate.layout import LayoutError
-from syndicate.messages import PlanDone, PlanDoneAck, Report
+from syndicate.messages import Floor, PlanDone, PlanDoneAck, RegionShape, Report
 from syndicate.report import report, site_report
 from syndicate.site import load_site
 from syndicate.state import install, site_states, task_events
 from tdl import Executive, UnhandledFailure
+
+
+def floor(regions: Any) -> Floor:
+    """The floor's regions as a message (outlines counter-clockwise, m)."""
+    from shapely.geometry.polygon import orient
+
+    return Floor(
+        [
+            RegionShape(r.name, r.kind, [(x, y) for x, y in orient(r.polygon).exterior.coords[:-1]])
+            for r in regions
+        ]
+    )
 
 
 class Leader:
@@ -100,6 +112,7 @@ class Leader:
             origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
             for st in self.states:
                 st.origin = origin
+            self.bus.publish(floor(self.site.regions.values()))
             if self.root_call is not None:
                 self.root = self.executive.spawn(self.root_call)
             # From now on the leader takes simulated time from what it receives (and

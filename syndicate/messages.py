@@ -1,4 +1,4 @@
-"""The system's own messages (leader to launcher), in one place."""
+"""The system's own messages (leader to launcher and viewers), in one place."""
 
 from __future__ import annotations
 
@@ -14,6 +14,23 @@ class Progress:
     state: str  # started | done | failed
     sim_time: float
     wall_time: float
+
+
+@ipc.message("syn.Region")
+class RegionShape:
+    """A region of the factory floor (a workspace, a corridor, a station...)."""
+
+    name: str
+    kind: str
+    outline: list[tuple[float, float]]  # m, on the floor (the world frame), counter-clockwise
+
+
+@ipc.message("syn.Floor")
+class Floor:
+    """The factory floor's regions: published by the leader once, when the run starts, so
+    that a viewer or a recording draws the world that is run (not the default one)."""
+
+    regions: list[RegionShape]
 
 
 @ipc.message("syn.Report")

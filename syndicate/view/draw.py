@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch as Swatch
 from matplotlib.patches import Polygon as Patch
 
 from simulator.model import RobotKind, load_kinds
-from syndicate.view.scene import Scene
+from syndicate.view.scene import RegionView, RobotView, Scene
 from syndicate.world import Factory
 
 KIND_COLOURS = {
@@ -34,6 +36,59 @@ STATUS_COLOURS = {
 }
 
 
+LEGEND_TOP = 0.2  # the panel's text stops here (axes fraction): the legend is below
+
+
+def regions_of(scene: Scene, factory: Factory | None) -> list[RegionView]:
+    """The regions to draw: the run's own (``syn.Floor`` in the scene), else the factory's."""
+    if scene.regions:
+        return list(scene.regions.values())
+    if factory is None:
+        return []
+    return [
+        RegionView(r.name, r.kind, [(x, y) for x, y in r.polygon.exterior.coords[:-1]])
+        for r in factory.regions.values()
+    ]
+
+
+def robot_outlines(
+    robot: RobotView, kinds: dict[str, RobotKind]
+) -> tuple[list[list[tuple[float, float]]], list[list[tuple[float, float]]]]:
+    """A robot's base outlines and its tool and arm outlines, in the world frame (from the
+    run's own ``sim.Layout``, else the kind's data; empty: unknown)."""
+    if robot.footprint:
+        base, tools = robot.footprint, [*robot.arm, robot.tool]
+    else:
+        kind = kinds.get(robot.kind)
+        if kind is None:
+            return [], []
+        base = [s.vertices() for s in kind.footprint]
+        tools = [s.vertices() for s in (*kind.arm, kind.tool)]
+    at = robot.pose.apply
+    return [[at(*v) for v in o] for o in base], [[at(*v) for v in o] for o in tools if o]
+
+
+def tool_centre(robot: RobotView, kinds: dict[str, RobotKind]) -> tuple[float, float] | None:
+    """Where a robot's tool grips, in the world frame (None: its kind is not known)."""
+    if robot.tool:
+        xs, ys = zip(*robot.tool)
+        return robot.pose.apply(sum(xs) / len(xs), sum(ys) / len(ys))
+    kind = kinds.get(robot.kind)
+    return robot.pose.apply(*kind.tool.center) if kind is not None else None
+
+
+def robot_colours(names: list[str]) -> dict[str, str]:
+    """One distinguishable colour per robot (matplotlib's tab20, then tab20b)."""
+    from matplotlib import colormaps
+
+    palette = [*colormaps["tab20"].colors, *colormaps["tab20b"].colors]
+    out = {}
+    for i, name in enumerate(sorted(names)):
+        r, g, b = palette[i % len(palette)][:3]
+        out[name] = f"#{int(r * 255):02x}{int(g * 255):02x}{int(b * 255):02x}"
+    return out
+
+
 def new_figure() -> tuple[Figure, Axes, Axes]:
     """A figure with the floor on the left and the text panel on the right."""
     fig = Figure(figsize=(14, 7), dpi=90)
@@ -44,13 +99,11 @@ def new_figure() -> tuple[Figure, Axes, Axes]:
 
 
 def extent(scene: Scene, factory: Factory | None) -> tuple[float, float, float, float]:
-    """The floor's bounds: the factory's regions, or what the scene holds, with a margin."""
+    """The floor's bounds: the regions and what the scene holds, with a margin."""
     xs, ys = [], []
-    if factory is not None:
-        for r in factory.regions.values():
-            x0, y0, x1, y1 = r.polygon.bounds
-            xs += [x0, x1]
-            ys += [y0, y1]
+    for r in regions_of(scene, factory):
+        xs += [x for x, _ in r.outline]
+        ys += [y for _, y in r.outline]
     for r in scene.robots.values():
         for x, y in [*r.trail, (r.pose.x, r.pose.y)]:
             xs.append(x)
@@ -85,14 +138,7 @@ def draw(
     floor.set_aspect("equal")
     floor.set_xlabel("x (m)")
     floor.set_ylabel("y (m)")
-    if factory is not None:
-        for r in factory.regions.values():
-            pts = list(r.polygon.exterior.coords)
-            floor.add_patch(Patch(pts, closed=True, fc="#f4f4f4", ec="#bbbbbb", lw=0.8))
-            cx = r.polygon.centroid.x
-            floor.text(
-                cx, r.polygon.bounds[3] - 0.25, r.name, ha="center", fontsize=7, color="#888"
-            )
+    draw_regions(floor, regions_of(scene, factory))
     for r in scene.robots.values():
         if len(r.trail) > 1:
             xs, ys = zip(*r.trail)
@@ -112,19 +158,16 @@ def draw(
                 )
             )
     for r in scene.robots.values():
-        kind = kinds.get(r.kind)
         colour = KIND_COLOURS.get(r.kind, "#555")
-        if kind is None:
+        base, tools = robot_outlines(r, kinds)
+        if not base:
             floor.plot([r.pose.x], [r.pose.y], "o", color=colour, zorder=4)
-        else:
-            for s in kind.footprint:
-                pts = [r.pose.apply(*v) for v in s.vertices()]
-                floor.add_patch(
-                    Patch(pts, closed=True, fc=colour, ec="k", lw=0.5, alpha=0.55, zorder=2)
-                )
-            for s in (*kind.arm, kind.tool):
-                pts = [r.pose.apply(*v) for v in s.vertices()]
-                floor.add_patch(Patch(pts, closed=True, fc="none", ec=colour, lw=0.8, zorder=4))
+        for pts in base:
+            floor.add_patch(
+                Patch(pts, closed=True, fc=colour, ec="k", lw=0.5, alpha=0.55, zorder=2)
+            )
+        for pts in tools:
+            floor.add_patch(Patch(pts, closed=True, fc="none", ec=colour, lw=0.8, zorder=4))
         floor.text(
             r.pose.x,
             r.pose.y,
@@ -137,14 +180,43 @@ def draw(
     for p in scene.parts.values():
         for holder in p.holders:
             rob = scene.robots.get(holder)
-            kind = kinds.get(rob.kind) if rob is not None else None
-            if rob is not None and kind is not None:
-                hx, hy = rob.pose.apply(*kind.tool.center)
-                floor.plot([hx], [hy], "o", ms=3, color="k", zorder=6)
+            at = tool_centre(rob, kinds) if rob is not None else None
+            if at is not None:
+                floor.plot([at[0]], [at[1]], "o", ms=3, color="k", zorder=6)
     for c in scene.collisions:
         floor.plot([c["x"]], [c["y"]], "x", ms=8, color="red", zorder=7)
     floor.set_title(title or f"t = {scene.time:7.2f} s (simulated)", fontsize=10, loc="left")
     _panel(panel, scene)
+    _legend(panel, scene)
+
+
+def draw_regions(ax: Axes, regions: list[RegionView]) -> None:
+    """The regions, light grey, each with its name at the top of its outline."""
+    for r in regions:
+        ax.add_patch(Patch(r.outline, closed=True, fc="#f4f4f4", ec="#bbbbbb", lw=0.8))
+        xs = [x for x, _ in r.outline]
+        top = max(y for _, y in r.outline)
+        ax.text((min(xs) + max(xs)) / 2, top - 0.25, r.name, ha="center", fontsize=7, color="#888")
+
+
+def _legend(panel: Axes, scene: Scene) -> None:
+    """What the colours and marks mean: the kinds on the floor, the parts' states, a hold
+    and a collision, and the task states in the panel."""
+    kinds = sorted({r.kind for r in scene.robots.values() if r.kind})
+    handles: list = [
+        Swatch(fc=KIND_COLOURS.get(k, "#555"), alpha=0.55, ec="k", label=k) for k in kinds
+    ]
+    handles += [
+        Swatch(fc=PART_COLOURS["spar"], ec="#333", label="spar"),
+        Swatch(fc=PART_COLOURS["rib"], ec="#333", label="rib (lighter: loose)"),
+        Line2D([], [], marker="o", ms=3, color="k", lw=0, label="a hold"),
+        Line2D([], [], marker="x", ms=7, color="red", lw=0, label="a collision"),
+    ]
+    handles += [
+        Line2D([], [], color=c, lw=3, label=f"task {status}")
+        for status, c in STATUS_COLOURS.items()
+    ]
+    panel.legend(handles=handles, loc="lower left", fontsize=6, ncol=2, frameon=False)
 
 
 def _panel(panel: Axes, scene: Scene) -> None:
@@ -178,5 +250,5 @@ def _panel(panel: Axes, scene: Scene) -> None:
             clip_on=True,
         )
         y -= 0.024
-        if y < 0:
+        if y < LEGEND_TOP:  # the legend's place, at the bottom
             break

@@ -31,7 +31,6 @@ from simulator import messages as S
 from simulator.messages import answer_ready
 from syndicate.messages import Progress, Report
 from syndicate.view.scene import Scene
-from syndicate.world import load_factory
 from tdl.messages import NodeEvent
 
 TOPICS: tuple[type, ...] = (
@@ -66,7 +65,7 @@ class Display:
         self.scene, self.lock = scene, lock
         self.headless = headless or not has_display()
         self.frames, self.every = frames, every
-        self.factory = load_factory()
+        self.factory = None  # the regions come with the run (syn.Floor)
         self.paused = False
         self.written: list[Path] = []
         self._next = 0.0

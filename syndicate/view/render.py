@@ -31,7 +31,7 @@ from matplotlib.patches import Patch
 
 from ipc.mcap import McapRecord, read_mcap
 from simulator.model import load_kinds
-from syndicate.view.draw import KIND_COLOURS, draw, extent, new_figure
+from syndicate.view.draw import draw, draw_regions, extent, new_figure, regions_of, robot_colours
 from syndicate.view.scene import Scene
 from syndicate.world import Factory, load_factory
 
@@ -96,7 +96,6 @@ def render(
     if not poses:
         raise ValueError(f"{recording}: no sim.Poses in the recording: nothing to draw")
     start, end = poses[0], poses[-1]
-    factory = factory if factory is not None else load_factory()
     kinds = load_kinds()
     say(f"{len(records)} records, {start:.1f} to {end:.1f} s")
 
@@ -107,6 +106,8 @@ def render(
     whole = Scene()  # everything, for the bounds and the trajectories
     for _, r in records:
         whole.apply(r.topic, r.data)
+    if factory is None and not whole.regions:  # a recording from before syn.Floor
+        factory = load_factory()
     bounds = extent(whole, factory)
     fig, floor, panel = new_figure()
     gif_frames: list[bytes] = []
@@ -126,6 +127,8 @@ def render(
         while next_frame is not None and t > next_frame:
             gif_frames.append(_frame(fig, floor, panel, scene, factory, kinds, bounds))
             next_frame = next(want, None)
+            if len(gif_frames) % 25 == 0:
+                say(f"frame {len(gif_frames)} of {len(frame_times) + 1} (t = {t:.0f} s)")
         while next_shot is not None and t > next_shot:
             written["snapshots"].append(snapshot())
             next_shot = next(shots, None)
@@ -230,22 +233,32 @@ def _gantt(records: list[tuple[float, McapRecord]], path: Path) -> Path:
     return path
 
 
-def _trajectories(scene: Scene, factory: Factory, bounds, path: Path) -> Path:
+def _trajectories(scene: Scene, factory: Factory | None, bounds, path: Path) -> Path:
+    """Every robot's path in a colour of its own, over the regions (named), to scale."""
     fig = Figure(figsize=(12, 7), dpi=90)
-    ax = fig.add_axes((0.06, 0.08, 0.9, 0.86))
-    for r in factory.regions.values():
-        xs, ys = r.polygon.exterior.xy
-        ax.fill(xs, ys, fc="#f4f4f4", ec="#bbbbbb", lw=0.8)
+    ax = fig.add_axes((0.06, 0.08, 0.76, 0.86))
+    draw_regions(ax, regions_of(scene, factory))
+    colours = robot_colours(list(scene.robots))
     for r in sorted(scene.robots.values(), key=lambda r: r.name):
         if r.trail:
             xs, ys = zip(*r.trail)
-            ax.plot(xs, ys, lw=1.0, label=r.name, color=KIND_COLOURS.get(r.kind), alpha=0.8)
-            ax.plot(xs[-1:], ys[-1:], "o", ms=3, color=KIND_COLOURS.get(r.kind))
+            ax.plot(xs, ys, lw=1.0, label=r.name, color=colours[r.name], alpha=0.9)
+            ax.plot(xs[:1], ys[:1], "s", ms=4, color=colours[r.name])
+            ax.plot(xs[-1:], ys[-1:], "o", ms=4, color=colours[r.name])
     x0, x1, y0, y1 = bounds
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
-    ax.legend(fontsize=6, loc="upper left", ncol=2)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    # Beside the floor, not over it: a square where each path starts, a dot where it ends.
+    ax.legend(
+        fontsize=7,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        title="robot (square: start, dot: end)",
+        title_fontsize=7,
+    )
     ax.set_title("trajectories", fontsize=9)
     fig.savefig(path)
     return path

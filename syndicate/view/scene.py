@@ -4,8 +4,9 @@ The same :class:`Scene` is fed live (the viewer converts each message with
 :func:`ipc.mcap.to_json`) or from a recording (:func:`ipc.mcap.read_mcap`):
 ``scene.apply(topic, data)``. It keeps every robot's pose and trail, every
 part's pose (held parts follow their holders, by the transform taken when
-the world last changed), the steps of the assembly, the task trees of the
-executives (from ``tdl.NodeEvent``), collisions and the simulated time.
+the world last changed), the floor's regions (``syn.Floor``), the steps of
+the assembly, the task trees of the executives (from ``tdl.NodeEvent``),
+collisions and the simulated time.
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ class RobotView:
     lift_up: bool = True
     holding: list[str] = field(default_factory=list)
     trail: list[tuple[float, float]] = field(default_factory=list)
+    # The kind's outlines in the robot's frame (m), from sim.Layout (empty: not known).
+    footprint: list[list[tuple[float, float]]] = field(default_factory=list)
+    tool: list[tuple[float, float]] = field(default_factory=list)
+    arm: list[list[tuple[float, float]]] = field(default_factory=list)
 
 
 @dataclass
@@ -40,6 +45,13 @@ class PartView:
 
     def world_outlines(self) -> list[list[tuple[float, float]]]:
         return [[self.pose.apply(*v) for v in o] for o in self.outlines]
+
+
+@dataclass
+class RegionView:
+    name: str
+    kind: str
+    outline: list[tuple[float, float]]  # m, on the floor
 
 
 @dataclass
@@ -61,6 +73,7 @@ class Scene:
     def __init__(self) -> None:
         self.time = 0.0
         self.robots: dict[str, RobotView] = {}
+        self.regions: dict[str, RegionView] = {}  # from syn.Floor
         self.parts: dict[str, PartView] = {}
         self.steps: list[dict[str, Any]] = []  # every Progress, in order
         self.tasks: dict[tuple[str, int], TaskView] = {}
@@ -82,7 +95,10 @@ class Scene:
 
     def _layout(self, d: dict[str, Any]) -> None:
         for r in d["robots"]:
-            self.robots.setdefault(r["name"], RobotView(r["name"], r["kind"], Pose(0, 0, 0)))
+            view = self.robots.setdefault(r["name"], RobotView(r["name"], r["kind"], Pose(0, 0, 0)))
+            view.footprint = [[(x, y) for x, y in o] for o in r.get("footprint", [])]
+            view.tool = [(x, y) for x, y in r.get("tool", [])]
+            view.arm = [[(x, y) for x, y in o] for o in r.get("arm", [])]
         for p in d["parts"]:
             outlines = [[(x, y) for x, y in o] for o in p["outlines"]]
             self.parts[p["name"]] = PartView(p["name"], p["kind"], outlines, Pose(0, 0, 0))
@@ -106,6 +122,12 @@ class Scene:
             if before and not part.holders:  # set down: by a lift (placed) or dropped
                 lowered = {r["name"] for r in s["robots"] if not r["lift_up"]}
                 part.placed = part.placed or bool(before & lowered)
+
+    def _floor(self, d: dict[str, Any]) -> None:
+        for r in d["regions"]:
+            self.regions[r["name"]] = RegionView(
+                r["name"], r["kind"], [(x, y) for x, y in r["outline"]]
+            )
 
     def _changed(self, d: dict[str, Any]) -> None:
         self._state(d["state"])
@@ -189,6 +211,7 @@ class Scene:
 
 _HANDLERS = {
     "sim.Layout": Scene._layout,
+    "syn.Floor": Scene._floor,
     "sim.WorldChanged": Scene._changed,
     "sim.Poses": Scene._poses,
     "syn.Progress": Scene._progress,
