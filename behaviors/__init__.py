@@ -9,6 +9,7 @@
 
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
+from behaviors.messages import Contact, Motion
 from behaviors.plans import (
     LinePlan,
     Profile,
@@ -27,6 +28,7 @@ from behaviors.tasks import (
     group_move,
     group_rotate,
     group_translate,
+    heading,
     hold,
     lift,
     move_to,
@@ -40,8 +42,10 @@ from behaviors.tasks import (
 __all__ = [
     "BehaviorFailed",
     "Behaviors",
+    "Contact",
     "Controller",
     "LinePlan",
+    "Motion",
     "Profile",
     "RealRobotLost",
     "RotateAboutPlan",
@@ -52,6 +56,7 @@ __all__ = [
     "group_move",
     "group_rotate",
     "group_translate",
+    "heading",
     "hold",
     "lift",
     "move_to",

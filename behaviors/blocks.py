@@ -209,7 +209,15 @@ class Behaviors:
         if run.goals:
             self._next_goal(run)
             return
-        self._finish(True, error_m=st.error_m, error_rad=st.error_rad, jumped=st.jumped)
+        self._finish(
+            True,
+            error_m=st.error_m,
+            error_rad=st.error_rad,
+            jumped=st.jumped,
+            end_x=st.x,
+            end_y=st.y,
+            end_theta=st.theta,
+        )
 
     def _on_contact(self, c: S.ContactEvent, env: ipc.Envelope) -> None:
         run = self.running
@@ -221,7 +229,7 @@ class Behaviors:
         if run.req.part and c.part != run.req.part:
             return
         self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
-        self._finish(True, part=c.part, x=c.x, y=c.y)
+        self._finish(True, part=c.part, contact_x=c.x, contact_y=c.y)
 
     def _on_grabbed(self, r: S.GrabResult, env: ipc.Envelope) -> None:
         self._finish(r.ok, r.reason, part=r.part)

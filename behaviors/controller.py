@@ -55,6 +55,7 @@ class Controller:
         self.goal: M.Goal | None = None
         self.plan: Plan | None = None
         self.start: Pose | None = None
+        self.here: Pose | None = None  # the robot's latest pose (for a goal's end status)
         self.start_time = 0.0
         self.finalizing = False
         self.jumped = False
@@ -199,6 +200,7 @@ class Controller:
                     self.jumped,
                     reason,
                     self.bus.clock.now(),
+                    *((h.x, h.y, h.theta) if (h := self.here) is not None else ()),
                 )
             )
 
@@ -208,6 +210,7 @@ class Controller:
         pose = next((Pose(r.x, r.y, r.theta) for r in poses.robots if r.name == self.robot), None)
         if pose is None:
             return
+        self.here = pose
         self.pose_ages.append(time.time() - poses.stamp)
         g = self.goal
         if g is None:

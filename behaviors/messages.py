@@ -4,6 +4,8 @@ Executive -> behaviors (a query; the reply comes when the behavior ends, a
 delayed response): :class:`BehaviorRequest` -> :class:`BehaviorResult`.
 Behaviors -> controller (to one robot's controller): :class:`Goal`.
 Controller -> everyone: :class:`GoalStatus`.
+What a motion task returns to its caller: :class:`Motion` (where the robot
+ended), :class:`Contact` (where it touched); both cross agents as messages.
 
 Units: m, rad, s. Times are on the bus clock (simulated time in lockstep).
 """
@@ -11,6 +13,7 @@ Units: m, rad, s. Times are on the bus clock (simulated time in lockstep).
 from __future__ import annotations
 
 import ipc
+from simulator.geometry import Pose
 
 # How a goal's failure reason begins when the real robot it drove was lost.
 REAL_LOST = "real robot lost:"
@@ -63,6 +66,9 @@ class GoalStatus:
     jumped: bool = False
     reason: str = ""
     time: float = 0.0
+    x: float = 0.0  # where the robot was when the goal ended (m, rad; world frame)
+    y: float = 0.0
+    theta: float = 0.0
 
 
 @ipc.message("ctl.GroupProgress")
@@ -117,6 +123,41 @@ class BehaviorResult:
     error_rad: float = 0.0
     jumped: bool = False
     part: str = ""
-    x: float = 0.0  # where a contact happened, for move_until_contact
-    y: float = 0.0
+    contact_x: float = 0.0  # where a contact happened, for move_until_contact (m)
+    contact_y: float = 0.0
+    elapsed: float = 0.0
+    end_x: float = 0.0  # a motion's: where the robot was when it ended (m, rad)
+    end_y: float = 0.0
+    end_theta: float = 0.0
+
+
+@ipc.message("beh.Motion")
+class Motion:
+    """What a motion task (``move_to``, ``translate``, ``rotate``, ``rotate_about``)
+    returns: where the robot ended (world frame: m, rad) and how far that is from the goal."""
+
+    robot: str
+    behavior: str
+    x: float
+    y: float
+    theta: float
+    error_m: float = 0.0  # from the goal, when it ended
+    error_rad: float = 0.0
+    jumped: bool = False  # a curved motion jumped across its goal and was finalized
+    elapsed: float = 0.0  # s on the bus clock
+
+    @property
+    def pose(self) -> Pose:
+        """Where the robot ended."""
+        return Pose(self.x, self.y, self.theta)
+
+
+@ipc.message("beh.Contact")
+class Contact:
+    """What ``move_until_contact`` returns: the part touched and where (world frame, m)."""
+
+    robot: str
+    part: str
+    x: float
+    y: float
     elapsed: float = 0.0

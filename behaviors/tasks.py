@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from behaviors.messages import REAL_LOST, BehaviorRequest, BehaviorResult
+from behaviors.messages import REAL_LOST, BehaviorRequest, BehaviorResult, Contact, Motion
 from behaviors.plans import Profile, pole, rotation_limits, translation_limits
 from simulator.geometry import Pose
 from simulator.messages import GrabRequest, GrabResult, WorldQuery, WorldState
@@ -81,42 +81,76 @@ def _behave(
     return reply
 
 
+def _motion(reply: BehaviorResult) -> Motion:
+    """A motion block's answer as what the task returns: where the robot ended."""
+    return Motion(
+        reply.robot,
+        reply.behavior,
+        reply.end_x,
+        reply.end_y,
+        reply.end_theta,
+        reply.error_m,
+        reply.error_rad,
+        reply.jumped,
+        reply.elapsed,
+    )
+
+
+def heading(theta: float, name: str = "theta") -> float:
+    """A heading in radians, checked: the API's angles are radians (the world files' are
+    degrees, in fields named ``_deg``), so a heading beyond a full turn is a unit slip.
+
+    Raises:
+        ValueError: ``|theta|`` is more than 2 pi (naming the argument and the fix).
+    """
+    if not math.isfinite(theta) or abs(theta) > math.tau + 1e-9:
+        raise ValueError(
+            f"{name}={theta!r}: headings are in radians, within one turn (|{name}| <= 2 pi); "
+            f"if {theta!r} is in degrees, pass math.radians({theta!r})"
+        )
+    return theta
+
+
 @command
 def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 60.0):
-    """Straight to (x, y) with the heading held, then turn in place to ``theta`` (rad)."""
-    return (
-        yield from _behave(ctx, robot, "move_to", {"x": x, "y": y, "theta": theta}, timeout=timeout)
-    )
+    """Straight to (x, y) m with the heading held, then turn in place to the heading
+    ``theta`` (rad, world frame); returns the :class:`~behaviors.messages.Motion`: where the
+    robot ended. Raises ValueError for a heading beyond a full turn (degrees, by mistake)."""
+    args = {"x": x, "y": y, "theta": heading(theta)}
+    return _motion((yield from _behave(ctx, robot, "move_to", args, timeout=timeout)))
 
 
 @command
 def translate(ctx, robot: str, dx: float, dy: float, timeout: float = 60.0):
-    """A straight line by (dx, dy) m in the world frame, heading held."""
-    return (yield from _behave(ctx, robot, "translate", {"dx": dx, "dy": dy}, timeout=timeout))
+    """A straight line by (dx, dy) m in the world frame, heading held; returns the
+    :class:`~behaviors.messages.Motion`."""
+    reply = yield from _behave(ctx, robot, "translate", {"dx": dx, "dy": dy}, timeout=timeout)
+    return _motion(reply)
 
 
 @command
 def rotate(ctx, robot: str, angle: float, timeout: float = 60.0):
-    """Rotation in place by ``angle`` rad."""
-    return (yield from _behave(ctx, robot, "rotate", {"angle": angle}, timeout=timeout))
+    """Rotation in place by ``angle`` rad (counter-clockwise positive; more than a turn is
+    allowed); returns the :class:`~behaviors.messages.Motion`."""
+    return _motion((yield from _behave(ctx, robot, "rotate", {"angle": angle}, timeout=timeout)))
 
 
 @command
 def rotate_about(
     ctx, robot: str, px: float, py: float, angle: float, track: str = "plan", timeout: float = 60.0
 ):
-    """Rotation about the point (px, py) by ``angle`` rad (``track="velocity"``: the paper's
-    constant-rate mode with jump detection)."""
-    return (
-        yield from _behave(
-            ctx,
-            robot,
-            "rotate_about",
-            {"px": px, "py": py, "angle": angle},
-            text={"track": track},
-            timeout=timeout,
-        )
+    """Rotation about the point (px, py) m by ``angle`` rad (``track="velocity"``: the
+    paper's constant-rate mode with jump detection); returns the
+    :class:`~behaviors.messages.Motion`."""
+    reply = yield from _behave(
+        ctx,
+        robot,
+        "rotate_about",
+        {"px": px, "py": py, "angle": angle},
+        text={"track": track},
+        timeout=timeout,
     )
+    return _motion(reply)
 
 
 @command
@@ -130,19 +164,19 @@ def move_until_contact(
     speed: float = 0.0,
     timeout: float = 60.0,
 ):
-    """Move by at most (dx, dy) until ``sensor``'s contact sensor (default: the robot's)
-    touches ``part`` (default: any)."""
-    return (
-        yield from _behave(
-            ctx,
-            robot,
-            "move_until_contact",
-            {"dx": dx, "dy": dy, "speed": speed},
-            part,
-            {"sensor": sensor or robot},
-            timeout,
-        )
+    """Move by at most (dx, dy) m until ``sensor``'s contact sensor (default: the robot's)
+    touches ``part`` (default: any); returns the :class:`~behaviors.messages.Contact`:
+    the part touched and where. Fails (BehaviorFailed) if nothing is met on the way."""
+    reply = yield from _behave(
+        ctx,
+        robot,
+        "move_until_contact",
+        {"dx": dx, "dy": dy, "speed": speed},
+        part,
+        {"sensor": sensor or robot},
+        timeout,
     )
+    return Contact(reply.robot, reply.part, reply.contact_x, reply.contact_y, reply.elapsed)
 
 
 @command

@@ -74,13 +74,17 @@ def _arc(dtheta: float) -> tuple[float, float]:
 
 
 def integrate(pose: Pose, vx: float, vy: float, omega: float, dt: float) -> Pose:
-    """Where a constant body twist (vx, vy, omega) takes ``pose`` in ``dt`` seconds, exactly."""
+    """Where a constant body twist (vx, vy, omega) takes ``pose`` in ``dt`` seconds, exactly;
+    the heading wrapped to (-pi, pi]."""
     d = omega * dt
     a, b = _arc(d)
     bx = (a * vx - b * vy) * dt
     by = (b * vx + a * vy) * dt
     c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return Pose(pose.x + c * bx - s * by, pose.y + s * bx + c * by, pose.theta + d)
+    theta = pose.theta + d
+    if not -math.pi < theta <= math.pi:  # a heading stays in (-pi, pi]: wrapped as it crosses
+        theta = wrap(theta)
+    return Pose(pose.x + c * bx - s * by, pose.y + s * bx + c * by, theta)
 
 
 def twist_to(pose: Pose, goal: Pose, dt: float) -> tuple[float, float, float]:

@@ -44,6 +44,18 @@ def floor(regions: Any) -> Floor:
     )
 
 
+def _json_or_text(value: Any) -> Any:
+    """A root task's result for the report: as JSON data where it is, else its text."""
+    from ipc.mcap import to_json
+
+    data = to_json(value)
+    try:
+        json.dumps(data)
+    except (TypeError, ValueError):
+        return repr(value)
+    return data
+
+
 class Leader:
     """The leader on a bus module: starts the assembly at the first clock tick; when it is
     over, publishes (and writes) the run report and stops the simulator.
@@ -70,7 +82,7 @@ class Leader:
         self.state.real = dict(real or {})
         # The root: the wing-ladder assembly (one per cell of a site), a user's own tree
         # (syndicate run), or none: the planner hands the steps down (--planned).
-        self.planned = planned
+        self.planned, self.tree = planned, tree
         self.account: dict | None = None  # the planner's, when it is over
         if tree:
             self.root_call = usertree.root(tree)
@@ -161,6 +173,8 @@ class Leader:
             data = site_report(self.states, self.bus, self.wall, ok, error, got, self.account)
         else:
             data = report(self.state, self.bus, self.wall, ok, error, got)
+        if self.tree and self.root is not None:  # a user's tree: what its root returned
+            data["result"] = _json_or_text(self.root.result)
         ok = data["ok"]
         code = 0 if ok else 1
         text = json.dumps(data, indent=2)

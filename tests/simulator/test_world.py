@@ -41,6 +41,18 @@ def test_a_constant_twist_moves_on_the_exact_arc() -> None:
     assert abs(q.x - b.x) < 1e-12 and abs(q.y - b.y) < 1e-12
 
 
+def test_a_heading_stays_in_minus_pi_to_pi_after_turning_past_a_full_circle() -> None:
+    w = world([r("a", "rib-carrier", 0.0, 0.0, 170.0)])
+    w.command("a", 0.0, 0.0, 0.5)
+    steps = 700  # 14 s at 0.5 rad/s: 7 rad, more than a full turn
+    for _ in range(steps):
+        w.advance(0.02)
+    theta = w.robots["a"].pose.theta
+    turned = math.radians(170.0) + 0.5 * 0.02 * steps
+    assert -math.pi < theta <= math.pi
+    assert math.remainder(theta - turned, math.tau) == pytest.approx(0.0, abs=1e-9)
+
+
 def test_several_holders_and_their_disagreement_is_measured() -> None:
     w = world(
         [r("c1", "spar-carrier", -0.6, -0.39, 90.0), r("c2", "spar-carrier", 0.6, -0.39, 90.0)],

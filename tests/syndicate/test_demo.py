@@ -100,7 +100,8 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     # The default world is the one tuned by hand: its steps and figures stay exactly as
     # they were before lanes and routes could be derived (the factory file sets them).
     assert data["shuffles"] == 2 and data["floor_waits"] == 0
-    assert data["sim_seconds"] == pytest.approx(720.2)
+    # 720.12 s since headings are wrapped to (-pi, pi] (720.2 s before: a shuffle 0.1 s longer)
+    assert data["sim_seconds"] == pytest.approx(720.12)
     # Every trip through the intersection was granted (the catcher's, the shuffled carriers').
     assert data["intersections"]["Intersection1"]["passages"] >= 3
     assert data["pose_age_ms"]["samples"] > 0 and data["pose_age_ms"]["p99"] > 0
