@@ -62,6 +62,12 @@ class TaskDef:
     def __repr__(self) -> str:
         return f"<{self.kind.value} {self.name}>"
 
+    def __get__(self, obj: Any, owner: type | None = None) -> TaskDef:
+        # A task is the same from a class as from a module (no binding to an instance);
+        # being a descriptor also makes documentation tools (pdoc, inspect.isroutine)
+        # show it as the function it reads as, with its signature and docstring.
+        return self
+
 
 @dataclass(eq=False, slots=True)
 class TaskCall:
@@ -96,7 +102,7 @@ def _define(
     # TaskCall), its docstring and its name, as inspect.signature() and help() show them.
     sig = inspect.signature(fn)
     td.__signature__ = sig.replace(  # type: ignore[attr-defined]
-        parameters=list(sig.parameters.values())[1:], return_annotation="TaskCall"
+        parameters=list(sig.parameters.values())[1:], return_annotation=TaskCall
     )
     td.__doc__ = fn.__doc__
     td.__name__, td.__qualname__ = fn.__name__, fn.__qualname__  # type: ignore[attr-defined]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import threading
 import time
+from _thread import LockType
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ def play(
     recording: str | Path,
     speed: float = 1.0,
     scene: Scene | None = None,
-    lock: threading.Lock | None = None,
+    lock: LockType | None = None,
     bus: ipc.Module | None = None,
     paused: Any = None,
     on_step: Any = None,
