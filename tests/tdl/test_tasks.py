@@ -37,5 +37,5 @@ def test_the_library_tasks_show_theirs() -> None:
     from behaviors import group_rotate, move_to  # what a user calls help() on
 
     assert list(inspect.signature(move_to).parameters) == ["robot", "x", "y", "theta", "timeout"]
-    assert inspect.getdoc(move_to).startswith("Straight to (x, y) with the heading held")
+    assert inspect.getdoc(move_to).startswith("Straight to (x, y) m with the heading held")
     assert list(inspect.signature(group_rotate).parameters)[:4] == ["robots", "px", "py", "angle"]
