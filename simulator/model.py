@@ -157,6 +157,8 @@ class Reader:
             raise self.fail(where, 'one of {"box": ...}, {"circle": ...}, {"polygon": ...}', obj)
         ((kind, body),) = obj.items()
         w = f"{where}.{kind}"
+        if kind in SHAPE_KEYS:
+            self.keys(body, w, SHAPE_KEYS[kind])
         if kind == "box":
             return Shape(
                 "box",
@@ -261,6 +263,25 @@ def load_json(path: Path) -> Any:
         raise DataError(f"{path}: not JSON: {exc.msg} at line {exc.lineno}") from None
 
 
+SHAPE_KEYS = {
+    "box": ("center_m", "size_m"),
+    "circle": ("center_m", "radius_m"),
+    "polygon": ("points_m",),
+}
+KIND_KEYS = (
+    "description",
+    "max_speed_m_s",
+    "max_accel_m_s2",
+    "max_turn_rate_deg_s",
+    "max_turn_accel_deg_s2",
+    "footprint",
+    "tool",
+    "tooling",
+    "lift",
+    "arm",
+)
+
+
 def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
     """Robot kinds from a file (default: the package's ``data/robots.json``)."""
     if path is None:
@@ -268,12 +289,14 @@ def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
     path = Path(path)
     doc = load_json(path)
     r = Reader(str(path))
+    r.keys(doc, "document", ("units", "description", "kinds"))
     kinds_doc = r.get(doc, "kinds", "document")
     if not isinstance(kinds_doc, dict) or not kinds_doc:
         raise r.fail("kinds", "an object of kinds", kinds_doc)
     kinds = {}
     for name, k in kinds_doc.items():
         w = f"kinds.{name}"
+        r.keys(k, w, KIND_KEYS)
         kinds[name] = RobotKind(
             name=name,
             max_speed=r.number(k, "max_speed_m_s", w, positive=True),
@@ -283,7 +306,7 @@ def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
             footprint=r.shapes(k, "footprint", w),
             tool=r.shape(r.get(k, "tool", w), f"{w}.tool"),
             tooling=r.text(k, "tooling", w),
-            lift=bool(r.get(k, "lift", w, False)),
+            lift=r.flag(k, "lift", w, False),
             arm=r.shapes(k, "arm", w) if "arm" in k else (),
             description=r.get(k, "description", w, ""),
         )
@@ -296,12 +319,14 @@ def parse_scenario(
     """A scenario from a JSON document (already parsed): see :func:`load_scenario`."""
     kinds = kinds if kinds is not None else load_kinds()
     r = Reader(source)
+    r.keys(doc, "document", ("description", "units", "robots", "parts", "settings"))
     robots_doc = r.get(doc, "robots", "document")
     if not isinstance(robots_doc, list) or not robots_doc:
         raise r.fail("robots", "a non-empty list", robots_doc)
     robots, names = [], set()
     for i, rd in enumerate(robots_doc):
         w = f"robots[{i}]"
+        r.keys(rd, w, ("name", "kind", "pose"))
         name = r.text(rd, "name", w)
         kind = r.text(rd, "kind", w)
         if kind not in kinds:
@@ -313,6 +338,7 @@ def parse_scenario(
     parts = []
     for i, pd in enumerate(r.get(doc, "parts", "document", [])):
         w = f"parts[{i}]"
+        r.keys(pd, w, ("name", "kind", "shapes", "pose", "placed"))
         name = r.text(pd, "name", w)
         if name in names:
             raise r.fail(f"{w}.name", "a name not used before", name)
@@ -327,6 +353,7 @@ def parse_scenario(
             )
         )
     settings = r.get(doc, "settings", "document", {})
+    r.keys(settings, "settings", ("step_s", "pose_rate_hz"))
     return Scenario(
         robots,
         parts,

@@ -1,84 +1,54 @@
-"""The world files' JSON Schemas (shipped in syndicate/data/schemas): the files we ship
-match them, and what the loader refuses the schema refuses too."""
+"""The data files' JSON Schemas (shipped in syndicate/data/schemas and simulator/data/schemas):
+the files we ship match them, and what the loader refuses the schema refuses too."""
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
-from typing import Any
 
+import jsonschema
 import pytest
 
 from simulator import DataError
+from simulator.model import load_kinds, parse_scenario
 from syndicate.world import _data, load_world
 from tests.conftest import ROOT
 
 SCHEMAS = ROOT / "syndicate" / "data" / "schemas"
+SIM_SCHEMAS = ROOT / "simulator" / "data" / "schemas"
 FILES = ("wing_ladder", "factory", "roster")
-
-
-def errors(schema: dict, value: Any, root: dict | None = None, where: str = "$") -> list[str]:
-    """What of JSON Schema these schemas use: type, enum, bounds, required, properties,
-    additionalProperties, items and their count, $ref to $defs."""
-    root = root or schema
-    if "$ref" in schema:
-        name = schema["$ref"].rsplit("/", 1)[-1]
-        return errors(root["$defs"][name], value, root, where)
-    out: list[str] = []
-    types = {
-        "object": dict,
-        "array": list,
-        "string": str,
-        "boolean": bool,
-        "number": (int, float),
-        "integer": int,
-    }
-    kind = schema.get("type")
-    is_bool = isinstance(value, bool)
-    if kind is not None and (
-        not isinstance(value, types[kind]) or (kind in ("number", "integer") and is_bool)
-    ):
-        return [f"{where}: {value!r:.40} is not {kind}"]
-    if "enum" in schema and value not in schema["enum"]:
-        out.append(f"{where}: {value!r} not in {schema['enum']}")
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if "minimum" in schema and value < schema["minimum"]:
-            out.append(f"{where}: {value} < {schema['minimum']}")
-        if "maximum" in schema and value > schema["maximum"]:
-            out.append(f"{where}: {value} > {schema['maximum']}")
-        if "exclusiveMinimum" in schema and value <= schema["exclusiveMinimum"]:
-            out.append(f"{where}: {value} <= {schema['exclusiveMinimum']}")
-    if isinstance(value, dict):
-        props = schema.get("properties", {})
-        for key in schema.get("required", []):
-            if key not in value:
-                out.append(f"{where}: missing {key}")
-        extra = schema.get("additionalProperties", True)
-        for key, v in value.items():
-            if key in props:
-                out += errors(props[key], v, root, f"{where}.{key}")
-            elif extra is False:
-                out.append(f"{where}.{key}: not allowed")
-            elif isinstance(extra, dict):
-                out += errors(extra, v, root, f"{where}.{key}")
-    if isinstance(value, list):
-        if len(value) < schema.get("minItems", 0) or len(value) > schema.get("maxItems", 1e9):
-            out.append(f"{where}: {len(value)} items")
-        if "items" in schema:
-            for i, v in enumerate(value):
-                out += errors(schema["items"], v, root, f"{where}[{i}]")
-    return out
+ROBOTS = ROOT / "simulator" / "data" / "robots.json"
 
 
 def schema(name: str) -> dict:
-    return json.loads((SCHEMAS / f"{name}.schema.json").read_text())
+    folder = SIM_SCHEMAS if name in ("robots", "scenario") else SCHEMAS
+    return json.loads((folder / f"{name}.schema.json").read_text())
+
+
+def errors(name: str, doc: object) -> list[str]:
+    """What the schema finds wrong with ``doc`` (checked as the draft it declares)."""
+    s = schema(name)
+    cls = jsonschema.validators.validator_for(s)
+    cls.check_schema(s)
+    return [f"{'.'.join(map(str, e.path))}: {e.message}" for e in cls(s).iter_errors(doc)]
 
 
 @pytest.mark.parametrize("name", FILES)
 def test_the_shipped_files_match_their_schemas(name) -> None:
     files = [_data(f"{name}.json"), *sorted((ROOT / "examples" / "worlds").glob(f"*/{name}.json"))]
     for path in files:
-        assert errors(schema(name), json.loads(path.read_text())) == [], path
+        assert errors(name, json.loads(path.read_text())) == [], path
+
+
+def test_the_robot_kinds_and_every_worlds_scenario_match_their_schemas() -> None:
+    assert errors("robots", json.loads(ROBOTS.read_text())) == []
+    for folder in [
+        None,
+        *sorted(p for p in (ROOT / "examples" / "worlds").iterdir() if p.is_dir()),
+    ]:
+        world = load_world(directory=folder) if folder else load_world()
+        assert errors("scenario", world.scenario(seed=1)) == [], folder
 
 
 @pytest.mark.parametrize(
@@ -95,7 +65,70 @@ def test_the_shipped_files_match_their_schemas(name) -> None:
 def test_what_the_loader_refuses_the_schema_refuses(tmp_path: Path, name, change) -> None:
     doc = json.loads(_data(f"{name}.json").read_text())
     change(doc)
-    assert errors(schema(name), doc) != []
+    assert errors(name, doc) != []
     (tmp_path / f"{name}.json").write_text(json.dumps(doc))
     with pytest.raises(DataError):
         load_world(directory=tmp_path)
+
+
+KIND = ("kinds", "rib-carrier")
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda k: k.update(lfit=True),
+            r"kinds\.rib-carrier\.lfit: unknown key \(did you mean 'lift'\?\)",
+        ),
+        (lambda k: k.pop("max_speed_m_s"), r"kinds\.rib-carrier\.max_speed_m_s: missing"),
+        (
+            lambda k: k.update(max_turn_rate_rad_s=0.7),
+            r"max_turn_rate_rad_s: unknown key \(did you mean 'max_turn_rate_deg_s'\?\)",
+        ),
+        (lambda k: k.update(max_accel_m_s2=-1), r"max_accel_m_s2"),
+        (
+            lambda k: k["tool"]["box"].update(centre_m=[0, 0]),
+            r"tool\.box\.centre_m: unknown key \(did you mean 'center_m'\?\)",
+        ),
+        (lambda k: k.update(lift="yes"), r"kinds\.rib-carrier\.lift: expected true or false"),
+    ],
+)
+def test_what_the_kinds_loader_refuses_the_schema_refuses(tmp_path: Path, change, message) -> None:
+    doc = json.loads(ROBOTS.read_text())
+    change(doc[KIND[0]][KIND[1]])
+    assert errors("robots", doc) != []
+    path = tmp_path / "robots.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match=message) as caught:
+        load_kinds(path)
+    assert str(path) in str(caught.value)  # the file, then the field
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d["robots"][0]["pose"].update(theta_rad=1.0), r"theta_rad: unknown key"),
+        (lambda d: d["robots"][0].pop("pose"), r"robots\[0\]\.pose: missing"),
+        (
+            lambda d: d["settings"].update(step_ms=20),
+            r"settings\.step_ms: unknown key \(did you mean 'step_s'\?\)",
+        ),
+    ],
+)
+def test_what_the_scenario_loader_refuses_the_schema_refuses(change, message) -> None:
+    doc = copy.deepcopy(load_world().scenario())
+    change(doc)
+    assert errors("scenario", doc) != []
+    with pytest.raises(DataError, match=message):
+        parse_scenario(doc, "scenario.json")
+
+
+def test_an_unknown_kind_in_a_scenario_is_named_with_the_allowed_ones() -> None:
+    # Not the schema's to say (the kinds are a file of their own): the loader's.
+    doc = copy.deepcopy(load_world().scenario())
+    doc["robots"][0]["kind"] = "rib-carier"
+    with pytest.raises(
+        DataError, match=r"robots\[0\]\.kind: expected one of rib-carrier, rib-catcher"
+    ):
+        parse_scenario(doc, "scenario.json")
