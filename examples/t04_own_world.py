@@ -44,6 +44,8 @@ def inspect(ctx, robot: str, parts: tuple[str, ...]):
     home = lead.homes[robot]
     row = factory.regions["Aisle"].polygon.centroid.y
     offsets = {}
+    # Straight out of its parking space into the Aisle, then along it.
+    yield travel(lead.traffic, lead.kinds[robot], robot, [Pose(home.x, row, math.pi / 2)])
     for part in parts:
         slot = factory.slots[part]
         yield travel(lead.traffic, lead.kinds[robot], robot, [Pose(slot.x, row, math.pi / 2)])

@@ -78,10 +78,15 @@ def tool_centre(robot: RobotView, kinds: dict[str, RobotKind]) -> tuple[float, f
 
 
 def robot_colours(names: list[str]) -> dict[str, str]:
-    """One distinguishable colour per robot (matplotlib's tab20, then tab20b)."""
+    """One distinguishable colour per robot: matplotlib's tab10, then tab20's lighter
+    shades, then tab20b (neighbours in the list differ in hue first)."""
     from matplotlib import colormaps
 
-    palette = [*colormaps["tab20"].colors, *colormaps["tab20b"].colors]
+    palette = [
+        *colormaps["tab10"].colors,
+        *colormaps["tab20"].colors[1::2],
+        *colormaps["tab20b"].colors,
+    ]
     out = {}
     for i, name in enumerate(sorted(names)):
         r, g, b = palette[i % len(palette)][:3]

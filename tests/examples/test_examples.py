@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -71,7 +72,8 @@ def test_the_library_call_says_why_a_world_is_refused(tmp_path) -> None:
 
     import syndicate
 
-    (tmp_path / "roster.json").write_text('{"robots": [{"kind": "rib-carier", "count": 1}], "parking_lot": "Parking1"}')
+    roster = {"robots": [{"kind": "rib-carier", "count": 1}], "parking_lot": "Parking1"}
+    (tmp_path / "roster.json").write_text(json.dumps(roster))
     with pytest.raises(syndicate.RunFailed, match="rib-carier") as caught:
         syndicate.run(ROOT / "examples" / "t04_own_world.py", tmp_path, placement="one")
     assert caught.value.code == 2
