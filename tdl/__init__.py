@@ -9,6 +9,7 @@ the bus. See ``docs/tdl.md``.
 from tdl.constraints import (
     CHILD,
     PREVIOUS,
+    SELF,
     THIS,
     Event,
     achieved,
@@ -37,6 +38,7 @@ from tdl.tasks import Kind, TaskCall, TaskDef, command, find_task, goal, handler
 __all__ = [
     "CHILD",
     "PREVIOUS",
+    "SELF",
     "THIS",
     "AgentUnavailable",
     "ConstraintCycle",

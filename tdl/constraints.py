@@ -35,7 +35,8 @@ keyword                           TDL
 
 A *ref* is a spawned node, a label, or a tag: :data:`PREVIOUS` (the previous
 spawn in the same body), :data:`THIS` (the task whose body is spawning),
-:data:`CHILD` (the task being spawned). A list of refs means all of them.
+:data:`CHILD` (the task being spawned; :data:`SELF`, TDL's name, is the same
+tag). A list of refs means all of them.
 An *event* is ``event(ref, interval, point)``; shorthands :func:`handled`,
 :func:`expanded`, :func:`achieved`, :func:`started`. A *time* is a number on
 the executive's clock (``ctx.now() + 2.0``).
@@ -68,6 +69,7 @@ class Tag:
 
 
 THIS, CHILD, PREVIOUS = Tag("this"), Tag("child"), Tag("previous")
+SELF = CHILD  # TDL's SELF in a spawn's own constraints: the task being spawned
 
 
 @dataclass(frozen=True, slots=True)

@@ -172,6 +172,15 @@ class TaskContext:
         if node is not None:
             self.executive._agenda.append((self.executive._terminate, (node,)))
 
+    def activate(self, ref: Any) -> None:
+        """Activate a monitor now (TDL's ACTIVATE): one run of its body, as a child node.
+        A monitor with no period runs only when activated."""
+        node = self.executive._resolve(
+            self.node, ref, self.node.last_child, self, "activate", scope=self.node
+        )
+        if node is not None:
+            self.executive.activate(node)
+
     def trigger(self) -> None:
         """In a monitor activation: the watched condition happened (TDL's TRIGGER)."""
         self.executive._trigger(self.node)

@@ -102,6 +102,10 @@ class Executive:
             (``tdl.NodeEvent``) for viewers and logs.
         agent_timeout: seconds to wait for an agent named by ``on=`` to be
             connected before the spawn fails with ``AgentUnavailable``.
+        strict: a constraint whose label names no task is an error
+            (``ConstraintError``, failing the spawning task). By default, as in TDL,
+            it is a no-op whose events count as having happened, with a warning
+            logged and kept in the node's :attr:`~tdl.Node.warnings`.
     """
 
     def __init__(
@@ -112,12 +116,14 @@ class Executive:
         persist: bool = True,
         publish_events: bool = False,
         agent_timeout: float = 2.0,
+        strict: bool = False,
     ) -> None:
         self.bus = bus
         self.agent = name or (bus.name if bus is not None else "local")
         self.clock = bus.clock if bus is not None else WallClock()
         self.persist = persist
         self.agent_timeout = agent_timeout
+        self.strict = strict
         self.roots: list[Node] = []
         self.failures: list[Failure] = []
         self._agenda: deque[tuple[Callable[..., Any], tuple[Any, ...]]] = deque()
@@ -389,9 +395,19 @@ class Executive:
             for root in self.roots:
                 if root.label == ref and root is not node:
                     return root
-            home = scope or node.parent
+            home = node.parent
             where = home.short_name if home is not None else "the top level"
-            raise ConstraintError(f"{key}: no task labelled {ref!r} in {where} or above")
+            said = f"{key}: no task labelled {ref!r} in {where} or above"
+            if self.strict:
+                raise ConstraintError(said)
+            # TDL: a constraint on a task never spawned is a no-op whose events count as
+            # having happened. Kept visible: a typo in a label is otherwise silent.
+            said += " (taken as done, as TDL does)"
+            log.warning("%s: %s: %s", self.agent, node.short_name, said)
+            if node.warned is None:
+                node.warned = []
+            node.warned.append(said)
+            return None
         raise ConstraintError(f"{key}: cannot refer to {ref!r}")
 
     def _apply(
@@ -422,7 +438,9 @@ class Executive:
             if after is None:
                 self._node_timer(node, kw["disable_for"], *release)
             else:
-                target = self._event_target(node, after, previous, ctx, "disable_after")
+                target = self._event_target(
+                    node, after, previous, ctx, "disable_after", blocked=d_interval
+                )
                 self._on_event(target, after, self._timer_then, node, kw["disable_for"], release)
         at = kw.get("terminate_at")
         if at is not None:
@@ -456,11 +474,25 @@ class Executive:
                 self._node_timer(node, kw["activate_in"], self._unblock, node, X)
 
     def _event_target(
-        self, node: Node, ev: Event, previous: Node | None, ctx: TaskContext | None, key: str
+        self,
+        node: Node,
+        ev: Event,
+        previous: Node | None,
+        ctx: TaskContext | None,
+        key: str,
+        blocked: int | None = None,
     ) -> Node | None:
+        """The node an event names; ``blocked``: the interval of ``node`` that waits on it.
+
+        A task's interval may wait on an earlier interval of its own (TDL's ``disable
+        execution until SELF handling enabled``); on the same or a later one it would
+        wait forever: that is a cycle."""
         target = self._resolve(node, ev.ref, previous, ctx, key)
-        if target is node and ev.interval != T and ev.point != L.ACTIVE and key.startswith("dis"):
-            raise ConstraintCycle(f"{key}: {node.short_name} cannot wait on its own {ev!r}")
+        if target is node and blocked is not None and ev.interval != T and ev.interval >= blocked:
+            raise ConstraintCycle(
+                f"{key}: {node.short_name}: its {L.INTERVALS[blocked]} cannot wait on its own "
+                f"{L.INTERVALS[ev.interval]} (which comes after it: a cycle)"
+            )
         return target
 
     def _block_until(
@@ -473,7 +505,7 @@ class Executive:
         key: str,
     ) -> None:
         if isinstance(until, Event):
-            target = self._event_target(node, until, previous, ctx, key)
+            target = self._event_target(node, until, previous, ctx, key, blocked=interval)
             if target is not None:
                 self._block_on(node, interval, target, until.interval, until.point)
         else:
@@ -499,9 +531,9 @@ class Executive:
         self._add_waiter(target, t_interval * 3 + point, self._unblock_cb, node, interval)
 
     def _on_event(self, target: Node | None, ev: Event, fn: Callable[..., Any], *args: Any) -> None:
-        if target is None:
-            return
-        if self._happened(target, ev.interval, ev.point):
+        # No target (PREVIOUS of a first spawn, a label naming no task): in TDL its event
+        # counts as having happened.
+        if target is None or self._happened(target, ev.interval, ev.point):
             self._agenda.append((fn, args))
         else:
             self._add_waiter(target, ev.interval * 3 + ev.point, self._schedule, fn, *args)
@@ -885,9 +917,27 @@ class Executive:
                 if k in node.constraints:
                     opts[k] = node.constraints[k]
         node.result = opts
-        self._activate(node)
+        if opts.get("period"):
+            self._activate(node, polled=True)
+        # Without a period it is not polling: TDL activates it only when told to
+        # (ctx.activate), and it runs until terminated or its limits are reached.
 
-    def _activate(self, node: Node) -> None:
+    def activate(self, node: Node) -> None:
+        """Run one activation of a monitor now (TDL's explicit ACTIVATE); before its
+        execution has started, as soon as it starts.
+
+        Raises:
+            TdlError: ``node`` is not a monitor.
+        """
+        if node.kind is not Kind.MONITOR:
+            raise TdlError(f"activate: {node.short_name} is not a monitor")
+        if node.state[X] == L.RUNNING:
+            self._agenda.append((self._activate, (node,)))
+        elif node.state[X] in (L.PENDING, L.READY):
+            self._add_waiter(node, X * 3 + L.ACTIVE, self._schedule, self._activate, node)
+        self._process()
+
+    def _activate(self, node: Node, polled: bool = False) -> None:
         if node.done or node.state[T] != L.ALIVE or node.failed:
             return
         opts = node.result
@@ -898,10 +948,10 @@ class Executive:
         child = self._spawn(node, activation(*node.call.args, **node.call.kwargs), {}, None)
         child.label = f"activation[{node.activations}]"
         limit = opts.get("max_activations")
-        if opts.get("period") and (limit is None or node.activations < limit):
-            self._node_timer(node, opts["period"], self._activate, node)
-        else:
+        if limit is not None and node.activations >= limit:
             self._close_monitor(node)  # done when the last activation is
+        elif polled:
+            self._node_timer(node, opts["period"], self._activate, node, True)
 
     def _close_monitor(self, node: Node) -> None:
         opts = node.result
@@ -960,6 +1010,8 @@ class Executive:
     def _finish_termination(self, node: Node) -> None:
         if node.state[T] == L.TERMINATED:
             return
+        # TDL spawns a task's ON TERMINATE only if the task had started (its handling).
+        started = node.state[H] in (L.RUNNING, L.DONE)
         node.state[T] = L.TERMINATED
         for i in L.WORKING:
             if node.state[i] != L.DONE:
@@ -972,7 +1024,7 @@ class Executive:
             parent.term_pending -= 1
             if parent.term_pending == 0:
                 self._finish_termination(parent)
-        after = node.constraints.get("on_terminate") if node.constraints else None
+        after = node.constraints.get("on_terminate") if node.constraints and started else None
         if after is not None:  # before telling the parent, so that it waits for this too
             alive = parent is not None and parent.state[T] == L.ALIVE and not parent.done
             self._spawn(parent if alive else None, after, {}, None)
@@ -1034,8 +1086,9 @@ class Executive:
         for i in L.WORKING:
             if node.state[i] != L.DONE:
                 node.state[i] = L.CUT
-        if node.failure is not None:  # a failing handler: its failure is superseded
-            self._agenda.append((self._settle, (node.failure,)))
+        # A failing handler keeps the failure it took unsettled: what waits on the task
+        # that failed first waits until the whole chain of handlers is over (TDL); it is
+        # settled when this handler's node is finished (_node_done).
         self._raise(Failure(node, exc, set()), node)
 
     def _raise(self, failure: Failure, start: Node | None) -> None:

@@ -60,6 +60,7 @@ class Node:
         "times",
         "triggers",
         "waiters",
+        "warned",
     )
 
     def __init__(
@@ -101,6 +102,13 @@ class Node:
         self.times: list[float] | None = None
         self.activations = 0
         self.triggers = 0
+        self.warned: list[str] | None = None  # constraints taken as no-ops (see warnings)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What was wrong with this task's constraints but, as in TDL, not an error: a
+        label naming no task (the constraint is a no-op, its event counted as happened)."""
+        return list(self.warned or ())
 
     # ------------------------------------------------------------ reading
 

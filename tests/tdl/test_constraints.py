@@ -255,11 +255,11 @@ def self_wait(ctx):
 
 def test_bad_constraints_fail_the_spawning_task_with_a_clear_error() -> None:
     for body, text in (
-        (bad_label, "serial: no task labelled 'nowhere'"),
+        (bad_label, "serial: no task labelled 'nowhere'"),  # strict: TDL's default is a no-op
         (cyclic, "would wait on pause, which already waits on it"),
         (self_wait, "cannot wait on itself"),
     ):
-        ex = Executive()
+        ex = Executive(strict=True)
         with pytest.raises(Exception) as info:
             ex.run(body())
         print(info.value)
