@@ -8,6 +8,8 @@ import pytest
 
 from behaviors import (
     BehaviorFailed,
+    Contact,
+    Motion,
     grab,
     lift,
     move_until_contact,
@@ -68,7 +70,8 @@ def test_jump_detection_finalizes_an_overshooting_curved_motion(procs, sock_dir)
         res = root.result
         final = next(r for r in rig.world().robots if r.name == "r")
     print(res)
-    assert res.ok and res.jumped
+    assert isinstance(res, Motion) and res.jumped
+    assert math.hypot(res.x - final.x, res.y - final.y) <= 1e-3  # where it ended
     goal_x = 0.0 + math.sin(math.radians(90) + 0.004) * 1.0
     goal_y = 1.0 - math.cos(math.radians(90) + 0.004) * 1.0
     assert math.hypot(final.x - goal_x, final.y - goal_y) <= 1e-3
@@ -96,7 +99,8 @@ def test_move_until_the_target_touches_the_post(procs, sock_dir):
         res = root.result
         me = next(r for r in rig.world().robots if r.name == "catcher")
     print(res, me)
-    assert res.ok and res.part == "post"
+    assert isinstance(res, Contact) and res.part == "post"
+    assert 1.46 < res.x < 1.5 and abs(res.y) < 0.05  # where it touched: the post's face
     # It stopped when the target (front face at 0.86 m) met the post (at 1.47 m): ~0.61 m
     assert 0.58 < me.x < 0.64
     assert rig.contacts and rig.contacts[0].part == "post"
