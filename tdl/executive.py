@@ -348,7 +348,12 @@ class Executive:
             node.exec_pending = 1
         if kw:
             node.constraints = kw
-            self._apply(node, kw, previous, ctx)
+            if self._apply(node, kw, previous, ctx) and node.in_exp:
+                # Its expansion waits on a sibling's execution, which cannot start before
+                # the parent's: the parent's expansion does not wait for it (TDL: nested
+                # serial blocks under EXPAND_FIRST run to completion, they do not deadlock).
+                node.in_exp = False
+                parent.exp_pending -= 1
         agent = kw.get("on") if kw else None
         if agent is not None and agent != self.agent:
             if self._remote is None:
@@ -412,7 +417,10 @@ class Executive:
 
     def _apply(
         self, node: Node, kw: dict[str, Any], previous: Node | None, ctx: TaskContext | None
-    ) -> None:
+    ) -> bool:
+        """Apply the constraints; returns whether the node's handling or expansion waits on
+        a sibling's execution (so on its parent's: see :meth:`_spawn`)."""
+        after_execution = False
         for key, value in kw.items():
             ordering = _ORDERING.get(key)
             if ordering is None:
@@ -425,12 +433,21 @@ class Executive:
                 if target is node:
                     raise ConstraintCycle(f"{key}: {node.short_name} cannot wait on itself")
                 self._block_on(node, interval, target, t_interval, L.COMPLETED)
+                if t_interval == X and interval != X and target.parent is node.parent:
+                    after_execution = True
         if len(kw) == 1 and next(iter(kw)) in _ORDERING:
-            return  # the common case (serial=PREVIOUS...): nothing else to look at
+            return after_execution  # the common case (serial=PREVIOUS...): nothing else
         d_interval = kw.get("disable_interval", H)
         until = kw.get("disable_until")
         if until is not None:
-            self._block_until(node, d_interval, until, previous, ctx, "disable_until")
+            target = self._block_until(node, d_interval, until, previous, ctx, "disable_until")
+            if (
+                target is not None
+                and until.interval == X
+                and d_interval != X
+                and target.parent is node.parent
+            ):
+                after_execution = True
         if "disable_for" in kw:
             node.blocks[d_interval] += 1
             after = kw.get("disable_after")
@@ -472,6 +489,7 @@ class Executive:
             if "activate_in" in kw:
                 node.blocks[X] += 1
                 self._node_timer(node, kw["activate_in"], self._unblock, node, X)
+        return after_execution
 
     def _event_target(
         self,
@@ -503,14 +521,16 @@ class Executive:
         previous: Node | None,
         ctx: TaskContext | None,
         key: str,
-    ) -> None:
+    ) -> Node | None:
+        """Block ``interval`` until an event or a time; returns the event's node, if any."""
         if isinstance(until, Event):
             target = self._event_target(node, until, previous, ctx, key, blocked=interval)
             if target is not None:
                 self._block_on(node, interval, target, until.interval, until.point)
-        else:
-            node.blocks[interval] += 1
-            self._node_timer(node, until - self.clock.now(), self._unblock, node, interval)
+            return target
+        node.blocks[interval] += 1
+        self._node_timer(node, until - self.clock.now(), self._unblock, node, interval)
+        return None
 
     def _happened(self, target: Node, interval: int, point: int) -> bool:
         s = target.state[interval]

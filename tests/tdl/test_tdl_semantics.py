@@ -244,3 +244,35 @@ def test_a_successor_waits_for_the_whole_chain_of_handlers() -> None:
     ex.run_until(lambda: root.done, timeout=5.0)
     assert root.done and not root.failed
     assert LOG == ["first aid fails", "surgeon done", "successor"]
+
+
+# ------------------------------------------------------------ EXPAND_FIRST with serial blocks
+
+
+@goal
+def serial_block(ctx):
+    """``with (SERIAL) { b(); c(); }``: c's handling waits for b's achievement."""
+    ctx.spawn(note("b"), label="b")
+    ctx.spawn(note("c"), label="c", serial=PREVIOUS)
+
+
+@goal
+def expands_first(ctx, nested: bool):
+    """``spawn a() with expand_first`` where a's body is a serial block (or holds one)."""
+    if nested:
+        ctx.spawn(serial_block(), label="inner")
+    else:
+        serial_block.body(ctx)  # the same block, as a's own children
+
+
+def test_expand_first_runs_serial_blocks_to_completion(caplog) -> None:
+    for nested in (False, True):
+        LOG.clear()
+        ex = Executive()
+        tr = Trace(ex)
+        root = ex.spawn(expands_first(nested), expand_first=True)
+        ex.run_until(lambda r=root: r.done, timeout=5.0)
+        assert root.achieved and LOG == ["b", "c"], nested
+        # Expansion first, still: what can be expanded before execution is.
+        assert tr.before(("b", "expansion", "completed"), ("expands_first", "execution", "active"))
+        assert tr.before(("b", "execution", "completed"), ("c", "handling", "active"))
