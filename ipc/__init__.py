@@ -8,7 +8,6 @@ quiescence detection, and traffic recording. See ``docs/ipc.md``.
 
 from ipc.address import DEFAULT_ADDRESS, ENV_VAR, central_address
 from ipc.auth import KEYS_ENV, make_keys
-from ipc.broker import Central
 from ipc.clock import Clock, SimClock, WallClock, lockstep_clock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.module import Envelope, Module, PendingQuery, quiescent
@@ -18,6 +17,16 @@ from ipc.record import Record, read_recording
 from ipc.schema import MessageSpec, lookup, message, registered, spec_of
 from ipc.serve import run, serve
 from ipc.timers import Timer
+
+
+def __getattr__(name: str) -> type:  # PEP 562: central's broker only where it is used
+    if name == "Central":
+        from ipc.broker import Central
+
+        globals()["Central"] = Central
+        return Central
+    raise AttributeError(f"module 'ipc' has no attribute {name!r}")
+
 
 __all__ = [
     "DEFAULT_ADDRESS",

@@ -32,10 +32,11 @@ import zmq
 from ipc import backlog as backlog_bounds
 from ipc import protocol as P
 from ipc.address import central_address
-from ipc.auth import KeyAuthenticator, may_take, server_keys
+from ipc.auth import may_take, server_keys
 from ipc.backlog import Backlogs
 from ipc.permissions import Permissions
 from ipc.record import open_recorder
+from ipc.zap import KeyAuthenticator
 
 log = logging.getLogger("ipc.central")
 

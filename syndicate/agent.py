@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+import behaviors.tasks  # noqa: F401 - defines the tasks it serves (the leader spawns only these here)
 import ipc
-import syndicate.tasks  # noqa: F401 - defines the tasks it serves
 from simulator.messages import answer_ready
-from syndicate.state import task_events
+from syndicate.taskevents import task_events
 from syndicate.usertree import load_from_env
 from tdl import Executive
 

@@ -29,7 +29,7 @@ from typing import Any
 import ipc
 from simulator import messages as S
 from simulator.process import wait_ready
-from syndicate.state import TASK_EVENTS_ENV
+from syndicate.taskevents import TASK_EVENTS_ENV
 from syndicate.usertree import TREE_ENV
 from tdl import Executive
 

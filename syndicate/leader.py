@@ -28,7 +28,8 @@ from syndicate.layout import LayoutError
 from syndicate.messages import Floor, PlanDone, PlanDoneAck, RegionShape, Report
 from syndicate.report import report, site_report
 from syndicate.site import load_site
-from syndicate.state import install, site_states, task_events
+from syndicate.state import install, site_states
+from syndicate.taskevents import task_events
 from tdl import Executive, UnhandledFailure
 
 

@@ -10,7 +10,6 @@ process sets :data:`LEADER` (:func:`install`); the tasks find it with
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -129,16 +128,6 @@ class LeaderState:
                     s.update(sim_end=sim_time, wall_end=wall, state=state)
                     break
         self.bus.publish(Progress(step, detail, state, sim_time, wall))
-
-
-TASK_EVENTS_ENV = "SYNDICATE_TASK_EVENTS"
-
-
-def task_events() -> bool:
-    """Whether the executives publish their life-cycle events (``tdl.NodeEvent``): the
-    launcher sets ``SYNDICATE_TASK_EVENTS=1`` for its children when a run is viewed or
-    recorded."""
-    return os.environ.get(TASK_EVENTS_ENV) == "1"
 
 
 LEADER: LeaderState | None = None
