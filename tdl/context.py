@@ -102,12 +102,12 @@ class TaskContext:
                     f"wait=True in {self.node.short_name}: only a generator body can wait; "
                     f"write 'yield task(...)' (or yield the node) in a generator body"
                 )
-            node = self.executive._spawn(self.node, call, kw, self)
+            node = self.executive.spawn_child(self.node, call, kw, self)
             if self.waits is None:
                 self.waits = []
             self.waits.append(node)
             return node
-        return self.executive._spawn(self.node, call, kw, self)
+        return self.executive.spawn_child(self.node, call, kw, self)
 
     @contextmanager
     def constraints(self, **constraints: Any) -> Iterator[None]:
@@ -121,7 +121,7 @@ class TaskContext:
 
     def constrain(self, ref: Any, **constraints: Any) -> None:
         """Constrain a task already spawned (TDL's stand-alone ``ref constraint;``)."""
-        node = self.executive._resolve(
+        node = self.executive.resolve(
             self.node, ref, self.node.last_child, self, "constrain", scope=self.node
         )
         if node is None:
@@ -166,16 +166,16 @@ class TaskContext:
         if ref is THIS:
             node: Node | None = self.node
         else:
-            node = self.executive._resolve(
+            node = self.executive.resolve(
                 self.node, ref, self.node.last_child, self, "terminate", scope=self.node
             )
         if node is not None:
-            self.executive._agenda.append((self.executive._terminate, (node,)))
+            self.executive.schedule(self.executive.terminate_node, node)
 
     def activate(self, ref: Any) -> None:
         """Activate a monitor now (TDL's ACTIVATE): one run of its body, as a child node.
         A monitor with no period runs only when activated."""
-        node = self.executive._resolve(
+        node = self.executive.resolve(
             self.node, ref, self.node.last_child, self, "activate", scope=self.node
         )
         if node is not None:
@@ -183,7 +183,7 @@ class TaskContext:
 
     def trigger(self) -> None:
         """In a monitor activation: the watched condition happened (TDL's TRIGGER)."""
-        self.executive._trigger(self.node)
+        self.executive.trigger_activation(self.node)
 
     # ------------------------------------------------------------ handlers
 
@@ -211,7 +211,7 @@ class TaskContext:
         The new node takes over what waited on the failed one, its label and
         its handlers (whose activation counts carry over).
         """
-        return self.executive._retry(self.node)
+        return self.executive.retry_failed(self.node)
 
     # ------------------------------------------------------------- reading
 

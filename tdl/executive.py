@@ -1237,6 +1237,77 @@ class Executive:
         failure.replaced_by = new
         return new
 
+    # ====================================================== the kernel's interface
+    # What tdl.context (a task body's view) and tdl.remote (the bus link) may call:
+    # every change of a node's state is made here, in this module. Not for task bodies.
+
+    spawn_child = _spawn
+    resolve = _resolve
+    schedule = _schedule
+    process = _process
+    unblock = _unblock
+    terminate_node = _terminate
+    fail_node = _fail
+    node_timer = _node_timer
+    remote_terminated = _remote_terminated
+    trigger_activation = _trigger
+    retry_failed = _retry
+
+    def when(
+        self, node: Node, interval: int, point: int, fn: Callable[..., Any], *args: Any
+    ) -> None:
+        """Call ``fn(*args)`` when ``node``'s event (interval, point) happens."""
+        self._add_waiter(node, interval * 3 + point, fn, *args)
+
+    def serve_root(self, call: TaskCall, label: str | None) -> Node:
+        """A root run for another agent: each working interval waits for its go
+        (:meth:`unblock`, from the spawning side's signals)."""
+        node = self._spawn(None, call, {"label": label} if label else {}, None)
+        for i in L.WORKING:
+            node.blocks[i] += 1
+        return node
+
+    def mirror(self, node: Node, interval: int, point: int, result: Any = None) -> None:
+        """A stand-in's remote task reported an event: the stand-in takes it as its own
+        (its state stepped through the life-cycle table, what waits on it released)."""
+        if node.done or node.state[T] != L.ALIVE or node.failed:
+            return
+        if point == L.ACTIVE:
+            self._step(node, interval, L.START)
+            self._emit(node, interval, L.ACTIVE)
+            return
+        if node.state[interval] == L.READY:  # started and finished over there at once
+            self._step(node, interval, L.START)
+        self._step(node, interval, L.FINISH)
+        self._emit(node, interval, L.COMPLETED)
+        goal_like = node.kind in _GOAL_LIKE
+        if interval == H:
+            self._unblock(node, E)
+            if goal_like:
+                self._unblock(node, X)
+        elif interval == E:
+            parent = node.parent
+            if parent is not None and node.in_exp:
+                node.in_exp = False
+                parent.exp_pending -= 1
+                self._check_expansion(parent)
+            if not goal_like:
+                self._unblock(node, X)
+        else:
+            node.result = result
+            self._node_done(node)
+
+    def _step(self, node: Node, interval: int, trigger: int) -> None:
+        """Move an interval's state by ``trigger`` (lifecycle.TABLE); an illegal step is an
+        error, as the life cycle says."""
+        new = L.TABLE[interval][node.state[interval]][trigger]
+        if new < 0:
+            raise TdlError(
+                f"{node.short_name}: {L.INTERVALS[interval]} cannot {L.TRIGGERS[trigger]} from "
+                f"{L.WORKING_STATES[node.state[interval]] if interval != T else node.state[T]}"
+            )
+        node.state[interval] = new
+
 
 def _activation_task(monitor: TaskDef) -> TaskDef:
     act = monitor.options.get("_activation")

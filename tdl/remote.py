@@ -147,8 +147,8 @@ class Served:
         ex = link.ex
         for interval in L.WORKING:
             for point in (L.ACTIVE, L.COMPLETED):
-                ex._add_waiter(node, interval * 3 + point, self.report, interval, point)
-        ex._add_waiter(node, T * 3 + L.COMPLETED, self.report, T, L.COMPLETED)
+                ex.when(node, interval, point, self.report, interval, point)
+        ex.when(node, T, L.COMPLETED, self.report, T, L.COMPLETED)
 
     def report(self, interval: int, point: int) -> None:
         node = self.node
@@ -211,7 +211,7 @@ class RemoteLink:
             s.send_spawn()
             return
         self.waiting.setdefault(agent, []).append(s)
-        self.ex._node_timer(node, self.ex.agent_timeout, self._give_up, s)
+        self.ex.node_timer(node, self.ex.agent_timeout, self._give_up, s)
 
     def _give_up(self, s: StandIn) -> None:
         if s.sent or s.node.done:
@@ -226,10 +226,10 @@ class RemoteLink:
         node = s.node
         log.warning("%s: %s: %s", self.ex.agent, node.short_name, why)
         if node.state[T] == L.TERMINATING:
-            self.ex._remote_terminated(node)
+            self.ex.remote_terminated(node)
         else:
-            self.ex._fail(node, AgentUnavailable(s.agent, node.name))
-        self.ex._process()
+            self.ex.fail_node(node, AgentUnavailable(s.agent, node.name))
+        self.ex.process()
 
     def _on_connect(self, agent: str) -> None:
         for s in self.waiting.pop(agent, []):
@@ -242,8 +242,8 @@ class RemoteLink:
         for ref, node in list(self.served.items()):
             if ref.split("/", 1)[0] == agent:
                 self.served.pop(ref, None)
-                self.ex._terminate(node)  # orphaned: its spawner is gone
-        self.ex._process()
+                self.ex.terminate_node(node)  # orphaned: its spawner is gone
+        self.ex.process()
 
     def _on_report(self, r: Report, env: Envelope) -> None:
         s = self.stand_ins.get(r.ref)
@@ -255,16 +255,16 @@ class RemoteLink:
         elif r.what == "terminated":
             self.stand_ins.pop(r.ref, None)
             if node.state[T] == L.TERMINATING:
-                ex._remote_terminated(node)
+                ex.remote_terminated(node)
             else:
-                ex._terminate(node)
+                ex.terminate_node(node)
         elif r.what == "failed":
             self.stand_ins.pop(r.ref, None)
-            ex._fail(node, self._exception(r))
+            ex.fail_node(node, self._exception(r))
         else:  # error
             self.stand_ins.pop(r.ref, None)
-            ex._fail(node, TaskError(r.exception, kind="RemoteError"))
-        ex._process()
+            ex.fail_node(node, TaskError(r.exception, kind="RemoteError"))
+        ex.process()
 
     def _exception(self, r: Report) -> TaskException:
         data = _unpack(r.data) if r.data else {}
@@ -277,33 +277,11 @@ class RemoteLink:
             return RemoteFailure(r.exception, data)
 
     def _mirror(self, node: Node, r: Report) -> None:
-        ex = self.ex
-        i, point = r.interval, r.point
-        if node.done or node.state[T] != L.ALIVE or node.failed:
-            return
-        if point == L.ACTIVE:
-            node.state[i] = L.RUNNING
-            ex._emit(node, i, L.ACTIVE)
-            return
-        node.state[i] = L.DONE
-        ex._emit(node, i, L.COMPLETED)
-        goal_like = node.kind.value in ("goal", "handler")
-        if i == H:
-            ex._unblock(node, E)
-            if goal_like:
-                ex._unblock(node, X)
-        elif i == E:
-            parent = node.parent
-            if parent is not None and node.in_exp:
-                node.in_exp = False
-                parent.exp_pending -= 1
-                ex._check_expansion(parent)
-            if not goal_like:
-                ex._unblock(node, X)
-        else:
-            node.result = _unpack(r.result) if r.result else None
+        result = None
+        if r.interval == X and r.point == L.COMPLETED:
+            result = _unpack(r.result) if r.result else None
             self.stand_ins.pop(r.ref, None)
-            ex._node_done(node)
+        self.ex.mirror(node, r.interval, r.point, result)
 
     # -------------------------------------------------------- task's side
 
@@ -320,14 +298,12 @@ class RemoteLink:
             )
             return SpawnAck(m.ref)
         args, kwargs = _unpack(m.args)
-        node = ex._spawn(None, task(*args, **kwargs), {"label": m.label} if m.label else {}, None)
-        for i in L.WORKING:
-            node.blocks[i] += 1  # each interval waits for the spawning side's go
+        node = ex.serve_root(task(*args, **kwargs), m.label or None)
         node.served = Served(self, node, m.ref, env.sender)
         self.served[m.ref] = node
         if m.suspended:
             ex.suspend(node)
-        ex._process()
+        ex.process()
         return SpawnAck(m.ref)
 
     def _on_signal(self, s: Signal, env: Envelope) -> None:
@@ -336,14 +312,14 @@ class RemoteLink:
             return
         ex = self.ex
         if s.what == "enable":
-            ex._unblock(node, s.interval)
+            ex.unblock(node, s.interval)
         elif s.what == "terminate":
-            ex._terminate(node)
+            ex.terminate_node(node)
         elif s.what == "suspend":
             ex.suspend(node)
         elif s.what == "unsuspend":
             ex.unsuspend(node)
-        ex._process()
+        ex.process()
 
     # ----------------------------------------------------------- viewers
 
