@@ -26,7 +26,8 @@ keyword                           TDL
                                   subtree to be expanded
 ``delay_expansion=True``          DELAY EXPANSION: expansion waits until execution is enabled
 ``handlers=[h(...)]``             EXCEPTION HANDLER (most recently attached is tried first)
-``on_terminate=t(...)``           ON TERMINATE: spawn t when this task is terminated
+``on_terminate=t(...)``           ON TERMINATE: spawn t when this task is terminated (several:
+                                 a list; one with its own constraints: ``(t(...), {...})``)
 ``on="Agent"``                    ON agent: run the task in another agent's executive
 ``period``, ``max_activations``,  monitors: PERIOD, MAXIMUM ACTIVATE, MAXIMUM TRIGGER,
 ``max_triggers``,                 ACTIVATE AT / IN
@@ -120,7 +121,7 @@ _EVENTS = ("disable_after", "terminate_after")
 _DURATIONS = ("disable_for", "terminate_in", "activate_in", "period")
 _COUNTS = ("max_activations", "max_triggers")
 _FLAGS = ("parallel", "wait", "expand_first", "delay_expansion")
-_LISTS = (*_REFS, "handlers")
+_LISTS = (*_REFS, "handlers", "on_terminate")
 KNOWN = (
     "label",
     *_REFS,
@@ -213,8 +214,17 @@ def _normalize(kw: dict[str, Any]) -> dict[str, Any]:
                 if not (isinstance(h, TaskCall) and h.task.kind is Kind.HANDLER):
                     raise ConstraintError(f"handlers: expected handler calls, got {h!r}")
         elif key == "on_terminate":
-            if not isinstance(value, TaskCall):
-                raise ConstraintError(f"on_terminate: expected a task call, got {value!r}")
+            value = [value] if isinstance(value, TaskCall | tuple) else list(value)
+            tasks = []
+            for item in value:
+                call, own = item if isinstance(item, tuple) and len(item) == 2 else (item, {})
+                if not isinstance(call, TaskCall) or not isinstance(own, dict):
+                    raise ConstraintError(
+                        "on_terminate: expected task calls, or (call, {constraints}), "
+                        f"got {item!r}"
+                    )
+                tasks.append((call, normalize(own) if own else {}))
+            value = tasks
         elif key in ("label", "on") and (not isinstance(value, str) or not value):
             raise ConstraintError(f"{key}: expected a non-empty string, got {value!r}")
         out[key] = value

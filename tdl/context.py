@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from tdl.constraints import THIS, merge, normalize
 from tdl.errors import ConstraintError, TaskException, TdlError
+from tdl.tasks import Kind
 
 if TYPE_CHECKING:
     from tdl.executive import Executive
@@ -229,6 +230,39 @@ class TaskContext:
         """In a monitor activation: which one (1, 2, ...)."""
         parent = self.node.parent
         return parent.activations if parent is not None else 0
+
+    def _monitor(self) -> Node | None:
+        parent = self.node.parent
+        return parent if parent is not None and parent.kind is Kind.MONITOR else None
+
+    @property
+    def activations(self) -> int:
+        """In a monitor activation: how many activations its monitor has had so far."""
+        m = self._monitor()
+        return m.activations if m is not None else 0
+
+    @property
+    def triggers(self) -> int:
+        """In a monitor activation: how many times its monitor has triggered so far."""
+        m = self._monitor()
+        return m.triggers if m is not None else 0
+
+    @property
+    def monitor_options(self) -> dict[str, Any]:
+        """In a monitor activation: its monitor's ``period``, ``max_activations`` and
+        ``max_triggers`` (None: not set), as defined and as overridden at its spawn."""
+        m = self._monitor()
+        opts = m.result if m is not None and isinstance(m.result, dict) else {}
+        return {k: opts.get(k) for k in ("period", "max_activations", "max_triggers")}
+
+    @property
+    def persistent(self) -> dict[str, Any]:
+        """Variables that persist (TDL's persistent variables): in a monitor activation, one
+        dict shared by all the monitor's activations; elsewhere, this task's own."""
+        owner = self._monitor() or self.node
+        if owner.persistent is None:
+            owner.persistent = {}
+        return owner.persistent
 
     def now(self) -> float:
         """The executive's clock (wall or simulated seconds)."""

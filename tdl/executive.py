@@ -38,7 +38,7 @@ from typing import Any
 from ipc import WallClock
 from ipc.timers import TimerQueue
 from tdl import lifecycle as L
-from tdl.constraints import CHILD, PREVIOUS, THIS, Event, normalize
+from tdl.constraints import CHILD, PREVIOUS, THIS, Event, merge, normalize
 from tdl.context import Continuation, Query, Sleep, TaskContext
 from tdl.errors import (
     ConstraintCycle,
@@ -305,6 +305,9 @@ class Executive:
                 f"spawn takes a task call such as move(1.0), got {call!r}"
                 + (" (did you forget the parentheses?)" if isinstance(call, TaskDef) else "")
             )
+        declared = call.task.options.get("declared")
+        if declared is not None:  # handlers and on_terminate given with the definition
+            kw = merge(declared, kw)
         self._next_id += 1
         label = kw.get("label")
         node = Node(self._next_id, call, parent, label)
@@ -1045,9 +1048,10 @@ class Executive:
             if parent.term_pending == 0:
                 self._finish_termination(parent)
         after = node.constraints.get("on_terminate") if node.constraints and started else None
-        if after is not None:  # before telling the parent, so that it waits for this too
+        if after:  # before telling the parent, so that it waits for these too
             alive = parent is not None and parent.state[T] == L.ALIVE and not parent.done
-            self._spawn(parent if alive else None, after, {}, None)
+            for call, own in after:
+                self._spawn(parent if alive else None, call, dict(own), None)
         self._node_done(node)
 
     def _release(self, node: Node) -> None:
@@ -1229,6 +1233,10 @@ class Executive:
         keep = {
             k: v for k, v in (old.constraints or {}).items() if k in ("label", "on", "on_terminate")
         }
+        declared = old.task.options.get("declared") or {}
+        if "on_terminate" in keep and "on_terminate" in declared:  # the new spawn adds them
+            mine = [t for t in keep["on_terminate"] if t not in declared["on_terminate"]]
+            keep["on_terminate"] = mine
         new = self._spawn(old.parent, old.call, keep, None)
         new.handlers = old.handlers
         if old.handler_uses is None:

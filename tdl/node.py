@@ -48,6 +48,7 @@ class Node:
         "labels",
         "last_child",
         "parent",
+        "persistent",
         "remote",
         "result",
         "served",
@@ -103,6 +104,7 @@ class Node:
         self.activations = 0
         self.triggers = 0
         self.warned: list[str] | None = None  # constraints taken as no-ops (see warnings)
+        self.persistent: dict[str, Any] | None = None  # ctx.persistent (monitors: shared)
 
     @property
     def warnings(self) -> list[str]:

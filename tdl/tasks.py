@@ -111,28 +111,59 @@ def _define(
     return td
 
 
-def _decorator(kind: Kind, fn: Callable[..., Any] | None, name: str | None, **options: Any):
+def _decorator(
+    kind: Kind,
+    fn: Callable[..., Any] | None,
+    name: str | None,
+    handlers: Any = None,
+    on_terminate: Any = None,
+    **options: Any,
+):
+    declared = {
+        k: v for k, v in (("handlers", handlers), ("on_terminate", on_terminate)) if v is not None
+    }
+    if declared:
+        from tdl.constraints import normalize  # (it imports this module)
+
+        # With the definition (TDL declares handlers and ON TERMINATE in the task's own
+        # definition): checked now, attached at every spawn before the spawn's own.
+        options["declared"] = normalize(declared)
     if fn is not None:
         return _define(fn, kind, name, options)
     return lambda f: _define(f, kind, name, options)
 
 
-def goal(fn: Callable[..., Any] | None = None, *, name: str | None = None) -> Any:
+def goal(
+    fn: Callable[..., Any] | None = None,
+    *,
+    name: str | None = None,
+    handlers: Any = None,
+    on_terminate: Any = None,
+) -> Any:
     """Define a goal: a task whose body spawns children (it expands into a subtree).
 
     A goal is achieved when its body has returned and its whole subtree is achieved.
+    ``handlers`` and ``on_terminate``, declared here, are attached to every spawn of it
+    (before the spawn's own: a spawn's handlers are tried first).
     """
-    return _decorator(Kind.GOAL, fn, name)
+    return _decorator(Kind.GOAL, fn, name, handlers, on_terminate)
 
 
-def command(fn: Callable[..., Any] | None = None, *, name: str | None = None) -> Any:
+def command(
+    fn: Callable[..., Any] | None = None,
+    *,
+    name: str | None = None,
+    handlers: Any = None,
+    on_terminate: Any = None,
+) -> Any:
     """Define a command: a leaf that acts on the world.
 
     It is achieved when its body returns, or, if the body yields (waits on a
     query, a time, an event), when the generator finishes; or, if it
-    postpones, when the continuation completes it.
+    postpones, when the continuation completes it. ``handlers`` and
+    ``on_terminate`` as for :func:`goal`.
     """
-    return _decorator(Kind.COMMAND, fn, name)
+    return _decorator(Kind.COMMAND, fn, name, handlers, on_terminate)
 
 
 def monitor(
@@ -142,6 +173,8 @@ def monitor(
     period: float | None = None,
     max_activations: int | None = None,
     max_triggers: int | None = None,
+    handlers: Any = None,
+    on_terminate: Any = None,
 ) -> Any:
     """Define a polling monitor: its body runs every ``period`` seconds, each run a child node.
 
@@ -159,6 +192,8 @@ def monitor(
         Kind.MONITOR,
         fn,
         name,
+        handlers,
+        on_terminate,
         period=period,
         max_activations=max_activations,
         max_triggers=max_triggers,
