@@ -396,6 +396,7 @@ class Executive:
             return node
         if isinstance(ref, str):
             scope = scope or node.parent
+            scope_start = scope
             while scope is not None:
                 if scope.labels and ref in scope.labels and scope.labels[ref] is not node:
                     return scope.labels[ref]
@@ -403,20 +404,62 @@ class Executive:
             for root in self.roots:
                 if root.label == ref and root is not node:
                     return root
-            home = node.parent
-            where = home.short_name if home is not None else "the top level"
-            said = f"{key}: no task labelled {ref!r} in {where} or above"
-            if self.strict:
-                raise ConstraintError(said)
-            # TDL: a constraint on a task never spawned is a no-op whose events count as
-            # having happened. Kept visible: a typo in a label is otherwise silent.
-            said += " (taken as done, as TDL does)"
-            log.warning("%s: %s: %s", self.agent, node.short_name, said)
-            if node.warned is None:
-                node.warned = []
-            node.warned.append(said)
-            return None
+            # TDL refers to a task by its name, too: the latest spawn of it in scope.
+            s = scope_start
+            while s is not None:
+                for child in reversed(s.children):
+                    if child is not node and ref in (child.short_name, child.name):
+                        return child
+                s = s.parent
+            return self._unknown(node, ref, key)
         raise ConstraintError(f"{key}: cannot refer to {ref!r}")
+
+    def _resolve_all(
+        self,
+        node: Node,
+        ref: Any,
+        previous: Node | None,
+        ctx: TaskContext | None,
+        key: str,
+        scope: Node | None = None,
+    ) -> list[Node]:
+        """Every node a ref names: a list of refs, all of them; ``"name[.]"`` (TDL's
+        wildcard), every iteration labelled ``name[i]`` in the nearest scope that has one;
+        otherwise the one node (or none) :meth:`_resolve` gives."""
+        if isinstance(ref, list | tuple):
+            return [n for r in ref for n in self._resolve_all(node, r, previous, ctx, key, scope)]
+        if isinstance(ref, str) and ref.endswith("[.]"):
+            stem = ref[:-3]
+            s = scope or node.parent
+            while s is not None:
+                found = [
+                    n
+                    for label, n in (s.labels or {}).items()
+                    if n is not node and _is_iteration(label, stem)
+                ]
+                if found:
+                    return found
+                s = s.parent
+            self._unknown(node, ref, key)
+            return []
+        target = self._resolve(node, ref, previous, ctx, key, scope)
+        return [target] if target is not None else []
+
+    def _unknown(self, node: Node, ref: str, key: str) -> None:
+        """A label (or name) that names no task: TDL's no-op (or strict mode's error)."""
+        home = node.parent
+        where = home.short_name if home is not None else "the top level"
+        said = f"{key}: no task labelled {ref!r} in {where} or above"
+        if self.strict:
+            raise ConstraintError(said)
+        # TDL: a constraint on a task never spawned is a no-op whose events count as
+        # having happened. Kept visible: a typo in a label is otherwise silent.
+        said += " (taken as done, as TDL does)"
+        log.warning("%s: %s: %s", self.agent, node.short_name, said)
+        if node.warned is None:
+            node.warned = []
+        node.warned.append(said)
+        return None
 
     def _apply(
         self, node: Node, kw: dict[str, Any], previous: Node | None, ctx: TaskContext | None
@@ -430,25 +473,21 @@ class Executive:
                 continue
             interval, t_interval = ordering
             for ref in value:
-                target = self._resolve(node, ref, previous, ctx, key)
-                if target is None:
-                    continue  # PREVIOUS of the first spawn: nothing to wait for
-                if target is node:
-                    raise ConstraintCycle(f"{key}: {node.short_name} cannot wait on itself")
-                self._block_on(node, interval, target, t_interval, L.COMPLETED)
-                if t_interval == X and interval != X and target.parent is node.parent:
-                    after_execution = True
+                # None of them (PREVIOUS of the first spawn): nothing to wait for.
+                for target in self._resolve_all(node, ref, previous, ctx, key):
+                    if target is node:
+                        raise ConstraintCycle(f"{key}: {node.short_name} cannot wait on itself")
+                    self._block_on(node, interval, target, t_interval, L.COMPLETED)
+                    if t_interval == X and interval != X and target.parent is node.parent:
+                        after_execution = True
         if len(kw) == 1 and next(iter(kw)) in _ORDERING:
             return after_execution  # the common case (serial=PREVIOUS...): nothing else
         d_interval = kw.get("disable_interval", H)
         until = kw.get("disable_until")
         if until is not None:
-            target = self._block_until(node, d_interval, until, previous, ctx, "disable_until")
-            if (
-                target is not None
-                and until.interval == X
-                and d_interval != X
-                and target.parent is node.parent
+            targets = self._block_until(node, d_interval, until, previous, ctx, "disable_until")
+            if until_needs_execution(until, d_interval) and any(
+                t.parent is node.parent for t in targets
             ):
                 after_execution = True
         if "disable_for" in kw:
@@ -458,15 +497,15 @@ class Executive:
             if after is None:
                 self._node_timer(node, kw["disable_for"], *release)
             else:
-                target = self._event_target(
+                targets = self._event_targets(
                     node, after, previous, ctx, "disable_after", blocked=d_interval
                 )
-                self._on_event(target, after, self._timer_then, node, kw["disable_for"], release)
+                self._on_events(targets, after, self._timer_then, node, kw["disable_for"], release)
         at = kw.get("terminate_at")
         if at is not None:
             if isinstance(at, Event):
-                target = self._event_target(node, at, previous, ctx, "terminate_at")
-                self._on_event(target, at, self._terminate, node)
+                targets = self._event_targets(node, at, previous, ctx, "terminate_at")
+                self._on_events(targets, at, self._terminate, node)
             else:
                 self._node_timer(node, at - self.clock.now(), self._terminate, node)
         if "terminate_in" in kw:
@@ -474,9 +513,9 @@ class Executive:
             if after is None:
                 self._node_timer(node, kw["terminate_in"], self._terminate, node)
             else:
-                target = self._event_target(node, after, previous, ctx, "terminate_after")
+                targets = self._event_targets(node, after, previous, ctx, "terminate_after")
                 release = (self._terminate, node)
-                self._on_event(target, after, self._timer_then, node, kw["terminate_in"], release)
+                self._on_events(targets, after, self._timer_then, node, kw["terminate_in"], release)
         if kw.get("expand_first") and node.kind in _GOAL_LIKE:
             node.blocks[X] += 1  # released when its expansion completes
         if kw.get("delay_expansion") and node.kind in _GOAL_LIKE:
@@ -494,7 +533,7 @@ class Executive:
                 self._node_timer(node, kw["activate_in"], self._unblock, node, X)
         return after_execution
 
-    def _event_target(
+    def _event_targets(
         self,
         node: Node,
         ev: Event,
@@ -502,19 +541,20 @@ class Executive:
         ctx: TaskContext | None,
         key: str,
         blocked: int | None = None,
-    ) -> Node | None:
-        """The node an event names; ``blocked``: the interval of ``node`` that waits on it.
+    ) -> list[Node]:
+        """The nodes an event names (a group: all of them); ``blocked``: the interval of
+        ``node`` that waits on it.
 
         A task's interval may wait on an earlier interval of its own (TDL's ``disable
         execution until SELF handling enabled``); on the same or a later one it would
         wait forever: that is a cycle."""
-        target = self._resolve(node, ev.ref, previous, ctx, key)
-        if target is node and blocked is not None and ev.interval != T and ev.interval >= blocked:
+        targets = self._resolve_all(node, ev.ref, previous, ctx, key)
+        if node in targets and blocked is not None and ev.interval != T and ev.interval >= blocked:
             raise ConstraintCycle(
                 f"{key}: {node.short_name}: its {L.INTERVALS[blocked]} cannot wait on its own "
                 f"{L.INTERVALS[ev.interval]} (which comes after it: a cycle)"
             )
-        return target
+        return targets
 
     def _block_until(
         self,
@@ -524,16 +564,17 @@ class Executive:
         previous: Node | None,
         ctx: TaskContext | None,
         key: str,
-    ) -> Node | None:
-        """Block ``interval`` until an event or a time; returns the event's node, if any."""
+    ) -> list[Node]:
+        """Block ``interval`` until an event (of every node it names) or a time; returns
+        the event's nodes."""
         if isinstance(until, Event):
-            target = self._event_target(node, until, previous, ctx, key, blocked=interval)
-            if target is not None:
+            targets = self._event_targets(node, until, previous, ctx, key, blocked=interval)
+            for target in targets:
                 self._block_on(node, interval, target, until.interval, until.point)
-            return target
+            return targets
         node.blocks[interval] += 1
         self._node_timer(node, until - self.clock.now(), self._unblock, node, interval)
-        return None
+        return []
 
     def _happened(self, target: Node, interval: int, point: int) -> bool:
         s = target.state[interval]
@@ -560,6 +601,23 @@ class Executive:
             self._agenda.append((fn, args))
         else:
             self._add_waiter(target, ev.interval * 3 + ev.point, self._schedule, fn, *args)
+
+    def _on_events(
+        self, targets: list[Node], ev: Event, fn: Callable[..., Any], *args: Any
+    ) -> None:
+        """``fn(*args)`` once the event has happened for every target (none: at once)."""
+        if len(targets) <= 1:
+            self._on_event(targets[0] if targets else None, ev, fn, *args)
+            return
+        left = [len(targets)]
+
+        def one() -> None:
+            left[0] -= 1
+            if left[0] == 0:
+                self._agenda.append((fn, args))
+
+        for target in targets:
+            self._on_event(target, ev, one)
 
     def _schedule(self, fn: Callable[..., Any], *args: Any) -> None:
         self._agenda.append((fn, args))
@@ -1315,6 +1373,18 @@ class Executive:
                 f"{L.WORKING_STATES[node.state[interval]] if interval != T else node.state[T]}"
             )
         node.state[interval] = new
+
+
+def _is_iteration(label: str, stem: str) -> bool:
+    """Whether ``label`` is ``stem[i]`` for a whole number i (TDL's ``stem[.]``)."""
+    return (
+        label.startswith(stem + "[") and label.endswith("]") and label[len(stem) + 1 : -1].isdigit()
+    )
+
+
+def until_needs_execution(until: Any, blocked: int) -> bool:
+    """Whether a ``disable_until`` event is an execution event blocking an earlier interval."""
+    return isinstance(until, Event) and until.interval == X and blocked != X
 
 
 def _activation_task(monitor: TaskDef) -> TaskDef:

@@ -8,6 +8,7 @@ from tdl import (
     ConstraintError,
     Executive,
     TaskException,
+    achieved,
     command,
     goal,
     handler,
@@ -128,3 +129,47 @@ def test_a_monitor_reads_its_parameters_and_keeps_persistent_variables() -> None
     assert m.persistent == {"seen": [(1, 1, 0), (2, 2, 0), (3, 3, 1), (4, 4, 1)]}
     assert LOG[0] == "{'period': 0.01, 'max_activations': 4, 'max_triggers': 5}"
     assert m.triggers == 2 and m.achieved
+
+
+@command
+def step(ctx, i: int):
+    yield ctx.sleep(0.01 * (3 - i))  # the later iterations finish first
+    LOG.append(f"step {i}")
+
+
+@goal
+def iterations_then_one(ctx, ref):
+    """TDL: ``for i ... spawn step(i) with label f2[i];`` then ``spawn note() with serial
+    f2[.]``: the wildcard names every iteration."""
+    for i in range(3):
+        ctx.spawn(step(i), label=f"f2[{i}]")
+    ctx.spawn(note("after all"), label="after", serial=ref)
+
+
+def test_a_wildcard_iteration_reference_names_every_iteration() -> None:
+    LOG.clear()
+    Executive().run(iterations_then_one("f2[.]"))
+    assert LOG == ["step 2", "step 1", "step 0", "after all"]
+    LOG.clear()
+    Executive().run(iterations_then_one("f2[2]"))  # one iteration: the others come later
+    assert LOG.index("after all") == 1
+
+
+@goal
+def by_name(ctx):
+    """TDL refers to a task by its name: ``spawn note() with serial wait;``."""
+    ctx.spawn(wait(0.05))
+    ctx.spawn(note("after wait"), serial="wait")
+    ctx.spawn(wait(0.02), label="short")
+    ctx.spawn(wait(0.08), label="long")
+    ctx.spawn(note("after both"), label="both", disable_until=achieved(["short", "long"]))
+
+
+def test_a_task_is_referred_to_by_its_name_and_groups_wait_for_all() -> None:
+    LOG.clear()
+    ex = Executive(strict=True)  # every reference resolves
+    tr = Trace(ex)
+    ex.run(by_name())
+    assert LOG == ["after wait", "after both"]
+    assert tr.before(("wait", "execution", "completed"), ("note", "handling", "active"))
+    assert tr.before(("long", "execution", "completed"), ("both", "handling", "active"))
