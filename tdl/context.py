@@ -21,6 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from tdl import lifecycle as L
 from tdl.constraints import THIS, merge, normalize
 from tdl.errors import ConstraintError, TaskException, TdlError
 from tdl.tasks import Kind
@@ -57,6 +58,36 @@ class Continuation:
     executive: Executive
     node: Node
     finished: bool = False
+    resume_body: Any = None  # TDL's RESUME clause: ctx.postpone(resume=fn)
+
+    def resume(self, *args: Any, **kwargs: Any) -> bool:
+        """Run the command's resume body (TDL's RESUME) with these arguments, in the
+        command's context: what it returns completes the command, a task exception it
+        raises fails it, and if it postpones again the command stays postponed (its new
+        continuation is the one to resume next). Returns False if the command has ended
+        meanwhile (terminated, failed): nothing was run.
+
+        Raises:
+            TdlError: there is no resume body, or this continuation was used already.
+        """
+        if self.resume_body is None:
+            raise TdlError(f"{self.node!r} postponed without a resume body: complete() it")
+        self._once()
+        node = self.node
+        if node.done or node.failed or node.state[L.TERMINATION] != L.ALIVE:
+            return False
+        ctx = TaskContext(self.executive, node)
+        try:
+            result = self.resume_body(ctx, *args, **kwargs)
+        except TaskException as exc:
+            self.executive.fail_task(self, exc)
+            return True
+        except Exception as exc:
+            self.executive.fail_task(self, self.executive.as_task_error(node, exc))
+            return True
+        if ctx.continuation is None:
+            self.executive.complete(self, result)
+        return True
 
     def complete(self, result: Any = None) -> None:
         """Complete the command with ``result`` (TDL's resume)."""
@@ -148,10 +179,14 @@ class TaskContext:
         """Yield this to send a bus query and resume with the reply."""
         return Query(message, to, timeout)
 
-    def postpone(self) -> Continuation:
-        """Return without completing: the command completes when the continuation says so."""
+    def postpone(self, resume: Any = None) -> Continuation:
+        """Return without completing (TDL's POSTPONE): the command completes when the
+        continuation says so. ``resume``: the command's resume body (TDL's RESUME clause),
+        ``resume(ctx, *args)``, run by :meth:`Continuation.resume`."""
         if self.continuation is None:
-            self.continuation = Continuation(self.executive, self.node)
+            self.continuation = Continuation(self.executive, self.node, resume_body=resume)
+        elif resume is not None:
+            self.continuation.resume_body = resume
         return self.continuation
 
     # ------------------------------------------------------ ending, control

@@ -1318,6 +1318,7 @@ class Executive:
     remote_terminated = _remote_terminated
     trigger_activation = _trigger
     retry_failed = _retry
+    as_task_error = _as_task_error
 
     def when(
         self, node: Node, interval: int, point: int, fn: Callable[..., Any], *args: Any

@@ -173,3 +173,45 @@ def test_a_task_is_referred_to_by_its_name_and_groups_wait_for_all() -> None:
     assert LOG == ["after wait", "after both"]
     assert tr.before(("wait", "execution", "completed"), ("note", "handling", "active"))
     assert tr.before(("long", "execution", "completed"), ("both", "handling", "active"))
+
+
+HANDLES: dict[str, object] = {}
+
+
+def on_reading(ctx, value: float):
+    """The RESUME clause: runs each time the command is resumed, in its context."""
+    LOG.append(f"resumed with {value}")
+    if value < 1.0:
+        HANDLES["meter"] = ctx.postpone(resume=on_reading)  # not yet: postpone again
+        return None
+    if value > 5.0:
+        raise Jammed()
+    return value * 10
+
+
+@command
+def read_meter(ctx):
+    """TDL: ``POSTPONE;`` with a ``RESUME (value)`` clause, resumed from outside."""
+    HANDLES["meter"] = ctx.postpone(resume=on_reading)
+
+
+@goal
+def meter_then_resumes(ctx, values: list[float]):
+    m = ctx.spawn(read_meter(), label="meter", handlers=[unjam_here()])
+    for v in values:
+        yield ctx.sleep(0.01)
+        HANDLES["meter"].resume(v)
+    yield m
+    LOG.append(f"result {m.result}")
+
+
+def test_postpone_and_resume_with_a_resume_body() -> None:
+    LOG.clear()
+    Executive().run(meter_then_resumes([0.5, 2.0]))
+    assert LOG == ["resumed with 0.5", "resumed with 2.0", "result 20.0"]
+    LOG.clear()
+    Executive().run(meter_then_resumes([9.0]))  # the resume body fails it: handled
+    assert LOG == ["resumed with 9.0", "unjammed (at the spawn)", "result None"]
+    used = HANDLES["meter"]
+    with pytest.raises(Exception, match="already used"):
+        used.resume(1.0)
