@@ -18,7 +18,7 @@ from tdl.constraints import (
     handled,
     started,
 )
-from tdl.context import Continuation, TaskContext
+from tdl.context import Block, Continuation, TaskContext
 from tdl.errors import (
     AgentUnavailable,
     ConstraintCycle,
@@ -41,6 +41,7 @@ __all__ = [
     "SELF",
     "THIS",
     "AgentUnavailable",
+    "Block",
     "ConstraintCycle",
     "ConstraintError",
     "Continuation",

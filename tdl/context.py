@@ -105,15 +105,33 @@ class Continuation:
         self.finished = True
 
 
+@dataclass
+class Block:
+    """A ``with`` block as a unit (TDL's nested ``WITH``): its tasks, and for a serial
+    block the unit the next spawn waits for."""
+
+    label: str | None
+    serial: bool
+    before: list[Node]  # what the block as a whole waits for (the outer serial's unit)
+    members: list[Node]  # its tasks, nested blocks' included
+    last: list[Node]  # serial: the unit the next spawn waits for (empty: ``before``)
+    outer: Block | None
+
+    def waits_on(self) -> list[Node]:
+        """What a spawn in this block waits for."""
+        return (self.last or self.before) if self.serial else self.before
+
+
 class TaskContext:
     """The running task's view of the executive."""
 
-    __slots__ = ("_blocks", "continuation", "executive", "node", "waits")
+    __slots__ = ("_blocks", "_unit", "continuation", "executive", "node", "waits")
 
     def __init__(self, executive: Executive, node: Node) -> None:
         self.executive = executive
         self.node = node
         self._blocks: dict[str, Any] = _NO_CONSTRAINTS  # replaced, never changed in place
+        self._unit: Block | None = None  # the innermost ctx.block() being spawned in
         self.waits: list[Node] | None = None
         self.continuation: Continuation | None = None
 
@@ -128,6 +146,9 @@ class TaskContext:
         kw = normalize(constraints) if constraints else {}
         if self._blocks:
             kw = merge(self._blocks, kw)
+        unit = self._unit
+        if unit is not None and unit.waits_on():
+            kw = merge({"serial": list(unit.waits_on())}, kw)
         if kw.get("wait"):
             if not self.node.task.is_generator:
                 raise ConstraintError(
@@ -138,8 +159,43 @@ class TaskContext:
             if self.waits is None:
                 self.waits = []
             self.waits.append(node)
+            self._joined(node)
             return node
-        return self.executive.spawn_child(self.node, call, kw, self)
+        node = self.executive.spawn_child(self.node, call, kw, self)
+        if unit is not None:
+            self._joined(node)
+        return node
+
+    @contextmanager
+    def block(self, label: str | None = None, *, serial: bool = False) -> Iterator[Block]:
+        """A ``with`` block as a unit (TDL's ``WITH (SERIAL|PARALLEL) { ... }`` with a
+        label): ``serial=True``, each task in it waits for the one before (a nested
+        block counts as one: the next task waits for all of it); the default, parallel,
+        cancels an enclosing serial block for its own tasks, the block as a whole still
+        waiting for the outer block's previous unit. ``label`` names the block: a
+        constraint on it (``serial="setup"``, ``achieved("setup")``) is on all its tasks.
+        """
+        outer = self._unit
+        unit = Block(label, serial, outer.waits_on() if outer else [], [], [], outer)
+        self._unit = unit
+        try:
+            yield unit
+        finally:
+            self._unit = outer
+            if outer is not None:
+                outer.members += unit.members
+                if outer.serial and unit.members:
+                    outer.last = list(unit.members)  # the next unit waits for all of it
+            if label:
+                self.executive.name_group(self.node, label, unit.members)
+
+    def _joined(self, node: Node) -> None:
+        unit = self._unit
+        if unit is None:
+            return
+        unit.members.append(node)
+        if unit.serial:
+            unit.last = [node]
 
     @contextmanager
     def constraints(self, **constraints: Any) -> Iterator[None]:

@@ -428,6 +428,12 @@ class Executive:
         otherwise the one node (or none) :meth:`_resolve` gives."""
         if isinstance(ref, list | tuple):
             return [n for r in ref for n in self._resolve_all(node, r, previous, ctx, key, scope)]
+        if isinstance(ref, str):
+            s = scope or node.parent
+            while s is not None:  # a labelled block: all of its tasks
+                if s.groups and ref in s.groups:
+                    return [n for n in s.groups[ref] if n is not node]
+                s = s.parent
         if isinstance(ref, str) and ref.endswith("[.]"):
             stem = ref[:-3]
             s = scope or node.parent
@@ -1319,6 +1325,13 @@ class Executive:
     trigger_activation = _trigger
     retry_failed = _retry
     as_task_error = _as_task_error
+
+    def name_group(self, parent: Node, label: str, members: list[Node]) -> None:
+        """Name a block of ``parent``'s children (``ctx.block(label)``): a reference to
+        ``label`` in its scope is to all of them."""
+        if parent.groups is None:
+            parent.groups = {}
+        parent.groups[label] = list(members)
 
     def when(
         self, node: Node, interval: int, point: int, fn: Callable[..., Any], *args: Any

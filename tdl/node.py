@@ -39,6 +39,7 @@ class Node:
         "exp_pending",
         "failed",
         "failure",
+        "groups",
         "handler_uses",
         "handlers",
         "id",
@@ -105,6 +106,7 @@ class Node:
         self.triggers = 0
         self.warned: list[str] | None = None  # constraints taken as no-ops (see warnings)
         self.persistent: dict[str, Any] | None = None  # ctx.persistent (monitors: shared)
+        self.groups: dict[str, list[Node]] | None = None  # labelled ctx.block()s spawned here
 
     @property
     def warnings(self) -> list[str]:

@@ -215,3 +215,43 @@ def test_postpone_and_resume_with_a_resume_body() -> None:
     used = HANDLES["meter"]
     with pytest.raises(Exception, match="already used"):
         used.resume(1.0)
+
+
+@command
+def work(ctx, name: str, seconds: float):
+    LOG.append(f"{name} start")
+    yield ctx.sleep(seconds)
+    LOG.append(f"{name} end")
+
+
+@goal
+def nested_blocks(ctx):
+    """TDL::
+
+    with (SERIAL) { a(); with (PARALLEL) { b(); c(); } d(); }
+    setup: with (SERIAL) { e(); f(); }
+    spawn g() with serial setup;
+    """
+    with ctx.block(serial=True):
+        ctx.spawn(work("a", 0.02))
+        with ctx.block():  # parallel: cancels the serial for its own tasks
+            ctx.spawn(work("b", 0.04))
+            ctx.spawn(work("c", 0.01))
+        ctx.spawn(work("d", 0.01))
+    with ctx.block("setup", serial=True):
+        ctx.spawn(work("e", 0.01))
+        ctx.spawn(work("f", 0.01))
+    ctx.spawn(work("g", 0.0), serial="setup")
+
+
+def test_with_blocks_are_units_an_inner_parallel_cancels_the_outer_serial() -> None:
+    LOG.clear()
+    Executive(strict=True).run(nested_blocks())
+    at = {x: LOG.index(x) for x in LOG}
+    # a, then b and c at once, then d after both.
+    assert at["a end"] < at["b start"] and at["a end"] < at["c start"]
+    assert at["c end"] < at["b end"] < at["d start"]  # c did not wait for b: parallel
+    # The labelled block is one unit: g waits for all of it (e, then f).
+    assert at["e end"] < at["f start"] and at["f end"] < at["g start"]
+    # The two top-level blocks are independent of each other.
+    assert at["e start"] < at["a end"]
