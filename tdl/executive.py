@@ -906,44 +906,57 @@ class Executive:
         if ctx.waits:
             extra, ctx.waits = ctx.waits, None
             waited = [*extra, waited] if waited is not None else extra
-        resume = self._advance
         if waited is None:
-            self._agenda.append((resume, (node, None, None)))
-        elif isinstance(waited, TaskCall):
-            child = ctx.spawn(waited)
-            self._when_finished(child, lambda: resume(node, child.result, None))
-        elif isinstance(waited, Node):
-            self._when_finished(waited, lambda: resume(node, waited.result, None))
-        elif isinstance(waited, list | tuple):
-            nodes = [ctx.spawn(w) if isinstance(w, TaskCall) else w for w in waited]
-            for w in nodes:
-                if not isinstance(w, Node):
-                    raise TdlError(f"a body can wait on tasks, got {w!r} in a list")
-            left = [len(nodes)]
-
-            def one_done() -> None:
-                left[0] -= 1
-                if left[0] == 0:
-                    resume(node, [n.result for n in nodes], None)
-
-            if not nodes:
-                self._agenda.append((resume, (node, [], None)))
-            for w in nodes:
-                self._when_finished(w, one_done)
-        elif isinstance(waited, Sleep):
-            self._node_timer(node, waited.seconds, resume, node, self.clock.now(), None)
-        elif isinstance(waited, Event):
-            target = self._resolve(node, waited.ref, node.last_child, ctx, "yield event")
-            if target is None:
-                raise TdlError(f"yield {waited!r}: no such task")
-            self._on_event(target, waited, resume, node, None, None)
-        elif isinstance(waited, Query):
-            self._query(node, waited)
-        else:
+            self._agenda.append((self._advance, (node, None, None)))
+            return
+        wait = _WAITS.get(type(waited))
+        if wait is None:  # a subclass of a waitable
+            wait = next((w for t, w in _WAITS.items() if isinstance(waited, t)), None)
+        if wait is None:
             raise TdlError(
                 f"a body yielded {waited!r}: it can yield a task call, a node, a list of them, "
                 f"ctx.sleep(s), an event, or ctx.query(msg)"
             )
+        wait(self, node, ctx, waited)
+
+    # What a body may yield: one entry per waitable type (see _WAITS below the class).
+
+    def _wait_call(self, node: Node, ctx: TaskContext, call: TaskCall) -> None:
+        child = ctx.spawn(call)
+        self._when_finished(child, lambda: self._advance(node, child.result, None))
+
+    def _wait_node(self, node: Node, ctx: TaskContext, waited: Node) -> None:
+        self._when_finished(waited, lambda: self._advance(node, waited.result, None))
+
+    def _wait_all(self, node: Node, ctx: TaskContext, waited: list | tuple) -> None:
+        nodes = [ctx.spawn(w) if isinstance(w, TaskCall) else w for w in waited]
+        for w in nodes:
+            if not isinstance(w, Node):
+                raise TdlError(f"a body can wait on tasks, got {w!r} in a list")
+        if not nodes:
+            self._agenda.append((self._advance, (node, [], None)))
+            return
+        left = [len(nodes)]
+
+        def one_done() -> None:
+            left[0] -= 1
+            if left[0] == 0:
+                self._advance(node, [n.result for n in nodes], None)
+
+        for w in nodes:
+            self._when_finished(w, one_done)
+
+    def _wait_sleep(self, node: Node, ctx: TaskContext, waited: Sleep) -> None:
+        self._node_timer(node, waited.seconds, self._advance, node, self.clock.now(), None)
+
+    def _wait_event(self, node: Node, ctx: TaskContext, waited: Event) -> None:
+        target = self._resolve(node, waited.ref, node.last_child, ctx, "yield event")
+        if target is None:
+            raise TdlError(f"yield {waited!r}: no such task")
+        self._on_event(target, waited, self._advance, node, None, None)
+
+    def _wait_query(self, node: Node, ctx: TaskContext, waited: Query) -> None:
+        self._query(node, waited)
 
     def _when_finished(self, target: Node, fn: Callable[[], None]) -> None:
         if target.done:
@@ -1387,6 +1400,18 @@ class Executive:
                 f"{L.WORKING_STATES[node.state[interval]] if interval != T else node.state[T]}"
             )
         node.state[interval] = new
+
+
+# What a body may yield, and how the executive waits on it (a new waitable: one entry).
+_WAITS: dict[type, Callable[[Executive, Node, TaskContext, Any], None]] = {
+    TaskCall: Executive._wait_call,
+    Node: Executive._wait_node,
+    list: Executive._wait_all,
+    tuple: Executive._wait_all,
+    Sleep: Executive._wait_sleep,
+    Event: Executive._wait_event,
+    Query: Executive._wait_query,
+}
 
 
 def _is_iteration(label: str, stem: str) -> bool:
