@@ -63,7 +63,6 @@ _ORDERING = {
     "sequential_execution": (X, X),
 }
 _ACTIVE_AT = 1  # waiter code offsets: interval * 3 + point
-_GOAL_LIKE = (Kind.GOAL, Kind.HANDLER)
 
 
 @dataclass
@@ -311,7 +310,6 @@ class Executive:
         self._next_id += 1
         label = kw.get("label")
         node = Node(self._next_id, call, parent, label)
-        kind = node.kind
         previous = None
         if parent is not None:
             previous = parent.last_child
@@ -343,10 +341,10 @@ class Executive:
             parent is not None
             and parent.state[X] != L.RUNNING
             and parent.state[X] != L.DONE
-            and kind is not Kind.HANDLER  # its node may have failed: it must run regardless
+            and node.rules.waits_for_parent
         ):
             blocks[X] += 1  # the parent's execution has to start first
-        if kind in _GOAL_LIKE:
+        if node.rules.expands:
             node.exp_pending = 1
             node.exec_pending = 1
         if kw:
@@ -522,15 +520,15 @@ class Executive:
                 targets = self._event_targets(node, after, previous, ctx, "terminate_after")
                 release = (self._terminate, node)
                 self._on_events(targets, after, self._timer_then, node, kw["terminate_in"], release)
-        if kw.get("expand_first") and node.kind in _GOAL_LIKE:
+        if kw.get("expand_first") and node.rules.expands:
             node.blocks[X] += 1  # released when its expansion completes
-        if kw.get("delay_expansion") and node.kind in _GOAL_LIKE:
+        if kw.get("delay_expansion") and node.rules.expands:
             node.blocks[E] += 1
             self._add_waiter(node, X * 3 + L.ENABLED, self._unblock, node, E)
         handlers = kw.get("handlers")
         if handlers:
             node.handlers = handlers[::-1]  # the most recently attached is tried first
-        if node.kind is Kind.MONITOR:
+        if node.rules.polls:
             start = kw.get("activate_at")
             if start is not None:
                 self._block_until(node, X, start, previous, ctx, "activate_at")
@@ -740,13 +738,13 @@ class Executive:
         node.state[interval] = L.RUNNING
         if self._listeners or node.awaited >> (interval * 3 + L.ACTIVE) & 1:
             self._emit(node, interval, L.ACTIVE)
-        kind = node.kind
+        rules = node.rules
         if interval == H:
             node.state[H] = L.DONE
             heard = self._listeners or node.awaited & _HANDLING_AND_EXPANSION
             if heard:
                 self._emit(node, H, L.COMPLETED)
-            elif kind is Kind.COMMAND and node.blocks[E] == 1:
+            elif rules.execution == "body" and node.blocks[E] == 1:
                 # Fast path (most leaves): nothing waits on this node's events and its
                 # expansion waits only for its handling, so it is instant: skip the steps.
                 node.blocks[E] = 0
@@ -759,23 +757,22 @@ class Executive:
                 self._unblock(node, X, now=True)
                 return
             self._unblock(node, E, now=True)
-            if kind in _GOAL_LIKE:
+            if rules.expands:
                 self._unblock(node, X, now=True)
         elif interval == E:
-            if kind in _GOAL_LIKE:
+            if rules.expands:
                 self._run_body(node)
             else:
                 self._finish_expansion(node)
+        elif rules.execution == "children":
+            for child in node.children:
+                if not child.done and child.state[X] == L.PENDING:
+                    self._unblock(child, X)
+            self._check_execution(node)
+        elif rules.execution == "body":
+            self._run_body(node)
         else:
-            if kind in _GOAL_LIKE:
-                for child in node.children:
-                    if not child.done and child.state[X] == L.PENDING:
-                        self._unblock(child, X)
-                self._check_execution(node)
-            elif kind is Kind.COMMAND:
-                self._run_body(node)
-            else:
-                self._start_monitor(node)
+            self._start_monitor(node)
 
     def _finish_expansion(self, node: Node) -> None:
         node.state[E] = L.DONE
@@ -786,7 +783,7 @@ class Executive:
             node.in_exp = False
             parent.exp_pending -= 1
             self._check_expansion(parent)
-        if node.kind in _GOAL_LIKE:
+        if node.rules.expands:
             node.exec_pending -= 1
             if node.constraints and node.constraints.get("expand_first"):
                 self._unblock(node, X, now=True)
@@ -990,12 +987,10 @@ class Executive:
         node.result = result
         if node.failed or node.state[T] != L.ALIVE:
             return
-        if node.kind in _GOAL_LIKE:
+        if node.rules.expands:
             node.exp_pending -= 1
             self._check_expansion(node)
-        elif node.kind is Kind.COMMAND:
-            self._finish_execution(node)
-        else:  # a monitor activation
+        else:  # a command (a monitor's activations are commands)
             self._finish_execution(node)
 
     def complete(self, continuation: Continuation, result: Any = None) -> None:
@@ -1029,7 +1024,7 @@ class Executive:
         Raises:
             TdlError: ``node`` is not a monitor.
         """
-        if node.kind is not Kind.MONITOR:
+        if not node.rules.polls:
             raise TdlError(f"activate: {node.short_name} is not a monitor")
         if node.state[X] == L.RUNNING:
             self._agenda.append((self._activate, (node,)))
@@ -1067,7 +1062,7 @@ class Executive:
     def _trigger(self, node: Node) -> None:
         """``ctx.trigger()`` in a monitor activation: count it against MAXIMUM TRIGGER."""
         monitor = node.parent
-        if monitor is None or monitor.kind is not Kind.MONITOR:
+        if monitor is None or not monitor.rules.polls:
             raise TdlError("ctx.trigger() is for monitor bodies")
         monitor.triggers += 1
         limit = monitor.result.get("max_triggers")
@@ -1373,7 +1368,7 @@ class Executive:
             self._step(node, interval, L.START)
         self._step(node, interval, L.FINISH)
         self._emit(node, interval, L.COMPLETED)
-        goal_like = node.kind in _GOAL_LIKE
+        goal_like = node.rules.expands
         if interval == H:
             self._unblock(node, E)
             if goal_like:

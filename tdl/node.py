@@ -12,6 +12,7 @@ import array
 from typing import TYPE_CHECKING, Any
 
 from tdl import lifecycle as L
+from tdl.rules import RULES, Rules
 
 if TYPE_CHECKING:
     from tdl.errors import TaskException
@@ -52,6 +53,7 @@ class Node:
         "persistent",
         "remote",
         "result",
+        "rules",
         "served",
         "settled",
         "state",
@@ -72,6 +74,10 @@ class Node:
         self.call = call
         self.task: TaskDef = call.task
         self.kind: Kind = call.task.kind
+        rules = self.task.rules  # how this kind lives (tdl.rules): once per task, not per node
+        if rules is None:  # (an Enum's hash is Python code: too slow for every spawn)
+            rules = self.task.rules = RULES[self.kind]
+        self.rules: Rules = rules
         self.parent = parent
         self.label = label
         # Few containers per node, and untracked ones where possible: a tree of

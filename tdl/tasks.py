@@ -55,6 +55,7 @@ class TaskDef:
     body: Callable[..., Any]
     is_generator: bool
     options: dict[str, Any] = field(default_factory=dict)
+    rules: Any = None  # its kind's tdl.rules.Rules, looked up once (by the first Node)
 
     def __call__(self, *args: Any, **kwargs: Any) -> TaskCall:
         return TaskCall(self, args, kwargs)
