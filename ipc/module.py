@@ -377,10 +377,12 @@ class Module:
             # is still queued for central (it takes a connection's frames at its own pace):
             # wait for central's word that the goodbye, so everything before it, is in.
             # Beating meanwhile, so that central does not take us for dead.
+            # Not past central's loss (the heartbeat thread still watches it): a launcher
+            # killed outright takes central with it, and every module must exit then too.
             deadline = time.monotonic() + wait
-            while (left := deadline - time.monotonic()) > 0 and self._sock.poll(
-                int(left * 1000) + 1
-            ):
+            while (left := deadline - time.monotonic()) > 0 and self._heartbeat.state != "lost":
+                if not self._sock.poll(int(min(left, 0.1) * 1000) + 1):
+                    continue
                 frame = self._sock.recv()
                 if frame[P.IDENT_LEN : P.PREFIX] == P.GONE:
                     break

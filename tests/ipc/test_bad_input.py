@@ -47,7 +47,13 @@ def test_random_frames_at_central(central_thread, frames: list[bytes]) -> None:
     with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
         b.subscribe(Ping, lambda m, e: Pong(m.n))
         reply: list[Pong] = []
-        a.query_notify(Ping(3), lambda r, e: reply.append(r))
+
+        # Asked again while b's subscription is still on its way to central (a loaded
+        # machine): "nobody handles it" is not what this test is about.
+        def ask(*_: object) -> None:
+            a.query_notify(Ping(3), lambda r, e: reply.append(r), on_error=ask)
+
+        ask()
         assert wait_until(lambda: reply == [Pong(3)], step=lambda: (b.listen(0.01), a.listen(0.01)))
     # Each PUB from the unregistered id is bad; the raw frames nearly always are too.
     # (They come on another socket than the round trip's, so they may be counted after it.)
