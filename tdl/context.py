@@ -254,14 +254,15 @@ class TaskContext:
         raise exc
 
     def terminate(self, ref: Any = THIS) -> None:
-        """Terminate a task (default: this one) and its subtree (TDL's TERMINATE)."""
+        """Terminate a task (default: this one) and its subtree (TDL's TERMINATE); a group
+        (a block's label, ``"f2[.]"``, a list) terminates each of its tasks."""
         if ref is THIS:
-            node: Node | None = self.node
+            nodes = [self.node]
         else:
-            node = self.executive.resolve(
+            nodes = self.executive.resolve_all(
                 self.node, ref, self.node.last_child, self, "terminate", scope=self.node
             )
-        if node is not None:
+        for node in nodes:
             self.executive.schedule(self.executive.terminate_node, node)
 
     def activate(self, ref: Any) -> None:

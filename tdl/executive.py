@@ -1323,6 +1323,7 @@ class Executive:
 
     spawn_child = _spawn
     resolve = _resolve
+    resolve_all = _resolve_all
     schedule = _schedule
     process = _process
     unblock = _unblock

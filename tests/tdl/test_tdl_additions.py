@@ -255,3 +255,20 @@ def test_with_blocks_are_units_an_inner_parallel_cancels_the_outer_serial() -> N
     assert at["e end"] < at["f start"] and at["f end"] < at["g start"]
     # The two top-level blocks are independent of each other.
     assert at["e start"] < at["a end"]
+
+
+@goal
+def terminates_a_block(ctx):
+    with ctx.block("workers"):
+        ctx.spawn(work("w1", 5.0))
+        ctx.spawn(work("w2", 5.0))
+    ctx.spawn(work("other", 0.05))
+    yield ctx.sleep(0.02)
+    ctx.terminate("workers")
+
+
+def test_terminating_a_block_terminates_each_of_its_tasks() -> None:
+    LOG.clear()
+    root = Executive(strict=True).run(terminates_a_block())
+    assert sorted(LOG) == ["other end", "other start", "w1 start", "w2 start"]
+    assert [c.terminated for c in root.children] == [True, True, False]
