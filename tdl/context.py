@@ -294,7 +294,7 @@ class TaskContext:
 
     def bypass(self) -> None:
         """In an exception handler: pass the exception on to the next handler up (TDL's FAIL;)."""
-        from tdl.executive import _Bypass
+        from tdl.failures import _Bypass
 
         raise _Bypass()
 

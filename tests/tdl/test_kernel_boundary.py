@@ -1,5 +1,6 @@
-"""The executive's kernel owns node state (issue #15): no module outside tdl/executive.py
-writes a node's state, blocks or counters, or reads the executive's private members.
+"""The executive's kernel owns node state (issue #15): no module outside the kernel
+(tdl/executive.py, tdl/kernel.py and its parts) writes a node's state, blocks or
+counters, or reads the executive's private members.
 
 Checked on the source (``ast``), for every module of the project, so that a new module
 that reaches in fails here.
@@ -12,16 +13,26 @@ from pathlib import Path
 
 from tests.conftest import ROOT
 
-KERNEL = ROOT / "tdl" / "executive.py"
+KERNEL = {
+    ROOT / "tdl" / f"{name}.py"
+    for name in ("executive", "kernel", "binding", "bodies", "failures", "termination", "monitors")
+}
 PACKAGES = ("tdl", "syndicate", "behaviors", "simulator", "ipc", "examples", "benchmarks")
 # A node's fields that only the kernel changes.
 NODE_STATE = {"state", "blocks", "exp_pending", "exec_pending", "term_pending", "in_exp", "done"}
 
 
 def private_members() -> set[str]:
-    """The Executive's private names: its methods and the attributes it sets on self."""
-    tree = ast.parse(KERNEL.read_text())
-    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Executive"]
+    """The kernel's private names: its classes' methods and the attributes they set on self."""
+    names: set[str] = set()
+    for path in KERNEL:
+        for cls in ast.parse(path.read_text()).body:
+            if isinstance(cls, ast.ClassDef):
+                names |= private_of(cls)
+    return names
+
+
+def private_of(cls: ast.ClassDef) -> set[str]:
     names = {
         f.name
         for f in cls.body
@@ -73,7 +84,7 @@ def test_no_module_outside_the_kernel_writes_node_state_or_reads_its_privates() 
     found = []
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
-            if path != KERNEL:
+            if path not in KERNEL:
                 found += offences(path, private, node_fields=package == "tdl")
     assert found == []
 
