@@ -2,7 +2,10 @@
 
 - lockstep: wall time and real-time factor of the 23-process run, side by side
   with the same run in one process (the same report, with no process hops),
-  as a ratio;
+  as a ratio; and against the lockstep floor for the same processes
+  (``benchmarks/floor.py``: a bare pyzmq tick/answer loop, 22 answerers),
+  measured in the same run between the rounds: ``floor_rtf`` and
+  ``lockstep_over_floor`` (issue #16's target: at least 0.4);
 - realtime: pose age at the controllers and the formation deviation of the
   carrying groups, collisions and the ribs installed.
 
@@ -19,10 +22,14 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from benchmarks.floor import floor_rtf
 from syndicate.launcher import Stack
 from syndicate.messages import Progress, Report
 from syndicate.report import comparable
 from syndicate.world import load_world
+
+# Every process of the run but the simulator answers each step: 22 answerers.
+FLOOR_ANSWERERS = 22
 
 
 def run(mode: str, placement: str = "separate") -> dict:
@@ -51,8 +58,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="lockstep rounds (the best is kept)")
     ap.add_argument("--no-realtime", action="store_true", help="skip the realtime run")
     args = ap.parse_args()
-    lock, one = [], []
+    lock, one, floors = [], [], []
     for r in range(args.rounds):
+        floors.append(floor_rtf(2000, FLOOR_ANSWERERS))  # the same processes, nothing done
         for placement, runs in (("separate", lock), ("one", one)):
             print(f"lockstep round {r + 1}, {placement}:", flush=True)
             rep = run("lockstep", placement)
@@ -62,6 +70,7 @@ def main() -> None:
                 f"in {rep['wall_seconds']:.2f} s wall, {rep['ribs_installed']} ribs",
                 flush=True,
             )
+    floors.append(floor_rtf(2000, FLOOR_ANSWERERS))
     best = min(lock, key=lambda r: r["wall_seconds"])
     best_one = min(one, key=lambda r: r["wall_seconds"])
     result = {
@@ -74,6 +83,8 @@ def main() -> None:
         "lockstep_unintended_collisions": best["unintended_collisions"],
         "lockstep_max_formation_deviation_mm": best["max_formation_deviation_mm"],
         "lockstep_same_report_as_one_process": comparable(best) == comparable(best_one),
+        "floor_rtf": round(max(floors), 2),
+        "lockstep_over_floor": round(best["sim_seconds"] / best["wall_seconds"] / max(floors), 3),
         "processes": 23,
     }
     if not args.no_realtime:
