@@ -223,11 +223,19 @@ class McapRecorder:
             else:
                 schema = {"title": topic, "type": "object", "properties": dict(_META)}
                 schema["properties"]["_fields"] = {"type": "array"}
-            sid = self._writer.register_schema(
-                name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
+            cid = self._register(topic, schema)
+        return cid
+
+    def _register(self, topic: str, schema: dict[str, Any]) -> int:
+        """A channel for ``topic`` with ``schema`` (each schema title registered once)."""
+        title = schema["title"]
+        sid = self._schemas.get(title)
+        if sid is None:
+            sid = self._schemas[title] = self._writer.register_schema(
+                name=title, encoding="jsonschema", data=json.dumps(schema).encode()
             )
-            cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            self._channels[topic] = cid
+        cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        self._channels[topic] = cid
         return cid
 
     def write(
@@ -281,18 +289,7 @@ class McapRecorder:
 
     def _extra_channel(self, extra: Extra) -> int:
         cid = self._channels.get(extra.topic)
-        if cid is None:
-            title = extra.schema["title"]
-            sid = self._schemas.get(title)
-            if sid is None:
-                sid = self._schemas[title] = self._writer.register_schema(
-                    name=title, encoding="jsonschema", data=json.dumps(extra.schema).encode()
-                )
-            cid = self._writer.register_channel(
-                topic=extra.topic, message_encoding="json", schema_id=sid
-            )
-            self._channels[extra.topic] = cid
-        return cid
+        return cid if cid is not None else self._register(extra.topic, extra.schema)
 
     def close(self) -> None:
         if not self._file.closed:

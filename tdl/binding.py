@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from tdl import lifecycle as L
@@ -49,22 +49,17 @@ class ConstraintBinding:
         if ref is CHILD:
             return node
         if isinstance(ref, str):
-            scope = scope or node.parent
-            scope_start = scope
-            while scope is not None:
-                if scope.labels and ref in scope.labels and scope.labels[ref] is not node:
-                    return scope.labels[ref]
-                scope = scope.parent
+            for s in _scopes(scope or node.parent):
+                if s.labels and ref in s.labels and s.labels[ref] is not node:
+                    return s.labels[ref]
             for root in self.roots:
                 if root.label == ref and root is not node:
                     return root
             # TDL refers to a task by its name, too: the latest spawn of it in scope.
-            s = scope_start
-            while s is not None:
+            for s in _scopes(scope or node.parent):
                 for child in reversed(s.children):
                     if child is not node and ref in (child.short_name, child.name):
                         return child
-                s = s.parent
             return self._unknown(node, ref, key)
         raise ConstraintError(f"{key}: cannot refer to {ref!r}")
 
@@ -83,15 +78,12 @@ class ConstraintBinding:
         if isinstance(ref, list | tuple):
             return [n for r in ref for n in self._resolve_all(node, r, previous, ctx, key, scope)]
         if isinstance(ref, str):
-            s = scope or node.parent
-            while s is not None:  # a labelled block: all of its tasks
+            for s in _scopes(scope or node.parent):  # a labelled block: all of its tasks
                 if s.groups and ref in s.groups:
                     return [n for n in s.groups[ref] if n is not node]
-                s = s.parent
         if isinstance(ref, str) and ref.endswith("[.]"):
             stem = ref[:-3]
-            s = scope or node.parent
-            while s is not None:
+            for s in _scopes(scope or node.parent):
                 found = [
                     n
                     for label, n in (s.labels or {}).items()
@@ -99,7 +91,6 @@ class ConstraintBinding:
                 ]
                 if found:
                     return found
-                s = s.parent
             self._unknown(node, ref, key)
             return []
         target = self._resolve(node, ref, previous, ctx, key, scope)
@@ -325,6 +316,13 @@ class ConstraintBinding:
                 if args and isinstance(args[0], Node):
                     stack.append(args[0])
         return False
+
+
+def _scopes(start: Node | None) -> Iterator[Node]:
+    """Where a ref is looked up: ``start``, then each of its ancestors."""
+    while start is not None:
+        yield start
+        start = start.parent
 
 
 def _is_iteration(label: str, stem: str) -> bool:

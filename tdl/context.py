@@ -147,8 +147,9 @@ class TaskContext:
         if self._blocks:
             kw = merge(self._blocks, kw)
         unit = self._unit
-        if unit is not None and unit.waits_on():
-            kw = merge({"serial": list(unit.waits_on())}, kw)
+        before = unit.waits_on() if unit is not None else None
+        if before:
+            kw = merge({"serial": list(before)}, kw)
         if kw.get("wait"):
             if not self.node.task.is_generator:
                 raise ConstraintError(

@@ -49,13 +49,7 @@ class Failures:
         node.exception = exc
         for listener in self._listeners:
             listener(node, X, -1)
-        self._stop_body(node)
-        for child in node.children:
-            if not child.done:
-                self._terminate(child)
-        for i in L.WORKING:
-            if node.state[i] != L.DONE:
-                node.state[i] = L.CUT
+        self._stop_subtree(node)
         # A failing handler keeps the failure it took unsettled: what waits on the task
         # that failed first waits until the whole chain of handlers is over (TDL); it is
         # settled when this handler's node is finished (_node_done).
@@ -108,13 +102,7 @@ class Failures:
             return
         root.failed = True
         root.exception = exc
-        self._stop_body(root)
-        for child in root.children:
-            if not child.done:
-                self._terminate(child)
-        for i in L.WORKING:
-            if root.state[i] != L.DONE:
-                root.state[i] = L.CUT
+        self._stop_subtree(root)
         self._release(root)
         self._node_done(root)
 

@@ -45,15 +45,28 @@ class Termination:
             except Exception as exc:  # a body's cleanup failing must not stop termination
                 log.warning("%s: closing the body of %s raised %r", self.agent, node, exc)
 
+    def _cut(self, node: Node) -> None:
+        """Every working interval of ``node`` not completed is cut: it never will be."""
+        for i in L.WORKING:
+            if node.state[i] != L.DONE:
+                node.state[i] = L.CUT
+
+    def _stop_subtree(self, node: Node) -> None:
+        """A node that fails (or whose tree is abandoned): its body stopped, its live
+        children terminated, its intervals cut."""
+        self._stop_body(node)
+        for child in node.children:
+            if not child.done:
+                self._terminate(child)
+        self._cut(node)
+
     def _finish_termination(self, node: Node) -> None:
         if node.state[T] == L.TERMINATED:
             return
         # TDL spawns a task's ON TERMINATE only if the task had started (its handling).
         started = node.state[H] in (L.RUNNING, L.DONE)
         node.state[T] = L.TERMINATED
-        for i in L.WORKING:
-            if node.state[i] != L.DONE:
-                node.state[i] = L.CUT
+        self._cut(node)
         if self._listeners or node.awaited >> (T * 3 + L.COMPLETED) & 1:
             self._emit(node, T, L.COMPLETED)
         self._release(node)
