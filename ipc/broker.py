@@ -41,8 +41,14 @@ from ipc.zap import KeyAuthenticator
 log = logging.getLogger("ipc.central")
 
 _HWM = 100_000
-# ZeroMQ's own queue to one receiver; beyond it central keeps a backlog (ipc.backlog).
-_OUT_HWM = 10_000
+# Frames taken from the socket before what they caused is sent (natural batching), and
+# the most frames or bytes sent to one receiver as one batch.
+_TAKE = 256
+_BATCH_FRAMES = 16
+_BATCH_BYTES = 64 * 1024
+# ZeroMQ's own queue to one receiver, in its messages (a batch is one): at most 10,000
+# frames; beyond it central keeps a backlog (ipc.backlog).
+_OUT_HWM = 10_000 // _BATCH_FRAMES
 # Frames ZeroMQ queues here from one connection before it stops reading that connection
 # (the sender then waits): a flood stays in the flooder's memory, not central's.
 _IN_HWM = 1_000
@@ -187,6 +193,12 @@ class Central:
         self.dropped: Counter[str] = Counter()  # messages central could not deliver, by receiver
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        # Per receiver (routing id), what this pass over the arrivals has for it (_send).
+        self._out: dict[bytes, list[tuple[bytes, bool]]] = {}
+        # Whether modules are to send idle reports, and until when (protocol.py). With a
+        # clock (a lockstep system's), from the start: its barrier waits every step.
+        self._reports = self._clock_name is not None
+        self._reports_until = time.monotonic() + P.REPORTS_HOLD_S
         self._handlers = {
             P.PUB: self._on_pub,
             P.QUERY: self._on_query,
@@ -218,29 +230,37 @@ class Central:
     def run(self) -> None:
         """Serve until :meth:`stop` is called (or the process is signalled)."""
         sock, on_frame = self._sock, self._on_frame
-        recv, more = sock.recv, zmq.RCVMORE
+        recv, getsockopt = sock.recv, sock.getsockopt
+        more, events, pollin = zmq.RCVMORE, zmq.EVENTS, zmq.POLLIN
         curve = self.keys is not None
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
+        timeout = -2
         try:
             while not self._stop.is_set():
                 # A backlog is retried every millisecond: ZeroMQ cannot say which
                 # receiver's queue has room again.
                 wait = 1 if self._backlog else int(P.SWEEP_PERIOD_S * 1000)
-                if sock.poll(wait, zmq.POLLIN):
-                    for _ in range(10_000):
-                        try:
-                            part = recv(zmq.NOBLOCK, copy=not curve)
-                        except zmq.Again:
-                            break
+                if wait != timeout:
+                    sock.setsockopt(zmq.RCVTIMEO, wait)
+                    timeout = wait
+                # Everything that has arrived (up to a bound) is taken before anything
+                # is sent, so that what goes to one receiver leaves as one frame
+                # (protocol.py, batching). A blocking receive, and the socket's events
+                # for "more": cheaper than a poll and an EAGAIN per pass.
+                with contextlib.suppress(zmq.Again):
+                    for _ in range(_TAKE):
+                        part = recv(copy=not curve)
                         frame = recv()
                         rid = part if not curve else part.bytes
-                        while sock.getsockopt(more):  # not ours: a frame is one part
+                        while getsockopt(more):  # not ours: a frame is one part
                             frame = recv()
                             rid = b""
                         if curve and frame[:1] == P.HELLO:
                             # The key's name (our ZAP handler's User-Id) for the hello's check.
                             self._key_name = part.get("User-Id")
                         on_frame(rid, frame)
+                        if not getsockopt(events) & pollin:
+                            break
                 if self._backlog:
                     self._flush_backlog()
                 now = time.monotonic()
@@ -251,6 +271,8 @@ class Central:
                     waiters, self._quiet_waiters = self._quiet_waiters, []
                     for ident, token in waiters:
                         self._send(ident + P.QUIET + token)
+                if self._out:
+                    self._flush_out()
         finally:
             self._close()
 
@@ -338,23 +360,52 @@ class Central:
         if n <= _LOG_FIRST or n % 1000 == 0:
             log.warning("central: malformed frame from %s dropped (%s; %d so far)", sender, exc, n)
 
-    def _send(self, frame: bytes, rid: bytes | None = None, counted: bool = False) -> bool:
-        """Send ``frame`` (it starts with its receiver's identity) to the connection ``rid``
-        (default: that identity's); a full receiver's frames wait in its backlog."""
+    def _send(self, frame: bytes, rid: bytes | None = None, counted: bool = False) -> None:
+        """Queue ``frame`` (it starts with its receiver's identity) for the connection ``rid``
+        (default: that identity's); sent by :meth:`_flush_out`, with whatever else this
+        pass over the arrivals has for the same receiver."""
         rid = rid or frame[: P.IDENT_LEN]
+        out = self._out.get(rid)
+        if out is None:
+            self._out[rid] = [(frame, counted)]
+        else:
+            out.append((frame, counted))
+            if len(out) >= _BATCH_FRAMES:
+                self._send_now(rid, self._out.pop(rid))
+
+    def _flush_out(self) -> None:
+        out, self._out = self._out, {}
+        for rid, items in out.items():
+            self._send_now(rid, items)
+
+    def _send_now(self, rid: bytes, items: list[tuple[bytes, bool]]) -> None:
+        """Send ``items`` (frames, and whether each was counted as delivered) to ``rid``: one
+        frame, or one batch of them; a full receiver's wait in its backlog, in order."""
         if rid not in self._backlog:
+            if len(items) == 1:
+                frame = items[0][0]
+            else:
+                frames = [f for f, _ in items]
+                if sum(map(len, frames)) > _BATCH_BYTES:
+                    for item in items:  # large frames go one by one
+                        self._send_now(rid, [item])
+                    return
+                frame = P.batch(rid[: P.IDENT_LEN], frames)
             try:
                 self._sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
                 self._sock.send(frame, zmq.NOBLOCK)
-                return True
+                return
             except zmq.Again:
                 pass
             except zmq.ZMQError:  # EHOSTUNREACH: not connected (gone, or not yet)
-                return False
+                for _frame, counted in items:
+                    if counted:  # never consumed: quiescence must not wait for it
+                        self._delivered[rid[: P.IDENT_LEN]] -= 1
+                return
         # IPC's queue length: past its bounds the receiver's oldest are dropped, for it alone.
-        for was_counted in self._backlog.push(rid, frame, counted):
-            self._count_dropped(rid[: P.IDENT_LEN], was_counted)
-        return True
+        for frame, counted in items:
+            for was_counted in self._backlog.push(rid, frame, counted):
+                self._count_dropped(rid[: P.IDENT_LEN], was_counted)
 
     def _count_dropped(self, ident: bytes, counted: bool) -> None:
         if counted:  # never consumed now: quiescence must not wait for it
@@ -375,11 +426,9 @@ class Central:
             for counted in flags:
                 self._count_dropped(rid[: P.IDENT_LEN], counted)
 
-    def _deliver(self, frame: bytes) -> bool:
-        if self._send(frame, counted=True):
-            self._delivered[frame[: P.IDENT_LEN]] += 1
-            return True
-        return False
+    def _deliver(self, frame: bytes) -> None:
+        self._send(frame, counted=True)
+        self._delivered[frame[: P.IDENT_LEN]] += 1
 
     def _broadcast(self, kind: bytes, body: bytes) -> None:
         frame = P.BROADCAST + kind + body
@@ -412,6 +461,8 @@ class Central:
             log.info("central: %s connected", name)
         self._last_seen[ident] = time.monotonic()
         self._send(ident + P.WELCOME + msgpack.packb([n.decode() for n in self._ids]))
+        if self._reports:
+            self._send(ident + P.REPORTS + b"\x01")
 
     def _on_bye(self, ident: bytes, frame: bytes) -> None:
         # The goodbye is last on its connection: all the module sent is here. Say so; its
@@ -457,6 +508,9 @@ class Central:
                 with contextlib.suppress(zmq.ZMQError):  # full or gone: beats are not kept
                     self._sock.send(beat_rid, zmq.SNDMORE | zmq.NOBLOCK)
                     self._sock.send(ident + beat, zmq.NOBLOCK)
+        if self._reports and now > self._reports_until and not self._quiet_waiters:
+            self._reports = False  # nobody waits on them: modules stop sending them
+            self._broadcast(P.REPORTS, b"\x00")
         for ident, seen in list(self._last_seen.items()):
             if now - seen > self.liveness:
                 self._remove(ident, f"no heartbeat for {self.liveness} s")
@@ -487,7 +541,9 @@ class Central:
         """Deliver a data frame to ``dests`` with the sender in its peer field
         (``start``/``end``: where the frame's peer field is)."""
         body = kind + frame[P.PREFIX : start] + self._peer_fields[ident] + frame[end:]
-        return [d for d in dests if self._deliver(d + body)]
+        for d in dests:
+            self._deliver(d + body)
+        return dests
 
     def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
         """Whether the permissions let ``ident`` send this data frame (counted if not)."""
@@ -628,7 +684,16 @@ class Central:
                 return False
         return True
 
+    def _want_reports(self) -> None:
+        """Idle reports are wanted (a quiescence wait, a counts request): for the next
+        ``REPORTS_HOLD_S`` seconds; turned on, every module reports afresh."""
+        self._reports_until = time.monotonic() + P.REPORTS_HOLD_S
+        if not self._reports:
+            self._reports = True
+            self._broadcast(P.REPORTS, b"\x01")
+
     def _on_quiet(self, ident: bytes, frame: bytes) -> None:
+        self._want_reports()
         token = frame[P.PREFIX :]
         if len(token) > MAX_TOKEN:
             raise ValueError(f"a quiescence token of {len(token)} bytes (at most {MAX_TOKEN})")
@@ -640,6 +705,7 @@ class Central:
         self._quiet_waiters = waiters
 
     def _on_counts(self, ident: bytes, frame: bytes) -> None:
+        self._want_reports()
         self._send(ident + P.COUNTS + msgpack.packb(self.counts_table()))
 
     def _on_who(self, ident: bytes, frame: bytes) -> None:

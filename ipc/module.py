@@ -270,6 +270,7 @@ class Module:
         self._query_ids = itertools.count(1)
         self._sent = self._received = self._handled = self._bad = self._errors = 0
         self._reported: tuple[int, int] | None = None
+        self._reports_wanted = False  # central says whether idle reports are wanted now
         self._quiet_token = 0
         self._stopped = False
         self._closed = False
@@ -329,24 +330,29 @@ class Module:
                     f"{timeout} s (is it running? start it with 'syndicate central')"
                 )
             wait = min(remaining, P.HELLO_RETRY_S)
-            while self._sock.poll(int(wait * 1000) + 1):
-                frame = self._sock.recv()
-                kind = frame[P.IDENT_LEN : P.PREFIX]
-                if kind == P.WELCOME:
-                    self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
-                    return
-                if kind == P.REFUSE:
-                    # The holder of the name may be leaving (its goodbye is on another
-                    # socket and can arrive after our hello) or dead and not yet swept:
-                    # keep asking for one liveness period before believing it.
-                    now = time.monotonic()
-                    refused_until = refused_until or now + P.LIVENESS_S + 3 * P.SWEEP_PERIOD_S
-                    if now < refused_until and now < deadline:
-                        break
-                    self._close_sockets()
-                    reason = frame[P.PREFIX :].decode(errors="replace")
-                    raise ConnectError(f"module {self.name!r}: central refused: {reason}")
-                self._on_frame(frame)  # presence of others, racing ahead
+            retry = False
+            while not retry and self._sock.poll(int(wait * 1000) + 1):
+                frames = self._unbatch(self._sock.recv())
+                for i, frame in enumerate(frames):
+                    kind = frame[P.IDENT_LEN : P.PREFIX]
+                    if kind == P.WELCOME:
+                        self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
+                        for later in frames[i + 1 :]:  # what came with the welcome, in order
+                            self._on_frame(later)
+                        return
+                    if kind == P.REFUSE:
+                        # The holder of the name may be leaving (its goodbye is on another
+                        # socket and can arrive after our hello) or dead and not yet swept:
+                        # keep asking for one liveness period before believing it.
+                        now = time.monotonic()
+                        refused_until = refused_until or now + P.LIVENESS_S + 3 * P.SWEEP_PERIOD_S
+                        if now < refused_until and now < deadline:
+                            retry = True
+                            break
+                        self._close_sockets()
+                        reason = frame[P.PREFIX :].decode(errors="replace")
+                        raise ConnectError(f"module {self.name!r}: central refused: {reason}")
+                    self._on_frame(frame)  # presence of others, racing ahead
 
     def _close_sockets(self) -> None:
         self._sock.close(0)
@@ -383,8 +389,8 @@ class Module:
             while (left := deadline - time.monotonic()) > 0 and self._heartbeat.state != "lost":
                 if not self._sock.poll(int(min(left, 0.1) * 1000) + 1):
                     continue
-                frame = self._sock.recv()
-                if frame[P.IDENT_LEN : P.PREFIX] == P.GONE:
+                frames = P.unbatch(self._sock.recv())
+                if any(f[P.IDENT_LEN : P.PREFIX] == P.GONE for f in frames):
                     break
         self._sock.close(linger=0)
         self._heartbeat.stop()
@@ -652,7 +658,7 @@ class Module:
                     if handler is not None:
                         self._call(handler, source)
                         n += 1
-            elif self._sock.poll(ms):
+            elif self._poller.poll(ms):  # registered once: Socket.poll makes a poller a call
                 self._drain()
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
@@ -828,13 +834,22 @@ class Module:
         return wait
 
     def _drain(self, limit: int = 10_000) -> None:
-        recv, on_frame = self._sock.recv, self._on_frame
+        sock, on_frame = self._sock, self._on_frame
+        recv, getsockopt, events, pollin = sock.recv, sock.getsockopt, zmq.EVENTS, zmq.POLLIN
+        batch = P.BATCH
         for _ in range(limit):
             try:
                 frame = recv(zmq.NOBLOCK)
             except zmq.Again:
                 break
-            on_frame(frame)
+            if frame[P.IDENT_LEN : P.PREFIX] == batch:
+                for f in self._unbatch(frame):
+                    on_frame(f)
+            else:
+                on_frame(frame)
+            # The socket's events say whether more is waiting: cheaper than an EAGAIN.
+            if not getsockopt(events) & pollin:
+                break
         if self._inbox.canonical:
             self._inbox.sort_canonical()
 
@@ -858,6 +873,14 @@ class Module:
             if until is not None and until.done:
                 break
         return n
+
+    def _unbatch(self, frame: bytes) -> list[bytes]:
+        try:
+            return P.unbatch(frame)
+        except ValueError as exc:
+            self._bad += 1
+            log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
+            return []
 
     def _on_frame(self, frame: bytes) -> None:
         kind = frame[P.IDENT_LEN : P.PREFIX]
@@ -906,6 +929,11 @@ class Module:
                     self._forgotten = True
                     self._start_rejoining()
                     self._central_event("lost")
+            elif kind == P.REPORTS:
+                wanted = frame[P.PREFIX :] == b"\x01"
+                if wanted and not self._reports_wanted:
+                    self._reported = None  # turned on: report afresh, even if unchanged
+                self._reports_wanted = wanted
             elif kind == P.BEAT:
                 pass  # central's beat: its heartbeat thread hears it too, and acts on it
             elif kind == P.WELCOME and self._central_state in ("lost", "rejoining"):
@@ -1101,7 +1129,9 @@ class Module:
             self._errors,
         )
 
-    def _report_idle(self) -> None:
+    def _report_idle(self, force: bool = False) -> None:
+        if not (self._reports_wanted or force):
+            return  # nobody waits on quiescence now (protocol.py, idle reports)
         now = (
             self._sent - self._base[0],
             self._handled + self._inbox.dropped + self._bad - self._base[1],
@@ -1156,7 +1186,7 @@ class Module:
         token = msgpack.packb(self._quiet_token)
         self._replies.pop(P.QUIET, None)
         self._reported = None  # report now, even if unchanged
-        self._report_idle()
+        self._report_idle(force=True)
         self._control(P.QUIET, token)
         deadline = time.monotonic() + timeout
         n = 0

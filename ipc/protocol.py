@@ -42,9 +42,24 @@ central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
 responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
 ``DISCONNECT`` (name; to each module, with :data:`BROADCAST` for the identity),
 ``GONE`` (to a module central removed without its goodbye: the reason; it
-says hello again), ``COUNTS`` (msgpack table), ``WHO`` (msgpack [topic, name
-or ""]), ``QUIET`` (the token, once every module's reported counts balance
-central's).
+says hello again), ``BATCH`` (a msgpack list of frames for this module, in order:
+what central had for it after one pass over what had arrived, see below),
+``REPORTS`` (``b"\x01"``: send idle reports; ``b"\x00"``: not needed now),
+``COUNTS`` (msgpack table), ``WHO`` (msgpack [topic, name or ""]), ``QUIET``
+(the token, once every module's reported counts balance central's).
+
+Batching. Central takes every frame that has arrived (up to a bound) before it
+sends anything; what goes to one receiver then leaves as one ``BATCH`` frame
+(a single frame as itself). A frame waits only for frames that had already
+arrived with it, so batching adds no latency when traffic is light and saves a
+send and a receive per message when it is heavy.
+
+Idle reports. A module reports its counts (``IDLE``) on going idle only while
+central wants them: from the first quiescence wait or counts request until
+``REPORTS_HOLD_S`` after the last one (the lockstep barrier asks every step, so
+there they are always on). When it turns them on, every module reports afresh;
+a report from before is never wrong, only stale (central's own counts have
+moved past it), so quiescence is never declared on one.
 
 A data body is ``header (24) + len (1) + topic + len (1) + peer + payload``;
 central forwards it by swapping the peer field, never decoding the payload.
@@ -57,6 +72,8 @@ from __future__ import annotations
 import os
 import struct
 from dataclasses import dataclass
+
+import msgpack
 
 from ipc.schema import message
 
@@ -79,6 +96,8 @@ ERROR = b"E"
 CONNECT = b"C"
 DISCONNECT = b"D"
 GONE = b"G"  # central -> a module it has removed (no heartbeat in time): the reason
+BATCH = b"M"  # central -> module: several frames for it, in order (msgpack list of frames)
+REPORTS = b"V"  # central -> module: whether idle reports are wanted now (b"\x01" or b"\x00")
 
 IDENT_LEN = 16
 BROADCAST = b"\xff" * IDENT_LEN
@@ -106,6 +125,9 @@ HELD_MAX = 10_000
 # After rejoining, what was held is sent this much later: the others rejoin meanwhile.
 REJOIN_SETTLE_S = 0.5
 HELLO_RETRY_S = 0.05
+# Idle reports stay wanted this long (wall seconds) after the last quiescence wait or
+# counts request, then central turns them off: no one is waiting on them.
+REPORTS_HOLD_S = 2.0
 # How long a module's close waits for what it sent to reach central (a burst queued behind
 # central's per-connection receive queue drains at central's pace).
 CLOSE_LINGER_S = 10.0
@@ -143,6 +165,28 @@ def data_frame(
 ) -> bytes:
     """A data frame from a module (``topic_field`` already length-prefixed)."""
     return b"".join((kind, ident, header, topic_field, short(peer, "module name"), payload))
+
+
+def unbatch(frame: bytes) -> list[bytes]:
+    """The frames in a frame from central: the frames a ``BATCH`` holds, or the frame itself.
+
+    Raises:
+        ValueError: a batch that is not a list of frames.
+    """
+    if frame[IDENT_LEN:PREFIX] != BATCH:
+        return [frame]
+    try:
+        frames = msgpack.unpackb(frame[PREFIX:])
+    except (msgpack.UnpackException, ValueError) as exc:
+        raise ValueError(f"a batch that does not decode ({exc})") from None
+    if not isinstance(frames, list) or not all(isinstance(f, bytes) for f in frames):
+        raise ValueError("a batch that is not a list of frames")
+    return frames
+
+
+def batch(ident: bytes, frames: list[bytes]) -> bytes:
+    """One frame for the module ``ident`` that holds ``frames``, in order."""
+    return ident + BATCH + msgpack.packb(frames, use_bin_type=True)
 
 
 def parse_data(frame: bytes) -> tuple[int, float, int, bytes, bytes, bytes]:

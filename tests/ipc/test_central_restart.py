@@ -66,8 +66,8 @@ def test_modules_rejoin_a_restarted_central_and_nothing_held_is_lost(procs, sock
         both()
         assert rx.is_connected("sender") and gone == []
         # The new central's counts and the modules' agree: the lockstep barrier would hold.
-        both()
-        rx.await_quiet(5)
+        # (Asking for the counts turns idle reports on: both are pumped while they report.)
+        assert wait_until(lambda: ipc.quiescent(rx.system_counts()), 5, step=both)
         table = rx.system_counts()
         assert table["sender"]["sent"] == table["sender"]["accepted"], table
     print(f"lost noticed in {noticed:.3f} s, rejoined {rejoined:.3f} s after the restart")
@@ -116,8 +116,8 @@ def test_a_module_central_gave_up_on_rejoins_and_its_counts_balance(central_thre
         assert wait_until(lambda: states == ["lost", "up"], 10, both), states
         tx.publish(Ping(2))
         assert wait_until(lambda: got[-1:] == [2], 5, both), got
-        both()
-        rx.await_quiet(5)
+        # (Asking for the counts turns idle reports on: both are pumped while they report.)
+        assert wait_until(lambda: ipc.quiescent(rx.system_counts()), 5, step=both)
         table = rx.system_counts()
         assert table["sender"]["sent"] == table["sender"]["accepted"], table
 

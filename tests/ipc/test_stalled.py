@@ -74,10 +74,11 @@ def test_a_stalled_reader_loses_its_oldest_alone_and_the_others_get_everything(s
             )
             elapsed = time.monotonic() - t0
             assert got == list(range(BURST))  # everything, in order
-            # The stalled reader's socket and central's queue for it took about 11,000;
-            # the rest were dropped, oldest first, counted for it and nobody else.
+            # The stalled reader's socket and ZeroMQ's queue for it took at most 10,160
+            # (in batches of at most 16: ipc.broker), central's backlog 1,000; the rest
+            # were dropped, oldest first, counted for it and nobody else.
             dropped = central.dropped["stalled"]
-            assert 1000 < dropped < BURST - 10_000
+            assert BURST - 1000 - 10_160 <= dropped < BURST - 1000
             assert set(central.dropped) == {"stalled"}
             assert len(central._backlog.queue(stalled.ident)) == 1000
             assert "stalled" in central.modules  # still connected: it only reads slowly
