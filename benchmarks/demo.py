@@ -6,8 +6,9 @@
   (``benchmarks/floor.py``: a bare pyzmq tick/answer loop, 22 answerers),
   measured in the same run between the rounds: ``floor_rtf`` and
   ``lockstep_over_floor`` (issue #16's target: at least 0.4);
-- realtime: pose age at the controllers and the formation deviation of the
-  carrying groups, collisions and the ribs installed.
+- realtime, with central recording every message to MCAP (``--no-record``: without):
+  pose age at the controllers and the formation deviation of the carrying groups,
+  collisions and the ribs installed.
 
 The last line of output is a JSON object. Run: ``python benchmarks/demo.py``
 (about 15 minutes: the realtime run takes the assembly's 12 simulated minutes).
@@ -19,6 +20,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -32,10 +34,15 @@ from syndicate.world import load_world
 FLOOR_ANSWERERS = 22
 
 
-def run(mode: str, placement: str = "separate") -> dict:
+def run(mode: str, placement: str = "separate", record: str = "") -> dict:
     world = load_world()
     with Stack(
-        world.scenario(), mode=mode, placement=placement, executives=True, client="bench"
+        world.scenario(),
+        mode=mode,
+        placement=placement,
+        executives=True,
+        client="bench",
+        record=record,
     ) as stack:
         got: list[dict] = []
         stack.bus.subscribe(Report, lambda m, e: got.append(json.loads(m.json)))
@@ -57,9 +64,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rounds", type=int, default=1, help="lockstep rounds (the best is kept)")
     ap.add_argument("--no-realtime", action="store_true", help="skip the realtime run")
+    ap.add_argument("--no-lockstep", action="store_true", help="only the realtime run")
+    ap.add_argument(
+        "--no-record", action="store_true", help="realtime without recording (MCAP) at central"
+    )
     args = ap.parse_args()
     lock, one, floors = [], [], []
-    for r in range(args.rounds):
+    result: dict = {}
+    for r in range(0 if args.no_lockstep else args.rounds):
         floors.append(floor_rtf(2000, FLOOR_ANSWERERS))  # the same processes, nothing done
         for placement, runs in (("separate", lock), ("one", one)):
             print(f"lockstep round {r + 1}, {placement}:", flush=True)
@@ -70,10 +82,35 @@ def main() -> None:
                 f"in {rep['wall_seconds']:.2f} s wall, {rep['ribs_installed']} ribs",
                 flush=True,
             )
-    floors.append(floor_rtf(2000, FLOOR_ANSWERERS))
+    if not args.no_lockstep:
+        floors.append(floor_rtf(2000, FLOOR_ANSWERERS))
+        result.update(lockstep_figures(lock, one, floors))
+    if not args.no_realtime:
+        print("realtime:", flush=True)
+        with tempfile.TemporaryDirectory() as d:
+            rt = run("realtime", record="" if args.no_record else f"{d}/realtime.mcap")
+        print(
+            f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
+            f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}"
+        )
+        result.update(
+            realtime_recorded=not args.no_record,
+            realtime_pose_age_ms_p50=rt["pose_age_ms"].get("p50"),
+            realtime_pose_age_ms_p99=rt["pose_age_ms"].get("p99"),
+            realtime_max_formation_deviation_mm=rt["max_formation_deviation_mm"],
+            realtime_max_rib_error_mm=max(rt["rib_errors_mm"].values(), default=None),
+            realtime_ribs_installed=rt["ribs_installed"],
+            realtime_unintended_collisions=rt["unintended_collisions"],
+            realtime_ok=rt["ok"],
+        )
+    print(json.dumps(result))
+
+
+def lockstep_figures(lock: list[dict], one: list[dict], floors: list[float]) -> dict:
+    """The lockstep rounds' figures: the best of each placement, beside the best floor."""
     best = min(lock, key=lambda r: r["wall_seconds"])
     best_one = min(one, key=lambda r: r["wall_seconds"])
-    result = {
+    return {
         "lockstep_wall_s": best["wall_seconds"],
         "lockstep_sim_s": best["sim_seconds"],
         "lockstep_rtf": round(best["sim_seconds"] / best["wall_seconds"], 2),
@@ -87,23 +124,6 @@ def main() -> None:
         "lockstep_over_floor": round(best["sim_seconds"] / best["wall_seconds"] / max(floors), 3),
         "processes": 23,
     }
-    if not args.no_realtime:
-        print("realtime:", flush=True)
-        rt = run("realtime")
-        print(
-            f"realtime: {rt['sim_seconds']:.1f} s; formation deviation "
-            f"{rt['max_formation_deviation_mm']:.3f} mm; collisions {rt['unintended_collisions']}"
-        )
-        result.update(
-            realtime_pose_age_ms_p50=rt["pose_age_ms"].get("p50"),
-            realtime_pose_age_ms_p99=rt["pose_age_ms"].get("p99"),
-            realtime_max_formation_deviation_mm=rt["max_formation_deviation_mm"],
-            realtime_max_rib_error_mm=max(rt["rib_errors_mm"].values(), default=None),
-            realtime_ribs_installed=rt["ribs_installed"],
-            realtime_unintended_collisions=rt["unintended_collisions"],
-            realtime_ok=rt["ok"],
-        )
-    print(json.dumps(result))
 
 
 if __name__ == "__main__":

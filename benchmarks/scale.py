@@ -117,11 +117,11 @@ def main() -> None:
     mp.set_start_method("spawn")
     rows = []
     for n in args.sizes:
-        floor_step = args.floor_ticks * STEP / floor_rtf(args.floor_ticks, n, STEP) / args.floor_ticks
+        # Wall seconds a step = the step over the real-time factor. The floor is measured
+        # before ours and after, and the better kept, so that load drift favours the floor.
+        before = STEP / floor_rtf(args.floor_ticks, n, STEP)
         ours, steps, collisions = lockstep(n, args.sim_seconds)
-        # The floor again after ours: the better of the two, so load drift favours the floor.
-        again = args.floor_ticks * STEP / floor_rtf(args.floor_ticks, n, STEP) / args.floor_ticks
-        floor_step = min(floor_step, again)
+        floor_step = min(before, STEP / floor_rtf(args.floor_ticks, n, STEP))
         rows.append(
             {
                 "robots": n,

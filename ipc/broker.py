@@ -16,13 +16,14 @@ counted and logged with their sender, and dropped.
 from __future__ import annotations
 
 import contextlib
+import inspect
 import ipaddress
 import logging
 import os
 import struct
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,8 @@ _HWM = 100_000
 _TAKE = 256
 _BATCH_FRAMES = 16
 _BATCH_BYTES = 64 * 1024
+# Records kept for the idle moments of routing before they are written regardless.
+_RECORD_BEHIND = 2000
 # ZeroMQ's own queue to one receiver, in its messages (a batch is one): at most 10,000
 # frames; beyond it central keeps a backlog (ipc.backlog).
 _OUT_HWM = 10_000 // _BATCH_FRAMES
@@ -159,6 +162,12 @@ class Central:
             self._recorder: Any = record
         else:
             self._recorder = open_recorder(record) if record else None
+        # What was routed and is still to be recorded (each with when it was routed), and
+        # whether the recorder takes that time (``at``: ours do; one made elsewhere may not).
+        self._unrecorded: deque[tuple[Any, ...]] = deque()
+        self._record_at = self._recorder is not None and (
+            "at" in inspect.signature(self._recorder.write).parameters
+        )
 
         self._names: dict[bytes, bytes] = {}  # identity -> module name
         self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name
@@ -169,6 +178,12 @@ class Central:
         self._accepted: Counter[bytes] = Counter()
         self._delivered: Counter[bytes] = Counter()
         self._reported: dict[bytes, tuple[int, int]] = {}
+        # Quiescence kept incrementally: the modules whose counts moved since the last
+        # check, and those whose report does not balance central's counts. A full pass
+        # over every module for every frame made a step's cost grow with the square of
+        # the fleet.
+        self._dirty: set[bytes] = set()
+        self._unbalanced: set[bytes] = set()
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
         # (asker's name, query id) -> the one module asked: only it may answer.
         self._asked: dict[tuple[bytes, int], bytes] = {}
@@ -273,6 +288,8 @@ class Central:
                         self._send(ident + P.QUIET + token)
                 if self._out:
                     self._flush_out()
+                if self._unrecorded:
+                    self._write_records()
         finally:
             self._close()
 
@@ -295,6 +312,10 @@ class Central:
         self.stop()
 
     def _close(self) -> None:
+        if self._out:
+            self._flush_out()
+        if self._unrecorded:
+            self._write_records(all_of_them=True)
         self._sock.close(0)
         if self._auth is not None:
             self._auth.stop()
@@ -401,6 +422,7 @@ class Central:
                 for _frame, counted in items:
                     if counted:  # never consumed: quiescence must not wait for it
                         self._delivered[rid[: P.IDENT_LEN]] -= 1
+                        self._dirty.add(rid[: P.IDENT_LEN])
                 return
         # IPC's queue length: past its bounds the receiver's oldest are dropped, for it alone.
         for frame, counted in items:
@@ -410,6 +432,7 @@ class Central:
     def _count_dropped(self, ident: bytes, counted: bool) -> None:
         if counted:  # never consumed now: quiescence must not wait for it
             self._delivered[ident] -= 1
+            self._dirty.add(ident)
         name = self._names.get(ident, ident.hex().encode()).decode(errors="replace")
         self.dropped[name] += 1
         if self.dropped[name] <= _LOG_FIRST or self.dropped[name] % 1000 == 0:
@@ -428,7 +451,9 @@ class Central:
 
     def _deliver(self, frame: bytes) -> None:
         self._send(frame, counted=True)
-        self._delivered[frame[: P.IDENT_LEN]] += 1
+        ident = frame[: P.IDENT_LEN]
+        self._delivered[ident] += 1
+        self._dirty.add(ident)
 
     def _broadcast(self, kind: bytes, body: bytes) -> None:
         frame = P.BROADCAST + kind + body
@@ -487,6 +512,8 @@ class Central:
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
         self._reported.pop(ident, None)
+        self._dirty.discard(ident)
+        self._unbalanced.discard(ident)
         self._backlog.forget(ident)
         self._rights.pop(ident, None)
         self._welcomed_at.pop(ident, None)
@@ -577,6 +604,7 @@ class Central:
 
     def _on_pub(self, ident: bytes, frame: bytes) -> None:
         self._accepted[ident] += 1
+        self._dirty.add(ident)
         start, end, topic = P.peer_span(frame)
         if self.permissions is not None and not self._may_send(ident, topic, frame):
             return
@@ -592,6 +620,7 @@ class Central:
         start, end, topic = P.peer_span(frame)
         target = frame[start + 1 : end]
         self._accepted[ident] += 1
+        self._dirty.add(ident)
         if self.permissions is not None and not self._may_send(ident, topic, frame):
             qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
             self._deliver(ident + P.ERROR + qid_b + b"query %s: not permitted" % topic)
@@ -625,6 +654,7 @@ class Central:
     def _on_resp(self, ident: bytes, frame: bytes) -> None:
         start, end, topic = P.peer_span(frame)
         self._accepted[ident] += 1
+        self._dirty.add(ident)
         if self._clock_name is not None and not self._may_send(ident, b"", frame):
             return
         asker = frame[start + 1 : end]
@@ -660,6 +690,7 @@ class Central:
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**63:
                 raise ValueError(f"an idle report's counts must be integers >= 0, got {v!r}")
         self._reported[ident] = (sent, consumed)
+        self._dirty.add(ident)
 
     def counts_table(self) -> dict[str, dict[str, int]]:
         """Per module: what it reported (sent, consumed) and what central counted."""
@@ -677,12 +708,18 @@ class Central:
     def quiescent(self) -> bool:
         """Whether every module's last idle report balances what central counted for it:
         all it sent has arrived here, all delivered to it has been consumed."""
-        reported, accepted, delivered = self._reported, self._accepted, self._delivered
-        for ident in self._names:
-            sent, consumed = reported.get(ident, (0, 0))
-            if sent != accepted[ident] or consumed != delivered[ident]:
-                return False
-        return True
+        dirty = self._dirty
+        if dirty:
+            reported, accepted, delivered = self._reported, self._accepted, self._delivered
+            names, unbalanced = self._names, self._unbalanced
+            for ident in dirty:
+                sent, consumed = reported.get(ident, (0, 0))
+                if ident in names and (sent != accepted[ident] or consumed != delivered[ident]):
+                    unbalanced.add(ident)
+                else:
+                    unbalanced.discard(ident)
+            dirty.clear()
+        return not self._unbalanced
 
     def _want_reports(self) -> None:
         """Idle reports are wanted (a quiescence wait, a counts request): for the next
@@ -724,4 +761,25 @@ class Central:
         if frame:
             header = frame[P.PREFIX : P.PREFIX + P.HEADER.size]
             payload = P.parse_data(frame)[5]
-        self._recorder.write(kind, sender.decode(), topic.decode(), names, header, payload)
+        # Written when nothing waits to be routed (_write_records): recording a message
+        # (decoding it, JSON, compression) costs 30 to 90 us, which sat in front of
+        # every delivery of the pass and made realtime pose ages' tail 10 ms.
+        self._unrecorded.append(
+            (time.time(), kind, sender.decode(), topic.decode(), names, header, payload)
+        )
+
+    def _write_records(self, all_of_them: bool = False) -> None:
+        """Write what was routed and not yet recorded, until something arrives to route
+        (everything, with ``all_of_them``, or when too much is behind)."""
+        records, write = self._unrecorded, self._recorder.write
+        sock, events, pollin = self._sock, zmq.EVENTS, zmq.POLLIN
+        all_of_them = all_of_them or len(records) >= _RECORD_BEHIND
+        timed = self._record_at
+        while records:
+            at, *event = records.popleft()
+            if timed:
+                write(*event, at=at)
+            else:
+                write(*event)
+            if not all_of_them and sock.getsockopt(events) & pollin:
+                break

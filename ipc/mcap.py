@@ -246,8 +246,13 @@ class McapRecorder:
         receivers: list[str],
         header: bytes = b"",
         payload: bytes = b"",
+        at: float | None = None,
     ) -> None:
-        now = self._sim_ns if self.sim_log_time else time.time_ns()
+        """Record one event; ``at``: the wall time central routed it (default: now)."""
+        if self.sim_log_time:
+            now = self._sim_ns
+        else:
+            now = time.time_ns() if at is None else round(at * 1e9)
         if kind in ("connect", "disconnect"):
             data: dict[str, Any] = {"kind": kind, "module": sender}
             topic = PRESENCE

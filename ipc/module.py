@@ -389,7 +389,7 @@ class Module:
             while (left := deadline - time.monotonic()) > 0 and self._heartbeat.state != "lost":
                 if not self._sock.poll(int(min(left, 0.1) * 1000) + 1):
                     continue
-                frames = P.unbatch(self._sock.recv())
+                frames = self._unbatch(self._sock.recv())
                 if any(f[P.IDENT_LEN : P.PREFIX] == P.GONE for f in frames):
                     break
         self._sock.close(linger=0)

@@ -42,10 +42,11 @@ class Recorder:
         receivers: list[str],
         header: bytes = b"",
         payload: bytes = b"",
+        at: float | None = None,
     ) -> None:
-        self._file.write(
-            self._packer.pack([time.time(), kind, sender, topic, receivers, header, payload])
-        )
+        """Append one event; ``at``: the wall time it happened (default: now)."""
+        when = time.time() if at is None else at
+        self._file.write(self._packer.pack([when, kind, sender, topic, receivers, header, payload]))
         self.count += 1
 
     def close(self) -> None:

@@ -81,17 +81,26 @@ class _List(_Codec):
         self.as_tuple = as_tuple
         self.name = f"{'tuple' if as_tuple else 'list'}[{item.name}]"
 
+    # Each item is checked without its path first (an f-string an item was most of a long
+    # list's cost); only when one fails is the list gone over again, with paths, for the
+    # error to name the item.
     def to_wire(self, value: Any, path: str) -> Any:
         if not isinstance(value, list | tuple):
             _fail(path, self.name, value)
-        item = self.item
-        return [item.to_wire(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        item = self.item.to_wire
+        try:
+            return [item(v, "") for v in value]
+        except MessageError:
+            return [item(v, f"{path}[{i}]") for i, v in enumerate(value)]
 
     def from_wire(self, value: Any, path: str) -> Any:
         if not isinstance(value, list | tuple):
             _fail(path, self.name, value)
-        item = self.item
-        out = [item.from_wire(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        item = self.item.from_wire
+        try:
+            out = [item(v, "") for v in value]
+        except MessageError:
+            out = [item(v, f"{path}[{i}]") for i, v in enumerate(value)]
         return tuple(out) if self.as_tuple else out
 
 
@@ -176,12 +185,12 @@ class _Nested(_Codec):
         self.name = kind.__name__
 
     def to_wire(self, value: Any, path: str) -> Any:
-        if not isinstance(value, self.kind):
+        if type(value) is not self.kind and not isinstance(value, self.kind):
             _fail(path, self.name, value)
-        return spec_of(self.kind).to_list(value, path)
+        return self.kind.__ipc__.to_list(value, path)
 
     def from_wire(self, value: Any, path: str) -> Any:
-        return spec_of(self.kind).from_list(value, path)
+        return self.kind.__ipc__.from_list(value, path)
 
 
 class _Any(_Codec):
