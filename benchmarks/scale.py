@@ -29,16 +29,15 @@ import math
 import multiprocessing as mp
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviors.messages import Goal
 from benchmarks.floor import floor_rtf
+from benchmarks.sim import STEP, time_steps
 from simulator.messages import CollisionEvent, Poses
 from syndicate.launcher import Stack
 
-STEP = 0.02
 SPACING_M = 3.0  # grid pitch: a spar-carrier spinning in place needs about 2.3 m
 
 
@@ -67,15 +66,8 @@ def lockstep(n: int, sim_seconds: float) -> tuple[float, int, int]:
         for i, (x, y) in enumerate(grid(n)):
             goal = Goal(1, f"r{i}", "rotate_about", angle=100.0, px=x, py=y)
             stack.bus.publish(goal, to=f"r{i}.controller")
-        stack.start()
-        while not steps or steps[-1] < 50:  # every robot turning, past the start
-            stack.bus.listen(0.05)
-        s0, t0 = steps[-1], time.perf_counter()
-        target = s0 + int(sim_seconds / STEP)
-        while steps[-1] < target:
-            stack.bus.listen(0.05)
-        dt = time.perf_counter() - t0
-        return dt / (steps[-1] - s0), steps[-1] - s0, len(collisions)
+        dt, n = time_steps(stack, steps, sim_seconds)
+        return dt / n, n, len(collisions)
 
 
 def plot(rows: list[dict], path: str) -> bool:

@@ -61,20 +61,27 @@ def drive(stack: Stack) -> None:
         )
 
 
+def time_steps(stack: Stack, steps: list[int], sim_seconds: float) -> tuple[float, int]:
+    """Start ``stack`` (its robots given their goals), let it run past its start, then
+    time ``sim_seconds`` of its steps (``steps`` gets each Poses' step number): the wall
+    seconds and the steps timed."""
+    stack.start()
+    while not steps or steps[-1] < 50:  # moving, past the start
+        stack.bus.listen(0.05)
+    s0, t0 = steps[-1], time.perf_counter()
+    target = s0 + int(sim_seconds / STEP)
+    while steps[-1] < target:
+        stack.bus.listen(0.05)
+    return time.perf_counter() - t0, steps[-1] - s0
+
+
 def lockstep_rtf(sim_seconds: float) -> tuple[float, int]:
     with Stack(scenario(50.0), mode="lockstep", behaviors=False, client="bench") as stack:
         steps: list[int] = []
         stack.bus.subscribe(Poses, lambda m, e: steps.append(m.step), queue_length=1)
         drive(stack)
-        stack.start()
-        while not steps or steps[-1] < 50:  # moving, past the start
-            stack.bus.listen(0.05)
-        s0, t0 = steps[-1], time.perf_counter()
-        target = s0 + int(sim_seconds / STEP)
-        while steps[-1] < target:
-            stack.bus.listen(0.05)
-        dt = time.perf_counter() - t0
-        return (steps[-1] - s0) * STEP / dt, steps[-1] - s0
+        dt, n = time_steps(stack, steps, sim_seconds)
+        return n * STEP / dt, n
 
 
 def realtime_ages(seconds: float) -> list:
