@@ -104,16 +104,23 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[7, 14, 28, 56])
     ap.add_argument("--sim-seconds", type=float, default=4.0, help="measured, per size")
     ap.add_argument("--floor-ticks", type=int, default=500)
+    ap.add_argument("--rounds", type=int, default=2, help="rounds per size (the best is kept)")
     ap.add_argument("--plot", default="scale.png", help="'' for none")
     args = ap.parse_args()
     mp.set_start_method("spawn")
     rows = []
     for n in args.sizes:
         # Wall seconds a step = the step over the real-time factor. The floor is measured
-        # before ours and after, and the better kept, so that load drift favours the floor.
-        before = STEP / floor_rtf(args.floor_ticks, n, STEP)
-        ours, steps, collisions = lockstep(n, args.sim_seconds)
-        floor_step = min(before, STEP / floor_rtf(args.floor_ticks, n, STEP))
+        # before our rounds and after each, and the best kept, as ours is: load drift
+        # then favours neither.
+        floors = [STEP / floor_rtf(args.floor_ticks, n, STEP)]
+        runs = []
+        for _ in range(args.rounds):
+            runs.append(lockstep(n, args.sim_seconds))
+            floors.append(STEP / floor_rtf(args.floor_ticks, n, STEP))
+        ours, steps, _ = min(runs)
+        collisions = sum(r[2] for r in runs)
+        floor_step = min(floors)
         rows.append(
             {
                 "robots": n,

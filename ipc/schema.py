@@ -97,8 +97,10 @@ class _List(_Codec):
         if not isinstance(value, list | tuple):
             _fail(path, self.name, value)
         item = self.item.from_wire
+        # A list of messages calls their decoder itself: one call an item, not two.
+        fast = self.item.kind.__ipc__.from_list if isinstance(self.item, _Nested) else item
         try:
-            out = [item(v, "") for v in value]
+            out = [fast(v, "") for v in value]
         except MessageError:
             out = [item(v, f"{path}[{i}]") for i, v in enumerate(value)]
         return tuple(out) if self.as_tuple else out
