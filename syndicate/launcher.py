@@ -16,6 +16,7 @@ child within five seconds (terminate, then kill) and removes the sockets.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import shutil
@@ -209,6 +210,7 @@ class Stack:
             # Another host (or network namespace): what it needs of our environment goes
             # on the command line, since a prefix such as ssh passes none of it.
             command = [*prefix, "env", *(f"{k}={v}" for k, v in ours.items()), *command]
+        nice = DELIBERATIVE_NICE if self.mode == "realtime" and deliberative(name) else 0
         with (self.dir / f"{name}.log").open("w") as log:
             proc = subprocess.Popen(
                 command,
@@ -217,7 +219,7 @@ class Stack:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 text=True,
-                preexec_fn=_die_with_parent,
+                preexec_fn=functools.partial(_child_setup, nice),
             )
         self.children[name] = proc
         return proc
@@ -589,6 +591,27 @@ class Stack:
 CENTRAL_RESTARTS = 3
 # The groups of processes a run can place on other hosts (Stack(hosts=...), --host).
 HOST_GROUPS = ("central", "system", "robots")
+
+
+# In realtime, the deliberative processes run this much nicer than the control loop
+# (central, the simulator, the controllers, the behaviors, the stand-ins): on a loaded
+# machine the scheduler serves a pose or a twist before a task tree's next step. Any
+# user may lower a process's priority; none but root may raise it, hence this way round.
+# In lockstep every process waits on the barrier anyway: all run at the same priority.
+DELIBERATIVE_NICE = 5
+
+
+def deliberative(name: str) -> bool:
+    """Whether the child ``name`` is of the deliberative layers (a robot's executive,
+    the leader, the planner, the viewer), not of the control loop."""
+    return name in ("leader", "planner", "viewer") or name.endswith(".executive")
+
+
+def _child_setup(nice: int) -> None:
+    """In a child, before it runs: die with the launcher; lower its priority by ``nice``."""
+    _die_with_parent()
+    if nice:
+        os.nice(nice)
 
 
 def _die_with_parent() -> None:

@@ -7,6 +7,7 @@ import math
 import os
 import signal
 import time
+from pathlib import Path
 
 import pytest
 
@@ -14,6 +15,7 @@ from behaviors import RealRobotLost, lift, move_to
 from simulator import messages as M
 from simulator.geometry import Pose
 from syndicate.hybrid import RealNotPresent, fit_frame, switch_to_real, switch_to_sim
+from syndicate.launcher import DELIBERATIVE_NICE
 from tdl import UnhandledFailure
 from tests.behaviors.rig import Rig, robot
 
@@ -54,6 +56,12 @@ def truth(rig: Rig) -> Pose:
     return Pose(t.x, t.y, t.theta)
 
 
+def _nice(pid: int) -> int:
+    """A process's nice value, from /proc (field 19 of its stat)."""
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return int(stat.rsplit(")", 1)[1].split()[16])
+
+
 def sim_pose(rig: Rig, name: str = "a") -> Pose:
     return M.robot_pose(rig.world(), name)
 
@@ -61,6 +69,10 @@ def sim_pose(rig: Rig, name: str = "a") -> Pose:
 @pytest.mark.timeout(120)
 def test_the_switch_in_and_out_and_a_motion_through_the_real_robot(procs, sock_dir) -> None:
     with Rig(procs, sock_dir, SCENARIO, mode="realtime", executives=True) as rig:
+        # In realtime the executives run nicer than the control loop (issue #16).
+        assert _nice(rig.children["a.executive"].pid) == DELIBERATIVE_NICE
+        assert _nice(rig.children["a.controller"].pid) == 0
+        assert _nice(rig.children["simulator"].pid) == 0
         bot = stand_in(procs, rig)
         rig.start()
         # Not switched yet: refused while it has not been heard long enough? It has been
