@@ -564,13 +564,12 @@ class Central:
 
     def _forward(
         self, kind: bytes, ident: bytes, frame: bytes, dests: list[bytes], start: int, end: int
-    ) -> list[bytes]:
+    ) -> None:
         """Deliver a data frame to ``dests`` with the sender in its peer field
         (``start``/``end``: where the frame's peer field is)."""
         body = kind + frame[P.PREFIX : start] + self._peer_fields[ident] + frame[end:]
         for d in dests:
             self._deliver(d + body)
-        return dests
 
     def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
         """Whether the permissions let ``ident`` send this data frame (counted if not)."""
@@ -612,9 +611,10 @@ class Central:
         if receivers and end > start + 1:  # directed: only the named module
             dest = self._ids.get(frame[start + 1 : end])
             receivers = [dest] if dest in receivers else []
-        got = self._forward(P.PUB, ident, frame, receivers, start, end) if receivers else []
+        receivers = receivers or []
+        self._forward(P.PUB, ident, frame, receivers, start, end)
         if self._recorder is not None:
-            self._record("pub", self._names[ident], topic, got, frame)
+            self._record("pub", self._names[ident], topic, receivers, frame)
 
     def _on_query(self, ident: bytes, frame: bytes) -> None:
         start, end, topic = P.peer_span(frame)
@@ -643,13 +643,12 @@ class Central:
             self._record("error", b"central", topic, [ident], frame)
             return
         assert dest is not None
-        got = self._forward(P.QUERY, ident, frame, [dest], start, end)
-        if got:
-            asked = self._asked
-            if len(asked) >= MAX_OPEN_QUERIES:  # unanswered ones (timed out) are forgotten
-                del asked[next(iter(asked))]
-            asked[self._names[ident], P.query_id(frame)] = dest
-        self._record("query", self._names[ident], topic, got, frame)
+        self._forward(P.QUERY, ident, frame, [dest], start, end)
+        asked = self._asked
+        if len(asked) >= MAX_OPEN_QUERIES:  # unanswered ones (timed out) are forgotten
+            del asked[next(iter(asked))]
+        asked[self._names[ident], P.query_id(frame)] = dest
+        self._record("query", self._names[ident], topic, [dest], frame)
 
     def _on_resp(self, ident: bytes, frame: bytes) -> None:
         start, end, topic = P.peer_span(frame)
@@ -666,8 +665,8 @@ class Central:
             self._record("resp", self._names[ident], topic, [], frame)
             raise ValueError("a reply to a query this module was not asked")
         del self._asked[key]
-        got = self._forward(P.RESP, ident, frame, [dest], start, end)
-        self._record("resp", self._names[ident], topic, got, frame)
+        self._forward(P.RESP, ident, frame, [dest], start, end)
+        self._record("resp", self._names[ident], topic, [dest], frame)
 
     def _on_asked(self, ident: bytes, frame: bytes) -> None:
         if time.monotonic() - self._welcomed_at.get(ident, 0.0) > P.ASKED_WINDOW_S:
