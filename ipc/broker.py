@@ -45,8 +45,8 @@ _HWM = 100_000
 # Frames taken from the socket before what they caused is sent (natural batching), and
 # the most frames or bytes sent to one receiver as one batch.
 _TAKE = 256
-_BATCH_FRAMES = 16
-_BATCH_BYTES = 64 * 1024
+_BATCH_FRAMES = P.BATCH_FRAMES
+_BATCH_BYTES = P.BATCH_BYTES
 # Records kept for the idle moments of routing before they are written regardless.
 _RECORD_BEHIND = 2000
 # ZeroMQ's own queue to one receiver, in its messages (a batch is one): at most 10,000
@@ -196,6 +196,8 @@ class Central:
         self.bad: Counter[str] = Counter()  # malformed frames by sender
         self.forged: Counter[str] = Counter()  # frames claiming another's identity, by sender
         self.refused: Counter[str] = Counter()  # messages its permissions refused, by sender
+        self.batches: Counter[str] = Counter()  # batches received, by sender
+        self.batched: Counter[str] = Counter()  # the frames they held, by sender
         self._refusals_logged: Counter[tuple[str, str]] = Counter()
         self.permissions = permissions
         restricted = permissions.restricted if permissions else {}
@@ -357,6 +359,9 @@ class Central:
                 return
             if ident not in self._names:
                 raise ValueError("frame from a module that has not said hello")
+            if kind == P.BATCH:
+                self._on_batch(rid, frame)
+                return
             handler = self._handlers.get(kind)
             if handler is None:
                 raise ValueError(f"unknown frame kind {kind!r}")
@@ -372,6 +377,20 @@ class Central:
             self._count_bad(ident, exc)
         except Exception as exc:  # no frame may take the bus down: counted, dropped
             self._count_bad(ident, exc)
+
+    def _on_batch(self, rid: bytes, frame: bytes) -> None:
+        """A module's batch: each frame it holds taken as if it had come alone."""
+        frames = P.batched_frames(frame[P.PREFIX :])
+        if len(frames) > _BATCH_FRAMES:
+            raise ValueError(f"a batch of {len(frames)} frames (at most {_BATCH_FRAMES})")
+        sender = self._names[rid[: P.IDENT_LEN]].decode()
+        self.batches[sender] += 1
+        self.batched[sender] += len(frames)
+        for inner in frames:
+            if inner[:1] in (P.BATCH, P.HELLO, P.BEAT):
+                self._count_bad(rid[: P.IDENT_LEN], ValueError(f"{inner[:1]!r} in a batch"))
+            else:
+                self._on_frame(rid, inner)
 
     def _count_bad(self, ident: bytes, exc: Exception) -> None:
         # Unknown identities are counted together: random ones cannot grow the table.

@@ -34,7 +34,7 @@ import socket
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +57,17 @@ log = logging.getLogger("ipc.module")
 Handler = Callable[[Any, "Envelope"], Any]
 _KEEP: Any = object()  # "leave this setting as it is"
 _HWM = 100_000
+# What a thread's modules have queued to send (see Module.batch): flushed, all of them,
+# before any of them waits, so that no module waits on a reply to what another module
+# of the same thread has not sent yet. Per thread: a ZeroMQ socket is not thread-safe.
+_queued = threading.local()
+
+
+def _flush_thread() -> None:
+    """Send what every module of this thread has queued."""
+    mods = getattr(_queued, "modules", None)
+    while mods:
+        mods.pop()._flush_out()
 
 
 @dataclass(slots=True)
@@ -285,6 +296,11 @@ class Module:
         self._central_seen = 0  # the heartbeat thread's changes acted on
         self._central_handlers: list[Callable[[str], None]] = []
         self._held: deque[bytes] = deque()
+        # Sends are queued while the module handles what arrived (and inside batch()),
+        # and leave as one BATCH frame when it is done or about to wait (protocol.py).
+        self._batching = 0
+        self._outq: list[bytes] = []
+        self._outq_bytes = 0
         self.held_dropped = 0  # frames dropped from a full hold while central was lost
         self.stale_dropped = 0  # messages of types not held (hold=False) while it was lost
         self._rejoin_hello = b""
@@ -375,6 +391,8 @@ class Module:
                 len(self._held),
             )
         try:
+            self._batching = 0
+            self._flush_out()
             self._sock.send(P.BYE + self._identity)  # behind all we sent, on one connection
         except zmq.ZMQError:
             up = False
@@ -412,19 +430,72 @@ class Module:
                 f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
             )
         if self._central_state != "up":
-            if frame[:1] == P.IDLE:
-                return  # stale by the time central is back: a fresh one follows the rejoin
-            if len(self._held) >= P.HELD_MAX:
-                self._held.popleft()
-                self.held_dropped += 1
-            self._held.append(frame)
+            self._hold(frame)
             return
+        if self._batching and len(frame) < P.BATCH_BYTES:
+            q = self._outq
+            if not q:
+                mods = getattr(_queued, "modules", None)
+                if mods is None:
+                    mods = _queued.modules = set()
+                mods.add(self)
+            q.append(frame)
+            self._outq_bytes += len(frame)
+            if len(q) >= P.BATCH_FRAMES or self._outq_bytes >= P.BATCH_BYTES:
+                self._flush_out()
+            return
+        if self._outq:
+            self._flush_out()
+        self._send_frame(frame)
+
+    def _hold(self, frame: bytes) -> None:
+        if frame[:1] == P.IDLE:
+            return  # stale by the time central is back: a fresh one follows the rejoin
+        if len(self._held) >= P.HELD_MAX:
+            self._held.popleft()
+            self.held_dropped += 1
+        self._held.append(frame)
+
+    def _send_frame(self, frame: bytes) -> None:
         try:
             self._sock.send(frame)
         except zmq.Again:
             raise IpcError(
                 f"module {self.name!r}: central at {self.address} is not taking messages"
             ) from None
+
+    def _flush_out(self) -> None:
+        """Send what is queued: one frame, or one ``BATCH`` of them, in order."""
+        q = self._outq
+        if not q:
+            return
+        self._outq, self._outq_bytes = [], 0
+        mods = getattr(_queued, "modules", None)
+        if mods:
+            mods.discard(self)
+        if self._central_state != "up":  # lost meanwhile: held, as what is sent now is
+            for frame in q:
+                self._hold(frame)
+            return
+        self._send_frame(q[0] if len(q) == 1 else P.module_batch(self._identity, q))
+
+    @contextlib.contextmanager
+    def batch(self) -> Iterator[None]:
+        """Send what this module sends inside the block as one frame, at the end.
+
+        Handlers need none of this: what a module sends while it handles what arrived
+        leaves together anyway, when it is done or about to wait. This is for sending
+        outside the loop, such as a simulator's step: its clock tick, its poses and the
+        quiescence wait that follows them go to central in one frame. Whatever waits
+        inside the block (a query, :meth:`await_quiet`) sends what is queued first.
+        """
+        self._batching += 1
+        try:
+            yield
+        finally:
+            self._batching -= 1
+            if not self._batching and not self._closed:
+                self._flush_out()
 
     def _control(self, kind: bytes, body: bytes = b"") -> None:
         self._send(kind + self._identity + body)
@@ -633,6 +704,17 @@ class Module:
         self._stopped = True
 
     def _step(self, timeout: float | None, until: PendingQuery | None = None) -> int:
+        # What the handlers send is queued, and leaves as one frame before the wait or
+        # at the end (batch()).
+        self._batching += 1
+        try:
+            return self._step_batched(timeout, until)
+        finally:
+            self._batching -= 1
+            if not self._batching and self._outq and not self._closed:
+                self._flush_out()
+
+    def _step_batched(self, timeout: float | None, until: PendingQuery | None) -> int:
         if (
             self._heartbeat.changes != self._central_seen
             or self._central_state in ("rejoining", "settling")
@@ -649,6 +731,8 @@ class Module:
                 self._report_idle()
             # zmq takes a negative timeout as "forever": a deadline just passed is 0.
             ms = None if wait is None else max(0.0, wait) * 1000
+            if ms != 0:
+                _flush_thread()  # nothing waits on what this thread has not sent
             if self._readers:
                 ready = dict(self._poller.poll(ms))
                 if ready.pop(self._sock, 0):
@@ -732,6 +816,7 @@ class Module:
 
     def _rejoined(self, welcome: bytes) -> None:
         """Welcomed by a central that came back: subscriptions renewed, the hold sent."""
+        self._flush_out()  # held, as central is not up
         now = set(msgpack.unpackb(welcome)) - {self.name}
         self._regrace = (time.monotonic() + 2 * P.CENTRAL_LOST_S + 1.0, now)
         self._peers |= now
@@ -1143,6 +1228,7 @@ class Module:
     def _ask_central(self, kind: bytes, body: bytes, timeout: float) -> bytes | None:
         self._replies.pop(kind, None)
         self._control(kind, body)
+        _flush_thread()
         deadline = time.monotonic() + timeout
         while kind not in self._replies:
             remaining = deadline - time.monotonic()
@@ -1186,8 +1272,9 @@ class Module:
         token = msgpack.packb(self._quiet_token)
         self._replies.pop(P.QUIET, None)
         self._reported = None  # report now, even if unchanged
-        self._report_idle(force=True)
-        self._control(P.QUIET, token)
+        with self.batch():  # with anything queued before it: one frame
+            self._report_idle(force=True)
+            self._control(P.QUIET, token)
         deadline = time.monotonic() + timeout
         n = 0
         while self._replies.get(P.QUIET) != token:

@@ -52,7 +52,13 @@ Batching. Central takes every frame that has arrived (up to a bound) before it
 sends anything; what goes to one receiver then leaves as one ``BATCH`` frame
 (a single frame as itself). A frame waits only for frames that had already
 arrived with it, so batching adds no latency when traffic is light and saves a
-send and a receive per message when it is heavy.
+send and a receive per message when it is heavy. A module does the same the
+other way (``BATCH`` + identity + msgpack list): what it sends while it handles
+what has arrived leaves together, once it is done or before it waits, as does
+what it sends inside :meth:`ipc.Module.batch`. Central takes a module's batch as
+the frames it holds, each checked as if it had come alone (a batch holds no
+batch, hello or beat). At most ``BATCH_FRAMES`` frames or ``BATCH_BYTES`` go as
+one batch.
 
 Idle reports. A module reports its counts (``IDLE``) on going idle only while
 central wants them: from the first quiescence wait or counts request until
@@ -96,7 +102,7 @@ ERROR = b"E"
 CONNECT = b"C"
 DISCONNECT = b"D"
 GONE = b"G"  # central -> a module it has removed (no heartbeat in time): the reason
-BATCH = b"M"  # central -> module: several frames for it, in order (msgpack list of frames)
+BATCH = b"M"  # several frames, in order (msgpack list of frames), either direction
 REPORTS = b"V"  # central -> module: whether idle reports are wanted now (b"\x01" or b"\x00")
 
 IDENT_LEN = 16
@@ -138,6 +144,10 @@ MAX_ANSWERING = 4096  # queries a module keeps open (the oldest forgotten)
 # The largest frame central takes (its PULL socket's ZMQ_MAXMSGSIZE; a module refuses to
 # send a larger one, with a clear error, instead of having its connection dropped).
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
+# The most frames, and bytes, that go as one batch (either direction; a larger frame goes
+# alone).
+BATCH_FRAMES = 16
+BATCH_BYTES = 64 * 1024
 
 
 def new_identity() -> bytes:
@@ -175,8 +185,17 @@ def unbatch(frame: bytes) -> list[bytes]:
     """
     if frame[IDENT_LEN:PREFIX] != BATCH:
         return [frame]
+    return batched_frames(frame[PREFIX:])
+
+
+def batched_frames(body: bytes) -> list[bytes]:
+    """The frames a batch's body holds (either direction).
+
+    Raises:
+        ValueError: a body that is not a msgpack list of frames.
+    """
     try:
-        frames = msgpack.unpackb(frame[PREFIX:])
+        frames = msgpack.unpackb(body)
     except (msgpack.UnpackException, ValueError) as exc:
         raise ValueError(f"a batch that does not decode ({exc})") from None
     if not isinstance(frames, list) or not all(isinstance(f, bytes) for f in frames):
@@ -187,6 +206,11 @@ def unbatch(frame: bytes) -> list[bytes]:
 def batch(ident: bytes, frames: list[bytes]) -> bytes:
     """One frame for the module ``ident`` that holds ``frames``, in order."""
     return ident + BATCH + msgpack.packb(frames, use_bin_type=True)
+
+
+def module_batch(ident: bytes, frames: list[bytes]) -> bytes:
+    """One frame from the module ``ident`` to central that holds ``frames``, in order."""
+    return BATCH + ident + msgpack.packb(frames, use_bin_type=True)
 
 
 def parse_data(frame: bytes) -> tuple[int, float, int, bytes, bytes, bytes]:

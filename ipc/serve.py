@@ -24,7 +24,8 @@ def serve(
 ) -> None:
     """Service ``modules`` until ``until()`` is true (or forever), waiting on all their sockets.
 
-    ``tick`` is called every round (an executive's agenda, for instance). Each round
+    ``tick`` is called every round (an executive's agenda, for instance:
+    :meth:`tdl.Executive.run_agenda`). Each round
     steps only the modules with something to do (a frame waiting on the socket, work
     queued, a timer due, counts to report: :meth:`Module._wants_step`), found by one poll
     of every socket at once; every module is stepped at least each ``poll`` seconds all
@@ -54,8 +55,11 @@ def serve(
         if busy or ready or 2 in wants.values():
             continue
         waits = [w for m in modules if (w := m._wait_time(poll)) is not None]
-        poller.poll(max(0.0, min(waits, default=poll)) * 1000)  # negative: forever, to zmq
-        due = list(modules)
+        # zmq takes a negative timeout as "forever"; woken, only the modules whose socket
+        # is ready, or whose timers are due, are stepped (each step of an idle module is a
+        # poll of its socket: most of a round, with 25 modules).
+        woke = {owner[s] for s, _ in poller.poll(max(0.0, min(waits, default=poll)) * 1000)}
+        due = [m for m in modules if m in woke or m._wants_step()]
 
 
 def run(

@@ -329,9 +329,10 @@ class Simulator:
         while not self.stopped and w.time < duration - 1e-9 and not (until and until()):
             if observe is not None:
                 observe(w.time)
-            bus.publish(ipc.ClockTick(w.time, w.steps))
-            bus.publish(self.poses())
-            bus.await_quiet(self.quiet_timeout)
+            with bus.batch():  # the tick, the poses and the barrier's question: one frame
+                bus.publish(ipc.ClockTick(w.time, w.steps))
+                bus.publish(self.poses())
+                bus.await_quiet(self.quiet_timeout)
             if on_step is not None:
                 on_step(self)
             self._advance(dt)
@@ -351,8 +352,9 @@ class Simulator:
         while not self.stopped and w.time < duration and not (until and until()):
             now = time.monotonic()
             if now >= next_pub:
-                bus.publish(ipc.ClockTick(w.time, w.steps))
-                bus.publish(self.poses())
+                with bus.batch():
+                    bus.publish(ipc.ClockTick(w.time, w.steps))
+                    bus.publish(self.poses())
                 next_pub += period
                 if on_step is not None:
                     on_step(self)

@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def tick() -> None:
         for ex in executives:
-            ex.step(0)
+            ex.run_agenda()  # serve() services its module
         if planner is not None:
             planner.poll()
         leader.poll()

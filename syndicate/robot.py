@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         agent.call_later(args.break_at, lambda timer, now: broken.append(now))
 
     def tick() -> None:
-        ex.step(0)
+        ex.run_agenda()  # serve() services its module
         if broken:
             print(f"robot: {spec.name} breaks down at {broken[0]:.2f} s", file=sys.stderr)
             raise KeyboardInterrupt  # ipc.run closes every module (each says goodbye)

@@ -139,6 +139,15 @@ class Executive(Kernel):
             self._wait(timeout)
         self._process()
 
+    def run_agenda(self) -> int:
+        """Do what is on the agenda now, without waiting on the bus, and return how many
+        items that was: for a loop that services the executive's module itself
+        (:func:`ipc.serve`, with this as its ``tick``)."""
+        n = len(self._agenda)
+        if n:
+            self._process()
+        return n
+
     def dispatch(self, until: Callable[[], bool] | None = None) -> None:
         """Serve forever (or until ``until()``): an agent that runs tasks others spawn on it."""
         while until is None or not until():

@@ -10,7 +10,7 @@ import zmq
 import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
-from tests.ipc.msgs import Ping
+from tests.ipc.msgs import Ping, Pong
 
 BURST = 2000
 
@@ -87,5 +87,76 @@ def test_idle_reports_are_sent_only_while_central_wants_them(sock_dir):
             for _ in range(5):
                 both()
             assert central.counts_table()["sub"]["consumed"] == 10
+    finally:
+        central.stop()
+
+
+def test_what_a_module_sends_while_it_handles_a_message_reaches_central_as_one_frame(sock_dir):
+    address = f"ipc://{sock_dir}/central"
+    central = ipc.Central(address).start()
+    try:
+        with (
+            ipc.Module("asker", address) as asker,
+            ipc.Module("echo", address) as echo,
+            ipc.Module("sink", address) as sink,
+        ):
+            got: list[int] = []
+            sink.subscribe(Pong, lambda m, e: got.append(m.n))
+            # Five answers to each ping, sent from the handler: queued, sent together.
+            echo.subscribe(Ping, lambda m, e: [echo.publish(Pong(m.n * 10 + k)) for k in range(5)])
+
+            def all_three() -> None:
+                for m in (asker, echo, sink):
+                    m.listen(0.01)
+
+            assert wait_until(lambda: len(central.modules) == 3, step=all_three)
+            time.sleep(0.1)  # the subscriptions are in
+            before = central.batches["echo"]
+            asker.publish(Ping(1))
+            asker.publish(Ping(2))
+            assert wait_until(lambda: len(got) == 10, step=all_three)
+            assert got == [10, 11, 12, 13, 14, 20, 21, 22, 23, 24]  # every one, in order
+            batches = central.batches["echo"] - before
+            assert 1 <= batches <= 2  # the two pings handled in one step, or one each
+            assert central.batched["echo"] >= 10
+            assert central.bad == {} and central.forged == {}
+            # Outside the loop, batch() does the same: three messages, one frame.
+            before = central.batches["asker"], central.batched["asker"]
+            with asker.batch():
+                for n in (7, 8, 9):
+                    asker.publish(Ping(n))
+                assert wait_until(lambda: True, step=all_three)  # not sent yet: queued
+            assert wait_until(lambda: len(got) == 25, step=all_three)
+            assert got[10:] == [70, 71, 72, 73, 74, 80, 81, 82, 83, 84, 90, 91, 92, 93, 94]
+            assert central.batches["asker"] == before[0] + 1
+            assert central.batched["asker"] == before[1] + 3
+    finally:
+        central.stop()
+
+
+def test_a_module_waiting_sends_what_its_threads_other_modules_queued(sock_dir):
+    """One thread, two modules: a handler of one publishes (queued), then waits on the
+    other for that very message. The wait sends what the thread queued, or it would wait
+    on itself."""
+    address = f"ipc://{sock_dir}/central"
+    central = ipc.Central(address).start()
+    try:
+        with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
+            seen: list[int] = []
+            b.subscribe(Pong, lambda m, e: seen.append(m.n))
+
+            def relay(m: Ping, e: ipc.Envelope) -> None:
+                a.publish(Pong(m.n))
+                deadline = time.monotonic() + 2
+                while not seen and time.monotonic() < deadline:
+                    b.listen(0.05)
+
+            a.subscribe(Ping, relay)
+            assert wait_until(lambda: len(central.modules) == 2, step=lambda: b.listen(0.01))
+            time.sleep(0.1)
+            b.publish(Ping(5))
+            t0 = time.monotonic()
+            assert wait_until(lambda: seen == [5], step=lambda: a.listen(0.05))
+            assert time.monotonic() - t0 < 1.5  # not after the relay's 2 s give-up
     finally:
         central.stop()
