@@ -4,7 +4,9 @@ Every figure comes from separate processes on this machine:
 
 - raw pub/sub: a pyzmq PUB process and a SUB process, small msgpack messages;
 - raw round trip: a DEALER and a ROUTER process echoing msgpack messages;
-- bus pub/sub: a publisher module, central and a subscriber module;
+- bus pub/sub: a publisher module, central and a subscriber module; and the same with
+  the publisher sending its burst in ``Module.batch()`` blocks (``pubsub_batched_ratio``:
+  not the target's figure, as the raw publisher sends one by one);
 - bus query: an asking module, central and a responding module.
 
 The last line of output is a JSON object with the figures and the ratios.
@@ -151,12 +153,19 @@ def _bus_sub(addr: str, n: int, ready, out) -> None:
     bus.close()
 
 
-def _bus_pub(addr: str, n: int, go) -> None:
+def _bus_pub(addr: str, n: int, go, batched: bool = False) -> None:
     bus = ipc.Module("bench-pub", addr, context=zmq.Context())
     go.recv()
     m = Pose(**_sample())
-    for _ in range(n):
-        bus.publish(m)
+    if batched:  # Module.batch(): a burst sent P.BATCH_FRAMES messages a frame
+        k = ipc.protocol.BATCH_FRAMES
+        for i in range(0, n, k):
+            with bus.batch():
+                for _ in range(min(k, n - i)):
+                    bus.publish(m)
+    else:
+        for _ in range(n):
+            bus.publish(m)
     bus.listen(0.5)
     bus.close()
 
@@ -187,7 +196,7 @@ def _start_central(addr: str):
     return proc, stop_w
 
 
-def bus_pubsub(n: int) -> float:
+def bus_pubsub(n: int, batched: bool = False) -> float:
     addr = f"ipc://{tempfile.mkdtemp()}/central.sock"
     central, stop = _start_central(addr)
     ready_r, ready_w = mp.Pipe(False)
@@ -196,7 +205,7 @@ def bus_pubsub(n: int) -> float:
     sub.start()
     ready_r.recv()
     go_r, go_w = mp.Pipe(False)
-    pub = mp.Process(target=_bus_pub, args=(addr, n, go_r))
+    pub = mp.Process(target=_bus_pub, args=(addr, n, go_r, batched))
     pub.start()
     go_w.send(True)
     rate = out_r.recv()
@@ -245,14 +254,16 @@ def main() -> None:
     args = ap.parse_args()
     mp.set_start_method("spawn")
 
-    raw_rates, bus_rates = [], []
+    raw_rates, bus_rates, batched_rates = [], [], []
     for r in range(args.rounds):
         # Interleave floor and ours, so drift in machine load hits both alike.
         raw_rates.append(raw_pubsub(args.messages))
         bus_rates.append(bus_pubsub(args.messages))
+        batched_rates.append(bus_pubsub(args.messages, batched=True))
         print(
             f"round {r + 1}: raw pub/sub {raw_rates[-1]:,.0f} msg/s, "
-            f"bus pub/sub {bus_rates[-1]:,.0f} msg/s",
+            f"bus pub/sub {bus_rates[-1]:,.0f} msg/s, "
+            f"in batches of {ipc.protocol.BATCH_FRAMES} {batched_rates[-1]:,.0f} msg/s",
             flush=True,
         )
     raw, ours = [], []
@@ -274,6 +285,10 @@ def main() -> None:
         "raw_pubsub_msgs_per_s": round(raw_rate) if raw_rates else None,
         "bus_pubsub_msgs_per_s": round(bus_rate) if bus_rates else None,
         "pubsub_ratio": round(bus_rate / raw_rate, 3) if raw_rates else None,
+        # The publisher sending in Module.batch() blocks: not the target's figure (the
+        # raw publisher sends one by one), what a burst can have.
+        "bus_pubsub_batched_msgs_per_s": round(max(batched_rates)) if batched_rates else None,
+        "pubsub_batched_ratio": round(max(batched_rates) / raw_rate, 3) if raw_rates else None,
         "raw_rtt_us_p50": round(raw_p50, 1),
         "raw_rtt_us_p99": round(_pct(raw, 0.99), 1),
         "bus_query_rtt_us_p50": round(bus_p50, 1),

@@ -11,7 +11,9 @@ For each fleet size (default 7, 14, 28 and 56 robots), in one run:
   every controller receives the poses and sends a twist every step, and no two
   robots ever come near each other: each has a 3 m square of a grid to itself.
 
-Reported per size: the wall milliseconds a step takes, ours and the floor's, and
+The sizes take turns, round after round (``--rounds``, default 3), with the floor
+measured before and after each of our runs; the best of each is kept. Reported per
+size: the wall milliseconds a step takes, ours and the floor's, and
 their ratio (floor step / our step, which is our real-time factor over the floor's).
 Linear cost means that ratio holds as the fleet grows: ``scale_ratio_56_over_7`` is
 the ratio at the largest size over that at the smallest (target at least 0.8).
@@ -104,23 +106,35 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[7, 14, 28, 56])
     ap.add_argument("--sim-seconds", type=float, default=4.0, help="measured, per size")
     ap.add_argument("--floor-ticks", type=int, default=500)
-    ap.add_argument("--rounds", type=int, default=2, help="rounds per size (the best is kept)")
+    ap.add_argument(
+        "--rounds", type=int, default=3, help="rounds over the sizes (the best of each is kept)"
+    )
     ap.add_argument("--plot", default="scale.png", help="'' for none")
     args = ap.parse_args()
     mp.set_start_method("spawn")
+    # Wall seconds a step = the step over the real-time factor. The sizes take turns,
+    # round after round (the machine's load drifts over minutes: measured one size after
+    # the other, the drift between the first size and the last went into their ratio),
+    # and the floor is measured before each of our runs and after it; the best of each is
+    # kept.
+    floors: dict[int, list[float]] = {n: [] for n in args.sizes}
+    runs: dict[int, list[tuple[float, int, int]]] = {n: [] for n in args.sizes}
+    for k in range(args.rounds):
+        for n in args.sizes:
+            floors[n].append(STEP / floor_rtf(args.floor_ticks, n, STEP))
+            runs[n].append(lockstep(n, args.sim_seconds))
+            floors[n].append(STEP / floor_rtf(args.floor_ticks, n, STEP))
+            ours, steps, hits = runs[n][-1]
+            print(
+                f"round {k + 1}, {n:3d} robots: step {ours * 1000:.2f} ms, "
+                f"floor {min(floors[n][-2:]) * 1000:.2f} ms ({steps} steps, {hits} collisions)",
+                flush=True,
+            )
     rows = []
     for n in args.sizes:
-        # Wall seconds a step = the step over the real-time factor. The floor is measured
-        # before our rounds and after each, and the best kept, as ours is: load drift
-        # then favours neither.
-        floors = [STEP / floor_rtf(args.floor_ticks, n, STEP)]
-        runs = []
-        for _ in range(args.rounds):
-            runs.append(lockstep(n, args.sim_seconds))
-            floors.append(STEP / floor_rtf(args.floor_ticks, n, STEP))
-        ours, steps, _ = min(runs)
-        collisions = sum(r[2] for r in runs)
-        floor_step = min(floors)
+        ours, steps, _ = min(runs[n])
+        collisions = sum(r[2] for r in runs[n])
+        floor_step = min(floors[n])
         rows.append(
             {
                 "robots": n,
@@ -131,12 +145,6 @@ def main() -> None:
                 "steps": steps,
                 "collisions": collisions,
             }
-        )
-        r = rows[-1]
-        print(
-            f"{n:3d} robots: step {r['step_ms']:.2f} ms, floor {r['floor_step_ms']:.2f} ms, "
-            f"ratio {r['ratio_to_floor']:.3f} ({steps} steps, {collisions} collisions)",
-            flush=True,
         )
     print("\n| robots | processes | ms a step | floor, ms a step | ratio to the floor |")
     print("| --- | --- | --- | --- | --- |")
