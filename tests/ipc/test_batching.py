@@ -160,3 +160,46 @@ def test_a_module_waiting_sends_what_its_threads_other_modules_queued(sock_dir):
             assert time.monotonic() - t0 < 1.5  # not after the relay's 2 s give-up
     finally:
         central.stop()
+
+
+def test_a_batch_that_holds_what_no_batch_may_is_counted_and_the_rest_is_taken(sock_dir):
+    address = f"ipc://{sock_dir}/central"
+    central = ipc.Central(address).start()
+    ctx = zmq.Context.instance()
+    ident = P.new_identity()
+    raw = ctx.socket(zmq.DEALER)
+    raw.setsockopt(zmq.ROUTING_ID, ident)
+    raw.setsockopt(zmq.LINGER, 0)
+    raw.connect(address)
+    try:
+        raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
+        assert raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME
+        with ipc.Module("sink", address) as sink:
+            got: list[int] = []
+            sink.subscribe(Ping, lambda m, e: got.append(m.n))
+            assert wait_until(lambda: "sink" in central.modules, step=lambda: sink.listen(0.01))
+            time.sleep(0.1)
+            spec = ipc.spec_of(Ping)
+            header = P.pack_header(1, time.time(), 0, -1.0)
+
+            def ping(n: int) -> bytes:
+                return P.PUB + ident + header + spec.topic_field + b"\x00" + spec.encode(Ping(n))
+
+            other = P.new_identity()  # a frame that claims another's identity
+            forged = P.PUB + other + header + spec.topic_field + b"\x00" + spec.encode(Ping(9))
+            nested = P.module_batch(ident, [ping(8)])
+            hello = P.HELLO + ident + msgpack.packb(["again", {}])
+            raw.send(P.module_batch(ident, [ping(1), nested, hello, forged, ping(2)]))
+            raw.send(P.module_batch(ident, [ping(3)] * 17))  # over the bound: none taken
+            raw.send(P.BATCH + ident + b"\xc1")  # does not decode
+            assert wait_until(lambda: len(got) >= 2, step=lambda: sink.listen(0.01))
+            for _ in range(20):
+                sink.listen(0.01)
+        assert got == [1, 2]
+        assert central.bad["raw"] == 2 + 1 + 1 + 1  # nested, hello; forged; 17; undecodable
+        assert central.forged["raw"] == 1
+        assert central.batches["raw"] == 1 and central.batched["raw"] == 5
+        assert "again" not in central.modules
+    finally:
+        raw.close(0)
+        central.stop()
