@@ -144,6 +144,8 @@ def test_frames_that_crashed_central_are_counted_and_dropped(central_thread) -> 
     # Central still routes, and forgot both raw peers.
     with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
         b.subscribe(Ping, lambda m, e: Pong(m.n))
+        # b's subscription and a's query come on two connections: wait for the first.
+        assert wait_until(lambda: a.who_handles(ipc.spec_of(Ping).name) == "b")
         reply: list[Pong] = []
         a.query_notify(Ping(5), lambda r, e: reply.append(r))
         assert wait_until(lambda: reply == [Pong(5)], step=lambda: (b.listen(0.01), a.listen(0.01)))
