@@ -160,7 +160,10 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
     # Random identities: counted together, not one entry (and log line) each.
     for _ in range(2000):
         push.send(P.PUB + uuid.uuid4().bytes + b"junk")
-    push.close()
+    # Up to 20 s to deliver them (2 s was not always enough on a loaded machine: the
+    # connection is made in the background, and what a closed socket still holds after
+    # its linger is dropped).
+    push.close(linger=20_000)
     # A registered raw peer: 300 quiescence requests with 1 MB tokens, and more
     # subscriptions than a module may hold.
     ident = P.new_identity()
