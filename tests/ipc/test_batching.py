@@ -15,20 +15,28 @@ from tests.ipc.msgs import Ping, Pong
 BURST = 2000
 
 
-def test_a_burst_to_one_receiver_arrives_in_fewer_frames_complete_and_in_order(sock_dir):
-    address = f"ipc://{sock_dir}/central"
-    central = ipc.Central(address).start()
-    ctx = zmq.Context.instance()
-    # A registered subscriber of our own that does not read until the burst is in: what
-    # central had for it at each pass is waiting in its socket, as central sent it.
+def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
+    """A connection of our own to central, welcomed as module "raw": the socket and its
+    identity."""
     ident = P.new_identity()
-    raw = ctx.socket(zmq.DEALER)
+    raw = zmq.Context.instance().socket(zmq.DEALER)
     raw.setsockopt(zmq.ROUTING_ID, ident)
     raw.setsockopt(zmq.LINGER, 0)
     raw.connect(address)
+    raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
+    if not (raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME):
+        raw.close(0)
+        raise AssertionError("central did not welcome the raw peer")
+    return raw, ident
+
+
+def test_a_burst_to_one_receiver_arrives_in_fewer_frames_complete_and_in_order(sock_dir):
+    address = f"ipc://{sock_dir}/central"
+    central = ipc.Central(address).start()
+    # A registered subscriber of our own that does not read until the burst is in: what
+    # central had for it at each pass is waiting in its socket, as central sent it.
+    raw, ident = raw_peer(address)
     try:
-        raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
-        assert raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME
         raw.send(P.SUB + ident + ipc.spec_of(Ping).topic)
         with ipc.Module("pub", address) as pub:
             assert wait_until(lambda: "raw" in central.modules)
@@ -165,15 +173,8 @@ def test_a_module_waiting_sends_what_its_threads_other_modules_queued(sock_dir):
 def test_a_batch_that_holds_what_no_batch_may_is_counted_and_the_rest_is_taken(sock_dir):
     address = f"ipc://{sock_dir}/central"
     central = ipc.Central(address).start()
-    ctx = zmq.Context.instance()
-    ident = P.new_identity()
-    raw = ctx.socket(zmq.DEALER)
-    raw.setsockopt(zmq.ROUTING_ID, ident)
-    raw.setsockopt(zmq.LINGER, 0)
-    raw.connect(address)
+    raw, ident = raw_peer(address)
     try:
-        raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
-        assert raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME
         with ipc.Module("sink", address) as sink:
             got: list[int] = []
             sink.subscribe(Ping, lambda m, e: got.append(m.n))
