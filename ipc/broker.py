@@ -32,6 +32,7 @@ import zmq
 
 from ipc import backlog as backlog_bounds
 from ipc import protocol as P
+from ipc import wire
 from ipc.address import central_address
 from ipc.auth import may_take, server_keys
 from ipc.backlog import Backlogs
@@ -247,8 +248,7 @@ class Central:
     def run(self) -> None:
         """Serve until :meth:`stop` is called (or the process is signalled)."""
         sock, on_frame = self._sock, self._on_frame
-        recv, getsockopt = sock.recv, sock.getsockopt
-        more, events, pollin = zmq.RCVMORE, zmq.EVENTS, zmq.POLLIN
+        recv = sock.recv
         curve = self.keys is not None
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
         timeout = -2
@@ -262,22 +262,28 @@ class Central:
                     timeout = wait
                 # Everything that has arrived (up to a bound) is taken before anything
                 # is sent, so that what goes to one receiver leaves as one frame
-                # (protocol.py, batching). A blocking receive, and the socket's events
-                # for "more": cheaper than a poll and an EAGAIN per pass.
+                # (protocol.py, batching). The first receive blocks; after it the
+                # socket's events say whether more is waiting, and if so the rest is
+                # read without asking again, until a receive comes back empty (wire.py).
                 with contextlib.suppress(zmq.Again):
-                    for _ in range(_TAKE):
-                        part = recv(copy=not curve)
-                        frame = recv()
+                    flags = 0
+                    for i in range(_TAKE):
+                        part = recv(flags, copy=not curve)
+                        last = recv(copy=False)  # a Frame: its `more` is cheaper to read
                         rid = part if not curve else part.bytes
-                        while getsockopt(more):  # not ours: a frame is one part
-                            frame = recv()
+                        if last.more:  # not ours: a frame is one part
+                            while last.more:
+                                last = recv(copy=False)
                             rid = b""
+                        frame = last.bytes
                         if curve and frame[:1] == P.HELLO:
                             # The key's name (our ZAP handler's User-Id) for the hello's check.
                             self._key_name = part.get("User-Id")
                         on_frame(rid, frame)
-                        if not getsockopt(events) & pollin:
-                            break
+                        if i == 0:
+                            if not wire.more_waiting(sock):
+                                break
+                            flags = wire.NOBLOCK
                 if self._backlog:
                     self._flush_backlog()
                 now = time.monotonic()
@@ -432,8 +438,7 @@ class Central:
                     return
                 frame = P.batch(rid[: P.IDENT_LEN], frames)
             try:
-                self._sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
-                self._sock.send(frame, zmq.NOBLOCK)
+                wire.send_to(self._sock, rid, frame)
                 return
             except zmq.Again:
                 pass
@@ -461,8 +466,7 @@ class Central:
         sock = self._sock
 
         def send(rid: bytes, frame: bytes) -> None:
-            sock.send(rid, zmq.SNDMORE | zmq.NOBLOCK)
-            sock.send(frame, zmq.NOBLOCK)
+            wire.send_to(sock, rid, frame)
 
         for rid, flags in self._backlog.flush(send).items():  # receivers gone meanwhile
             for counted in flags:

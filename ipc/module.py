@@ -43,6 +43,7 @@ import msgpack
 import zmq
 
 from ipc import protocol as P
+from ipc import wire
 from ipc.address import central_address
 from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
@@ -458,7 +459,7 @@ class Module:
 
     def _send_frame(self, frame: bytes) -> None:
         try:
-            self._sock.send(frame)
+            wire.send(self._sock, frame)
         except zmq.Again:
             raise IpcError(
                 f"module {self.name!r}: central at {self.address} is not taking messages"
@@ -920,11 +921,12 @@ class Module:
 
     def _drain(self, limit: int = 10_000) -> None:
         sock, on_frame = self._sock, self._on_frame
-        recv, getsockopt, events, pollin = sock.recv, sock.getsockopt, zmq.EVENTS, zmq.POLLIN
+        recv = sock.recv
         batch = P.BATCH
-        for _ in range(limit):
+        noblock = wire.NOBLOCK
+        for i in range(limit):
             try:
-                frame = recv(zmq.NOBLOCK)
+                frame = recv(noblock)
             except zmq.Again:
                 break
             if frame[P.IDENT_LEN : P.PREFIX] == batch:
@@ -932,8 +934,9 @@ class Module:
                     on_frame(f)
             else:
                 on_frame(frame)
-            # The socket's events say whether more is waiting: cheaper than an EAGAIN.
-            if not getsockopt(events) & pollin:
+            # The socket's events once, after the first frame: if more is waiting, the
+            # rest is read until a receive comes back empty (wire.py).
+            if i == 0 and not wire.more_waiting(sock):
                 break
         if self._inbox.canonical:
             self._inbox.sort_canonical()
