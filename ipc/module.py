@@ -58,6 +58,7 @@ log = logging.getLogger("ipc.module")
 Handler = Callable[[Any, "Envelope"], Any]
 _KEEP: Any = object()  # "leave this setting as it is"
 _HWM = 100_000
+_MAX_TIMEOUT_MS = 2**31 - 1  # ZeroMQ takes timeouts as C ints
 # What a thread's modules have queued to send (see Module.batch): flushed, all of them,
 # before any of them waits, so that no module waits on a reply to what another module
 # of the same thread has not sent yet. Per thread: a ZeroMQ socket is not thread-safe.
@@ -263,7 +264,8 @@ class Module:
         self._sock.setsockopt(zmq.SNDTIMEO, 5000)
         if self._keys is not None:
             apply_client_keys(self._sock, self._keys)
-        self._poller = zmq.Poller()
+        self._rcvtimeo = -1  # the socket's receive timeout (ms), as last set
+        self._poller = zmq.Poller()  # used when there are readers beside the socket
         self._poller.register(self._sock, zmq.POLLIN)
         self._readers: dict[Any, Callable[[Any], None]] = {}
 
@@ -743,8 +745,8 @@ class Module:
                     if handler is not None:
                         self._call(handler, source)
                         n += 1
-            elif self._poller.poll(ms):  # registered once: Socket.poll makes a poller a call
-                self._drain()
+            else:
+                self._wait_frame(ms)
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
         if self._pending:
@@ -919,23 +921,39 @@ class Module:
                 wait = left if wait is None else min(wait, left)
         return wait
 
-    def _drain(self, limit: int = 10_000) -> None:
+    def _wait_frame(self, ms: float | None) -> None:
+        """Wait up to ``ms`` milliseconds (None: until one comes) for a frame from central,
+        and take what has arrived. A blocking receive with a timeout makes fewer system
+        calls than a poll and then a receive (wire.py)."""
+        timeout = -1 if ms is None else min(int(ms), _MAX_TIMEOUT_MS)
+        if timeout != self._rcvtimeo:
+            self._sock.setsockopt(zmq.RCVTIMEO, timeout)
+            self._rcvtimeo = timeout
+        try:
+            frame = self._sock.recv()
+        except zmq.Again:
+            return
+        self._drain(frame)
+
+    def _drain(self, first: bytes | None = None, limit: int = 10_000) -> None:
+        """Take what has arrived from central: ``first`` (a frame just received) or a frame,
+        then, if the socket's events say more is waiting, the rest until a receive comes
+        back empty (wire.py)."""
         sock, on_frame = self._sock, self._on_frame
-        recv = sock.recv
-        batch = P.BATCH
-        noblock = wire.NOBLOCK
+        recv, noblock, batch = sock.recv, wire.NOBLOCK, P.BATCH
         for i in range(limit):
-            try:
-                frame = recv(noblock)
-            except zmq.Again:
-                break
+            if first is not None:
+                frame, first = first, None
+            else:
+                try:
+                    frame = recv(noblock)
+                except zmq.Again:
+                    break
             if frame[P.IDENT_LEN : P.PREFIX] == batch:
                 for f in self._unbatch(frame):
                     on_frame(f)
             else:
                 on_frame(frame)
-            # The socket's events once, after the first frame: if more is waiting, the
-            # rest is read until a receive comes back empty (wire.py).
             if i == 0 and not wire.more_waiting(sock):
                 break
         if self._inbox.canonical:

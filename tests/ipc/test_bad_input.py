@@ -173,7 +173,9 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
         push.send(P.QUIET + ident + b"t" * 1_000_000)
     for i in range(broker.MAX_TOPICS_PER_MODULE + 50):
         push.send(P.SUB + ident + f"topic-{i}".encode())
-    assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=20)
+    assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=20), (
+        f"counted {dict(central.bad)}, forged {dict(central.forged)}"
+    )
     # 300 MB queued behind central's receive queue of 1,000 frames: open until it is in.
     assert wait_until(lambda: central.bad["hoarder"] >= 300 + 50, timeout=60)
     push.close()
