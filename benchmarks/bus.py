@@ -7,7 +7,9 @@ Every figure comes from separate processes on this machine:
 - bus pub/sub: a publisher module, central and a subscriber module; and the same with
   the publisher sending its burst in ``Module.batch()`` blocks (``pubsub_batched_ratio``:
   not the target's figure, as the raw publisher sends one by one);
-- bus query: an asking module, central and a responding module.
+- bus query: an asking module, central and a responding module;
+- raw broker round trip: the same three processes in bare pyzmq (a ROUTER forwarding
+  between two DEALERs), the four hops with nothing else done: the floor of the query's.
 
 The last line of output is a JSON object with the figures and the ratios.
 Run: ``python benchmarks/bus.py [--messages N] [--queries N]``.
@@ -124,6 +126,73 @@ def raw_rtt(n: int) -> list[float]:
             samples.append((time.perf_counter() - t0) * 1e6)
     d.send(b"stop")
     echo.join()
+    d.close(0)
+    ctx.term()
+    return samples
+
+
+def _raw_broker(addr: str, ready) -> None:
+    """A bare ROUTER that forwards each asker's frame to the one responder and its answer
+    back: the four hops of a query through central, with nothing else done."""
+    ctx = zmq.Context()
+    r = ctx.socket(zmq.ROUTER)
+    r.bind(addr)
+    ready.send(True)
+    responder = None
+    while True:
+        ident, payload = r.recv_multipart()
+        if payload == b"responder":
+            responder = ident
+        elif payload == b"stop":
+            r.send_multipart([responder, b"stop"])
+            return
+        elif ident == responder:  # an answer: the asker's routing id, then the payload
+            r.send_multipart([payload[:5], payload[5:]])
+        else:
+            r.send_multipart([responder, ident + payload])
+
+
+def _raw_responder(addr: str, ready) -> None:
+    ctx = zmq.Context()
+    d = ctx.socket(zmq.DEALER)
+    d.connect(addr)
+    d.send(b"responder")
+    ready.send(True)
+    while True:
+        frame = d.recv()
+        if frame == b"stop":
+            return
+        d.send(frame[:5] + msgpack.packb(msgpack.unpackb(frame[5:])))
+
+
+def raw_broker_rtt(n: int) -> list[float]:
+    """Round trips through a bare pyzmq broker (three processes, four hops): the floor of a
+    query through central on this machine, beside the two-hop raw round trip."""
+    addr = f"ipc://{tempfile.mkdtemp()}/broker.sock"
+    ready_r, ready_w = mp.Pipe(False)
+    broker = mp.Process(target=_raw_broker, args=(addr, ready_w))
+    broker.start()
+    ready_r.recv()
+    resp_r, resp_w = mp.Pipe(False)
+    responder = mp.Process(target=_raw_responder, args=(addr, resp_w))
+    responder.start()
+    resp_r.recv()
+    time.sleep(0.2)  # the responder's hello reaches the broker first
+    ctx = zmq.Context()
+    d = ctx.socket(zmq.DEALER)
+    d.setsockopt(zmq.ROUTING_ID, b"asker")  # 5 bytes: the broker's answers split there
+    d.connect(addr)
+    m = _sample()
+    samples = []
+    for i in range(n + 100):
+        t0 = time.perf_counter()
+        d.send(msgpack.packb(m))
+        msgpack.unpackb(d.recv())
+        if i >= 100:
+            samples.append((time.perf_counter() - t0) * 1e6)
+    d.send(b"stop")
+    broker.join()
+    responder.join()
     d.close(0)
     ctx.term()
     return samples
@@ -266,18 +335,22 @@ def main() -> None:
             f"in batches of {ipc.protocol.BATCH_FRAMES} {batched_rates[-1]:,.0f} msg/s",
             flush=True,
         )
-    raw, ours = [], []
+    raw, broker, ours = [], [], []
     for r in range(args.rtt_rounds):
         raw += raw_rtt(args.queries)
+        broker += raw_broker_rtt(args.queries)
         ours += bus_query_rtt(args.queries)
         print(
             f"round {r + 1}: raw round trip p50 {_pct(raw, 0.5):.0f} us; "
+            f"through a bare broker {_pct(broker, 0.5):.0f} us; "
             f"bus query p50 {_pct(ours, 0.5):.0f} us (pooled so far)",
             flush=True,
         )
     raw_p50, bus_p50, bus_p99 = _pct(raw, 0.5), _pct(ours, 0.5), _pct(ours, 0.99)
+    broker_p50 = _pct(broker, 0.5)
     print(
-        f"raw round trip p50 {raw_p50:.0f} us; bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
+        f"raw round trip p50 {raw_p50:.0f} us; through a bare broker {broker_p50:.0f} us; "
+        f"bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
     )
     raw_rate = max(raw_rates) if raw_rates else float("nan")
     bus_rate = max(bus_rates) if bus_rates else float("nan")
@@ -294,7 +367,14 @@ def main() -> None:
         "bus_query_rtt_us_p50": round(bus_p50, 1),
         "bus_query_rtt_us_p99": round(bus_p99, 1),
         "rtt_ratio_p50": round(bus_p50 / raw_p50, 3),
-        "targets_met": bool(bus_rate >= 0.5 * raw_rate and bus_p50 <= 3 * raw_p50),
+        # Four hops through three processes with nothing done at the broker, against the
+        # same two-hop round trip: the floor of rtt_ratio_p50 on this machine (its two
+        # cores run six busy threads here, against four in the raw round trip).
+        "raw_broker_rtt_us_p50": round(broker_p50, 1),
+        "raw_broker_rtt_ratio_p50": round(broker_p50 / raw_p50, 3),
+        "rtt_over_raw_broker_p50": round(bus_p50 / broker_p50, 3),
+        # Issue #16's targets: pub/sub at least 0.9 of raw, a query at most 2.3 round trips.
+        "targets_met": bool(bus_rate >= 0.9 * raw_rate and bus_p50 <= 2.3 * raw_p50),
     }
     print(json.dumps(result))
 
