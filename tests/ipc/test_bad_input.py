@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import uuid
 
 import msgpack
@@ -14,6 +15,7 @@ import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
+from tests.ipc.peers import raw_peer
 
 _SETTINGS = settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
@@ -182,6 +184,40 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
     assert set(central.bad) == {broker.UNREGISTERED, "hoarder"}
     assert central._quiet_waiters == []
     assert central._topics[ident] == broker.MAX_TOPICS_PER_MODULE
+
+
+def test_a_message_of_several_parts_is_dropped_whole_and_what_follows_is_taken(
+    central_thread,
+) -> None:
+    # Central reads what has arrived without asking the socket between frames (ipc/wire.py):
+    # a message of two parts, sent with frames before and after it, must still be taken as
+    # one message, never as a routing id and a frame that would speak for someone.
+    from ipc import broker
+
+    central, address = central_thread
+    raw, ident = raw_peer(address)
+    spec = ipc.spec_of(Ping)
+
+    def pub(n: int) -> bytes:
+        header = P.pack_header(n, time.time(), 0)
+        return P.data_frame(P.PUB, ident, header, spec.topic_field, b"", spec.encode(Ping(n)))
+
+    try:
+        with ipc.Module("rx", address) as rx:
+            got: list[int] = []
+            rx.subscribe(Ping, lambda m, e: got.append(m.n))
+            assert wait_until(lambda: rx.who_handles(spec.name) == "rx")
+            raw.send(pub(1))
+            raw.send_multipart([pub(2), pub(3)])
+            raw.send(pub(4))
+            assert wait_until(lambda: got == [1, 4], step=lambda: rx.listen(0.01))
+            rx.listen(0.2)
+            assert got == [1, 4]
+        assert central.forged[broker.UNREGISTERED] == 1
+        assert central.bad[broker.UNREGISTERED] == 1
+        assert central.bad["raw"] == 0
+    finally:
+        raw.close(0)
 
 
 def test_a_message_over_the_size_limit_is_refused_at_the_sender(central_thread) -> None:

@@ -5,29 +5,14 @@ from __future__ import annotations
 import time
 
 import msgpack
-import zmq
 
 import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
+from tests.ipc.peers import raw_peer
 
 BURST = 2000
-
-
-def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
-    """A connection of our own to central, welcomed as module "raw": the socket and its
-    identity."""
-    ident = P.new_identity()
-    raw = zmq.Context.instance().socket(zmq.DEALER)
-    raw.setsockopt(zmq.ROUTING_ID, ident)
-    raw.setsockopt(zmq.LINGER, 0)
-    raw.connect(address)
-    raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
-    if not (raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME):
-        raw.close(0)
-        raise AssertionError("central did not welcome the raw peer")
-    return raw, ident
 
 
 def test_a_burst_to_one_receiver_arrives_in_fewer_frames_complete_and_in_order(sock_dir):

@@ -1,0 +1,24 @@
+"""A raw peer of central for the bus tests: a connection of our own that speaks the
+protocol by hand (ipc/protocol.py)."""
+
+from __future__ import annotations
+
+import msgpack
+import zmq
+
+from ipc import protocol as P
+
+
+def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
+    """A connection of our own to central, welcomed as module "raw": the socket and its
+    identity."""
+    ident = P.new_identity()
+    raw = zmq.Context.instance().socket(zmq.DEALER)
+    raw.setsockopt(zmq.ROUTING_ID, ident)
+    raw.setsockopt(zmq.LINGER, 0)
+    raw.connect(address)
+    raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
+    if not (raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME):
+        raw.close(0)
+        raise AssertionError("central did not welcome the raw peer")
+    return raw, ident
