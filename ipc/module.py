@@ -59,6 +59,7 @@ Handler = Callable[[Any, "Envelope"], Any]
 _KEEP: Any = object()  # "leave this setting as it is"
 _HWM = 100_000
 _MAX_TIMEOUT_MS = 2**31 - 1  # ZeroMQ takes timeouts as C ints
+_DATA_KINDS = (P.PUB, P.QUERY, P.RESP)  # the frames counted as sent (protocol.py)
 # What a thread's modules have queued to send (see Module.batch): flushed, all of them,
 # before any of them waits, so that no module waits on a reply to what another module
 # of the same thread has not sent yet. Per thread: a ZeroMQ socket is not thread-safe.
@@ -428,6 +429,8 @@ class Module:
         if self._closed:
             raise IpcError(f"module {self.name!r} is closed")
         if len(frame) > self.max_message_bytes:
+            if frame[:1] in _DATA_KINDS:
+                self._sent -= 1  # counted by _header, never sent: quiescence must balance
             raise MessageError(
                 f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
                 f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
@@ -619,13 +622,15 @@ class Module:
         qid = next(self._query_ids)
         deadline = None if timeout is None else time.monotonic() + timeout
         pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
-        self._pending[qid] = pending
         header = self._header(qid)
         self._send(
             P.data_frame(
                 P.QUERY, self._identity, header, spec.topic_field, (to or "").encode(), payload
             )
         )
+        # Open once it is sent (a refused query raises above, and is not left waiting); its
+        # reply can only be taken by a later step.
+        self._pending[qid] = pending
         return pending
 
     def query(self, msg: Any, *, to: str | None = None, timeout: float = 5.0) -> Any:

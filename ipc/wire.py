@@ -28,8 +28,17 @@ SNDMORE = int(zmq.SNDMORE)
 _EVENTS = int(zmq.EVENTS)
 _POLLIN = int(zmq.POLLIN)
 
-send: Callable[..., object] = zmq.backend.Socket.send
-"""``send(sock, data, flags=0)``: pyzmq's Cython send, without the sugar's wrapper."""
+_send: Callable[..., object] = zmq.backend.Socket.send  # (sock, data, flags): no sugar
+
+
+def send(sock: zmq.Socket, frame: bytes, flags: int = 0) -> None:
+    """Send ``frame`` on ``sock`` with pyzmq's Cython send (``flags``: ints, such as
+    :data:`NOBLOCK`), as ``sock.send`` would.
+
+    Raises:
+        zmq.Again: not sent within the socket's send timeout (or at once, with NOBLOCK).
+    """
+    _send(sock, frame, flags)
 
 
 def send_to(sock: zmq.Socket, rid: bytes, frame: bytes) -> None:
@@ -39,8 +48,8 @@ def send_to(sock: zmq.Socket, rid: bytes, frame: bytes) -> None:
         zmq.Again: the peer's queue is full.
         zmq.ZMQError: the peer is not connected (``ROUTER_MANDATORY``).
     """
-    send(sock, rid, SNDMORE | NOBLOCK)
-    send(sock, frame, NOBLOCK)
+    _send(sock, rid, SNDMORE | NOBLOCK)
+    _send(sock, frame, NOBLOCK)
 
 
 def more_waiting(sock: zmq.Socket) -> bool:

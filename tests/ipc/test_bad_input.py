@@ -225,12 +225,20 @@ def test_a_message_over_the_size_limit_is_refused_at_the_sender(central_thread) 
     with ipc.Module("big", address) as big, ipc.Module("b", address) as b:
         got: list[Ping] = []
         b.subscribe(Ping, lambda m, e: got.append(m))
-        big.listen(0.05)
+        # b's subscription and big's messages come on two connections: wait for the first.
+        assert wait_until(lambda: big.who_handles(ipc.spec_of(Ping).name) == "b")
         big.max_message_bytes = 100  # a small bus: a Ping of 200 characters is over it
         with pytest.raises(ipc.MessageError, match="over the bus's limit of 100"):
             big.publish(Ping(1, "x" * 200))
+        with pytest.raises(ipc.MessageError, match="over the bus's limit of 100"):
+            big.query_notify(Ping(1, "x" * 200), lambda r, e: None)
         big.publish(Ping(2))  # a small one still goes
         assert wait_until(lambda: got == [Ping(2)], step=lambda: (b.listen(0.01), big.listen(0)))
+        # What was refused was never counted as sent (quiescence would never come), and
+        # the refused query is not left open.
+        assert big.counts.sent == 1
+        assert wait_until(lambda: big.system_counts()["big"]["accepted"] == 1)
+        assert big._pending == {}
 
 
 def test_a_network_facing_central_must_be_asked_for_and_sockets_are_private(sock_dir) -> None:
