@@ -107,15 +107,8 @@ def _raw_echo(addr: str, ready) -> None:
         r.send_multipart([ident, msgpack.packb(msgpack.unpackb(payload))])
 
 
-def raw_rtt(n: int) -> list[float]:
-    addr = f"ipc://{tempfile.mkdtemp()}/rtt.sock"
-    ready_r, ready_w = mp.Pipe(False)
-    echo = mp.Process(target=_raw_echo, args=(addr, ready_w))
-    echo.start()
-    ready_r.recv()
-    ctx = zmq.Context()
-    d = ctx.socket(zmq.DEALER)
-    d.connect(addr)
+def _ask_raw(d: zmq.Socket, n: int) -> list[float]:
+    """Round trips of a raw DEALER (us; the first 100 not counted), then "stop"."""
     m = _sample()
     samples = []
     for i in range(n + 100):
@@ -125,6 +118,19 @@ def raw_rtt(n: int) -> list[float]:
         if i >= 100:
             samples.append((time.perf_counter() - t0) * 1e6)
     d.send(b"stop")
+    return samples
+
+
+def raw_rtt(n: int) -> list[float]:
+    addr = f"ipc://{tempfile.mkdtemp()}/rtt.sock"
+    ready_r, ready_w = mp.Pipe(False)
+    echo = mp.Process(target=_raw_echo, args=(addr, ready_w))
+    echo.start()
+    ready_r.recv()
+    ctx = zmq.Context()
+    d = ctx.socket(zmq.DEALER)
+    d.connect(addr)
+    samples = _ask_raw(d, n)
     echo.join()
     d.close(0)
     ctx.term()
@@ -182,15 +188,7 @@ def raw_broker_rtt(n: int) -> list[float]:
     d = ctx.socket(zmq.DEALER)
     d.setsockopt(zmq.ROUTING_ID, b"asker")  # 5 bytes: the broker's answers split there
     d.connect(addr)
-    m = _sample()
-    samples = []
-    for i in range(n + 100):
-        t0 = time.perf_counter()
-        d.send(msgpack.packb(m))
-        msgpack.unpackb(d.recv())
-        if i >= 100:
-            samples.append((time.perf_counter() - t0) * 1e6)
-    d.send(b"stop")
+    samples = _ask_raw(d, n)
     broker.join()
     responder.join()
     d.close(0)
