@@ -149,6 +149,9 @@ class _Heartbeat(threading.Thread):
         self._frame = P.BEAT + identity
         self._name, self._hello = name, hello
         self._stop_event = threading.Event()
+        # stop() writes to this pipe to wake the thread from its wait for central's beats:
+        # a module's close took up to a heartbeat period (0.2 s) without it.
+        self._wake_r, self._wake_w = os.pipe()
         self.state = "up"
         self.changes = 0
         self.instance = b""  # the central heard last
@@ -163,6 +166,9 @@ class _Heartbeat(threading.Thread):
         if self._keys is not None:
             apply_client_keys(sock, self._keys)
         sock.connect(self._address)
+        poller = zmq.Poller()
+        poller.register(sock, zmq.POLLIN)
+        poller.register(self._wake_r, zmq.POLLIN)
         next_beat = 0.0
         try:
             while not self._stop_event.is_set():
@@ -175,7 +181,10 @@ class _Heartbeat(threading.Thread):
                             # to modules it knows: our hello is how it learns of us.
                             sock.send(self._hello, zmq.NOBLOCK)
                     next_beat = now + P.HEARTBEAT_PERIOD_S
-                if sock.poll(max(1, int((next_beat - now) * 1000))):
+                ready = dict(poller.poll(max(1, int((next_beat - now) * 1000))))
+                if self._wake_r in ready:
+                    continue  # stopping
+                if ready:
                     while True:
                         try:
                             frame = sock.recv(zmq.NOBLOCK)
@@ -193,6 +202,7 @@ class _Heartbeat(threading.Thread):
                     )
         finally:
             sock.close()
+            os.close(self._wake_r)
 
     def _heard(self, instance: bytes) -> None:
         self.last_beat = time.monotonic()
@@ -205,8 +215,16 @@ class _Heartbeat(threading.Thread):
             log.warning("%s: central is back%s", self._name, " (restarted)" if new else "")
 
     def stop(self) -> None:
+        """Stop the thread and wait for it (up to 2 s). Once only: the pipe is closed, and
+        its number may be another file's afterwards."""
+        if self._wake_w < 0:
+            return
         self._stop_event.set()
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"x")
         self.join(timeout=2.0)
+        os.close(self._wake_w)
+        self._wake_w = -1
 
 
 class Module:
