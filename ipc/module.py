@@ -59,7 +59,6 @@ Handler = Callable[[Any, "Envelope"], Any]
 _KEEP: Any = object()  # "leave this setting as it is"
 _HWM = 100_000
 _MAX_TIMEOUT_MS = 2**31 - 1  # ZeroMQ takes timeouts as C ints
-_DATA_KINDS = (P.PUB, P.QUERY, P.RESP)  # the frames counted as sent (protocol.py)
 # What a thread's modules have queued to send (see Module.batch): flushed, all of them,
 # before any of them waits, so that no module waits on a reply to what another module
 # of the same thread has not sent yet. Per thread: a ZeroMQ socket is not thread-safe.
@@ -447,8 +446,6 @@ class Module:
         if self._closed:
             raise IpcError(f"module {self.name!r} is closed")
         if len(frame) > self.max_message_bytes:
-            if frame[:1] in _DATA_KINDS:
-                self._sent -= 1  # counted by _header, never sent: quiescence must balance
             raise MessageError(
                 f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
                 f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
@@ -524,9 +521,14 @@ class Module:
     def _control(self, kind: bytes, body: bytes = b"") -> None:
         self._send(kind + self._identity + body)
 
+    def _send_data(self, frame: bytes) -> None:
+        """Send a data frame (a publish, query or reply): counted as sent once it is taken
+        (sent, queued or held), so that one refused never unbalances quiescence."""
+        self._send(frame)
+        self._sent += 1
+
     def _header(self, query_id: int = 0) -> bytes:
         self._seq += 1
-        self._sent += 1
         sim = self.clock.now() if self._sim_clock else -1.0
         return P.pack_header(self._seq, time.time(), query_id, sim)
 
@@ -606,11 +608,11 @@ class Module:
             self.stale_dropped += 1  # stale by the time central is back: not held
             return
         if to is None:
-            self._send(
+            self._send_data(
                 P.PUB + self._identity + self._header() + spec.topic_field + b"\x00" + payload
             )
         else:
-            self._send(
+            self._send_data(
                 P.data_frame(
                     P.PUB, self._identity, self._header(), spec.topic_field, to.encode(), payload
                 )
@@ -641,7 +643,7 @@ class Module:
         deadline = None if timeout is None else time.monotonic() + timeout
         pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
         header = self._header(qid)
-        self._send(
+        self._send_data(
             P.data_frame(
                 P.QUERY, self._identity, header, spec.topic_field, (to or "").encode(), payload
             )
@@ -697,14 +699,15 @@ class Module:
             raise IpcError(f"query {env.name!r} from {env.sender!r} has been answered already")
         spec = spec_of(reply)
         payload = spec.encode(reply)
-        env.responded = True
-        self._answering.pop((env.sender, env.query_id), None)
         header = self._header(env.query_id)
-        self._send(
+        self._send_data(
             P.data_frame(
                 P.RESP, self._identity, header, spec.topic_field, env.sender.encode(), payload
             )
         )
+        # Answered once the answer is taken (one refused for its size may be replaced).
+        env.responded = True
+        self._answering.pop((env.sender, env.query_id), None)
 
     # -------------------------------------------------------------- the loop
 

@@ -3,10 +3,14 @@ protocol by hand (ipc/protocol.py)."""
 
 from __future__ import annotations
 
+import time
+
 import msgpack
 import zmq
 
+import ipc
 from ipc import protocol as P
+from tests.ipc.msgs import Ping
 
 
 def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
@@ -22,3 +26,11 @@ def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
         raw.close(0)
         raise AssertionError("central did not welcome the raw peer")
     return raw, ident
+
+
+def ping_frame(ident: bytes, n: int, sender: bytes | None = None) -> bytes:
+    """A publish of ``Ping(n)`` as a module's frame, by hand: from ``ident``, or claiming to
+    be from ``sender`` (a forged frame, when that is not the connection's identity)."""
+    spec = ipc.spec_of(Ping)
+    header = P.pack_header(n, time.time(), 0)
+    return P.data_frame(P.PUB, sender or ident, header, spec.topic_field, b"", spec.encode(Ping(n)))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import uuid
 
 import msgpack
@@ -15,7 +14,7 @@ import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
-from tests.ipc.peers import raw_peer
+from tests.ipc.peers import ping_frame, raw_peer
 
 _SETTINGS = settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
@@ -196,20 +195,14 @@ def test_a_message_of_several_parts_is_dropped_whole_and_what_follows_is_taken(
 
     central, address = central_thread
     raw, ident = raw_peer(address)
-    spec = ipc.spec_of(Ping)
-
-    def pub(n: int) -> bytes:
-        header = P.pack_header(n, time.time(), 0)
-        return P.data_frame(P.PUB, ident, header, spec.topic_field, b"", spec.encode(Ping(n)))
-
     try:
         with ipc.Module("rx", address) as rx:
             got: list[int] = []
             rx.subscribe(Ping, lambda m, e: got.append(m.n))
-            assert wait_until(lambda: rx.who_handles(spec.name) == "rx")
-            raw.send(pub(1))
-            raw.send_multipart([pub(2), pub(3)])
-            raw.send(pub(4))
+            assert wait_until(lambda: rx.who_handles(ipc.spec_of(Ping).name) == "rx")
+            raw.send(ping_frame(ident, 1))
+            raw.send_multipart([ping_frame(ident, 2), ping_frame(ident, 3)])
+            raw.send(ping_frame(ident, 4))
             assert wait_until(lambda: got == [1, 4], step=lambda: rx.listen(0.01))
             rx.listen(0.2)
             assert got == [1, 4]
@@ -239,6 +232,19 @@ def test_a_message_over_the_size_limit_is_refused_at_the_sender(central_thread) 
         assert big.counts.sent == 1
         assert wait_until(lambda: big.system_counts()["big"]["accepted"] == 1)
         assert big._pending == {}
+        # A reply refused for its size leaves the query open: a smaller one answers it.
+        asked: list[ipc.Envelope] = []
+        b.subscribe(Pong, lambda m, e: asked.append(e))
+        assert wait_until(lambda: big.who_handles(ipc.spec_of(Pong).name) == "b")
+        replies: list[Pong] = []
+        big.query_notify(Pong(3), lambda r, e: replies.append(r))
+        assert wait_until(lambda: len(asked) == 1, step=lambda: (big.listen(0), b.listen(0.01)))
+        b.max_message_bytes = 100
+        with pytest.raises(ipc.MessageError, match="over the bus's limit of 100"):
+            b.respond(asked[0], Pong(3, "x" * 200))
+        b.respond(asked[0], Pong(3, "ok"))
+        assert wait_until(lambda: replies == [Pong(3, "ok")], step=lambda: big.listen(0.01))
+        assert b.counts.sent == 1
 
 
 def test_a_network_facing_central_must_be_asked_for_and_sockets_are_private(sock_dir) -> None:

@@ -10,7 +10,7 @@ import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
-from tests.ipc.peers import raw_peer
+from tests.ipc.peers import ping_frame, raw_peer
 
 BURST = 2000
 
@@ -163,16 +163,14 @@ def test_a_batch_that_holds_what_no_batch_may_is_counted_and_the_rest_is_taken(s
         with ipc.Module("sink", address) as sink:
             got: list[int] = []
             sink.subscribe(Ping, lambda m, e: got.append(m.n))
-            assert wait_until(lambda: "sink" in central.modules, step=lambda: sink.listen(0.01))
-            time.sleep(0.1)
-            spec = ipc.spec_of(Ping)
-            header = P.pack_header(1, time.time(), 0, -1.0)
+            # The subscription and the batches come on two connections: wait for the first.
+            assert wait_until(lambda: sink.who_handles(ipc.spec_of(Ping).name) == "sink")
 
             def ping(n: int) -> bytes:
-                return P.PUB + ident + header + spec.topic_field + b"\x00" + spec.encode(Ping(n))
+                return ping_frame(ident, n)
 
-            other = P.new_identity()  # a frame that claims another's identity
-            forged = P.PUB + other + header + spec.topic_field + b"\x00" + spec.encode(Ping(9))
+            # A frame that claims another's identity.
+            forged = ping_frame(ident, 9, sender=P.new_identity())
             nested = P.module_batch(ident, [ping(8)])
             hello = P.HELLO + ident + msgpack.packb(["again", {}])
             raw.send(P.module_batch(ident, [ping(1), nested, hello, forged, ping(2)]))
