@@ -3,13 +3,16 @@ protocol by hand (ipc/protocol.py)."""
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import msgpack
 import zmq
 
 import ipc
 from ipc import protocol as P
+from tests.conftest import wait_until
 from tests.ipc.msgs import Ping
 
 
@@ -34,3 +37,14 @@ def ping_frame(ident: bytes, n: int, sender: bytes | None = None) -> bytes:
     spec = ipc.spec_of(Ping)
     header = P.pack_header(n, time.time(), 0)
     return P.data_frame(P.PUB, sender or ident, header, spec.topic_field, b"", spec.encode(Ping(n)))
+
+
+@contextlib.contextmanager
+def ping_sink(address: str, name: str) -> Iterator[tuple[ipc.Module, list[int]]]:
+    """A module that keeps the number of every ``Ping`` it handles, once central has its
+    subscription (frames sent on another connection could otherwise reach central first)."""
+    with ipc.Module(name, address) as sink:
+        got: list[int] = []
+        sink.subscribe(Ping, lambda m, e: got.append(m.n))
+        assert wait_until(lambda: sink.who_handles(ipc.spec_of(Ping).name) == name)
+        yield sink, got

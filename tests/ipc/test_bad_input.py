@@ -14,7 +14,7 @@ import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
-from tests.ipc.peers import ping_frame, raw_peer
+from tests.ipc.peers import ping_frame, ping_sink, raw_peer
 
 _SETTINGS = settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
@@ -196,10 +196,7 @@ def test_a_message_of_several_parts_is_dropped_whole_and_what_follows_is_taken(
     central, address = central_thread
     raw, ident = raw_peer(address)
     try:
-        with ipc.Module("rx", address) as rx:
-            got: list[int] = []
-            rx.subscribe(Ping, lambda m, e: got.append(m.n))
-            assert wait_until(lambda: rx.who_handles(ipc.spec_of(Ping).name) == "rx")
+        with ping_sink(address, "rx") as (rx, got):
             raw.send(ping_frame(ident, 1))
             raw.send_multipart([ping_frame(ident, 2), ping_frame(ident, 3)])
             raw.send(ping_frame(ident, 4))

@@ -10,7 +10,7 @@ import ipc
 from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Pong
-from tests.ipc.peers import ping_frame, raw_peer
+from tests.ipc.peers import ping_frame, ping_sink, raw_peer
 
 BURST = 2000
 
@@ -160,11 +160,7 @@ def test_a_batch_that_holds_what_no_batch_may_is_counted_and_the_rest_is_taken(s
     central = ipc.Central(address).start()
     raw, ident = raw_peer(address)
     try:
-        with ipc.Module("sink", address) as sink:
-            got: list[int] = []
-            sink.subscribe(Ping, lambda m, e: got.append(m.n))
-            # The subscription and the batches come on two connections: wait for the first.
-            assert wait_until(lambda: sink.who_handles(ipc.spec_of(Ping).name) == "sink")
+        with ping_sink(address, "sink") as (sink, got):
 
             def ping(n: int) -> bytes:
                 return ping_frame(ident, n)
