@@ -3,14 +3,15 @@
 ``syndicate demo --view`` starts it (any placement, any clock mode); the run
 waits until it is connected. It subscribes to what the scene needs (the
 simulator's layout, poses, world changes and collisions, the assembly's
-progress and report, the executives' task events) on a bus thread, and draws
-on the main thread:
+progress and report, the executives' task events) on a bus thread, and draws:
 
 - in a window when there is a display (``$DISPLAY`` and an interactive
-  matplotlib backend): about five frames a second; space pauses the drawing;
-- headless otherwise (or with ``--headless``): a PNG frame every ``--every``
-  simulated seconds into ``--frames`` (default ``syndicate-view/``), and
-  ``final.png`` at the end.
+  matplotlib backend), on the main thread: about five frames a second; space
+  pauses the drawing;
+- headless otherwise (or with ``--headless``), on the bus thread: a PNG frame
+  every ``--every`` simulated seconds into ``--frames`` (default
+  ``syndicate-view/``; in lockstep the run waits for each), and ``final.png``
+  at the end.
 """
 
 from __future__ import annotations
@@ -126,14 +127,22 @@ class Display:
         return plt.fignum_exists(self.fig.number)
 
 
-def feed(bus: ipc.Module, scene: Scene, lock: threading.Lock) -> None:
-    """Subscribe ``scene`` to what it needs on ``bus`` (handlers run on the bus's thread)."""
+def feed(
+    bus: ipc.Module,
+    scene: Scene,
+    lock: threading.Lock,
+    after: Callable[[], None] | None = None,
+) -> None:
+    """Subscribe ``scene`` to what it needs on ``bus`` (handlers run on the bus's thread);
+    ``after`` is called once each message is applied, on that thread."""
 
     def handler(name: str) -> Callable[[Any, ipc.Envelope], None]:
         def on(msg: Any, env: ipc.Envelope) -> None:
             data = to_json(msg)
             with lock:
                 scene.apply(name, data)
+            if after is not None:
+                after()
 
         return on
 
@@ -155,8 +164,12 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--every must be > 0, got {args.every}")
     scene, lock = Scene(), threading.Lock()
     bus = ipc.Module("viewer", args.central)
-    feed(bus, scene, lock)
     display = Display(scene, lock, args.headless, Path(args.frames), args.every)
+    # Headless frames are drawn by the bus's handlers, when the scene reaches a frame's
+    # simulated time: in lockstep the step waits for the drawing (the viewer is not idle
+    # until its handler returns), so a frame is written every ``--every`` simulated
+    # seconds however fast the run goes. A window is drawn by the main loop, at its pace.
+    feed(bus, scene, lock, after=display.update if display.headless else None)
     stop = threading.Event()
 
     def serve() -> None:
@@ -175,9 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda signum, frame: quit_.set())
     try:
         while display.open and scene.report is None and not quit_.is_set():
-            display.update()
             if display.headless:
                 time.sleep(0.1)
+            else:
+                display.update()
     except KeyboardInterrupt:
         pass
     finally:
