@@ -24,7 +24,7 @@ import ipc
 from behaviors import messages as M
 from behaviors.messages import REAL_LOST
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
-from simulator.geometry import Pose, twist_to, wrap
+from simulator.geometry import Pose, integrate, twist_to, wrap
 from simulator.messages import Poses, RealLost, Switched, VelocityCommand
 from simulator.model import RobotKind
 
@@ -37,6 +37,12 @@ DONE_RAD = 1e-4
 REAL_GAIN = 3.0
 REAL_DONE_M = 2e-4
 REAL_DONE_RAD = math.radians(0.01)
+# In realtime a pose is some milliseconds old when it arrives (its stamp says how old), and
+# the robot has gone on meanwhile with the twist in force: the controller steers from where
+# that twist has taken it by now (a Smith predictor), so that a pose late by more for one
+# member of a group than for another does not bend their formation. Older than this, the
+# stamp is not trusted (another host's clock): the pose is taken as it is.
+PREDICT_MAX_S = 0.1
 
 
 class Controller:
@@ -61,7 +67,12 @@ class Controller:
         self.jumped = False
         self.prev_togo: float | None = None
         self.moving = False
+        self.twist = (0.0, 0.0, 0.0)  # the last twist sent: the one in force
+        # Realtime (the wall clock): steer from the pose predicted for now. In lockstep a
+        # pose is of the very step its twist is for: nothing to predict.
+        self.predict = not getattr(bus.clock, "simulated", False)
         self.pose_ages: list[float] = []
+        self.pose_waits: list[float] = []  # of each age, the part spent in this process
         self.listening = False
         self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
         self.lead = 0.0  # s: how far ahead its feedforward looks, for the real robot's lag
@@ -79,12 +90,10 @@ class Controller:
         ages = sorted(a * 1000 for a in self.pose_ages)
         if not ages:
             return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0)
+        waits = sorted(w * 1000 for w in self.pose_waits)
+        p99 = min(len(ages) - 1, int(0.99 * len(ages)))
         return M.ControllerStats(
-            self.robot,
-            len(ages),
-            ages[len(ages) // 2],
-            ages[min(len(ages) - 1, int(0.99 * len(ages)))],
-            ages[-1],
+            self.robot, len(ages), ages[len(ages) // 2], ages[p99], ages[-1], waits[p99]
         )
 
     # --------------------------------------------------------------- goals
@@ -211,10 +220,14 @@ class Controller:
         if pose is None:
             return
         self.here = pose
-        self.pose_ages.append(time.time() - poses.stamp)
+        age = time.time() - poses.stamp
+        self.pose_ages.append(age)
+        self.pose_waits.append(time.time() - env.received_at)
         g = self.goal
         if g is None:
             return
+        if self.predict and not self.real and 0.0 < age <= PREDICT_MAX_S:
+            pose = integrate(pose, *self.twist, age)  # where it is now
         # The bus clock: simulated time in lockstep (taken from these very poses), the wall
         # clock in realtime, the same clock the executives choose group start times on.
         now = self.bus.clock.now()
@@ -313,4 +326,5 @@ class Controller:
         if not moving and not self.moving:
             return  # already still: nothing to say
         self.moving = moving
+        self.twist = (vx, vy, w)
         self.bus.publish(VelocityCommand(self.robot, vx, vy, w, step, time.time()))

@@ -89,13 +89,16 @@ class ControllerStatsQuery:
 
 @ipc.message("ctl.Stats")
 class ControllerStats:
-    """How old the poses were when they reached the controller (wall ms)."""
+    """How old the poses were when they reached the controller's handler (wall ms, from
+    the stamp the simulator gave them), and, of that, how long they waited in the
+    controller's process (from their arrival off its socket)."""
 
     robot: str
     samples: int
     pose_age_ms_p50: float
     pose_age_ms_p99: float
     pose_age_ms_max: float
+    pose_wait_ms_p99: float = 0.0
 
 
 @ipc.message("beh.Request")

@@ -12,7 +12,11 @@ Every figure comes from separate processes on this machine:
   between two DEALERs), the four hops with nothing else done: the floor of the query's.
 
 The last line of output is a JSON object with the figures and the ratios.
-Run: ``python benchmarks/bus.py [--messages N] [--queries N]``.
+Then a timeline of one query (``query_timeline``): the median of each span between the
+stamps the three processes take as a frame reaches or leaves their Python, so that the four
+hops and our Python are told apart.
+
+Run: ``python benchmarks/bus.py [--messages N] [--queries N] [--timeline N]``.
 """
 
 from __future__ import annotations
@@ -307,6 +311,148 @@ def bus_query_rtt(n: int) -> list[float]:
     return samples
 
 
+# ------------------------------------------------------------------ timeline
+
+# Where a query's time goes: each process stamps (perf_counter: CLOCK_MONOTONIC, one clock
+# for every process of this machine) when a frame reaches its Python and when it hands one
+# to ZeroMQ; the asker also when it asks and when query() returns. The spans between
+# stamps of different processes are hops (ZeroMQ's threads, the kernel, the wake-ups);
+# those within one process are our Python. The stamps cost about a microsecond each.
+_TIMELINE = (
+    ("asker: query() to its send", "python"),
+    ("hop 1: asker to central", "hop"),
+    ("central: the query", "python"),
+    ("hop 2: central to responder", "hop"),
+    ("responder: to its handler", "python"),
+    ("responder: handler to its send", "python"),
+    ("hop 3: responder to central", "hop"),
+    ("central: the reply", "python"),
+    ("hop 4: central to asker", "hop"),
+    ("asker: reply to query()'s return", "python"),
+)
+_STAMPS = ("A.t0", "A.send", "C.in", "C.send", "R.recv", "R.handler", "R.send", "C.in")
+_STAMPS += ("C.send", "A.recv", "A.t1")
+
+
+def _stamp_sends(log: list, who: str) -> None:
+    """Stamp every frame handed to ZeroMQ by this process's bus (ipc.wire)."""
+    send_to, send = ipc.wire.send_to, ipc.wire.send
+
+    def timed_send_to(sock: zmq.Socket, rid: bytes, frame: bytes) -> None:
+        log.append((who + ".send", time.perf_counter()))
+        send_to(sock, rid, frame)
+
+    def timed_send(sock: zmq.Socket, frame: bytes, flags: int = 0) -> None:
+        log.append((who + ".send", time.perf_counter()))
+        send(sock, frame, flags)
+
+    ipc.wire.send_to, ipc.wire.send = timed_send_to, timed_send
+
+
+def _stamp_arrivals(bus: ipc.Module, log: list, who: str) -> None:
+    """Stamp every frame a module takes from its socket."""
+    drain = bus._drain
+
+    def timed_drain(first: bytes | None = None, limit: int = 10_000) -> None:
+        log.append((who + ".recv", time.perf_counter()))
+        drain(first, limit)
+
+    bus._drain = timed_drain  # type: ignore[method-assign]
+
+
+def _timed_central(addr: str, ready, out) -> None:
+    c = ipc.Central(addr, context=zmq.Context())
+    log: list = []
+    _stamp_sends(log, "C")
+    on_frame = c._on_frame
+
+    def timed(rid: bytes, frame: bytes) -> None:
+        log.append(("C.in", time.perf_counter()))
+        on_frame(rid, frame)
+
+    c._on_frame = timed  # type: ignore[method-assign]
+    ready.send(True)
+    import threading
+
+    threading.Thread(target=lambda: (out.recv(), c.stop()), daemon=True).start()
+    c.run()
+    out.send(log)
+
+
+def _timed_responder(addr: str, ready, out) -> None:
+    bus = ipc.Module("bench-responder", addr, context=zmq.Context())
+    log: list = []
+    done = []
+
+    def answer(msg: Pose, env: ipc.Envelope) -> Pose:
+        log.append(("R.handler", time.perf_counter()))
+        if msg.robot == "stop":
+            done.append(True)
+        return msg
+
+    bus.subscribe(Pose, answer)
+    bus.listen(0.2)
+    _stamp_sends(log, "R")
+    _stamp_arrivals(bus, log, "R")
+    ready.send(True)
+    bus.dispatch(until=lambda: bool(done))
+    bus.listen(0.2)
+    bus.close()
+    out.send(log)
+
+
+def query_timeline(n: int) -> list[tuple[str, str, float]]:
+    """The median of each span of a query (see _TIMELINE), in us, over ``n`` queries whose
+    stamps came in the expected order (a heartbeat or a sweep between them spoils one)."""
+    addr = f"ipc://{tempfile.mkdtemp()}/central.sock"
+    c_end, c_far = mp.Pipe()
+    central = mp.Process(target=_timed_central, args=(addr, c_far, c_far))
+    central.start()
+    c_end.recv()
+    r_end, r_far = mp.Pipe()
+    responder = mp.Process(target=_timed_responder, args=(addr, r_far, r_far))
+    responder.start()
+    r_end.recv()
+    bus = ipc.Module("bench-asker", addr, context=zmq.Context())
+    m = Pose(**_sample())
+    for _ in range(100):
+        bus.query(m, timeout=5.0)
+    log: list = []
+    sends = ipc.wire.send_to, ipc.wire.send
+    _stamp_sends(log, "A")
+    _stamp_arrivals(bus, log, "A")
+    for _ in range(n):
+        log.append(("A.t0", time.perf_counter()))
+        bus.query(m, timeout=5.0)
+        log.append(("A.t1", time.perf_counter()))
+    ipc.wire.send_to, ipc.wire.send = sends
+    bus.query(Pose("stop", 0, 0, 0, 0), timeout=5.0)
+    r_log = r_end.recv()
+    responder.join()
+    bus.close()
+    c_end.send(True)
+    c_log = c_end.recv()
+    central.join()
+    events = sorted(log + r_log + c_log, key=lambda e: e[1])
+    spans: list[list[float]] = [[] for _ in _TIMELINE]
+    i = 0
+    while i < len(events):
+        if events[i][0] != "A.t0":
+            i += 1
+            continue
+        j = i
+        while j < len(events) and events[j][0] != "A.t1":
+            j += 1
+        window = events[i : j + 1]
+        if tuple(name for name, _ in window) == _STAMPS:
+            for k in range(len(_TIMELINE)):
+                spans[k].append((window[k + 1][1] - window[k][1]) * 1e6)
+        i = j + 1
+    if not spans[0]:
+        raise RuntimeError("no query's stamps came in the expected order")
+    return [(label, kind, _pct(s, 0.5)) for (label, kind), s in zip(_TIMELINE, spans)]
+
+
 def _pct(samples: list[float], q: float) -> float:
     s = sorted(samples)
     return s[min(len(s) - 1, int(q * len(s)))]
@@ -318,6 +464,9 @@ def main() -> None:
     ap.add_argument("--queries", type=int, default=3_000)
     ap.add_argument("--rounds", type=int, default=3, help="best of N rounds for throughput")
     ap.add_argument("--rtt-rounds", type=int, default=3, help="best of N rounds for round trips")
+    ap.add_argument(
+        "--timeline", type=int, default=3_000, help="queries stamped for the timeline (0: none)"
+    )
     args = ap.parse_args()
     mp.set_start_method("spawn")
 
@@ -350,6 +499,13 @@ def main() -> None:
         f"raw round trip p50 {raw_p50:.0f} us; through a bare broker {broker_p50:.0f} us; "
         f"bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
     )
+    timeline = query_timeline(args.timeline) if args.timeline else []
+    for label, kind, us in timeline:
+        print(f"  {label:<36} {kind:<6} {us:6.1f} us")
+    hops = sum(us for _, kind, us in timeline if kind == "hop")
+    python = sum(us for _, kind, us in timeline if kind == "python")
+    if timeline:
+        print(f"  the four hops {hops:.1f} us, our Python {python:.1f} us (medians, summed)")
     raw_rate = max(raw_rates) if raw_rates else float("nan")
     bus_rate = max(bus_rates) if bus_rates else float("nan")
     result = {
@@ -371,6 +527,12 @@ def main() -> None:
         "raw_broker_rtt_us_p50": round(broker_p50, 1),
         "raw_broker_rtt_ratio_p50": round(broker_p50 / raw_p50, 3),
         "rtt_over_raw_broker_p50": round(bus_p50 / broker_p50, 3),
+        # Where a query's time goes (medians of each span, summed: query_timeline): the
+        # four hops, and our Python in the three processes; the hops against the raw
+        # round trip (the floor of that is raw_broker_rtt_ratio_p50, Python included).
+        "query_hops_us_p50": round(hops, 1) if timeline else None,
+        "query_python_us_p50": round(python, 1) if timeline else None,
+        "query_hops_over_raw_rtt": round(hops / raw_p50, 3) if timeline else None,
         # Issue #16's targets: pub/sub at least 0.9 of raw, a query at most 2.3 round trips.
         "targets_met": bool(bus_rate >= 0.9 * raw_rate and bus_p50 <= 2.3 * raw_p50),
     }

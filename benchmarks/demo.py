@@ -97,6 +97,8 @@ def main() -> None:
             realtime_recorded=not args.no_record,
             realtime_pose_age_ms_p50=rt["pose_age_ms"].get("p50"),
             realtime_pose_age_ms_p99=rt["pose_age_ms"].get("p99"),
+            # Of the age, the time in the controller's own process (arrival to handler).
+            realtime_pose_wait_ms_p99=rt["pose_age_ms"].get("wait_p99"),
             realtime_max_formation_deviation_mm=rt["max_formation_deviation_mm"],
             realtime_max_rib_error_mm=max(rt["rib_errors_mm"].values(), default=None),
             realtime_ribs_installed=rt["ribs_installed"],

@@ -352,6 +352,11 @@ class Simulator:
         while not self.stopped and w.time < duration and not (until and until()):
             now = time.monotonic()
             if now >= next_pub:
+                # The poses are of this moment, as their stamp says: advanced to now first
+                # (the last advance may be up to a listen's 2 ms old), so that a controller
+                # can tell from the stamp how far its robot has moved since.
+                self._advance(now - last)
+                last = now
                 with bus.batch():
                     bus.publish(ipc.ClockTick(w.time, w.steps))
                     bus.publish(self.poses())

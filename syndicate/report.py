@@ -37,7 +37,8 @@ def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
 
 
 def _pose_ages(stats: list[Any]) -> dict:
-    """Pose age at the controllers (wall ms from the simulator's send to arrival)."""
+    """Pose age at the controllers (wall ms from the simulator's stamp to the controller's
+    handler; ``wait_p99``: of that, the time in the controller's own process)."""
     stats = [s for s in stats if s is not None and s.samples]
     if not stats:
         return {}
@@ -46,6 +47,7 @@ def _pose_ages(stats: list[Any]) -> dict:
         "p50": round(max(s.pose_age_ms_p50 for s in stats), 3),
         "p99": round(max(s.pose_age_ms_p99 for s in stats), 3),
         "max": round(max(s.pose_age_ms_max for s in stats), 3),
+        "wait_p99": round(max(s.pose_wait_ms_p99 for s in stats), 3),
     }
 
 

@@ -1,14 +1,27 @@
-"""The controller and behaviors on the wall clock (realtime mode), across processes."""
+"""The controller and behaviors on the wall clock (realtime mode), across processes (and
+one controller closing a loop in this process, on poses held back)."""
 
 from __future__ import annotations
 
 import math
+import threading
+import time
+import uuid
+from collections import deque
 
 import pytest
+import zmq
 
+import ipc
+from behaviors import messages as M
+from behaviors.controller import Controller
 from behaviors.tasks import hold, move_to, rotate
+from simulator.geometry import Pose, integrate
+from simulator.messages import Poses, RobotPose, VelocityCommand
+from simulator.model import load_kinds
 from tdl import goal
 from tests.behaviors.rig import Rig, robot
+from tests.conftest import wait_until
 
 
 @pytest.mark.timeout(60)
@@ -30,3 +43,69 @@ def test_a_robot_stops_when_its_goal_is_reached_in_realtime(procs, sock_dir) -> 
 def move_then_wait_simple(ctx):
     yield move_to("r1", 0.5, 0.2, 0.3)
     yield rotate("r1", 1e-4)
+
+
+def _follow_line_with_old_poses(predict: bool, ages: tuple[float, ...]) -> list[float]:
+    """A controller (a thread of this process) drives a robot integrated here over the wall
+    clock, whose poses reach it late: the k-th is held ``ages[k % len(ages)]`` s before it is
+    published, with the stamp of when it was taken. Returns the robot's distance from its
+    plan (mm) at each pass of this loop during the move."""
+    ctx = zmq.Context()
+    address = f"inproc://central-{uuid.uuid4().hex[:8]}"
+    central = ipc.Central(address, context=ctx).start()
+    ctl_bus = ipc.Module("r1.controller", address, context=ctx)
+    plant = ipc.Module("plant", address, context=ctx)
+    done = threading.Event()
+    loop = threading.Thread(target=lambda: ctl_bus.dispatch(until=done.is_set, poll=0.01))
+    try:
+        ctl = Controller(ctl_bus, "r1", load_kinds()["spar-carrier"], 0.02)
+        ctl.predict = predict
+        loop.start()
+        twist = [(0.0, 0.0, 0.0)]
+        plant.subscribe(VelocityCommand, lambda m, e: twist.__setitem__(0, (m.vx, m.vy, m.omega)))
+        states: list[str] = []
+        plant.subscribe(M.GoalStatus, lambda m, e: states.append(m.state))
+        assert wait_until(lambda: plant.who_handles(ipc.spec_of(M.Goal).name) is not None)
+        plant.publish(M.Goal(1, "r1", "line", dx=0.8, vmax=0.3))
+        pose, last, k = Pose(0.0, 0.0, 0.0), time.monotonic(), 0
+        next_pose, held = last, deque()
+        track: list[tuple[float, Pose]] = []
+        deadline = last + 10.0
+        while "succeeded" not in states and time.monotonic() < deadline:
+            now = time.monotonic()
+            pose, last = integrate(pose, *twist[0], now - last), now
+            track.append((now, pose))
+            if now >= next_pose:
+                taken = Poses(0.0, k, [RobotPose("r1", pose.x, pose.y, pose.theta)], time.time())
+                held.append((now + ages[k % len(ages)], taken))
+                k, next_pose = k + 1, next_pose + 0.02
+            while held and held[0][0] <= now:
+                plant.publish(held.popleft()[1])
+            plant.listen(0.0005)
+        assert states == ["active", "succeeded"], states
+        plan, start, t0 = ctl.plan, ctl.start, ctl.start_time
+        assert plan is not None and start is not None
+        end = plan.profile.duration
+        return [p.distance(plan.pose(start, min(t - t0, end))) * 1000 for t, p in track if t >= t0]
+    finally:
+        done.set()
+        if loop.is_alive():
+            loop.join()
+        ctl_bus.close()
+        plant.close()
+        central.stop()
+        ctx.term()
+
+
+@pytest.mark.timeout(60)
+def test_a_controller_steers_from_where_its_robot_is_now_however_old_its_pose() -> None:
+    # Poses 0 or 12 ms old by turns, as on a loaded machine (the demo's p99 is 6 ms): a
+    # controller that steered from the pose as it was would be told, every other step,
+    # that its robot is 12 ms of motion (3.6 mm at 0.3 m/s) behind where it is.
+    ages = (0.0, 0.012)
+    errors = sorted(_follow_line_with_old_poses(True, ages))
+    assert len(errors) > 1000  # the move's 3 s or so, sampled each pass of the loop
+    p90 = errors[int(0.9 * len(errors))]
+    # 0.04 to 0.06 mm in three runs; steering from the old pose (predict=False), 1.5 to
+    # 2.5 mm (the median 0.55 mm against 0.005).
+    assert p90 < 0.5, f"p90 distance from the plan {p90:.3f} mm"
