@@ -25,6 +25,11 @@ def __getattr__(name: str) -> type:  # PEP 562: central's broker only where it i
 
         globals()["Central"] = Central
         return Central
+    if name == "RecordingProcess":
+        from ipc.recorder import RecordingProcess
+
+        globals()["RecordingProcess"] = RecordingProcess
+        return RecordingProcess
     raise AttributeError(f"module 'ipc' has no attribute {name!r}")
 
 
@@ -47,6 +52,7 @@ __all__ = [
     "QueryError",
     "QueryTimeout",
     "Record",
+    "RecordingProcess",
     "SimClock",
     "Timer",
     "WallClock",

@@ -7,12 +7,14 @@ import importlib
 import logging
 import signal
 import sys
+from typing import Any
 
 import zmq
 
 from ipc.address import central_address
 from ipc.broker import Central
 from ipc.permissions import Permissions
+from ipc.recorder import RecordingProcess
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +47,12 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         help="an annotator adding channels of its own to an MCAP recording (repeatable), "
         "e.g. syndicate.view.foxglove:FoxgloveAnnotator",
+    )
+    parser.add_argument(
+        "--record-in-process",
+        action="store_true",
+        help="write the recording in central's own process (default: a process of its own, "
+        "at a lower priority, so that recording never delays routing)",
     )
     parser.add_argument("--verbose", action="store_true", help="log connects and disconnects")
     parser.add_argument(
@@ -84,8 +92,22 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"central: --permissions: {exc}", file=sys.stderr)
         return 2
-    record = args.record
-    if record and str(record).endswith(".mcap"):
+    record: Any = args.record
+    if not str(record or "").endswith(".mcap") and (args.annotate or args.log_time != "wall"):
+        print("central: --annotate and --log-time need an MCAP --record FILE.mcap", file=sys.stderr)
+        return 2
+    if record and not args.record_in_process:
+        try:  # written by a process of its own, niced (ipc/recorder.py)
+            record = RecordingProcess(
+                record,
+                types=[t for t in args.types.split(",") if t],
+                log_time=args.log_time,
+                annotate=args.annotate,
+            )
+        except ValueError as exc:
+            print(f"central: --record: {exc}", file=sys.stderr)
+            return 2
+    elif record and str(record).endswith(".mcap"):
         from ipc.mcap import McapRecorder, load_annotator
 
         try:
@@ -94,9 +116,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"central: --annotate: {exc}", file=sys.stderr)
             return 2
         record = McapRecorder(record, log_time=args.log_time, annotators=annotators)
-    elif args.annotate or args.log_time != "wall":
-        print("central: --annotate and --log-time need an MCAP --record FILE.mcap", file=sys.stderr)
-        return 2
     try:
         central = Central(
             args.address,
@@ -107,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             keys=args.keys,
         )
     except (ValueError, zmq.ZMQError) as exc:
+        if hasattr(record, "close"):
+            record.close()
         print(
             f"central: cannot listen at {args.address or central_address()}: {exc}", file=sys.stderr
         )

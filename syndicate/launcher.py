@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import ipc
+from ipc.child import child_setup
 from simulator import messages as S
 from simulator.process import wait_ready
 from syndicate.taskevents import TASK_EVENTS_ENV
@@ -219,7 +220,7 @@ class Stack:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 text=True,
-                preexec_fn=functools.partial(_child_setup, nice),
+                preexec_fn=functools.partial(child_setup, nice),
             )
         self.children[name] = proc
         return proc
@@ -605,25 +606,6 @@ def deliberative(name: str) -> bool:
     """Whether the child ``name`` is of the deliberative layers (a robot's executive,
     the leader, the planner, the viewer), not of the control loop."""
     return name in ("leader", "planner", "viewer") or name.endswith(".executive")
-
-
-def _child_setup(nice: int) -> None:
-    """In a child, before it runs: die with the launcher; lower its priority by ``nice``."""
-    _die_with_parent()
-    if nice:
-        os.nice(nice)
-
-
-def _die_with_parent() -> None:
-    """In a child, before it runs: on Linux, ask to be sent SIGTERM when the launcher dies,
-    even by SIGKILL (prctl PR_SET_PDEATHSIG), so that no child outlives it."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-    import signal
-
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
 
 
 def stop_all(children: Any, grace: float = 5.0) -> None:

@@ -2,17 +2,26 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+from pathlib import Path
+
 import pytest
 
 import ipc
+from ipc.mcap import PRESENCE, read_mcap
+from ipc.recorder import RECORDER_NICE, RecordingProcess
 from tests.conftest import wait_until
 from tests.ipc.msgs import Ping, Point, Pong
 
 
-def test_recording_holds_every_message_in_order(sock_dir) -> None:
+@pytest.mark.parametrize("apart", [False, True], ids=["in-process", "recording-process"])
+def test_recording_holds_every_message_in_order(sock_dir, apart: bool) -> None:
     path = sock_dir / "run.ipclog"
     address = f"ipc://{sock_dir}/c"
-    central = ipc.Central(address, record=path).start()
+    record = RecordingProcess(path, types=["tests.ipc.msgs"]) if apart else path
+    central = ipc.Central(address, record=record).start()
     try:
         with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
             got: list[float] = []
@@ -50,3 +59,60 @@ def test_reading_a_file_that_is_not_a_recording(tmp_path) -> None:
     p.write_bytes(b"hello")
     with pytest.raises(ValueError, match=r"x\.ipclog: not a bus recording"):
         list(ipc.read_recording(p))
+
+
+def _children(pid: int) -> list[int]:
+    kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return [int(k) for k in kids]
+
+
+def _nice(pid: int) -> int:
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return int(stat[stat.rindex(")") + 2 :].split()[16])  # field 19: nice
+
+
+@pytest.mark.timeout(60)
+def test_a_central_killed_mid_run_leaves_its_recording_whole(procs, sock_dir) -> None:
+    """Central's CLI records in a process of its own, niced; killed by SIGKILL, central
+    cannot close the file, and its recording process does, with all that was routed."""
+    address, path = f"ipc://{sock_dir}/c", sock_dir / "run.mcap"
+    central = procs.start(
+        "-m",
+        "ipc.central",
+        "--address",
+        address,
+        "--record",
+        str(path),
+        "--types",
+        "tests.ipc.msgs",
+    )
+    assert central.stdout.readline().startswith("central: listening"), central.stderr.read()
+    [recorder] = _children(central.pid)
+    assert _nice(recorder) == _nice(central.pid) + RECORDER_NICE
+    with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
+        got: list[float] = []
+        b.subscribe(Point, lambda m, e: got.append(m.x))
+        assert wait_until(lambda: a.who_handles(ipc.spec_of(Point).name) == "b")
+        for i in range(200):
+            a.publish(Point(i, -i))
+        assert wait_until(lambda: len(got) == 200, step=lambda: b.listen(0.02))
+        # Central hands a message to its recording process after the deliveries of its
+        # pass; killed before the handing, that message is lost (in-process recording, a
+        # kill loses the chunk under way: up to a second of traffic).
+        time.sleep(0.5)
+        central.send_signal(signal.SIGKILL)
+        central.wait(5)
+        assert wait_until(lambda: not os.path.exists(f"/proc/{recorder}"), timeout=10)
+    truncated: list[tuple[int, str]] = []
+    records = list(read_mcap(path, on_truncated=lambda n, why: truncated.append((n, why))))
+    assert truncated == []  # the file has its summary: closed, not cut short
+    points = [r.data["x"] for r in records if r.topic == "test.Point"]
+    assert points == [float(i) for i in range(200)]
+    assert [r.data["module"] for r in records if r.topic == PRESENCE][:2] == ["a", "b"]
+
+
+def test_a_recording_process_that_cannot_open_its_file_says_why(tmp_path) -> None:
+    started = time.monotonic()
+    with pytest.raises(ValueError, match="No such file or directory"):
+        RecordingProcess(tmp_path / "no-such-dir" / "run.mcap")
+    assert time.monotonic() - started < 20
