@@ -81,7 +81,7 @@ class RecordingProcess:
         self._sock.setsockopt(zmq.SNDHWM, HWM_RECORDS)
         endpoint = f"ipc://{self._dir}/recorder"
         self._sock.bind(endpoint)
-        command = [sys.executable, "-m", "ipc.recorder", "--input", endpoint]
+        command = [sys.executable, "-m", "ipc.recorder", "--input", endpoint, "--dir", self._dir]
         command += ["--output", str(self.path), "--types", ",".join(types)]
         command += ["--log-time", log_time]
         for spec in annotate:
@@ -196,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     (or dies)."""
     parser = argparse.ArgumentParser(prog="ipc.recorder", description=__doc__.split("\n")[0])
     parser.add_argument("--input", required=True, help="the endpoint central bound")
+    parser.add_argument(
+        "--dir", default="", help="the endpoint's folder: removed if central dies first"
+    )
     parser.add_argument("--output", required=True, help="the recording")
     parser.add_argument("--types", default="", help="modules declaring message types")
     parser.add_argument("--log-time", choices=("wall", "sim"), default="wall")
@@ -236,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
                 sock.send(_CLOSED, zmq.NOBLOCK)
         sock.close()
         ctx.term()
+        if orphaned and args.dir:  # central, killed, could not remove its socket's folder
+            shutil.rmtree(args.dir, ignore_errors=True)
     return 0
 
 

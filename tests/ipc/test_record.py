@@ -89,6 +89,8 @@ def test_a_central_killed_mid_run_leaves_its_recording_whole(procs, sock_dir) ->
     assert central.stdout.readline().startswith("central: listening"), central.stderr.read()
     [recorder] = _children(central.pid)
     assert _nice(recorder) == _nice(central.pid) + RECORDER_NICE
+    argv = Path(f"/proc/{recorder}/cmdline").read_bytes().split(b"\0")
+    endpoint_dir = argv[argv.index(b"--dir") + 1].decode()  # its socket's, made by central
     with ipc.Module("a", address) as a, ipc.Module("b", address) as b:
         got: list[float] = []
         b.subscribe(Point, lambda m, e: got.append(m.x))
@@ -103,6 +105,7 @@ def test_a_central_killed_mid_run_leaves_its_recording_whole(procs, sock_dir) ->
         central.send_signal(signal.SIGKILL)
         central.wait(5)
         assert wait_until(lambda: not os.path.exists(f"/proc/{recorder}"), timeout=10)
+    assert not os.path.exists(endpoint_dir)  # nothing left behind by the kill
     truncated: list[tuple[int, str]] = []
     records = list(read_mcap(path, on_truncated=lambda n, why: truncated.append((n, why))))
     assert truncated == []  # the file has its summary: closed, not cut short
