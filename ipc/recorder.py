@@ -126,18 +126,29 @@ class RecordingProcess:
         frame = msgpack.packb(
             [time.time() if at is None else at, kind, sender, topic, receivers, header, payload]
         )
+        if self._hand(frame):
+            self.count += 1
+        else:
+            self._lost += 1
+
+    def _hand(self, frame: bytes) -> bool:
+        """Send ``frame`` to the child, waiting while it is behind; False if it is gone."""
         while self._proc is not None:
             try:
                 self._sock.send(frame, zmq.NOBLOCK)
-                self.count += 1
-                return
+                return True
             except zmq.Again:
                 if self._proc.poll() is not None:
                     log.error("the recording process died (code %s)", self._proc.returncode)
                     self._proc = None
                     break
                 self._sock.poll(100, zmq.POLLOUT)  # behind: wait for it
-        self._lost += 1
+        return False
+
+    @property
+    def pid(self) -> int | None:
+        """The recording process's pid (None once it is known to be gone)."""
+        return self._proc.pid if self._proc is not None else None
 
     @property
     def lost(self) -> int:
@@ -146,9 +157,8 @@ class RecordingProcess:
 
     def close(self) -> None:
         """Have the child write what is left and close the file; wait for it."""
-        if self._proc is not None:
+        if self._hand(b""):  # the end
             try:
-                self._sock.send(b"")  # the end
                 self._await(_CLOSED, CLOSE_TIMEOUT_S)
             except ValueError as exc:
                 log.error("recording to %s: %s", self.path, exc)

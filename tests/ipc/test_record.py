@@ -119,3 +119,21 @@ def test_a_recording_process_that_cannot_open_its_file_says_why(tmp_path) -> Non
     with pytest.raises(ValueError, match="No such file or directory"):
         RecordingProcess(tmp_path / "no-such-dir" / "run.mcap")
     assert time.monotonic() - started < 20
+
+
+@pytest.mark.timeout(60)
+def test_a_recording_process_that_dies_costs_its_central_only_the_records(tmp_path) -> None:
+    rec = RecordingProcess(tmp_path / "run.ipclog")
+    pid = rec.pid
+    assert pid is not None
+    os.kill(pid, signal.SIGKILL)
+
+    def write() -> bool:
+        rec.write("pub", "a", "test.Point", ["b"])
+        return rec.lost > 0
+
+    assert wait_until(write)  # told once its pair is gone: counted lost, not waited on
+    assert rec.pid is None
+    started = time.monotonic()
+    rec.close()
+    assert time.monotonic() - started < 1.0
