@@ -14,6 +14,7 @@ import zmq
 from ipc.address import central_address
 from ipc.broker import Central
 from ipc.permissions import Permissions
+from ipc.record import open_recorder
 from ipc.recorder import RecordingProcess
 
 
@@ -93,29 +94,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"central: --permissions: {exc}", file=sys.stderr)
         return 2
     record: Any = args.record
-    if not str(record or "").endswith(".mcap") and (args.annotate or args.log_time != "wall"):
-        print("central: --annotate and --log-time need an MCAP --record FILE.mcap", file=sys.stderr)
-        return 2
-    if record and not args.record_in_process:
-        try:  # written by a process of its own, niced (ipc/recorder.py)
+    try:
+        if record and not args.record_in_process:  # a process of its own, niced
             record = RecordingProcess(
                 record,
                 types=[t for t in args.types.split(",") if t],
                 log_time=args.log_time,
                 annotate=args.annotate,
             )
-        except ValueError as exc:
-            print(f"central: --record: {exc}", file=sys.stderr)
-            return 2
-    elif record and str(record).endswith(".mcap"):
-        from ipc.mcap import McapRecorder, load_annotator
-
-        try:
-            annotators = [load_annotator(spec) for spec in args.annotate]
-        except ValueError as exc:
-            print(f"central: --annotate: {exc}", file=sys.stderr)
-            return 2
-        record = McapRecorder(record, log_time=args.log_time, annotators=annotators)
+        elif record:
+            record = open_recorder(record, log_time=args.log_time, annotate=args.annotate)
+        elif args.annotate or args.log_time != "wall":
+            raise ValueError("--annotate and --log-time need an MCAP recording (FILE.mcap)")
+    except ValueError as exc:
+        print(f"central: --record: {exc}", file=sys.stderr)
+        return 2
     try:
         central = Central(
             args.address,

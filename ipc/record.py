@@ -11,7 +11,7 @@ with :func:`read_recording`.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,12 +54,26 @@ class Recorder:
             self._file.close()
 
 
-def open_recorder(path: str | Path) -> Any:
-    """A recorder for ``path``: MCAP if it ends in ``.mcap``, else the ``.ipclog`` format."""
-    if str(path).endswith(".mcap"):
-        from ipc.mcap import McapRecorder  # only where MCAP is asked for
+def open_recorder(path: str | Path, *, log_time: str = "wall", annotate: Sequence[str] = ()) -> Any:
+    """A recorder for ``path``: MCAP if it ends in ``.mcap`` (with its log times and its
+    annotators, ``MODULE:NAME``: :class:`ipc.mcap.McapRecorder`), else the ``.ipclog``
+    format. The message types it should name must be imported first.
 
-        return McapRecorder(path)
+    Raises:
+        ValueError: a bad argument, named (``--annotate``, ``--log-time``).
+    """
+    if str(path).endswith(".mcap"):
+        from ipc.mcap import McapRecorder, load_annotator  # only where MCAP is asked for
+
+        annotators = []
+        for spec in annotate:
+            try:
+                annotators.append(load_annotator(spec))
+            except ValueError as exc:
+                raise ValueError(f"--annotate: {exc}") from None
+        return McapRecorder(path, log_time=log_time, annotators=annotators)
+    if annotate or log_time != "wall":
+        raise ValueError("--annotate and --log-time need an MCAP recording (FILE.mcap)")
     return Recorder(path)
 
 

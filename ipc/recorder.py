@@ -34,6 +34,7 @@ import msgpack
 import zmq
 
 from ipc.child import child_setup
+from ipc.record import open_recorder
 
 log = logging.getLogger("ipc.recorder")
 
@@ -178,27 +179,13 @@ class RecordingProcess:
 
 
 def _open(args: argparse.Namespace) -> Any:
-    """The recorder the arguments ask for (ValueError: a bad argument, named)."""
+    """The recorder the child's arguments ask for (ValueError: a bad argument, named)."""
     for name in filter(None, args.types.split(",")):
         try:
             importlib.import_module(name)
         except ImportError as exc:
             raise ValueError(f"--types: cannot import {name!r}: {exc}") from None
-    if args.output.endswith(".mcap"):
-        from ipc.mcap import McapRecorder, load_annotator
-
-        annotators = []
-        for spec in args.annotate:
-            try:
-                annotators.append(load_annotator(spec))
-            except ValueError as exc:
-                raise ValueError(f"--annotate: {exc}") from None
-        return McapRecorder(args.output, log_time=args.log_time, annotators=annotators)
-    if args.annotate or args.log_time != "wall":
-        raise ValueError("--annotate and --log-time need an MCAP recording (FILE.mcap)")
-    from ipc.record import Recorder
-
-    return Recorder(args.output)
+    return open_recorder(args.output, log_time=args.log_time, annotate=args.annotate)
 
 
 def main(argv: list[str] | None = None) -> int:
