@@ -8,29 +8,28 @@ priority, the order of arrival, across all queues.
 In canonical mode (for lockstep runs) the order within a priority is by
 (sender, sequence number) instead of arrival, so that what a module does
 does not depend on how the operating system interleaved its senders.
+
+A queued message is a plain tuple (:data:`Incoming`), not an object: a module takes
+everything that has arrived (up to 10,000 frames) before it dispatches, and a tuple of
+bytes, strings and numbers costs a third of a slotted object to make and is dropped
+from the garbage collector's tracking at its first collection, where thousands of
+objects waiting in queues made every older-generation collection longer (issue #16,
+``docs/performance.md``).
 """
 
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from operator import itemgetter
 
-
-@dataclass(slots=True)
-class Incoming:
-    """One received data message, still encoded (decoding waits until dispatch)."""
-
-    kind: bytes
-    topic: bytes
-    peer: str  # the sender (a publish or query) or the responder (a reply)
-    seq: int
-    sent_at: float
-    query_id: int
-    payload: bytes
-    received_at: float
-    arrival: int = 0
-    extra: Any = None
+# One received data message, still encoded (decoding waits until dispatch):
+# (arrival, kind, topic, peer, seq, sent_at, query_id, payload, received_at). ``peer`` is
+# the sender (a publish or query) or the responder (a reply); ``arrival`` its order of
+# arrival at this module.
+Incoming = tuple[int, bytes, bytes, str, int, float, int, bytes, float]
+ARRIVAL, KIND, TOPIC, PEER, SEQ = 0, 1, 2, 3, 4
+_canonical_key = itemgetter(PEER, SEQ)
 
 
 @dataclass(slots=True)
@@ -69,45 +68,63 @@ class Inbox:
         self.dropped += n
         return n
 
-    def push(self, item: Incoming) -> None:
+    def push(
+        self,
+        kind: bytes,
+        topic: bytes,
+        peer: str,
+        seq: int,
+        sent_at: float,
+        query_id: int,
+        payload: bytes,
+        received_at: float,
+    ) -> None:
         """Queue a message; if its queue is full the oldest is dropped (and counted)."""
-        q = self._queues.get(item.topic)
+        q = self._queues.get(topic)
         if q is None:
             # Not subscribed (e.g. a message in flight while unsubscribing): drop it.
             self.dropped += 1
             return
         self._arrivals += 1
-        item.arrival = self._arrivals
         items = q.items
         if items.maxlen is not None and len(items) == items.maxlen:
             self.dropped += 1
             self._size -= 1
-        items.append(item)
+        items.append(
+            (self._arrivals, kind, topic, peer, seq, sent_at, query_id, payload, received_at)
+        )
         self._size += 1
 
     def sort_canonical(self) -> None:
         """Order every queue by (sender, sequence number) (canonical mode, after a drain)."""
         for q in self._queues.values():
             if len(q.items) > 1:
-                q.items = deque(sorted(q.items, key=lambda m: (m.peer, m.seq)), q.items.maxlen)
+                q.items = deque(sorted(q.items, key=_canonical_key), q.items.maxlen)
 
     def pop(self) -> Incoming | None:
         """The next message to dispatch, or None when all queues are empty."""
         if self._size == 0:
             return None
         best: _Queue | None = None
-        best_key: tuple[Any, ...] = ()
-        for q in self._queues.values():
-            if not q.items:
-                continue
-            head = q.items[0]
-            key = (
-                (-q.priority, head.peer, head.seq)
-                if self.canonical
-                else (-q.priority, head.arrival)
-            )
-            if best is None or key < best_key:
-                best, best_key = q, key
+        if self.canonical:
+            best_key: tuple[int, str, int] = (0, "", 0)
+            for q in self._queues.values():
+                if q.items:
+                    head = q.items[0]
+                    key = (-q.priority, head[PEER], head[SEQ])
+                    if best is None or key < best_key:
+                        best, best_key = q, key
+        else:  # compared field by field: no key tuple made per queue
+            best_priority, best_arrival = 0, 0
+            for q in self._queues.values():
+                if q.items:
+                    arrival = q.items[0][ARRIVAL]
+                    if (
+                        best is None
+                        or q.priority > best_priority
+                        or (q.priority == best_priority and arrival < best_arrival)
+                    ):
+                        best, best_priority, best_arrival = q, q.priority, arrival
         assert best is not None
         self._size -= 1
         return best.items.popleft()

@@ -1023,9 +1023,7 @@ class Module:
                 if self._observe is not None:
                     self._observe(P.sim_time(frame))
                 key = topic if kind == P.PUB else topic + b"?"
-                self._inbox.push(
-                    Incoming(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
-                )
+                self._inbox.push(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
             elif kind == P.RESP:
                 seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
                 self._received += 1
@@ -1141,27 +1139,25 @@ class Module:
             self._fail_pending(p)
 
     def _dispatch(self, item: Incoming) -> None:
-        is_query = item.kind == P.QUERY
-        topic = item.topic[:-1] if is_query else item.topic
-        sub = self._subs.get(topic)
+        _, kind, topic, peer, seq, sent_at, query_id, payload, received_at = item
+        is_query = kind == P.QUERY
+        sub = self._subs.get(topic[:-1] if is_query else topic)
         if sub is None:
             self._inbox.dropped += 1
             return
         try:
-            msg = sub.spec.decode(item.payload)
+            msg = sub.spec.decode(payload)
         except MessageError as exc:
             self._bad += 1
-            log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, item.peer, exc)
+            log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, peer, exc)
             return
-        env = Envelope(
-            sub.spec.name, item.peer, item.seq, item.sent_at, item.received_at, item.query_id
-        )
+        env = Envelope(sub.spec.name, peer, seq, sent_at, received_at, query_id)
         self._handled += 1
         if is_query:  # open until answered: a central that restarts meanwhile is told
             answering = self._answering
             if len(answering) >= P.MAX_ANSWERING:
                 del answering[next(iter(answering))]
-            answering[item.peer, item.query_id] = None
+            answering[peer, query_id] = None
         for handler in sub.handlers:
             result = self._call(handler, msg, env)
             if is_query and result is not None:
