@@ -71,8 +71,9 @@ class Controller:
         # Realtime (the wall clock): steer from the pose predicted for now. In lockstep a
         # pose is of the very step its twist is for: nothing to predict.
         self.predict = not getattr(bus.clock, "simulated", False)
-        self.pose_ages: list[float] = []
-        self.pose_waits: list[float] = []  # of each age, the part spent in this process
+        # Each pose's age on arrival at the handler, and of it the part before its sender
+        # sent it and the part spent in this process (wall s).
+        self.pose_samples: list[tuple[float, float, float]] = []
         self.listening = False
         self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
         self.lead = 0.0  # s: how far ahead its feedforward looks, for the real robot's lag
@@ -87,13 +88,25 @@ class Controller:
 
     def stats(self) -> M.ControllerStats:
         """Pose-age statistics: how stale poses were on arrival here (wall ms)."""
-        ages = sorted(a * 1000 for a in self.pose_ages)
-        if not ages:
+        samples = self.pose_samples
+        if not samples:
             return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0)
-        waits = sorted(w * 1000 for w in self.pose_waits)
+        ages = sorted(a * 1000 for a, _, _ in samples)
+        waits = sorted(w * 1000 for _, _, w in samples)
         p99 = min(len(ages) - 1, int(0.99 * len(ages)))
+        # The tail, split: the poses at or past the 99th percentile, their three parts.
+        tail = [(s, a - s - w, w) for a, s, w in samples if a * 1000 >= ages[p99]]
+        ms = 1000 / len(tail)
         return M.ControllerStats(
-            self.robot, len(ages), ages[len(ages) // 2], ages[p99], ages[-1], waits[p99]
+            self.robot,
+            len(ages),
+            ages[len(ages) // 2],
+            ages[p99],
+            ages[-1],
+            waits[p99],
+            tail_sender_ms=sum(t[0] for t in tail) * ms,
+            tail_bus_ms=sum(t[1] for t in tail) * ms,
+            tail_controller_ms=sum(t[2] for t in tail) * ms,
         )
 
     # --------------------------------------------------------------- goals
@@ -220,9 +233,9 @@ class Controller:
         if pose is None:
             return
         self.here = pose
-        age = time.time() - poses.stamp
-        self.pose_ages.append(age)
-        self.pose_waits.append(time.time() - env.received_at)
+        now = time.time()
+        age = now - poses.stamp
+        self.pose_samples.append((age, env.sent_at - poses.stamp, now - env.received_at))
         g = self.goal
         if g is None:
             return

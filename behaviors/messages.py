@@ -91,7 +91,10 @@ class ControllerStatsQuery:
 class ControllerStats:
     """How old the poses were when they reached the controller's handler (wall ms, from
     the stamp the simulator gave them), and, of that, how long they waited in the
-    controller's process (from their arrival off its socket)."""
+    controller's process (from their arrival off its socket). The ``tail_*`` fields split
+    the poses at or past the 99th percentile of age into where their time went (means, ms):
+    from the stamp to the sending in the simulator, from the sending to the arrival off this
+    controller's socket (central and the two hops), and in this process."""
 
     robot: str
     samples: int
@@ -99,6 +102,9 @@ class ControllerStats:
     pose_age_ms_p99: float
     pose_age_ms_max: float
     pose_wait_ms_p99: float = 0.0
+    tail_sender_ms: float = 0.0
+    tail_bus_ms: float = 0.0
+    tail_controller_ms: float = 0.0
 
 
 @ipc.message("beh.Request")

@@ -38,16 +38,25 @@ def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
 
 def _pose_ages(stats: list[Any]) -> dict:
     """Pose age at the controllers (wall ms from the simulator's stamp to the controller's
-    handler; ``wait_p99``: of that, the time in the controller's own process)."""
+    handler; ``wait_p99``: of that, the time in the controller's own process; ``tail``: the
+    poses at or past the p99 of the controller with the longest, split into their time in
+    the sender, on the bus and in the controller, means)."""
     stats = [s for s in stats if s is not None and s.samples]
     if not stats:
         return {}
+    worst = max(stats, key=lambda s: s.pose_age_ms_p99)
     return {
         "samples": sum(s.samples for s in stats),
         "p50": round(max(s.pose_age_ms_p50 for s in stats), 3),
         "p99": round(max(s.pose_age_ms_p99 for s in stats), 3),
         "max": round(max(s.pose_age_ms_max for s in stats), 3),
         "wait_p99": round(max(s.pose_wait_ms_p99 for s in stats), 3),
+        # Where the tail's time went, at the controller whose tail is the longest.
+        "tail": {
+            "sender": round(worst.tail_sender_ms, 3),
+            "bus": round(worst.tail_bus_ms, 3),
+            "controller": round(worst.tail_controller_ms, 3),
+        },
     }
 
 

@@ -104,7 +104,13 @@ def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     assert data["sim_seconds"] == pytest.approx(720.12)
     # Every trip through the intersection was granted (the catcher's, the shuffled carriers').
     assert data["intersections"]["Intersection1"]["passages"] >= 3
-    assert data["pose_age_ms"]["samples"] > 0 and data["pose_age_ms"]["p99"] > 0
+    ages = data["pose_age_ms"]
+    assert ages["samples"] > 0 and ages["p99"] > 0
+    # The tail split into its three parts: each a time, together the tail's mean age (at
+    # least its p99, at most its max; the report's figures are rounded to the microsecond).
+    tail = ages["tail"]
+    assert min(tail.values()) >= -0.001
+    assert ages["p99"] - 0.01 <= sum(tail.values()) <= ages["max"] + 0.01
     # What the machine's processors did meanwhile: 23 processes kept them busy.
     assert data["cpu"]["cores"] >= 1 and 10.0 <= data["cpu"]["busy_pct"] <= 100.0
     assert 0.0 <= data["cpu"]["steal_pct"] < 100.0
