@@ -13,7 +13,10 @@
   pyzmq broker, nothing of ours on it): ``realtime_floor_pose_age_ms_p99`` and
   ``realtime_pose_age_over_floor_p99``; and what the machine did meanwhile (the run
   report's ``cpu``: busy and stolen time) and the pose path's priority
-  (``realtime_control_nice``; ``--control-nice -5`` raises it, where permitted).
+  (``realtime_control_nice``; ``--control-nice -5`` raises it, where permitted;
+  ``--control-fifo 10`` puts it under SCHED_FIFO). ``--load N`` runs N other processes
+  that each keep a core busy for the whole realtime run (``realtime_load_spinners``), so
+  that the quiet and the loaded figures are each one command.
 
 The last line of output is a JSON object. Run: ``python benchmarks/demo.py``
 (about 15 minutes: the realtime run takes the assembly's 12 simulated minutes).
@@ -22,10 +25,13 @@ The last line of output is a JSON object. Run: ``python benchmarks/demo.py``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import multiprocessing as mp
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -39,6 +45,25 @@ from syndicate.world import load_world
 FLOOR_ANSWERERS = 22
 
 
+def _spin() -> None:
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def spinners(n: int) -> Iterator[None]:
+    """``n`` processes, each keeping a core busy at the ordinary priority, for the block."""
+    procs = [mp.get_context("spawn").Process(target=_spin, daemon=True) for _ in range(n)]
+    for p in procs:
+        p.start()
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.join()
+
+
 def run(
     mode: str,
     placement: str = "separate",
@@ -46,7 +71,10 @@ def run(
     seed: int | None = None,
     control_nice: int = 0,
     control_fifo: int = 0,
-) -> dict:
+) -> tuple[dict, dict]:
+    """One run of the default world: its report as the leader sent it, and what the
+    benchmark measured beside it (``cpu``, ``floor_pose_age_ms``, and the pose path's
+    ``control_nice`` and ``control_fifo``), kept apart so that reports compare whole."""
     scenario = load_world().scenario(seed=seed)
     with Stack(
         scenario,
@@ -74,19 +102,20 @@ def run(
             floor = PoseAgeFloor(rate_hz=rate, nice=control_nice, fifo=control_fifo)
             floor.start()
         stack.start()
-        # Read while the run is on (the simulator is gone once the report is in).
-        priority = {"control_nice": stack.nice_of("simulator")}
-        priority["control_fifo"] = stack.fifo_of("simulator")
+        # Read while the run is on (the simulator is gone once the report is in; the
+        # one-process placement has none: None).
+        measured = {
+            "control_nice": stack.nice_of("simulator"),
+            "control_fifo": stack.fifo_of("simulator"),
+        }
         try:
             while not got:
                 stack.bus.listen(0.1)
                 stack.check()
         finally:
             ages = floor.stop() if floor else {}
-        got[0]["cpu"] = stack.cpu_load()
-        got[0]["floor_pose_age_ms"] = ages
-        got[0].update(priority)
-        return got[0]
+        measured.update(cpu=stack.cpu_load(), floor_pose_age_ms=ages)
+        return got[0], measured
 
 
 def main() -> None:
@@ -116,14 +145,22 @@ def main() -> None:
         default=0,
         help="realtime: the nice value of a pose's path (below 0 raises it, where permitted)",
     )
+    ap.add_argument(
+        "--load",
+        type=int,
+        default=0,
+        help="realtime: N other processes keeping a core busy each, for the whole run",
+    )
     args = ap.parse_args()
+    if args.load < 0:
+        ap.error(f"--load: a number of processes, 0 or more, got {args.load}")
     lock, one, floors = [], [], []
     result: dict = {}
     for r in range(0 if args.no_lockstep else args.rounds):
         floors.append(floor_rtf(2000, FLOOR_ANSWERERS))  # the same processes, nothing done
         for placement, runs in (("separate", lock), ("one", one)):
             print(f"lockstep round {r + 1}, {placement}:", flush=True)
-            rep = run("lockstep", placement)
+            rep, _ = run("lockstep", placement)
             runs.append(rep)
             print(
                 f"lockstep round {r + 1} ({placement}): {rep['sim_seconds']:.2f} s simulated "
@@ -135,9 +172,9 @@ def main() -> None:
         result.update(lockstep_figures(lock, one, floors))
     if not args.no_realtime:
         print("realtime:", flush=True)
-        with tempfile.TemporaryDirectory() as d:
+        with tempfile.TemporaryDirectory() as d, spinners(args.load):
             record = "" if args.no_record else f"{d}/realtime.mcap"
-            rt = run(
+            rt, measured = run(
                 "realtime",
                 record=record,
                 seed=args.seed,
@@ -154,23 +191,26 @@ def main() -> None:
             realtime_pose_age_ms_p99=rt["pose_age_ms"].get("p99"),
             # Of the age, the time in the controller's own process (arrival to handler).
             realtime_pose_wait_ms_p99=rt["pose_age_ms"].get("wait_p99"),
+            # The poses past the p99, their time split: simulator, bus, controller (means).
+            realtime_pose_tail_ms=rt["pose_age_ms"].get("tail"),
             realtime_max_formation_deviation_mm=rt["max_formation_deviation_mm"],
             realtime_max_rib_error_mm=max(rt["rib_errors_mm"].values(), default=None),
             realtime_ribs_installed=rt["ribs_installed"],
             realtime_unintended_collisions=rt["unintended_collisions"],
             realtime_ok=rt["ok"],
             # The same path with nothing of ours on it, in the same minutes (floor.py).
-            realtime_floor_pose_age_ms_p50=rt["floor_pose_age_ms"].get("p50"),
-            realtime_floor_pose_age_ms_p99=rt["floor_pose_age_ms"].get("p99"),
+            realtime_floor_pose_age_ms_p50=measured["floor_pose_age_ms"].get("p50"),
+            realtime_floor_pose_age_ms_p99=measured["floor_pose_age_ms"].get("p99"),
             realtime_pose_age_over_floor_p99=(
-                round(rt["pose_age_ms"]["p99"] / rt["floor_pose_age_ms"]["p99"], 2)
-                if rt["floor_pose_age_ms"] and rt["pose_age_ms"]
+                round(rt["pose_age_ms"]["p99"] / measured["floor_pose_age_ms"]["p99"], 2)
+                if measured["floor_pose_age_ms"] and rt["pose_age_ms"]
                 else None
             ),
-            realtime_control_nice=rt["control_nice"],
-            realtime_control_fifo=rt["control_fifo"],
-            realtime_cpu_busy_pct=rt["cpu"].get("busy_pct"),
-            realtime_cpu_steal_pct=rt["cpu"].get("steal_pct"),
+            realtime_control_nice=measured["control_nice"],
+            realtime_control_fifo=measured["control_fifo"],
+            realtime_load_spinners=args.load,
+            realtime_cpu_busy_pct=measured["cpu"].get("busy_pct"),
+            realtime_cpu_steal_pct=measured["cpu"].get("steal_pct"),
         )
     print(json.dumps(result))
 
