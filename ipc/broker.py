@@ -104,6 +104,9 @@ class Central:
             full, beyond ZeroMQ's own queue (:mod:`ipc.backlog`; 64 MB over all
             receivers); past them the receiver's oldest are dropped and counted
             (:attr:`dropped`), for it alone.
+        also_at: further addresses to listen at, each like ``address`` (modules
+            reach the same central at any of them): an ``inproc://`` one for the modules
+            in central's own process beside an ``ipc://`` one for the others.
 
     Raises:
         zmq.ZMQError: the address is in use.
@@ -122,20 +125,22 @@ class Central:
         keys: str | Path | None = None,
         backlog: int = backlog_bounds.FRAMES,
         backlog_bytes: int = backlog_bounds.BYTES,
+        also_at: tuple[str, ...] = (),
     ) -> None:
         address = central_address(address)
-        if keys is None and not insecure and not _loopback_or_local(address):
-            # Anyone who can reach it could command the robots: a network-facing bind
-            # needs CURVE (keys), or to be asked for without it.
-            raise ValueError(
-                f"central address {address!r} is reachable from other hosts and nothing "
-                "authenticates its peers: bind a loopback address or ipc://, give it keys "
-                "(keys=DIR, --keys DIR: CURVE), or pass insecure=True (--insecure)"
-            )
+        for at in (address, *also_at):
+            if keys is None and not insecure and not _loopback_or_local(at):
+                # Anyone who can reach it could command the robots: a network-facing bind
+                # needs CURVE (keys), or to be asked for without it.
+                raise ValueError(
+                    f"central address {at!r} is reachable from other hosts and nothing "
+                    "authenticates its peers: bind a loopback address or ipc://, give it "
+                    "keys (keys=DIR, --keys DIR: CURVE), or pass insecure=True (--insecure)"
+                )
         self.keys = Path(keys) if keys is not None else None
         self._auth: KeyAuthenticator | None = None
         if self.keys is not None:
-            if address.startswith("inproc://"):
+            if any(at.startswith("inproc://") for at in (address, *also_at)):
                 raise ValueError("keys: CURVE is for tcp:// and ipc:// (inproc is one process)")
             public, secret = server_keys(self.keys)
             # A context of its own: its ZAP handler then answers for this central alone.
@@ -158,6 +163,7 @@ class Central:
         # instead of a silent drop: central keeps a backlog for that receiver alone.
         sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
         self.address = self._bind(address)
+        self.also_at = tuple(self._bind(at) for at in also_at)
         self.liveness = liveness
         if hasattr(record, "write"):
             self._recorder: Any = record
@@ -250,6 +256,7 @@ class Central:
         sock, on_frame = self._sock, self._on_frame
         recv = sock.recv
         curve = self.keys is not None
+        resp = P.RESP
         next_sweep = time.monotonic() + P.SWEEP_PERIOD_S
         timeout = -2
         try:
@@ -281,6 +288,12 @@ class Central:
                             self._key_name = part.get("User-Id")
                         on_frame(rid, frame)
                         if i == 0:
+                            if frame[:1] == resp and self._out:
+                                # A reply goes at once: its asker waits on it alone, and
+                                # handles it before anything else of this pass either way
+                                # (its reply before its queue), so batching it buys nothing
+                                # and the event check below would delay it by 2 us.
+                                self._flush_out()
                             if not wire.more_waiting(sock):
                                 break
                             flags = wire.NOBLOCK
@@ -328,9 +341,10 @@ class Central:
         if self._auth is not None:
             self._auth.stop()
             self._ctx.term()
-        if self.address.startswith("ipc://"):
-            # libzmq leaves Unix socket files behind; they are ours to remove.
-            Path(self.address[len("ipc://") :]).unlink(missing_ok=True)
+        for at in (self.address, *self.also_at):
+            if at.startswith("ipc://"):
+                # libzmq leaves Unix socket files behind; they are ours to remove.
+                Path(at[len("ipc://") :]).unlink(missing_ok=True)
         if self._recorder is not None:
             self._recorder.close()
 

@@ -18,12 +18,14 @@ from ipc.record import open_recorder
 from ipc.recorder import RecordingProcess
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m ipc.central``: run central in the foreground until signalled."""
-    parser = argparse.ArgumentParser(prog="central", description="Run the bus broker.")
-    parser.add_argument(
-        "--address", help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)"
-    )
+def add_arguments(parser: argparse.ArgumentParser, *, address: bool = True) -> None:
+    """Add central's options to ``parser`` (``address``: its ``--address`` too; a program
+    that hosts central beside modules of its own names the address itself)."""
+    if address:
+        parser.add_argument(
+            "--address",
+            help="where to listen (default $SYNDICATE_CENTRAL or tcp://127.0.0.1:1381)",
+        )
     parser.add_argument(
         "--record", metavar="FILE", help="record all traffic to FILE (MCAP if it ends in .mcap)"
     )
@@ -77,22 +79,30 @@ def main(argv: list[str] | None = None) -> int:
         metavar="DIR",
         help="a key folder (syndicate keys): CURVE on, only its public keys let in",
     )
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(asctime)s %(name)s %(message)s",
-    )
+
+
+def from_arguments(
+    args: argparse.Namespace,
+    address: str | None = None,
+    *,
+    also_at: tuple[str, ...] = (),
+    context: zmq.Context | None = None,
+) -> Central:
+    """The :class:`Central` that the options of :func:`add_arguments` describe, listening at
+    ``address`` (default: ``args.address``) and ``also_at``.
+
+    Raises:
+        ValueError: an option is wrong; the text names it (``--record: ...``).
+    """
     for name in filter(None, args.types.split(",")):
         try:
             importlib.import_module(name)
         except ImportError as exc:
-            print(f"central: --types: cannot import {name!r}: {exc}", file=sys.stderr)
-            return 2
+            raise ValueError(f"--types: cannot import {name!r}: {exc}") from None
     try:
         permissions = Permissions.load(args.permissions) if args.permissions else None
     except ValueError as exc:
-        print(f"central: --permissions: {exc}", file=sys.stderr)
-        return 2
+        raise ValueError(f"--permissions: {exc}") from None
     record: Any = args.record
     try:
         if record and not args.record_in_process:  # a process of its own, niced
@@ -107,23 +117,38 @@ def main(argv: list[str] | None = None) -> int:
         elif args.annotate or args.log_time != "wall":
             raise ValueError("--annotate and --log-time need an MCAP recording (FILE.mcap)")
     except ValueError as exc:
-        print(f"central: --record: {exc}", file=sys.stderr)
-        return 2
+        raise ValueError(f"--record: {exc}") from None
+    address = address if address is not None else getattr(args, "address", None)
     try:
-        central = Central(
-            args.address,
+        return Central(
+            address,
             record=record,
+            context=context,
             max_message_bytes=int(args.max_message_mb * 1024 * 1024),
             insecure=args.insecure,
             permissions=permissions,
             keys=args.keys,
+            also_at=also_at,
         )
     except (ValueError, zmq.ZMQError) as exc:
         if hasattr(record, "close"):
             record.close()
-        print(
-            f"central: cannot listen at {args.address or central_address()}: {exc}", file=sys.stderr
-        )
+        raise ValueError(f"cannot listen at {address or central_address()}: {exc}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ipc.central``: run central in the foreground until signalled."""
+    parser = argparse.ArgumentParser(prog="central", description="Run the bus broker.")
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(name)s %(message)s",
+    )
+    try:
+        central = from_arguments(args)
+    except ValueError as exc:
+        print(f"central: {exc}", file=sys.stderr)
         return 2
 
     def _stop(signum: int, frame: object) -> None:

@@ -772,7 +772,7 @@ class Module:
                         self._call(handler, source)
                         n += 1
             else:
-                self._wait_frame(ms)
+                self._wait_frame(ms, until)
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
         if self._pending:
@@ -947,10 +947,10 @@ class Module:
                 wait = left if wait is None else min(wait, left)
         return wait
 
-    def _wait_frame(self, ms: float | None) -> None:
+    def _wait_frame(self, ms: float | None, until: PendingQuery | None = None) -> None:
         """Wait up to ``ms`` milliseconds (None: until one comes) for a frame from central,
-        and take what has arrived. A blocking receive with a timeout makes fewer system
-        calls than a poll and then a receive (wire.py)."""
+        and take what has arrived (see :meth:`_drain` for ``until``). A blocking receive
+        with a timeout makes fewer system calls than a poll and then a receive (wire.py)."""
         timeout = -1 if ms is None else min(int(ms), _MAX_TIMEOUT_MS)
         if timeout != self._rcvtimeo:
             self._sock.setsockopt(zmq.RCVTIMEO, timeout)
@@ -959,12 +959,17 @@ class Module:
             frame = self._sock.recv()
         except zmq.Again:
             return
-        self._drain(frame)
+        self._drain(frame, until=until)
 
-    def _drain(self, first: bytes | None = None, limit: int = 10_000) -> None:
+    def _drain(
+        self, first: bytes | None = None, limit: int = 10_000, until: PendingQuery | None = None
+    ) -> None:
         """Take what has arrived from central: ``first`` (a frame just received) or a frame,
         then, if the socket's events say more is waiting, the rest until a receive comes
-        back empty (wire.py)."""
+        back empty (wire.py). If that first frame answered ``until`` (the reply a blocking
+        :meth:`query` waits for), the rest waits for the next step: the query returns
+        before anything else is handled either way (:meth:`_run_ready`), and the event
+        check would delay its return by 2 us."""
         sock, on_frame = self._sock, self._on_frame
         recv, noblock, batch = sock.recv, wire.NOBLOCK, P.BATCH
         for i in range(limit):
@@ -980,7 +985,7 @@ class Module:
                     on_frame(f)
             else:
                 on_frame(frame)
-            if i == 0 and not wire.more_waiting(sock):
+            if i == 0 and ((until is not None and until.done) or not wire.more_waiting(sock)):
                 break
         if self._inbox.canonical:
             self._inbox.sort_canonical()

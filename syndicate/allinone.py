@@ -5,15 +5,24 @@ The components are the same as in the 23-process layout, each with its own
 bus module; the main thread serves them all in one loop, and the simulator's
 clock loop runs in a thread of its own (its lockstep barrier waits for the
 others, so it cannot share their loop).
+
+With ``--central-here`` central runs here too, in a thread: at ``--central`` for the
+processes outside (the launcher, a viewer, a robot of its own) and over ``inproc://`` for
+the modules in here. In lockstep a step is one chain (the simulator's poses, central, the
+modules, central, the simulator), and a hop over inproc skips the ZeroMQ I/O threads and
+central's process wake-up: the default world's lockstep run takes 70 to 80 s against 91
+to 93 s with central a process of its own, with the same report (docs/performance.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 
 import ipc
+import ipc.central
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
 from simulator import messages as S
@@ -37,7 +46,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--apart", default="", help="robots not in this process (each in one of its own)"
     )
+    ap.add_argument(
+        "--central-here",
+        action="store_true",
+        help="run central in this process, at --central for the processes outside and over "
+        "inproc:// for the modules in here (with central's own options, below)",
+    )
+    ipc.central.add_arguments(ap, address=False)
     args = ap.parse_args(argv)
+    central = None
+    address = args.central
+    if args.central_here:
+        inner = f"inproc://central-{os.getpid()}"
+        try:
+            central = ipc.central.from_arguments(args, args.central, also_at=(inner,))
+        except ValueError as exc:
+            print(f"central: {exc}", file=sys.stderr)
+            return 2
+        central.start()
+        print(f"central: listening at {central.address}", flush=True)
+        address = inner
+    try:
+        return _run(args, address)
+    finally:
+        if central is not None:
+            central.stop()  # last: a module's goodbye waits for central's answer
+
+
+def _run(args: argparse.Namespace, address: str | None) -> int:
     scenario = load_scenario(args.scenario)
     lock = args.mode == "lockstep"
     modules: list[ipc.Module] = []
@@ -47,28 +83,28 @@ def main(argv: list[str] | None = None) -> int:
         if spec.name in apart:
             continue
         ctl = ipc.Module(
-            f"{spec.name}.controller", args.central, clock=ipc.lockstep_clock(lock, S.Poses)
+            f"{spec.name}.controller", address, clock=ipc.lockstep_clock(lock, S.Poses)
         )
-        beh = ipc.Module(f"{spec.name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
+        beh = ipc.Module(f"{spec.name}.behaviors", address, clock=ipc.lockstep_clock(lock))
         Controller(ctl, spec.name, spec.kind, scenario.step)
         Behaviors(beh, spec.name)
         S.answer_ready(ctl)
         S.answer_ready(beh)
-        agent, ex = serve_agent(spec.name, args.mode, args.central)
+        agent, ex = serve_agent(spec.name, args.mode, address)
         modules += [ctl, beh, agent]
         executives.append(ex)
-    lead_bus = ipc.Module("leader", args.central, clock=ipc.lockstep_clock(lock))
+    lead_bus = ipc.Module("leader", address, clock=ipc.lockstep_clock(lock))
     leader = Leader(
         lead_bus, args.report, args.world, real_roles(args), args.tree, args.ladders, args.planned
     )
     modules.append(lead_bus)
     planner = None
     if args.planned:  # the planning layer, in this process too
-        plan_bus = ipc.Module("planner", args.central, clock=ipc.lockstep_clock(lock))
+        plan_bus = ipc.Module("planner", address, clock=ipc.lockstep_clock(lock))
         planner = Planner(plan_bus, leader.site, args.detail, args.budget)
         modules.append(plan_bus)
 
-    sim_bus = ipc.Module("simulator", args.central, clock=ipc.lockstep_clock(lock))
+    sim_bus = ipc.Module("simulator", address, clock=ipc.lockstep_clock(lock))
     sim = Simulator(sim_bus, World(scenario), args.mode)
     names = {m.name for m in modules} | {n for n in args.wait_for.split(",") if n}
     failure: list[BaseException] = []

@@ -180,8 +180,10 @@ def run(
             control_fifo=control_fifo,
         ) as stack:
             assert stack.bus is not None
+            # Central is a child of its own, or inside the one-process system.
+            started = len(stack.children) - (0 if stack.central_inside else 1)
             print(
-                f"syndicate: {len(stack.children) - 1} processes and central up in "
+                f"syndicate: {started} processes and central up in "
                 f"{time.monotonic() - t0:.1f} s; assembling",
                 file=out,
                 flush=True,

@@ -310,24 +310,51 @@ class Stack:
             clock="simulator",
         )
 
-    def _start_central(self, record: str) -> None:
+    @property
+    def central_inside(self) -> bool:
+        """Whether central runs inside the one-process system (``syndicate.allinone
+        --central-here``) rather than as a process of its own: in lockstep, with the
+        executives, no CURVE and no other hosts. A step's chain then crosses central over
+        inproc, without a process's wake-up (docs/performance.md); in realtime central
+        stays apart, so that routing a pose never waits for the GIL of the process it is
+        routed to, and its restart policy holds."""
+        return (
+            self.placement == "one"
+            and self.with_executives
+            and self.mode == "lockstep"
+            and self.keys is None
+            and not self.hosts
+        )
+
+    def _central_options(self, record: str) -> list[str]:
+        """Central's options for this system (``python -m ipc.central``'s)."""
         permissions = self.permissions().save(self.dir / "permissions.json")
-        central = self._spawn(
-            "central",
-            "-m",
-            "ipc.central",
-            "--address",
-            self.address,
+        return [
             "--permissions",
             str(permissions),
             *(["--keys", str(self.keys)] if self.keys is not None else []),
             *(["--record", record, "--types", MESSAGE_MODULES] if record else []),
             *(self._mcap_options() if record.endswith(".mcap") else []),
+        ]
+
+    def _start_central(self, record: str) -> None:
+        self._spawn(
+            "central",
+            "-m",
+            "ipc.central",
+            "--address",
+            self.address,
+            *self._central_options(record),
         )
+        self._await_central("central")
+
+    def _await_central(self, name: str) -> None:
+        """Wait until the child ``name`` says its central listens."""
+        proc = self.children[name]
         deadline = time.monotonic() + 10
-        while "central: listening" not in self.log("central"):
-            if central.poll() is not None or time.monotonic() > deadline:
-                raise ChildDied("central", central.poll() or -1, self.log("central"))
+        while "central: listening" not in self.log(name):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise ChildDied(name, proc.poll() or -1, self.log(name))
             time.sleep(0.01)
 
     def _mcap_options(self) -> list[str]:
@@ -371,8 +398,12 @@ class Stack:
         try:
             if self.keys is not None:
                 ipc.make_keys(self.keys, self.key_names())
-            self._start_central(self.record_file)
             sc, mode = str(self.scenario_file), ["--mode", self.mode]
+            if self.central_inside:  # first: the others connect to it
+                self._spawn_system(*self._central_options(self.record_file), "--central-here")
+                self._await_central("system")
+            else:
+                self._start_central(self.record_file)
             self._spawn_stand_ins()
             if self.with_viewer:
                 self._spawn("viewer", "-m", "syndicate.view.live", *self.view_args)
@@ -410,33 +441,13 @@ class Stack:
                     fault = ["--break-at", str(self.breakdowns[n])] if n in self.breakdowns else []
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode, *fault)
             elif self.with_executives:  # "one": the whole system in one process
-                extra = self._leader_args()
                 # A robot that breaks down is a process of its own, so that it can leave.
-                apart = sorted(self.breakdowns)
-                for n in apart:
+                for n in sorted(self.breakdowns):
                     at = ["--break-at", str(self.breakdowns[n])]
                     robot = ["--scenario", sc, "--robot", n]
                     self._spawn(n, "-m", "syndicate.robot", *robot, *mode, *at)
-                self._spawn(
-                    "system",
-                    "-m",
-                    "syndicate.allinone",
-                    "--scenario",
-                    sc,
-                    *mode,
-                    "--wait-for",
-                    ",".join(
-                        [
-                            self.client,
-                            *(["viewer"] if self.with_viewer else []),
-                            *self.real.values(),
-                            *(f"{n}.{part}" for n in apart for part in ("controller", "behaviors")),
-                            *apart,
-                        ]
-                    ),
-                    *(["--apart", ",".join(apart)] if apart else []),
-                    *extra,
-                )
+                if not self.central_inside:
+                    self._spawn_system()
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
                 self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
@@ -494,6 +505,33 @@ class Stack:
             self.close()
             raise
         return self
+
+    def _spawn_system(self, *options: str) -> None:
+        """Start the one-process system (``syndicate.allinone``), with ``options`` of its
+        own; it waits for this stack's client and the processes outside it."""
+        apart = sorted(self.breakdowns)
+        self._spawn(
+            "system",
+            "-m",
+            "syndicate.allinone",
+            "--scenario",
+            str(self.scenario_file),
+            "--mode",
+            self.mode,
+            "--wait-for",
+            ",".join(
+                [
+                    self.client,
+                    *(["viewer"] if self.with_viewer else []),
+                    *self.real.values(),
+                    *(f"{n}.{part}" for n in apart for part in ("controller", "behaviors")),
+                    *apart,
+                ]
+            ),
+            *(["--apart", ",".join(apart)] if apart else []),
+            *self._leader_args(),
+            *options,
+        )
 
     def _site_args(self) -> list[str]:
         out = ["--world", self.world_dir] if self.world_dir else []

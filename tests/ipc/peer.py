@@ -8,6 +8,7 @@ Roles:
     late NAME          wait for a Ping query, answer it after 0.3 s of timers (a delayed response)
     idle NAME          connect and do nothing but listen
     hold NAME          subscribe to Hop but do not listen until stdin says 'go'
+    chatty NAME N      answer a Ping query, then publish Pong(0..N-1) right behind the reply
 """
 
 from __future__ import annotations
@@ -49,6 +50,15 @@ def main() -> None:
             bus.call_later(0.3, lambda t, now: bus.respond(env, Pong(msg.n, by=name)))
 
         bus.subscribe(Ping, on_late)
+    elif role == "chatty":
+        count = int(sys.argv[3])
+
+        def on_chatty(msg: Ping, env: ipc.Envelope) -> None:
+            bus.respond(env, Pong(msg.n, by=name))
+            for i in range(count):
+                bus.publish(Pong(i, by=name))
+
+        bus.subscribe(Ping, on_chatty)
     elif role == "hold":
         bus.subscribe(Hop, lambda m, e: bus.publish(Done(m.n)))
         print("subscribed", flush=True)

@@ -44,6 +44,26 @@ def test_other_handlers_run_while_a_query_waits(central_proc, procs) -> None:
     assert len(ticks) >= 3  # timers fired during the wait
 
 
+def test_what_arrives_behind_a_reply_is_handled_after_the_query_returns(
+    central_proc, procs
+) -> None:
+    """A blocking query returns as soon as its reply is taken, leaving what came behind it
+    in the socket (module.py, _drain): none of it is lost or reordered."""
+    start_peer(procs, central_proc, "chatty", "chatty", "200")
+    with ipc.Module("client", central_proc) as bus:
+        pongs: list[int] = []
+        bus.subscribe(Pong, lambda m, e: pongs.append(m.n))
+        assert wait_until(lambda: bus.who_handles(ipc.spec_of(Pong).name) == "client")
+        reply = bus.query(Ping(7), to="chatty", timeout=5)
+        during = len(pongs)
+        assert wait_until(lambda: len(pongs) >= 200, step=lambda: bus.listen(0.05))
+        bus.listen(0.2)
+    print("during the query", during, "after", len(pongs))
+    assert reply == Pong(7, by="chatty")
+    assert during == 0  # sent after the reply: none handled before query() returned
+    assert pongs == list(range(200))
+
+
 def test_query_notify_returns_at_once_and_calls_back(central_proc, procs) -> None:
     start_peer(procs, central_proc, "echo", "server")
     with ipc.Module("client", central_proc) as bus:
