@@ -2,7 +2,8 @@
 
 Placement is configuration: ``separate`` (a controller process and a
 behaviors process per robot, the paper's layout), ``per-robot`` (one process
-per robot), ``one`` (every robot's components in one process). The caller is
+per robot), ``one`` (every robot's components in one process; in lockstep central
+too, :attr:`Stack.central_inside`). The caller is
 one more module on the bus (``client``), with a TDL executive on the
 simulation's clock; the simulator starts stepping once every component and
 the caller are ready (:meth:`Stack.start`), so lockstep runs are

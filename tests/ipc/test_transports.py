@@ -67,3 +67,32 @@ def test_address_from_the_environment(sock_dir, monkeypatch: pytest.MonkeyPatch)
 def test_default_address_is_loopback(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(ipc.ENV_VAR, raising=False)
     assert ipc.central_address() == "tcp://127.0.0.1:1381"
+
+
+def test_one_central_at_two_addresses_routes_between_them(sock_dir, procs) -> None:
+    """``Central(also_at=...)``: the one-process placement's central, over inproc for the
+    modules of its own process and at ipc:// for a module in another process."""
+    ctx = zmq.Context()
+    outside = f"ipc://{sock_dir}/c"
+    inside = f"inproc://central-{uuid.uuid4().hex[:8]}"
+    with ipc.Central(outside, context=ctx, also_at=(inside,)) as central:
+        assert central.also_at == (inside,)
+        peer = procs.start("tests/ipc/peer.py", "echo", "server", env={ipc.ENV_VAR: outside})
+        assert peer.stdout.readline().strip() == "ready"
+        with ipc.Module("client", inside, context=ctx) as bus:
+            pongs: list[Pong] = []
+            bus.subscribe(Pong, lambda m, e: pongs.append(m))
+            assert wait_until(lambda: bus.who_handles(ipc.spec_of(Pong).name) == "client")
+            replies = [bus.query(Ping(n), to="server", timeout=5).n for n in range(3)]
+            bus.publish(Ping(5))  # published back to us by the peer, across both addresses
+            assert wait_until(lambda: pongs != [], step=lambda: bus.listen(0.02))
+    ctx.term()
+    print(replies, pongs)
+    assert replies == [0, 2, 4]
+    assert [(p.n, p.by) for p in pongs] == [(5, "server")]
+    assert not os.path.exists(f"{sock_dir}/c")  # both closed, the socket file removed
+
+
+def test_an_address_reachable_from_other_hosts_is_refused_among_the_others_too() -> None:
+    with pytest.raises(ValueError, match="reachable from other hosts"):
+        ipc.Central("inproc://fine", also_at=("tcp://0.0.0.0:0",))

@@ -16,7 +16,9 @@ from pathlib import Path
 import pytest
 
 from syndicate.fleet import holds
+from syndicate.launcher import Stack
 from syndicate.report import comparable
+from syndicate.world import load_world
 from tests import netns
 from tests.conftest import ROOT
 
@@ -394,3 +396,31 @@ def test_a_simulator_stopped_before_the_end_is_named_not_waited_for() -> None:
     finally:
         stack.children.clear()
         stack.close()
+
+
+def test_central_is_inside_the_one_process_system_in_lockstep_alone() -> None:
+    """Where central runs (Stack.central_inside): inside `one` in lockstep; a process of
+    its own in realtime (its restart policy, no GIL shared with what it routes), with
+    CURVE, with other hosts, and in the other placements."""
+    scenario = load_world().scenario()
+    cases = {
+        ("one", "lockstep", False, False): True,
+        ("one", "realtime", False, False): False,
+        ("one", "lockstep", True, False): False,
+        ("one", "lockstep", False, True): False,
+        ("per-robot", "lockstep", False, False): False,
+        ("separate", "lockstep", False, False): False,
+    }
+    got = {}
+    for placement, mode, curve, hosts in cases:
+        stack = Stack(
+            scenario,
+            placement=placement,
+            mode=mode,
+            executives=True,
+            curve=curve,
+            hosts={"central": ("true",)} if hosts else None,
+        )
+        got[placement, mode, curve, hosts] = stack.central_inside
+        shutil.rmtree(stack.dir)
+    assert got == cases
