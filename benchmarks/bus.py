@@ -354,9 +354,9 @@ def _stamp_arrivals(bus: ipc.Module, log: list, who: str) -> None:
     """Stamp every frame a module takes from its socket."""
     drain = bus._drain
 
-    def timed_drain(first: bytes | None = None, limit: int = 10_000) -> None:
+    def timed_drain(first: bytes | None = None, limit: int = 10_000, until=None) -> None:
         log.append((who + ".recv", time.perf_counter()))
-        drain(first, limit)
+        drain(first, limit, until)
 
     bus._drain = timed_drain  # type: ignore[method-assign]
 
