@@ -133,6 +133,13 @@ class World:
         self.robots: dict[str, SimRobot] = {}
         self.parts: dict[str, SimPart] = {}
         self._owner: dict[pymunk.Shape, str] = {}
+        # What each shape's last overlap query found (the shape hit, the first contact
+        # point), and the shapes moved or re-layered since: only those, and the shapes
+        # they may now touch or touched, are asked again (see _overlaps).
+        self._hits: dict[pymunk.Shape, list[tuple[pymunk.Shape, tuple[float, float]]]] = {}
+        self._changed: set[pymunk.Shape] = set()
+        self._at: dict[pymunk.Body, Pose] = {}
+        self._filters: dict[pymunk.Shape, pymunk.ShapeFilter] = {}  # as set, read faster
         self._allowed: set[frozenset[str]] = set()
         self._touching: dict[frozenset[str], tuple[float, float]] = {}
         self._sensing: set[tuple[str, str]] = set()
@@ -154,9 +161,17 @@ class World:
         return shape
 
     def _place(self, body: pymunk.Body, pose: Pose) -> None:
+        if self._at.get(body) == pose:
+            return  # reindexing an unmoved body changes nothing in pymunk's tree either
+        self._at[body] = pose
         body.position = (pose.x, pose.y)
         body.angle = pose.theta
         self.space.reindex_shapes_for_body(body)
+        self._changed.update(body.shapes)
+
+    def _layer(self, shape: pymunk.Shape, layer: pymunk.ShapeFilter) -> None:
+        shape.filter = self._filters[shape] = layer
+        self._changed.add(shape)
 
     def _add_robot(self, spec: RobotSpec) -> None:
         body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
@@ -165,7 +180,7 @@ class World:
         tooling = [self._shape(body, s) for s in (*spec.kind.arm, spec.kind.tool)]
         robot = SimRobot(spec.name, spec.kind, spec.pose, body, bases, tooling)
         for s in bases:
-            s.filter = _filter(BASE)
+            self._layer(s, _filter(BASE))
             self._owner[s] = spec.name
         for s in tooling:
             self._owner[s] = spec.name
@@ -178,7 +193,7 @@ class World:
         self.space.add(body)
         shapes = [self._shape(body, s) for s in spec.shapes]
         for s in shapes:
-            s.filter = _filter(PLACED if spec.placed else FLOOR_PART)
+            self._layer(s, _filter(PLACED if spec.placed else FLOOR_PART))
             self._owner[s] = spec.name
         self.parts[spec.name] = SimPart(spec.name, spec.kind, spec, spec.pose, body, shapes)
         self._place(body, spec.pose)
@@ -188,12 +203,12 @@ class World:
             # The arm reaches over the parts; only the target at its end comes down to
             # the posts, as a contact sensor.
             for s in robot.tooling[:-1]:
-                s.filter = _LOWERED
-            robot.tooling[-1].filter = _filter(SENSOR)
+                self._layer(s, _LOWERED)
+            self._layer(robot.tooling[-1], _filter(SENSOR))
             return
         layer = _LOWERED if robot.kind.lift and not robot.lift_up else _filter(TOOLING)
         for s in robot.tooling:
-            s.filter = layer
+            self._layer(s, layer)
 
     # ------------------------------------------------------------ commands
 
@@ -265,7 +280,7 @@ class World:
                 if name not in r.holding:
                     r.holding.append(name)
                 for s in p.shapes:
-                    s.filter = _filter(HELD_PART)
+                    self._layer(s, _filter(HELD_PART))
                 return True, name, ""
             gap = tool.distance(poly)
             if best is None or gap < best[0]:
@@ -300,7 +315,7 @@ class World:
                 self._respace(p)
                 if not p.holders:
                     for s in p.shapes:
-                        s.filter = _filter(PLACED if placed else FLOOR_PART)
+                        self._layer(s, _filter(PLACED if placed else FLOOR_PART))
                 released.append(name)
         return released
 
@@ -379,25 +394,55 @@ class World:
     ]:
         touching: dict[frozenset[str], tuple[float, float]] = {}
         sensing: dict[tuple[str, str], tuple[float, float]] = {}
+        changed, filters = self._changed, self._filters
+        # A shape can only newly overlap a changed one whose bounding box meets its own.
+        near: set[pymunk.Shape] = set()
+        for x in changed:
+            if filters[x].categories:
+                near.update(self.space.bb_query(x.bb, filters[x]))
         for shape, owner in self._owner.items():
-            if shape.filter.categories == 0:
+            categories = filters[shape].categories
+            if categories == 0:
                 continue
-            for hit in self.space.shape_query(shape):
-                other = self._owner.get(hit.shape)
-                if other is None or other == owner:
-                    continue
-                pts = hit.contact_point_set.points
-                pt = (pts[0].point_a.x, pts[0].point_a.y) if pts else (0.0, 0.0)
-                if shape.filter.categories == SENSOR:
+            cached = self._hits.get(shape)
+            if (
+                cached is None
+                or not cached[1]
+                or shape in changed
+                or shape in near
+                or any(h in changed for h, _ in cached[0])
+            ):
+                cached = self._hits[shape] = self._query(shape, owner)
+            for other_shape, pt in cached[0]:
+                other = self._owner[other_shape]
+                if categories == SENSOR:
                     sensing.setdefault((owner, other), pt)
                     continue
-                if hit.shape.filter.categories == SENSOR:
+                if filters[other_shape].categories == SENSOR:
                     continue
                 pair = frozenset((owner, other))
                 if pair in self._allowed or self._holds(owner, other):
                     continue
                 touching.setdefault(pair, pt)
+        self._changed.clear()
         return touching, sensing
+
+    def _query(
+        self, shape: pymunk.Shape, owner: str
+    ) -> tuple[list[tuple[pymunk.Shape, tuple[float, float]]], bool]:
+        """What ``shape`` overlaps now (other owners' shapes, each with its first contact
+        point, in pymunk's order), and whether that may be kept while nothing near moves:
+        only if no two of them have one owner, since which of two comes first (whose point
+        is reported) follows pymunk's tree, which other shapes' moves rearrange."""
+        hits = []
+        for hit in self.space.shape_query(shape):
+            other = self._owner.get(hit.shape)
+            if other is None or other == owner:
+                continue
+            pts = hit.contact_point_set.points
+            hits.append((hit.shape, (pts[0].point_a.x, pts[0].point_a.y) if pts else (0.0, 0.0)))
+        owners = {self._owner[h] for h, _ in hits}
+        return hits, len(owners) == len(hits)
 
     def _holds(self, a: str, b: str) -> bool:
         """Whether one of a, b is a robot holding the other, or both hold the same part."""
