@@ -85,3 +85,52 @@ def test_held_parts_do_not_collide_with_their_holders_but_bases_collide() -> Non
     assert ("b", "spar") in pairs  # b's raised gripper meets the held spar first
     assert ("b", "c1") in pairs  # then the bases
     assert ("c1", "spar") not in pairs  # a holder never collides with what it holds
+
+
+def test_overlaps_asked_only_near_what_moved_are_those_of_asking_everything() -> None:
+    """The world re-asks pymunk only about shapes that moved or changed layer and those
+    near them; a twin whose every shape is asked every step sees the same events, with the
+    same points, while robots wander, stand still, grab, lift and bump into idle ones."""
+    import random
+
+    def build() -> World:
+        return world(
+            [
+                r("c1", "spar-carrier", -0.6, -0.39, 90.0),
+                r("c2", "spar-carrier", 0.6, -0.39, 90.0),
+                r("rc", "rib-carrier", 0.0, 1.2),
+                r("idle", "spar-carrier", 1.6, 1.0),
+                r("bump", "rib-carrier", 1.6, 2.6),  # drives into idle
+                r("cat", "rib-catcher", -1.8, 1.0),
+            ],
+            [box("spar", 0, 0, 2.0, 0.1), box("rib", 0.0, -1.2, 0.1, 0.8, kind="rib")],
+        )
+
+    cached, fresh = build(), build()
+    rng = random.Random(7)
+    events = 0
+    for w in (cached, fresh):
+        w.command("bump", 0.0, -0.2, 0.0)
+    for step in range(3000):
+        if step % 50 == 0:  # a new twist for some robots, the others stop
+            for name in ("c1", "c2", "rc", "cat"):
+                twist = (0.0, 0.0, 0.0)
+                if rng.random() < 0.6:
+                    twist = (rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-1, 1))
+                cached.command(name, *twist)
+                fresh.command(name, *twist)
+        if step == 300:
+            for w in (cached, fresh):
+                w.grab("c1", "spar")
+                w.set_lift("rc", False)
+        if step == 900:
+            for w in (cached, fresh):
+                w.release("c1")
+                w.set_lift("rc", True)
+        fresh._hits.clear()  # every shape asked again, as before the cache
+        got, want = cached.advance(0.02), fresh.advance(0.02)
+        assert got == want, step
+        assert cached._touching == fresh._touching, step
+        events += len(got[0]) + len(got[1])
+    assert events >= 5  # the wandering did meet things
+    assert any("idle" in (c.a, c.b) for c in cached.collisions)
