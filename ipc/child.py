@@ -90,3 +90,58 @@ def fifo_of(pid: int) -> int | None:
         return os.sched_getparam(pid).sched_priority
     except OSError:
         return None
+
+
+CPU_CHOICES = "auto, none or a CPU's index (0, 1, ...)"
+
+
+def check_cpu_choice(text: str) -> str:
+    """``text`` if it names where a process may run (:data:`CPU_CHOICES`: ``auto``, ``none``
+    or the index of a CPU among those this process may use), else ValueError naming it."""
+    if text in ("auto", "none") or (text.isdigit() and text.isascii()):
+        return text
+    raise ValueError(f"cpu: expected {CPU_CHOICES}, got {text!r}")
+
+
+def cpu_of(pid: int = 0) -> int | None:
+    """The CPU that the process ``pid`` (0: this one) last ran on, or None where it cannot
+    be read (no such process, no /proc)."""
+    try:
+        stat = Path(f"/proc/{pid or 'self'}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat[stat.rindex(")") + 2 :].split()[36])  # field 39: processor
+
+
+def run_on_one_cpu(index: int | None = None) -> int | None:
+    """Keep this process on one CPU: the ``index``-th of those it may use (counted modulo
+    their number), or with None the one it runs on now.
+
+    It binds every thread the process has (an import may have started some: OpenBLAS's
+    under numpy), and every thread started after inherits it. Why: a process
+    whose threads hand the work along a chain (the one-process placement in lockstep, all
+    of it under one GIL) gains nothing from a second core and pays for every hand-over to
+    it, since waking a thread on an idle virtual CPU costs the hypervisor's wake-up; a
+    lockstep run of the three-rib world took 35 s here bound to one CPU
+    against 46 s free
+    (docs/performance.md, "Issue #16, 2026-12-21 (fifth session)").
+
+    Returns:
+        The CPU, or None where a process cannot be bound (not Linux).
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    allowed = sorted(os.sched_getaffinity(0))
+    if index is None:
+        now = cpu_of()
+        cpu = now if now in allowed else allowed[0]
+    else:
+        if index < 0:
+            raise ValueError(f"cpu: a CPU's index is 0 or more, got {index}")
+        cpu = allowed[index % len(allowed)]
+    os.sched_setaffinity(0, {cpu})
+    with contextlib.suppress(OSError):
+        for tid in os.listdir("/proc/self/task"):
+            with contextlib.suppress(OSError):  # one that ended meanwhile
+                os.sched_setaffinity(int(tid), {cpu})
+    return cpu

@@ -25,6 +25,7 @@ import ipc
 import ipc.central
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
+from ipc.child import CPU_CHOICES, check_cpu_choice, run_on_one_cpu
 from simulator import messages as S
 from simulator.model import load_scenario
 from simulator.process import Simulator
@@ -52,8 +53,20 @@ def main(argv: list[str] | None = None) -> int:
         help="run central in this process, at --central for the processes outside and over "
         "inproc:// for the modules in here (with central's own options, below)",
     )
+    ap.add_argument(
+        "--cpu",
+        type=_cpu_choice,
+        default="auto",
+        help=f"where this process runs, its threads with it: {CPU_CHOICES}. auto, the "
+        "default: in lockstep, bound to the CPU it starts on (its modules hand each step "
+        "along a chain under one GIL, and a hand-over to another core costs a wake-up); in "
+        "realtime, free. none: free",
+    )
     ipc.central.add_arguments(ap, address=False)
     args = ap.parse_args(argv)
+    if args.cpu != "none" and (args.cpu != "auto" or args.mode == "lockstep"):
+        # Before the modules' threads and ZeroMQ's start: they inherit the binding.
+        run_on_one_cpu(None if args.cpu == "auto" else int(args.cpu))
     central = None
     address = args.central
     if args.central_here:
@@ -71,6 +84,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if central is not None:
             central.stop()  # last: a module's goodbye waits for central's answer
+
+
+def _cpu_choice(text: str) -> str:
+    try:
+        return check_cpu_choice(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("cpu: ")) from None
 
 
 def _run(args: argparse.Namespace, address: str | None) -> int:

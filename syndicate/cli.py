@@ -39,6 +39,15 @@ _seed = _integer("--seed", 0)
 _fifo = _integer("--control-fifo", 0, 99)
 
 
+def _cpu(text: str) -> str:
+    from ipc.child import check_cpu_choice
+
+    try:
+        return check_cpu_choice(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("cpu: ")) from None
+
+
 def _frame(text: str) -> tuple[float, float, float]:
     from syndicate.hybrid import parse_frame
 
@@ -85,6 +94,15 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         help="realtime: run a pose's path (central, the simulator, the controllers) under "
         "the real-time policy SCHED_FIFO at PRIORITY, 1-99, where permitted (root or "
         "CAP_SYS_NICE); default 0: not",
+    )
+    d.add_argument(
+        "--cpu",
+        type=_cpu,
+        default="auto",
+        metavar="CPU",
+        help="the one-process placement's CPU: auto (default: in lockstep, bound to the CPU "
+        "it starts on, a fifth to a quarter faster here), none (free), or a CPU's index "
+        "(bound there, e.g. two runs side by side)",
     )
     d.add_argument(
         "--world",
@@ -346,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
             central=args.central,
             hosts=_hosts(args.hosts),
             control_fifo=args.control_fifo,
+            cpu=args.cpu,
         )
     if args.command == "plan":
         from syndicate.planner.show import main as plan_main

@@ -62,6 +62,7 @@ def run(
     central: str = "",
     hosts: dict[str, tuple[str, ...]] | None = None,
     control_fifo: int = 0,
+    cpu: str = "auto",
 ) -> int:
     """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
     parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
@@ -81,7 +82,8 @@ def run(
     central's address; ``hosts``: group (central, system, robots) -> a command prefix that
     runs its processes on another host or network namespace. ``control_fifo``: realtime, a
     pose's path under SCHED_FIFO at this priority, where permitted (0: not; see
-    :class:`syndicate.launcher.Stack`).
+    :class:`syndicate.launcher.Stack`). ``cpu``: where the one-process placement runs
+    (``auto``: in lockstep, bound to the CPU it starts on; ``none``; a CPU's index).
     Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
     was refused."""
     try:
@@ -178,6 +180,7 @@ def run(
             central=central,
             hosts=hosts,
             control_fifo=control_fifo,
+            cpu=cpu,
         ) as stack:
             assert stack.bus is not None
             # Central is a child of its own, or inside the one-process system.

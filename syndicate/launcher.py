@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import ipc
-from ipc.child import child_setup, fifo_of, nice_of, raise_to_fifo
+from ipc.child import check_cpu_choice, child_setup, fifo_of, nice_of, raise_to_fifo
 from simulator import messages as S
 from simulator.process import wait_ready
 from syndicate.cpu import CpuTimes, cpu_load, cpu_times
@@ -110,6 +110,11 @@ class Stack:
             it (then it runs as without).
             What it bought on this machine: docs/performance.md ("Issue #16,
             2026-12-21 (later)").
+        cpu: where the one-process system runs (``syndicate.allinone --cpu``): ``auto``,
+            the default, binds it in lockstep to the CPU it starts on, its threads with
+            it, which shortens a run by a fifth to a quarter here; ``none`` leaves it free;
+            a CPU's index binds it there in either mode (two runs side by side, each on a
+            core of its own). The other placements' processes are never bound.
     """
 
     def __init__(
@@ -142,6 +147,7 @@ class Stack:
         hosts: dict[str, tuple[str, ...]] | None = None,
         control_nice: int = 0,
         control_fifo: int = 0,
+        cpu: str = "auto",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -159,6 +165,7 @@ class Stack:
                 f"control_fifo: a SCHED_FIFO priority, 1 to 99 (0: off), got {control_fifo}"
             )
         self.control_nice, self.control_fifo = control_nice, control_fifo
+        self.cpu = check_cpu_choice(cpu)
         self.with_behaviors = behaviors
         self.with_executives = executives
         self.with_leader = executives and leader
@@ -349,13 +356,18 @@ class Stack:
         )
         self._await_central("central")
 
-    def _await_central(self, name: str) -> None:
-        """Wait until the child ``name`` says its central listens."""
+    def _await_central(self, name: str, timeout: float = 10.0) -> None:
+        """Wait until the child ``name`` says its central listens (the one-process system
+        imports the whole stack first: it is given longer, as the ready check is)."""
         proc = self.children[name]
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + timeout
         while "central: listening" not in self.log(name):
-            if proc.poll() is not None or time.monotonic() > deadline:
-                raise ChildDied(name, proc.poll() or -1, self.log(name))
+            if proc.poll() is not None:
+                raise ChildDied(name, proc.poll(), self.log(name))
+            if time.monotonic() > deadline:
+                raise TimeoutError(
+                    f"process {name!r}: its central not listening after {timeout:.0f} s"
+                )
             time.sleep(0.01)
 
     def _mcap_options(self) -> list[str]:
@@ -402,7 +414,7 @@ class Stack:
             sc, mode = str(self.scenario_file), ["--mode", self.mode]
             if self.central_inside:  # first: the others connect to it
                 self._spawn_system(*self._central_options(self.record_file), "--central-here")
-                self._await_central("system")
+                self._await_central("system", timeout=60.0)
             else:
                 self._start_central(self.record_file)
             self._spawn_stand_ins()
@@ -531,6 +543,8 @@ class Stack:
             ),
             *(["--apart", ",".join(apart)] if apart else []),
             *self._leader_args(),
+            "--cpu",
+            self.cpu,
             *options,
         )
 

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from ipc.child import child_setup, fifo_of, nice_of, raise_to_fifo
+from ipc.child import check_cpu_choice, child_setup, fifo_of, nice_of, raise_to_fifo, run_on_one_cpu
 from tests.conftest import fifo_permitted, nice_raise_permitted
 
 # A program any user may run (the child may drop to another user before it execs).
@@ -115,3 +115,43 @@ def test_a_running_process_is_raised_to_sched_fifo_with_every_thread() -> None:
     finally:
         _stop(p)
     assert raise_to_fifo(p.pid, 6) is False  # gone
+
+
+BOUND = """
+import os, sys, threading, time, zmq
+from pathlib import Path
+from ipc.child import run_on_one_cpu
+early = threading.Thread(target=time.sleep, args=(1.0,))  # started before the binding
+early.start()
+cpu = run_on_one_cpu(int(sys.argv[1]) if sys.argv[1] != "here" else None)
+ctx = zmq.Context(io_threads=2)
+sock = ctx.socket(zmq.PAIR)
+sock.bind("inproc://x")
+time.sleep(0.2)
+lists = sorted(
+    (t / "status").read_text().split("Cpus_allowed_list:")[1].split()[0]
+    for t in Path("/proc/self/task").iterdir()
+)
+print(cpu, len(lists), *set(lists))
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="one CPU: nothing to choose")
+def test_a_process_bound_to_one_cpu_has_every_thread_there_zeromqs_too() -> None:
+    allowed = sorted(os.sched_getaffinity(0))
+    for arg, want in (("1", allowed[1]), (str(len(allowed)), allowed[0]), ("here", None)):
+        p = subprocess.run([sys.executable, "-c", BOUND, arg], capture_output=True, text=True)
+        cpu, threads, *lists = p.stdout.split()
+        # The main thread, the early one, ZeroMQ's two I/O threads and its reaper.
+        assert threads == "5"
+        assert lists == [cpu], (arg, p.stdout, p.stderr)
+        assert want is None or int(cpu) == want
+    with pytest.raises(ValueError, match="a CPU's index is 0 or more"):
+        run_on_one_cpu(-1)
+
+
+def test_where_a_process_may_run_is_checked_naming_what_is_accepted() -> None:
+    assert [check_cpu_choice(t) for t in ("auto", "none", "0", "3")] == ["auto", "none", "0", "3"]
+    for bad in ("", "-1", "1.5", "all", "\u00b2"):
+        with pytest.raises(ValueError, match="expected auto, none or a CPU's index"):
+            check_cpu_choice(bad)

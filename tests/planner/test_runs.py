@@ -32,14 +32,16 @@ def syndicate(*args: str, timeout: float = 900) -> tuple[int, str]:
 
 @pytest.mark.timeout(900)
 def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) -> None:
-    """Two ladders at two stations in one run (a process per robot); spar-carrier-3 (of
-    Station1's front spar) breaks down at 20 s: its process leaves the bus, its spare
-    takes its hold, and the spare of the other cell comes over for Station1's carrier
-    shuffles. (The one-process placement, spar-carrier-3 in a process of its own, gives
-    the same on one core, in 714 s against 427 s here.)"""
+    """Two ladders at two stations in one run (a process per robot), of a world other
+    than the default (three ribs each); spar-carrier-3 (of Station1's front spar) breaks
+    down at 20 s: its process leaves the bus, its spare takes its hold, and the spare of
+    the other cell comes over for Station1's carrier shuffles. (The default world's two
+    ladders give the same in 427 to 455 s here, against 268 s for these.)"""
     report = tmp_path / "report.json"
     code, out = syndicate(
         "demo",
+        "--world",
+        str(ROOT / "examples" / "worlds" / "three-ribs"),
         "--ladders",
         "2",
         "--placement",
@@ -52,7 +54,7 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
     data = json.loads(report.read_text())
     assert code == 0 and data["ok"], data["error"]
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
-    assert data["ladders_complete"] == 2 and data["ribs_installed"] == 10
+    assert data["ladders_complete"] == 2 and data["ribs_installed"] == 6
     replans = data["replans"]
     assert replans and "spar-carrier-3 lost" in replans[0]["why"]
     front = data["plan"]["assignment"]["Station1:front"]

@@ -70,22 +70,14 @@ def test_holds_come_from_the_spar_length() -> None:
         holds(0)
 
 
-def run_demo(tmp: Path, *args: str) -> tuple[dict, str]:
-    report = tmp / "report.json"
-    p = demo("--report", str(report), *args)
-    out, err = p.communicate(timeout=550)
-    print(out, err[-3000:])
-    assert p.returncode == 0
-    return json.loads(report.read_text()), out
-
-
 @pytest.fixture(scope="module")
-def faithful(tmp_path_factory) -> tuple[dict, str]:
-    """One run of the 23-process demo, shared by the tests that read its report."""
-    return run_demo(tmp_path_factory.mktemp("faithful"))
+def faithful(grouped) -> tuple[dict, str]:
+    """The run of the 23-process demo, shared by the tests that read its report (run side
+    by side with the other placements', see :func:`grouped`)."""
+    return grouped["separate"][:2]
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 def test_the_23_process_demo_assembles_the_wing_ladder(faithful) -> None:
     data, out = faithful
     assert data["ok"] and data["processes"] == 23
@@ -169,9 +161,36 @@ def _placed(pid: int, spaces: dict[int, str]) -> dict[str, str]:
     return seen
 
 
+def _thread_cpus(pid: int, module: str, samples: int = 10) -> tuple[set[str], int]:
+    """The CPUs each thread of the run's ``module`` process may run on (as /proc lists
+    them, e.g. "1" or "0-1"), over a few looks once it has started its threads (before,
+    it is importing what it runs), and its most threads."""
+    allowed: set[str] = set()
+    most = 0
+    deadline = time.monotonic() + 120
+    while samples and time.monotonic() < deadline:
+        for k in descendants(pid):
+            try:
+                if module not in Path(f"/proc/{k}/cmdline").read_text():
+                    continue
+                tasks = list(Path(f"/proc/{k}/task").iterdir())
+                if len(tasks) < 4:  # ZeroMQ's threads not started yet
+                    continue
+                for t in tasks:
+                    status = (t / "status").read_text()
+                    allowed.add(status.split("Cpus_allowed_list:")[1].split()[0])
+            except (OSError, IndexError):
+                continue
+            most = max(most, len(tasks))
+            samples -= 1
+        time.sleep(0.5)
+    return allowed, most
+
+
 @pytest.fixture(scope="module")
 def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
-    """The per-robot and one-process runs, at the same time (two cores): their reports.
+    """The default world's three placements, the 23 processes, per-robot and one-process,
+    run at the same time (two cores, none of them kept busy alone): their reports.
 
     Where the machine can make network namespaces, the per-robot run spans three hosts
     with CURVE on: central in one, the launcher, simulator and leader in another, the
@@ -180,7 +199,7 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
     runs = {}
     with contextlib.ExitStack() as cleanup:
         hosts = cleanup.enter_context(netns.hosts(HOSTS)) if not netns.available() else None
-        for placement in ("per-robot", "one"):
+        for placement in ("separate", "per-robot", "one"):
             report = tmp_path_factory.mktemp(placement) / "report.json"
             args: tuple[str, ...] = ("--report", str(report), "--placement", placement)
             prefix: tuple[str, ...] = ()
@@ -191,6 +210,7 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
                 args += ("--host", f"robots=ip netns exec {r_ns}")
                 prefix = ("ip", "netns", "exec", s_ns)
             runs[placement] = (report, demo(*args, prefix=prefix))
+        cpus = _thread_cpus(runs["one"][1].pid, "syndicate.allinone")
         placed: dict[str, str] = {}
         listening: dict[str, list[str]] = {}
         traffic: dict[str, int] = {}
@@ -207,12 +227,14 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
             traffic = {h: netns.traffic_bytes(ns) for h, (ns, _) in hosts.items()}
         out = {}
         for placement, (report, p) in runs.items():
-            stdout, stderr = p.communicate(timeout=550)
+            stdout, stderr = p.communicate(timeout=850)
             print(stdout, stderr[-3000:])
             assert p.returncode == 0
             extra = (
                 {"placed": placed, "listening": listening, "traffic": traffic}
                 if placement == "per-robot"
+                else {"cpus": cpus}
+                if placement == "one"
                 else {}
             )
             out[placement] = (json.loads(report.read_text()), stdout, extra)
@@ -222,7 +244,7 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
 HOSTS = ["central", "system", "robots"]
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 @pytest.mark.parametrize(("placement", "count"), [("per-robot", 9), ("one", 1)])
 def test_other_placements_give_the_same_report(faithful, grouped, placement, count) -> None:
     report, out, _ = grouped[placement]
@@ -230,7 +252,16 @@ def test_other_placements_give_the_same_report(faithful, grouped, placement, cou
     assert comparable(report) == comparable(faithful[0])
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
+def test_the_one_process_system_runs_bound_to_one_cpu_in_lockstep(grouped) -> None:
+    """Its threads (the modules', the simulator's clock, central's, ZeroMQ's I/O threads)
+    all on one CPU: the binding came before any of them started."""
+    allowed, threads = grouped["one"][2]["cpus"]
+    assert threads >= 4
+    assert len(allowed) == 1 and next(iter(allowed)).isdigit(), allowed
+
+
+@pytest.mark.timeout(900)
 @pytest.mark.skipif(bool(netns.available()), reason=netns.available() or "")
 def test_the_per_robot_run_spans_three_hosts_with_curve(grouped) -> None:
     report, out, extra = grouped["per-robot"]

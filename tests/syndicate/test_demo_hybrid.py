@@ -1,9 +1,10 @@
 """Whole assemblies with roles played by the physical-robot stand-in, switched mid-assembly.
 
 One lockstep run (the stand-ins stepped with the simulation, so it is deterministic and
-fast): the rib-catcher played by one stand-in from the first post attachment on, and a
-spar-carrier by another from the carry in formation on. The one-process placement: the
-stand-ins are processes of their own all the same.
+fast), on a world other than the default (three ribs): the rib-catcher played by one
+stand-in from the first post attachment on, and a spar-carrier by another from the carry
+in formation on. The one-process placement: the stand-ins are processes of their own all
+the same.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ def hybrid(tmp_path_factory) -> dict:
             "demo",
             "--placement",
             "one",
+            "--world",
+            str(ROOT / "examples" / "worlds" / "three-ribs"),
             "--real",
             "rib-catcher-1=realbot-1@post attachment",
             "--real",
@@ -49,7 +52,7 @@ def hybrid(tmp_path_factory) -> dict:
 @pytest.mark.timeout(900)
 def test_the_assembly_completes_with_two_roles_played_by_stand_ins(hybrid) -> None:
     data = hybrid
-    assert data["ok"] and data["ribs_installed"] == 5
+    assert data["ok"] and data["ribs_installed"] == 3
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     assert max(data["rib_errors_mm"].values()) <= 2.0
     assert max(data["spar_errors_mm"].values()) <= 2.0

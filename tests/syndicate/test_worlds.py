@@ -117,17 +117,20 @@ PLANNED = {"more-carriers"}
 
 @pytest.fixture(scope="module")
 def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
-    """Every example world's run, two at a time (each run of the one-process placement
-    keeps a core busy; this machine has two): their reports, shared by the tests."""
+    """Every example world's run, two at a time, each bound to a CPU of its own (a run of
+    the one-process placement keeps a core busy; this machine has two): their reports,
+    shared by the tests."""
     tmp = tmp_path_factory.mktemp("worlds")
     pending = list(EXAMPLES)
     running: dict[str, subprocess.Popen] = {}
+    cpu: dict[str, int] = {}
     done: dict[str, tuple[int, dict]] = {}
     deadline = time.monotonic() + 1500
     try:
         while pending or running:
             while pending and len(running) < 2:
                 name = pending.pop(0)
+                cpu[name] = min({0, 1} - {cpu[n] for n in running})
                 running[name] = subprocess.Popen(
                     [
                         sys.executable,
@@ -140,6 +143,8 @@ def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
                         str(WORLDS / name),
                         "--report",
                         str(tmp / f"{name}.json"),
+                        "--cpu",
+                        str(cpu[name]),
                         *(["--planner"] if name in PLANNED else []),
                     ],
                     cwd=ROOT,
