@@ -3,6 +3,7 @@ parent, and run at another priority (or under the real-time policy) if asked."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 
 # Imported here, not in the child: a preexec function runs in the forked child before
@@ -101,6 +102,14 @@ def check_cpu_choice(text: str) -> str:
     if text in ("auto", "none") or (text.isdigit() and text.isascii()):
         return text
     raise ValueError(f"cpu: expected {CPU_CHOICES}, got {text!r}")
+
+
+def cpu_choice_argument(text: str) -> str:
+    """:func:`check_cpu_choice` as an argparse ``type``: the error names what is accepted."""
+    try:
+        return check_cpu_choice(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("cpu: ")) from None
 
 
 def cpu_of(pid: int = 0) -> int | None:

@@ -25,7 +25,7 @@ import ipc
 import ipc.central
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
-from ipc.child import CPU_CHOICES, check_cpu_choice, run_on_one_cpu
+from ipc.child import CPU_CHOICES, cpu_choice_argument, run_on_one_cpu
 from simulator import messages as S
 from simulator.model import load_scenario
 from simulator.process import Simulator
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--cpu",
-        type=_cpu_choice,
+        type=cpu_choice_argument,
         default="auto",
         help=f"where this process runs, its threads with it: {CPU_CHOICES}. auto, the "
         "default: in lockstep, bound to the CPU it starts on (its modules hand each step "
@@ -84,13 +84,6 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if central is not None:
             central.stop()  # last: a module's goodbye waits for central's answer
-
-
-def _cpu_choice(text: str) -> str:
-    try:
-        return check_cpu_choice(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("cpu: ")) from None
 
 
 def _run(args: argparse.Namespace, address: str | None) -> int:

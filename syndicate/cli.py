@@ -40,12 +40,9 @@ _fifo = _integer("--control-fifo", 0, 99)
 
 
 def _cpu(text: str) -> str:
-    from ipc.child import check_cpu_choice
+    from ipc.child import cpu_choice_argument  # here: the command line starts light
 
-    try:
-        return check_cpu_choice(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("cpu: ")) from None
+    return cpu_choice_argument(text)
 
 
 def _frame(text: str) -> tuple[float, float, float]:

@@ -43,6 +43,9 @@ def test_bad_options_name_the_option() -> None:
     assert r.returncode == 2 and "--seed must be >= 0, got '-1'" in r.stderr
     r = syndicate("demo", "--control-fifo", "100")
     assert r.returncode == 2 and "--control-fifo must be <= 99, got '100'" in r.stderr
+    r = syndicate("run", "tree.py", "--cpu", "all")
+    assert r.returncode == 2
+    assert "argument --cpu: expected auto, none or a CPU's index (0, 1, ...), got 'all'" in r.stderr
     r = syndicate("bus-demo", "--robots", "many")
     assert r.returncode == 2 and "--robots must be a number, got 'many'" in r.stderr
 

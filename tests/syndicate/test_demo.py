@@ -455,3 +455,6 @@ def test_central_is_inside_the_one_process_system_in_lockstep_alone() -> None:
         got[placement, mode, curve, hosts] = stack.central_inside
         shutil.rmtree(stack.dir)
     assert got == cases
+    # Where the one-process system runs is checked before anything is made.
+    with pytest.raises(ValueError, match=r"cpu: expected auto, none or a CPU's index"):
+        Stack(scenario, placement="one", cpu="both")
