@@ -98,7 +98,7 @@ def _add_run_options(d: argparse.ArgumentParser) -> None:
         default="auto",
         metavar="CPU",
         help="the one-process placement's CPU: auto (default: in lockstep, bound to the CPU "
-        "it starts on, a fifth to a quarter faster here), none (free), or a CPU's index "
+        "it starts on, about two fifths less time here), none (free), or a CPU's index "
         "(bound there, e.g. two runs side by side)",
     )
     d.add_argument(

@@ -112,7 +112,7 @@ class Stack:
             2026-12-21 (later)").
         cpu: where the one-process system runs (``syndicate.allinone --cpu``): ``auto``,
             the default, binds it in lockstep to the CPU it starts on, its threads with
-            it, which shortens a run by a fifth to a quarter here; ``none`` leaves it free;
+            it, which took about two fifths off a run here; ``none`` leaves it free;
             a CPU's index binds it there in either mode (two runs side by side, each on a
             core of its own). The other placements' processes are never bound.
     """
