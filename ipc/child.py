@@ -48,14 +48,21 @@ def die_with_parent() -> None:
     _LIBC.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
 
 
-def nice_of(pid: int) -> int | None:
-    """The nice value of the process ``pid`` (Linux's /proc), or None where it cannot be
-    read (no such process, no /proc)."""
+def _stat_field(pid: int | str, field: int) -> int | None:
+    """Field ``field`` (numbered as proc(5) numbers them) of ``/proc/PID/stat``, or None
+    where it cannot be read (no such process, no /proc)."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    return int(stat[stat.rindex(")") + 2 :].split()[16])  # field 19: nice
+    # The command's name (field 2) may hold spaces and parentheses: count after its end.
+    return int(stat[stat.rindex(")") + 2 :].split()[field - 3])
+
+
+def nice_of(pid: int) -> int | None:
+    """The nice value of the process ``pid`` (Linux's /proc), or None where it cannot be
+    read (no such process, no /proc)."""
+    return _stat_field(pid, 19)
 
 
 def raise_to_fifo(pid: int, priority: int) -> bool:
@@ -115,11 +122,7 @@ def cpu_choice_argument(text: str) -> str:
 def cpu_of(pid: int = 0) -> int | None:
     """The CPU that the process ``pid`` (0: this one) last ran on, or None where it cannot
     be read (no such process, no /proc)."""
-    try:
-        stat = Path(f"/proc/{pid or 'self'}/stat").read_text()
-    except OSError:
-        return None
-    return int(stat[stat.rindex(")") + 2 :].split()[36])  # field 39: processor
+    return _stat_field(pid or "self", 39)
 
 
 def run_on_one_cpu(index: int | None = None) -> int | None:
@@ -131,9 +134,8 @@ def run_on_one_cpu(index: int | None = None) -> int | None:
     whose threads hand the work along a chain (the one-process placement in lockstep, all
     of it under one GIL) gains nothing from a second core and pays for every hand-over to
     it, since waking a thread on an idle virtual CPU costs the hypervisor's wake-up; a
-    lockstep run of the three-rib world took 35 s here bound to one CPU
-    against 46 s free
-    (docs/performance.md, "Issue #16, 2026-12-21 (fifth session)").
+    lockstep run of the three-rib world took 26.5 s here bound to one CPU against 46.4 s
+    free (docs/performance.md, "Issue #16, 2026-12-21 (fifth session)").
 
     Returns:
         The CPU, or None where a process cannot be bound (not Linux).

@@ -254,8 +254,8 @@ def test_other_placements_give_the_same_report(faithful, grouped, placement, cou
 
 @pytest.mark.timeout(900)
 def test_the_one_process_system_runs_bound_to_one_cpu_in_lockstep(grouped) -> None:
-    """Its threads (the modules', the simulator's clock, central's, ZeroMQ's I/O threads)
-    all on one CPU: the binding came before any of them started."""
+    """Its threads (the modules', the simulator's clock, central's, ZeroMQ's I/O threads,
+    and those an import started before the binding) all on one CPU."""
     allowed, threads = grouped["one"][2]["cpus"]
     assert threads >= 4
     assert len(allowed) == 1 and next(iter(allowed)).isdigit(), allowed
