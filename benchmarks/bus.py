@@ -8,6 +8,9 @@ Every figure comes from separate processes on this machine:
   the publisher sending its burst in ``Module.batch()`` blocks (``pubsub_batched_ratio``:
   not the target's figure, as the raw publisher sends one by one);
 - bus query: an asking module, central and a responding module;
+- direct bus query: the same asker and responder, the query asked with ``direct=True``
+  (``ipc/direct.py``: from the asker to the responder's own socket, an ``ipc://`` one
+  as the raw round trip's, and back, central giving the route once);
 - raw broker round trip: the same three processes in bare pyzmq (a ROUTER forwarding
   between two DEALERs), the four hops with nothing else done: the floor of the query's.
 
@@ -242,8 +245,10 @@ def _bus_pub(addr: str, n: int, go, batched: bool = False) -> None:
     bus.close()
 
 
-def _bus_responder(addr: str, ready) -> None:
+def _bus_responder(addr: str, ready, direct: str = "") -> None:
     bus = ipc.Module("bench-responder", addr, context=zmq.Context())
+    if direct:
+        bus.offer_direct(direct)
     done = []
 
     def answer(msg: Pose, env: ipc.Envelope) -> Pose:
@@ -288,11 +293,14 @@ def bus_pubsub(n: int, batched: bool = False) -> float:
     return rate
 
 
-def bus_query_rtt(n: int) -> list[float]:
-    addr = f"ipc://{tempfile.mkdtemp()}/central.sock"
+def bus_query_rtt(n: int, direct: bool = False) -> list[float]:
+    """Round trips of ``n`` queries (after 100 unmeasured), routed or ``direct``."""
+    where = tempfile.mkdtemp()
+    addr = f"ipc://{where}/central.sock"
     central, stop = _start_central(addr)
     ready_r, ready_w = mp.Pipe(False)
-    responder = mp.Process(target=_bus_responder, args=(addr, ready_w))
+    at = f"ipc://{where}/direct.sock" if direct else ""
+    responder = mp.Process(target=_bus_responder, args=(addr, ready_w, at))
     responder.start()
     ready_r.recv()
     bus = ipc.Module("bench-asker", addr, context=zmq.Context())
@@ -300,7 +308,7 @@ def bus_query_rtt(n: int) -> list[float]:
     samples = []
     for i in range(n + 100):
         t0 = time.perf_counter()
-        bus.query(m, timeout=5.0)
+        bus.query(m, timeout=5.0, direct=direct)
         if i >= 100:
             samples.append((time.perf_counter() - t0) * 1e6)
     bus.publish(Pose("stop", 0, 0, 0, 0))
@@ -478,19 +486,21 @@ def main() -> None:
             f"in batches of {ipc.protocol.BATCH_FRAMES} {batched_rates[-1]:,.0f} msg/s",
             flush=True,
         )
-    raw, broker, ours = [], [], []
+    raw, broker, ours, direct = [], [], [], []
     for r in range(args.rtt_rounds):
         raw += raw_rtt(args.queries)
         broker += raw_broker_rtt(args.queries)
         ours += bus_query_rtt(args.queries)
+        direct += bus_query_rtt(args.queries, direct=True)
         print(
             f"round {r + 1}: raw round trip p50 {percentile(raw, 0.5):.0f} us; "
             f"through a bare broker {percentile(broker, 0.5):.0f} us; "
-            f"bus query p50 {percentile(ours, 0.5):.0f} us (pooled so far)",
+            f"bus query p50 {percentile(ours, 0.5):.0f} us, "
+            f"asked directly {percentile(direct, 0.5):.0f} us (pooled so far)",
             flush=True,
         )
     raw_p50, bus_p50, bus_p99 = percentile(raw, 0.5), percentile(ours, 0.5), percentile(ours, 0.99)
-    broker_p50 = percentile(broker, 0.5)
+    broker_p50, direct_p50 = percentile(broker, 0.5), percentile(direct, 0.5)
     print(
         f"raw round trip p50 {raw_p50:.0f} us; through a bare broker {broker_p50:.0f} us; "
         f"bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
@@ -523,14 +533,21 @@ def main() -> None:
         "raw_broker_rtt_us_p50": round(broker_p50, 1),
         "raw_broker_rtt_ratio_p50": round(broker_p50 / raw_p50, 3),
         "rtt_over_raw_broker_p50": round(bus_p50 / broker_p50, 3),
+        # The same query asked with direct=True (ipc/direct.py): two hops, as the raw
+        # round trip's, central out of the path once it has given the route.
+        "direct_query_rtt_us_p50": round(direct_p50, 1),
+        "direct_query_rtt_us_p99": round(percentile(direct, 0.99), 1),
+        "direct_rtt_ratio_p50": round(direct_p50 / raw_p50, 3),
         # Where a query's time goes (medians of each span, summed: query_timeline): the
         # four hops, and our Python in the three processes; the hops against the raw
         # round trip (the floor of that is raw_broker_rtt_ratio_p50, Python included).
         "query_hops_us_p50": round(hops, 1) if timeline else None,
         "query_python_us_p50": round(python, 1) if timeline else None,
         "query_hops_over_raw_rtt": round(hops / raw_p50, 3) if timeline else None,
-        # Issue #16's targets: pub/sub at least 0.9 of raw, a query at most 2.3 round trips.
+        # Issue #16's targets: pub/sub at least 0.9 of raw, a query at most 2.3 round trips
+        # (a query through central: the direct one is beside it, not instead of it).
         "targets_met": bool(bus_rate >= 0.9 * raw_rate and bus_p50 <= 2.3 * raw_p50),
+        "direct_rtt_target_met": bool(direct_p50 <= 2.3 * raw_p50),
     }
     print(json.dumps(result))
 

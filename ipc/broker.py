@@ -36,6 +36,7 @@ from ipc import wire
 from ipc.address import central_address
 from ipc.auth import may_take, server_keys
 from ipc.backlog import Backlogs
+from ipc.direct import check_endpoint
 from ipc.permissions import Permissions
 from ipc.record import open_recorder
 from ipc.zap import KeyAuthenticator
@@ -192,6 +193,8 @@ class Central:
         self._dirty: set[bytes] = set()
         self._unbalanced: set[bytes] = set()
         self._quiet_waiters: list[tuple[bytes, bytes]] = []
+        # Identity -> the endpoint it answers queries at directly (ipc/direct.py).
+        self._direct: dict[bytes, bytes] = {}
         # (asker's name, query id) -> the one module asked: only it may answer.
         self._asked: dict[tuple[bytes, int], bytes] = {}
         self._welcomed_at: dict[bytes, float] = {}  # ident -> when it (re)joined this central
@@ -235,6 +238,9 @@ class Central:
             P.QUIET: self._on_quiet,
             P.BYE: self._on_bye,
             P.ASKED: self._on_asked,
+            P.DIRECT: self._on_direct,
+            P.ROUTE: self._on_route,
+            P.COPY: self._on_copy,
         }
 
     def _bind(self, address: str) -> str:
@@ -315,7 +321,13 @@ class Central:
             self._close()
 
     def start(self) -> Central:
-        """Serve from a background thread (for the one-process placement and tests)."""
+        """Serve from a background thread (for the one-process placement and tests).
+
+        Raises:
+            RuntimeError: it serves already (``with Central(...)`` starts it too).
+        """
+        if self._thread is not None:
+            raise RuntimeError(f"central at {self.address} is serving already")
         self._thread = threading.Thread(target=self.run, name="ipc-central", daemon=True)
         self._thread.start()
         return self
@@ -558,6 +570,7 @@ class Central:
         self._backlog.forget(ident)
         self._rights.pop(ident, None)
         self._welcomed_at.pop(ident, None)
+        self._direct.pop(ident, None)
         for key in [k for k in self._refusals_logged if k[0] == name.decode()]:
             del self._refusals_logged[key]
         if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
@@ -615,8 +628,8 @@ class Central:
             delivered[d] += 1
             dirty.add(d)
 
-    def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
-        """Whether the permissions let ``ident`` send this data frame (counted if not)."""
+    def _permitted(self, ident: bytes, topic: bytes) -> bool:
+        """Whether the permissions let ``ident`` send ``topic`` (counted if not)."""
         if topic in self._restricted:
             rights = self._rights.setdefault(ident, {})
             may = rights.get(topic)
@@ -626,6 +639,12 @@ class Central:
                 rights[topic] = may
             if not may:
                 return self._refuse(ident, f"may not send {topic.decode()!r}")
+        return True
+
+    def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
+        """Whether the permissions let ``ident`` send this data frame (counted if not)."""
+        if not self._permitted(ident, topic):
+            return False
         if self._clock_name is not None:
             sim = P.sim_time(frame)
             if self._names[ident] == self._clock_name:
@@ -669,18 +688,7 @@ class Central:
             qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
             self._deliver(ident + P.ERROR + qid_b + b"query %s: not permitted" % topic)
             return
-        handlers = self._subs.get(topic, [])
-        if target:
-            dest = self._ids.get(target)
-            if dest is None:
-                error = f"query {topic.decode()!r}: module {target.decode()!r} is not connected"
-            elif dest not in handlers:
-                error = f"query {topic.decode()!r}: module {target.decode()!r} does not handle it"
-            else:
-                error = ""
-        else:
-            dest = handlers[0] if handlers else None
-            error = "" if dest else f"query {topic.decode()!r}: no module handles it"
+        dest, error = self._answerer(topic, target)
         if error:
             qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
             self._deliver(ident + P.ERROR + qid_b + error.encode())
@@ -693,6 +701,22 @@ class Central:
             del asked[next(iter(asked))]
         asked[self._names[ident], P.query_id(frame)] = dest
         self._record("query", self._names[ident], topic, [dest], frame)
+
+    def _answerer(self, topic: bytes, target: bytes) -> tuple[bytes | None, str]:
+        """The module a query of ``topic`` goes to (``target``, or the first that
+        subscribed), or why it cannot be asked."""
+        handlers = self._subs.get(topic, [])
+        what = f"query {topic.decode()!r}"
+        if target:
+            dest = self._ids.get(target)
+            if dest is None:
+                return None, f"{what}: module {target.decode()!r} is not connected"
+            if dest not in handlers:
+                return None, f"{what}: module {target.decode()!r} does not handle it"
+            return dest, ""
+        if handlers:
+            return handlers[0], ""
+        return None, f"{what}: no module handles it"
 
     def _on_resp(self, ident: bytes, frame: bytes) -> None:
         start, end, topic = P.peer_span(frame)
@@ -726,6 +750,51 @@ class Central:
             self._asked.setdefault((asker.encode(), qid), ident)
         while len(self._asked) > MAX_OPEN_QUERIES:
             del self._asked[next(iter(self._asked))]
+
+    # ------------------------------------------------------------ direct queries
+
+    def _on_direct(self, ident: bytes, frame: bytes) -> None:
+        endpoint = frame[P.PREFIX :]
+        if endpoint:
+            self._direct[ident] = check_endpoint(endpoint.decode()).encode()
+        else:
+            self._direct.pop(ident, None)
+
+    def _on_route(self, ident: bytes, frame: bytes) -> None:
+        """Where ``ident`` may ask a query directly: checked as a query would be."""
+        topic, target = msgpack.unpackb(frame[P.PREFIX :])
+        if not isinstance(topic, str) or not isinstance(target, str):
+            raise ValueError(f"a route request is [topic, target], got {[topic, target]!r}")
+        topic_b = topic.encode()
+        name = endpoint = ""
+        if self.permissions is not None and not self._permitted(ident, topic_b):
+            error = f"query {topic!r}: not permitted"
+        else:
+            dest, error = self._answerer(topic_b, target.encode())
+            if dest is not None:
+                name = self._names[dest].decode()
+                endpoint = self._direct.get(dest, b"").decode()
+        recording = self._recorder is not None
+        self._send(
+            ident + P.ROUTE + msgpack.packb([topic, target, name, endpoint, recording, error])
+        )
+
+    def _on_copy(self, ident: bytes, frame: bytes) -> None:
+        """A direct query of ``ident``'s and its reply, recorded as if routed here."""
+        if self._recorder is None:
+            return
+        query, reply = msgpack.unpackb(frame[P.PREFIX :])
+        if not isinstance(query, bytes) or not isinstance(reply, bytes):
+            raise ValueError("a copy is [query frame, reply frame]")
+        if query[P.IDENT_LEN : P.PREFIX] != P.QUERY or reply[P.IDENT_LEN : P.PREFIX] != P.RESP:
+            raise ValueError("a copy is [query frame, reply frame]")
+        _, _, _, topic, asker, _ = P.parse_data(query)
+        _, _, _, reply_topic, responder, _ = P.parse_data(reply)
+        dest = self._ids.get(responder)
+        if asker != self._names[ident] or dest is None or dest not in self._direct:
+            raise ValueError("a copy of a direct query that is not this module's own")
+        self._record("query", asker, topic, [dest], query)
+        self._record("resp", responder, reply_topic, [ident], reply)
 
     def _on_idle(self, ident: bytes, frame: bytes) -> None:
         sent, consumed = msgpack.unpackb(frame[P.PREFIX :])

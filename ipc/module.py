@@ -47,6 +47,7 @@ from ipc import wire
 from ipc.address import central_address
 from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
+from ipc.direct import DIRECT_QUERY, DirectQueries, Route
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.inbox import Inbox, Incoming
 from ipc.protocol import Counts
@@ -83,6 +84,8 @@ class Envelope:
         sent_at: wall time of sending (seconds since the epoch).
         received_at: wall time it came off the socket here.
         query_id: non-zero for a query; pass the envelope to :meth:`Module.respond`.
+        direct: the query came on a direct connection (:mod:`ipc.direct`); its reply goes
+            back on it.
     """
 
     name: str
@@ -92,6 +95,7 @@ class Envelope:
     received_at: float
     query_id: int = 0
     responded: bool = False
+    direct: bool = False
 
     @property
     def age(self) -> float:
@@ -228,7 +232,7 @@ class _Heartbeat(threading.Thread):
         self._wake_w = -1
 
 
-class Module:
+class Module(DirectQueries):
     """One named participant on the bus.
 
     Args:
@@ -299,6 +303,7 @@ class Module:
         self._connect_handlers: list[Callable[[str], None]] = []
         self._disconnect_handlers: list[Callable[[str], None]] = []
         self._peers: set[str] = set()
+        self._init_direct()
 
         self._seq = 0
         self._query_ids = itertools.count(1)
@@ -394,7 +399,13 @@ class Module:
                     self._on_frame(frame)  # presence of others, racing ahead
 
     def _close_sockets(self) -> None:
+        self._close_direct()
         self._sock.close(0)
+
+    def _close_direct(self) -> None:
+        if self._direct is not None:
+            self._direct.close()
+        self._links.close()
 
     def close(self, wait: float = P.CLOSE_LINGER_S) -> None:
         """Leave the bus: tell central, stop the heartbeat, close the sockets. Idempotent.
@@ -433,6 +444,7 @@ class Module:
                 frames = self._unbatch(self._sock.recv())
                 if any(f[P.IDENT_LEN : P.PREFIX] == P.GONE for f in frames):
                     break
+        self._close_direct()
         self._sock.close(linger=0)
         self._heartbeat.stop()
 
@@ -447,11 +459,7 @@ class Module:
     def _send(self, frame: bytes) -> None:
         if self._closed:
             raise IpcError(f"module {self.name!r} is closed")
-        if len(frame) > self.max_message_bytes:
-            raise MessageError(
-                f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
-                f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
-            )
+        self._check_size(frame)
         if self._central_state != "up":
             self._hold(frame)
             return
@@ -470,6 +478,14 @@ class Module:
         if self._outq:
             self._flush_out()
         self._send_frame(frame)
+
+    def _check_size(self, frame: bytes) -> None:
+        """Raise MessageError for a frame over the bus's limit."""
+        if len(frame) > self.max_message_bytes:
+            raise MessageError(
+                f"module {self.name!r}: a message of {len(frame)} bytes is over the bus's "
+                f"limit of {self.max_message_bytes} (ipc.protocol.MAX_MESSAGE_BYTES)"
+            )
 
     def _hold(self, frame: bytes) -> None:
         if frame[:1] == P.IDLE:
@@ -653,34 +669,51 @@ class Module:
         self._pending[qid] = pending
         return pending
 
-    def query(self, msg: Any, *, to: str | None = None, timeout: float = 5.0) -> Any:
+    def query(
+        self, msg: Any, *, to: str | None = None, timeout: float = 5.0, direct: bool = False
+    ) -> Any:
         """Ask and wait for the reply, servicing other handlers meanwhile.
 
         Args:
             msg: the query message.
             to: the module to ask; default: the first module that subscribed to the type.
             timeout: wall seconds to wait.
+            direct: ask on a direct connection where the module asked offers one
+                (:meth:`offer_direct`; two hops instead of four, outside central's
+                quiescence counts: :mod:`ipc.direct`), else through central.
 
         Returns:
             The reply message.
 
         Raises:
             QueryTimeout: no reply in time (the text names the message and the module asked).
-            QueryError: nobody handles the message, or the module asked is not connected.
+            QueryError: nobody handles the message, or the module asked is not connected
+                (or, asked directly, left before it answered).
+            IpcError: ``direct`` on a module on a simulated clock or with CURVE keys.
         """
-        pending = self.query_notify(msg, _ignore, to=to)
-        pending.handler = None
+        spec = spec_of(msg)
+        route: Route | None = self._direct_route(spec, to, timeout) if direct else None
+        if route is None:
+            pending = self.query_notify(msg, _ignore, to=to)
+            pending.handler = None
+        else:
+            pending = PendingQuery(next(self._query_ids), spec.name, route.name)
+            self._ask_directly(pending, spec, msg, route)
         deadline = time.monotonic() + timeout
-        while not pending.done:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self._pending.pop(pending.query_id, None)
-                asked = to or self.who_handles(spec_of(msg).name) or "(nobody)"
-                raise QueryTimeout(
-                    f"no reply to query {pending.name!r} from module {asked!r} "
-                    f"within {timeout} s (asked by {self.name!r})"
-                )
-            self._step(remaining, until=pending)
+        try:
+            while not pending.done:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    self._pending.pop(pending.query_id, None)
+                    asked = to or (route and route.name) or self.who_handles(spec.name)
+                    raise QueryTimeout(
+                        f"no reply to query {pending.name!r} from module {asked or '(nobody)'!r} "
+                        f"within {timeout} s (asked by {self.name!r})"
+                    )
+                self._step(remaining, until=pending)
+        finally:
+            if route is not None:
+                self._direct_pending.pop(pending.query_id, None)
         if pending.error is not None:
             raise pending.error
         return pending.reply
@@ -699,6 +732,10 @@ class Module:
             raise IpcError(f"query {env.name!r} from {env.sender!r} has been answered already")
         spec = spec_of(reply)
         payload = spec.encode(reply)
+        if env.direct:
+            self._answer_directly(env, spec, payload)
+            env.responded = True
+            return
         header = self._header(env.query_id)
         self._send_data(
             P.data_frame(
@@ -851,6 +888,8 @@ class Module:
         self._peers |= now
         for topic in self._subs:
             self._sock.send(P.SUB + self._identity + topic)
+        if self._direct is not None:
+            self._sock.send(P.DIRECT + self._identity + self._direct.endpoint.encode())
         if self._answering:
             # The new central never saw the queries we are still answering: without this,
             # it would take our replies to them for forgeries.
@@ -1052,6 +1091,7 @@ class Module:
                     self._peers.add(name)
                 else:
                     self._peers.discard(name)
+                    self._forget_direct(name)
                     handlers = self._disconnect_handlers
                 for h in list(handlers):
                     self._events.append(lambda h=h, name=name: self._call(h, name))
@@ -1080,7 +1120,7 @@ class Module:
                     frame[P.PREFIX :].decode(errors="replace"),
                 )
                 self._central_state = "lost"
-            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET):
+            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET, P.ROUTE):
                 self._replies[kind] = frame[P.PREFIX :]
             else:
                 raise ValueError(f"unknown frame kind {kind!r}")
@@ -1089,8 +1129,17 @@ class Module:
             log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
 
     def _on_reply(
-        self, peer: str, seq: int, sent_at: float, qid: int, topic: bytes, payload: bytes
+        self,
+        peer: str,
+        seq: int,
+        sent_at: float,
+        qid: int,
+        topic: bytes,
+        payload: bytes,
+        counted: bool = True,
     ) -> None:
+        """A reply to query ``qid`` (``counted``: it came through central, whose counts
+        balance this module's)."""
         pending = self._pending.pop(qid, None)
         if pending is None:  # late reply to a query that timed out
             self._inbox.dropped += 1
@@ -1107,16 +1156,18 @@ class Module:
             pending.done = True
             self._fail_pending(pending)
             return
-        self._handled += 1
+        if counted:
+            self._handled += 1
         env = Envelope(spec_of(cls).name, peer, seq, sent_at, time.time(), qid)
         pending.reply, pending.envelope, pending.done = reply, env, True
         if pending.handler is not None:
             handler = pending.handler
             self._events.append(lambda: self._call(handler, reply, env))
 
-    def _on_query_error(self, qid: int, error: QueryError) -> None:
+    def _on_query_error(self, qid: int, error: QueryError, counted: bool = True) -> None:
         pending = self._pending.pop(qid, None)
-        self._handled += 1
+        if counted:
+            self._handled += 1
         if pending is None:
             return
         pending.error, pending.done = error, True
@@ -1145,20 +1196,31 @@ class Module:
 
     def _dispatch(self, item: Incoming) -> None:
         _, kind, topic, peer, seq, sent_at, query_id, payload, received_at = item
-        is_query = kind == P.QUERY
+        direct = kind == DIRECT_QUERY  # outside central's counts (ipc/direct.py)
+        is_query = direct or kind == P.QUERY
         sub = self._subs.get(topic[:-1] if is_query else topic)
         if sub is None:
-            self._inbox.dropped += 1
+            if direct:  # unsubscribed since it came: the asker is told at once
+                rid = self._direct_asked.pop((peer, query_id), b"")
+                what = topic[:-1].decode(errors="replace")
+                self._refuse_directly(rid, query_id, f"does not handle {what!r}")
+            else:
+                self._inbox.dropped += 1
             return
         try:
             msg = sub.spec.decode(payload)
         except MessageError as exc:
-            self._bad += 1
             log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, peer, exc)
+            if direct:
+                rid = self._direct_asked.pop((peer, query_id), b"")
+                self._refuse_directly(rid, query_id, f"could not decode it: {exc}")
+            else:
+                self._bad += 1
             return
-        env = Envelope(sub.spec.name, peer, seq, sent_at, received_at, query_id)
-        self._handled += 1
-        if is_query:  # open until answered: a central that restarts meanwhile is told
+        env = Envelope(sub.spec.name, peer, seq, sent_at, received_at, query_id, direct=direct)
+        if not direct:
+            self._handled += 1
+        if is_query and not direct:  # open until answered: a central that restarts is told
             answering = self._answering
             if len(answering) >= P.MAX_ANSWERING:
                 del answering[next(iter(answering))]

@@ -35,6 +35,11 @@ kind              body                                        meaning
 ``ASKED``         msgpack [[asker, query id], ...]            after a rejoin: queries it
                                                               still answers (taken only
                                                               within ASKED_WINDOW_S)
+``DIRECT``        endpoint (empty: none)                      it answers queries directly
+                                                              there too (ipc/direct.py)
+``ROUTE``         msgpack [topic, target]                     where to ask a query directly
+``COPY``          msgpack [query, reply]                      a direct query and its reply,
+                                                              for central's recording
 ================  ==========================================  ============================
 
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
@@ -46,7 +51,14 @@ says hello again), ``BATCH`` (a msgpack list of frames for this module, in order
 what central had for it after one pass over what had arrived, see below),
 ``REPORTS`` (``b"\x01"``: send idle reports; ``b"\x00"``: not needed now),
 ``COUNTS`` (msgpack table), ``WHO`` (msgpack [topic, name or ""]), ``QUIET``
-(the token, once every module's reported counts balance central's).
+(the token, once every module's reported counts balance central's), ``ROUTE``
+(msgpack [topic, target, name, endpoint, recording, error]: the module that would
+answer, where it answers directly ("": it does not), whether central records, or
+why the query may not be asked).
+
+Direct queries (``ipc/direct.py``) go from the asker to the responder's own
+socket and back, as ``QUERY``/``RESP``/``ERROR`` frames in the layout central
+sends (identity field zero, peer = the sender's name), outside central's counts.
 
 Batching. Central takes every frame that has arrived (up to a bound) before it
 sends anything; what goes to one receiver then leaves as one ``BATCH`` frame
@@ -104,10 +116,14 @@ DISCONNECT = b"D"
 GONE = b"G"  # central -> a module it has removed (no heartbeat in time): the reason
 BATCH = b"M"  # several frames, in order (msgpack list of frames), either direction
 REPORTS = b"V"  # central -> module: whether idle reports are wanted now (b"\x01" or b"\x00")
+DIRECT = b"J"  # module -> central: the endpoint it answers queries at directly
+ROUTE = b"T"  # where to ask a query directly (module -> central, and the answer)
+COPY = b"Y"  # module -> central: a direct query and its reply, to be recorded
 
 IDENT_LEN = 16
 BROADCAST = b"\xff" * IDENT_LEN
 PREFIX = 1 + IDENT_LEN  # kind + identity, in either order
+NO_IDENTITY = bytes(IDENT_LEN)  # the identity field of frames on direct connections
 
 # Header of every data message: sequence number (per sender), send time
 # (wall clock, seconds since the epoch), query id (0: not a query), and the
@@ -175,6 +191,19 @@ def data_frame(
 ) -> bytes:
     """A data frame from a module (``topic_field`` already length-prefixed)."""
     return b"".join((kind, ident, header, topic_field, short(peer, "module name"), payload))
+
+
+def direct_frame(
+    kind: bytes, header: bytes, topic_field: bytes, peer: bytes, payload: bytes
+) -> bytes:
+    """A data frame sent on a direct connection: central's layout (identity field zero),
+    with the sender's own name in the peer field."""
+    return b"".join((NO_IDENTITY, kind, header, topic_field, short(peer, "module name"), payload))
+
+
+def direct_error(query_id: int, text: str) -> bytes:
+    """An ``ERROR`` frame for a direct query (central's layout, identity field zero)."""
+    return NO_IDENTITY + ERROR + query_id.to_bytes(8, "little", signed=True) + text.encode()
 
 
 def unbatch(frame: bytes) -> list[bytes]:

@@ -9,10 +9,14 @@ Roles:
     idle NAME          connect and do nothing but listen
     hold NAME          subscribe to Hop but do not listen until stdin says 'go'
     chatty NAME N      answer a Ping query, then publish Pong(0..N-1) right behind the reply
+
+With ``PEER_DIRECT`` set (to an address, or to ``1`` for the default), the module also
+answers queries directly (``Module.offer_direct``) and prints its endpoint before "ready".
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -63,6 +67,9 @@ def main() -> None:
         bus.subscribe(Hop, lambda m, e: bus.publish(Done(m.n)))
         print("subscribed", flush=True)
         sys.stdin.readline()
+    direct = os.environ.get("PEER_DIRECT")
+    if direct:
+        print("direct at", bus.offer_direct() if direct == "1" else bus.offer_direct(direct))
     print("ready", flush=True)
     try:
         bus.dispatch()

@@ -82,3 +82,13 @@ def test_an_unauthenticated_or_unknown_client_gets_nothing(curve_central, tmp_pa
 def test_a_network_facing_central_without_keys_is_refused_unless_asked() -> None:
     with pytest.raises(ValueError, match="give it keys"):
         ipc.Central("tcp://0.0.0.0:0")
+
+
+def test_a_module_with_keys_neither_offers_nor_asks_directly(curve_central) -> None:
+    """Direct connections are plaintext (ipc/direct.py): refused, not silently unencrypted."""
+    _, address, keys = curve_central
+    with ipc.Module("alice", address, keys=keys) as alice:
+        with pytest.raises(ipc.IpcError, match="CURVE keys; direct connections are plaintext"):
+            alice.offer_direct()
+        with pytest.raises(ipc.IpcError, match="CURVE keys; direct connections are plaintext"):
+            alice.query(Ping(1), timeout=1, direct=True)

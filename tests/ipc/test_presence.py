@@ -70,3 +70,9 @@ def test_no_central_gives_a_clear_error(sock_dir) -> None:
 def test_bad_address_is_refused() -> None:
     with pytest.raises(ValueError, match="expected tcp://HOST:PORT"):
         ipc.Module("x", "http://localhost:1381")
+
+
+def test_a_central_started_twice_says_so(sock_dir) -> None:
+    with ipc.Central(f"ipc://{sock_dir}/central") as central:
+        with pytest.raises(RuntimeError, match="serving already"):
+            central.start()

@@ -1,0 +1,141 @@
+"""Direct queries (ipc/direct.py): two hops instead of four, with central's rules kept."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+import ipc
+from tests.conftest import wait_until
+from tests.ipc.msgs import Hop, Ping, Pong
+
+
+def start_direct_peer(procs, address: str, *args: str, direct: str = "1"):
+    """A peer (tests/ipc/peer.py) that offers direct queries; returns (process, endpoint)."""
+    env = {"SYNDICATE_CENTRAL": address, "PEER_DIRECT": direct}
+    p = procs.start("tests/ipc/peer.py", *args, env=env)
+    first = p.stdout.readline()
+    assert first.startswith("direct at "), (first, p.stderr.read() if p.poll() else "")
+    assert p.stdout.readline().strip() == "ready"
+    return p, first.split()[-1]
+
+
+def test_a_direct_query_gets_the_same_reply_without_passing_central(
+    central_thread, procs, sock_dir
+) -> None:
+    central, address = central_thread
+    _, endpoint = start_direct_peer(procs, address, "echo", "server", direct=f"ipc://{sock_dir}/d")
+    with ipc.Module("client", address) as bus:
+        routed = [bus.query(Ping(n), timeout=5) for n in range(5)]
+        through = central.counts_table()["client"]["accepted"]
+        direct = [bus.query(Ping(n), timeout=5, direct=True) for n in range(50)]
+        after = central.counts_table()
+        bus.await_quiet(5.0)  # the barrier closes: no count is left unbalanced
+        table = bus.system_counts()
+    print("endpoint", endpoint, "routed", through, "after", after["client"], after["server"])
+    assert endpoint == f"ipc://{sock_dir}/d"
+    assert routed == [Pong(n * 2, by="server") for n in range(5)]
+    assert direct == [Pong(n * 2, by="server") for n in range(50)]
+    # Central saw the five routed queries and their replies, and none of the fifty.
+    assert through == 5 and after["client"]["accepted"] == 5
+    assert after["server"]["delivered"] == 5 and after["server"]["accepted"] == 5
+    assert ipc.quiescent(table)
+
+
+def test_a_module_that_offers_no_direct_socket_is_asked_through_central(
+    central_thread, procs
+) -> None:
+    central, address = central_thread
+    p = procs.start("tests/ipc/peer.py", "echo", "server", env={"SYNDICATE_CENTRAL": address})
+    assert p.stdout.readline().strip() == "ready"
+    with ipc.Module("client", address) as bus:
+        replies = [bus.query(Ping(n), timeout=5, direct=True) for n in range(3)]
+    assert replies == [Pong(n * 2, by="server") for n in range(3)]
+    assert central.counts_table().get("server", {}).get("delivered", 3) == 3
+
+
+def test_a_responder_that_dies_fails_the_direct_query_waiting_on_it(central_thread, procs) -> None:
+    """As central fails a routed query whose responder left: within its liveness, not at
+    the asker's timeout."""
+    _, address = central_thread
+    peer, _ = start_direct_peer(procs, address, "slow", "slowpoke", "30")
+    with ipc.Module("client", address) as bus:
+        assert wait_until(lambda: bus.is_connected("slowpoke"), step=lambda: bus.listen(0.05))
+        threading.Timer(0.5, peer.kill).start()
+        t0 = time.monotonic()
+        with pytest.raises(ipc.QueryError, match="'slowpoke' disconnected"):
+            bus.query(Ping(1), to="slowpoke", timeout=20, direct=True)
+        took = time.monotonic() - t0
+    print("failed after", round(took, 2), "s")
+    assert took < 5.0
+
+
+def test_central_refuses_a_direct_route_its_permissions_refuse(sock_dir, procs) -> None:
+    address = f"ipc://{sock_dir}/central"
+    perms = ipc.Permissions(publish={"test.Ping": ("pilot*",)})
+    with ipc.Central(address, permissions=perms):
+        start_direct_peer(procs, address, "echo", "server")
+        with ipc.Module("pilot-1", address) as pilot, ipc.Module("intruder", address) as bad:
+            assert pilot.query(Ping(4), timeout=5, direct=True) == Pong(8, by="server")
+            with pytest.raises(ipc.QueryError, match="not permitted"):
+                bad.query(Ping(4), timeout=5, direct=True)
+
+
+def test_a_recording_central_records_direct_queries_and_their_replies(sock_dir, procs) -> None:
+    address = f"ipc://{sock_dir}/central"
+    path = sock_dir / "run.ipclog"
+    with ipc.Central(address, record=path):
+        start_direct_peer(procs, address, "echo", "server")
+        with ipc.Module("client", address) as bus:
+            replies = [bus.query(Ping(n), timeout=5, direct=True) for n in range(3)]
+            bus.listen(0.2)  # the copies leave after the replies
+    assert replies == [Pong(n * 2, by="server") for n in range(3)]
+    records = [r for r in ipc.read_recording(path) if r.kind in ("query", "resp")]
+    print([(r.kind, r.sender, r.topic, r.receivers) for r in records])
+    assert [(r.kind, r.sender, r.receivers) for r in records] == [
+        ("query", "client", ["server"]),
+        ("resp", "server", ["client"]),
+    ] * 3
+    assert [r.message() for r in records[::2]] == [Ping(n) for n in range(3)]
+    assert [r.message() for r in records[1::2]] == [Pong(n * 2, by="server") for n in range(3)]
+
+
+def test_a_stale_route_is_told_and_forgotten(central_thread, sock_dir) -> None:
+    """A responder that stopped handling a message since the route was given: the direct
+    query fails with its word, and the next one asks central again."""
+    _, address = central_thread
+    responder = ipc.Module("responder", address, context=None)
+    responder.subscribe(Ping, lambda m, e: Pong(m.n, by="responder"))
+    responder.subscribe(Hop, lambda m, e: responder.unsubscribe(Ping))
+    assert responder.offer_direct(f"ipc://{sock_dir}/d") == f"ipc://{sock_dir}/d"
+    done = threading.Event()
+    thread = threading.Thread(target=lambda: responder.dispatch(until=done.is_set))
+    thread.start()
+    try:
+        with ipc.Module("client", address) as bus:
+            assert bus.query(Ping(1), timeout=5, direct=True) == Pong(1, by="responder")
+            bus.publish(Hop(0))
+            assert wait_until(lambda: bus.who_handles("test.Ping") is None)
+            with pytest.raises(ipc.QueryError, match=r"'responder' does not handle 'test\.Ping'"):
+                bus.query(Ping(2), timeout=5, direct=True)
+            with pytest.raises(ipc.QueryError, match="no module handles it"):
+                bus.query(Ping(3), timeout=5, direct=True)
+    finally:
+        done.set()
+        thread.join(5)
+        responder.close()
+    assert not (sock_dir / "d").exists()  # its socket's file goes with it
+
+
+def test_direct_queries_are_refused_on_a_simulated_clock_and_with_keys(
+    central_thread, tmp_path
+) -> None:
+    _, address = central_thread
+    with ipc.Module("sim", address, clock=ipc.SimClock()) as bus:
+        with pytest.raises(ipc.IpcError, match="simulated clock"):
+            bus.query(Ping(1), timeout=1, direct=True)
+    with ipc.Module("m", address) as bus:
+        with pytest.raises(ValueError, match="tcp://HOST:PORT or ipc://PATH"):
+            bus.offer_direct("inproc://x")
