@@ -88,22 +88,26 @@ class DirectServer:
         self.sock = sock
         self.endpoint: str = sock.getsockopt_string(zmq.LAST_ENDPOINT)
 
-    def take(self) -> list[tuple[bytes, bytes]]:
-        """Everything waiting: (the asker's routing id, its frame) pairs."""
-        out = []
-        recv = self.sock.recv_multipart
-        while True:
-            try:
-                parts = recv(wire.NOBLOCK)
-            except zmq.Again:
-                return out
-            if len(parts) == 2:  # anything else is not ours: dropped
-                out.append((parts[0], parts[1]))
+    def take(self) -> tuple[bytes, bytes] | None:
+        """One query waiting, as (the asker's routing id, its frame), or None. One per
+        call: what is behind it wakes the next poll at once, and the empty receive that
+        would end a loop costs 3 us (wire.py)."""
+        sock = self.sock
+        try:
+            rid = sock.recv(wire.NOBLOCK)
+        except zmq.Again:
+            return None
+        frame = sock.recv(wire.NOBLOCK) if sock.rcvmore else b""
+        if sock.rcvmore:  # not ours (a frame is one part): dropped
+            while sock.rcvmore:
+                sock.recv(wire.NOBLOCK)
+            return None
+        return rid, frame
 
     def send(self, rid: bytes, frame: bytes) -> bool:
-        """Send a reply to the asker ``rid``; False if it is gone."""
+        """Send a reply to the asker ``rid``; False if it is gone (or its queue is full)."""
         try:
-            self.sock.send_multipart((rid, frame), wire.NOBLOCK)
+            wire.send_to(self.sock, rid, frame)
         except zmq.ZMQError:
             return False
         return True
@@ -321,28 +325,29 @@ class DirectQueries:
     # ------------------------------------------------------------ answering
 
     def _on_direct_queries(self: Module, sock: zmq.Socket) -> None:
-        """Queue the queries that came on this module's direct socket, as central's are."""
+        """Queue a query that came on this module's direct socket, as central's are."""
         assert self._direct is not None
-        for rid, frame in self._direct.take():
-            try:
-                if frame[P.IDENT_LEN : P.PREFIX] != P.QUERY:
-                    raise ValueError(f"a frame of kind {frame[P.IDENT_LEN : P.PREFIX]!r}")
-                seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
-                asker = peer.decode()
-            except (ValueError, UnicodeDecodeError, P.HEADER_ERROR) as exc:
-                log.warning("%s: malformed direct query dropped (%s)", self.name, exc)
-                continue
-            if topic not in self._subs:
-                what = topic.decode(errors="replace")
-                self._refuse_directly(rid, qid, f"does not handle {what!r}")
-                continue
-            asked = self._direct_asked
-            if len(asked) >= P.MAX_ANSWERING:
-                del asked[next(iter(asked))]
-            asked[asker, qid] = rid
-            self._inbox.push(
-                DIRECT_QUERY, topic + b"?", asker, seq, sent_at, qid, payload, time.time()
-            )
+        taken = self._direct.take()
+        if taken is None:
+            return
+        rid, frame = taken
+        try:
+            if frame[P.IDENT_LEN : P.PREFIX] != P.QUERY:
+                raise ValueError(f"a frame of kind {frame[P.IDENT_LEN : P.PREFIX]!r}")
+            seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
+            asker = peer.decode()
+        except (ValueError, UnicodeDecodeError, P.HEADER_ERROR) as exc:
+            log.warning("%s: malformed direct query dropped (%s)", self.name, exc)
+            return
+        if topic not in self._subs:
+            what = topic.decode(errors="replace")
+            self._refuse_directly(rid, qid, f"does not handle {what!r}")
+            return
+        asked = self._direct_asked
+        if len(asked) >= P.MAX_ANSWERING:
+            del asked[next(iter(asked))]
+        asked[asker, qid] = rid
+        self._inbox.push(DIRECT_QUERY, topic + b"?", asker, seq, sent_at, qid, payload, time.time())
 
     def _refuse_directly(self: Module, rid: bytes, qid: int, why: str) -> None:
         """Tell the asker ``rid`` why its direct query ``qid`` gets no reply."""
