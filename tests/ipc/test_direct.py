@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 
@@ -139,3 +140,27 @@ def test_direct_queries_are_refused_on_a_simulated_clock_and_with_keys(
     with ipc.Module("m", address) as bus:
         with pytest.raises(ValueError, match="tcp://HOST:PORT or ipc://PATH"):
             bus.offer_direct("inproc://x")
+
+
+def test_direct_queries_go_on_while_central_is_down_and_after_it_is_back(procs, sock_dir) -> None:
+    """Once the route is known a direct query needs no central; the responder offers its
+    socket again to the central that comes back, so a new asker finds it."""
+    from tests.ipc.test_central_restart import _central
+
+    address = f"ipc://{sock_dir}/central"
+    central = _central(procs, address)
+    start_direct_peer(procs, address, "echo", "server")
+    with ipc.Module("client", address) as bus:
+        assert bus.query(Ping(1), timeout=5, direct=True) == Pong(2, by="server")
+        central.send_signal(signal.SIGKILL)
+        central.wait()
+        assert wait_until(lambda: bus.central_state == "lost", 10, lambda: bus.listen(0.02))
+        during = [bus.query(Ping(n), timeout=5, direct=True) for n in range(3)]
+        assert bus.central_state == "lost"
+        _central(procs, address)
+        assert wait_until(lambda: bus.central_state == "up", 20, lambda: bus.listen(0.02))
+    with ipc.Module("newcomer", address) as late:
+        assert wait_until(lambda: late.who_handles("test.Ping") == "server", 10)
+        assert late.query(Ping(5), timeout=5, direct=True) == Pong(10, by="server")
+        assert late.system_counts()["newcomer"]["accepted"] == 0  # asked directly
+    assert during == [Pong(n * 2, by="server") for n in range(3)]
