@@ -17,8 +17,10 @@ Goal status is published when a goal starts and ends. Run:
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
+from array import array
 
 import ipc
 from behaviors import messages as M
@@ -72,8 +74,12 @@ class Controller:
         # pose is of the very step its twist is for: nothing to predict.
         self.predict = not getattr(bus.clock, "simulated", False)
         # Each pose's age on arrival at the handler, and of it the part before its sender
-        # sent it and the part spent in this process (wall s).
-        self.pose_samples: list[tuple[float, float, float]] = []
+        # sent it and the part spent in this process (wall s), one per step for the whole
+        # run: as arrays of doubles, 24 bytes a step, where a list of tuples took 144 (the
+        # default world's 20,000 steps grew each controller by 2.9 MB).
+        self.pose_ages = array("d")
+        self.pose_sender = array("d")
+        self.pose_waits = array("d")
         self.listening = False
         self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
         self.lead = 0.0  # s: how far ahead its feedforward looks, for the real robot's lag
@@ -88,22 +94,24 @@ class Controller:
 
     def stats(self) -> M.ControllerStats:
         """Pose-age statistics: how stale poses were on arrival here (wall ms)."""
-        samples = self.pose_samples
-        if not samples:
+        n = len(self.pose_ages)
+        if not n:
             return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0)
-        ages = sorted(a * 1000 for a, _, _ in samples)
-        waits = sorted(w * 1000 for _, _, w in samples)
-        p99 = min(len(ages) - 1, int(0.99 * len(ages)))
+        ages = sorted(a * 1000 for a in self.pose_ages)
+        p99 = min(n - 1, int(0.99 * n))
+        # The wait's 99th percentile: the smallest of the n - p99 largest (no full sort).
+        wait_p99 = heapq.nlargest(n - p99, self.pose_waits)[-1] * 1000
         # The tail, split: the poses at or past the 99th percentile, their three parts.
+        samples = zip(self.pose_ages, self.pose_sender, self.pose_waits, strict=True)
         tail = [(s, a - s - w, w) for a, s, w in samples if a * 1000 >= ages[p99]]
         ms = 1000 / len(tail)
         return M.ControllerStats(
             self.robot,
-            len(ages),
-            ages[len(ages) // 2],
+            n,
+            ages[n // 2],
             ages[p99],
             ages[-1],
-            waits[p99],
+            wait_p99,
             tail_sender_ms=sum(t[0] for t in tail) * ms,
             tail_bus_ms=sum(t[1] for t in tail) * ms,
             tail_controller_ms=sum(t[2] for t in tail) * ms,
@@ -235,7 +243,9 @@ class Controller:
         self.here = pose
         now = time.time()
         age = now - poses.stamp
-        self.pose_samples.append((age, env.sent_at - poses.stamp, now - env.received_at))
+        self.pose_ages.append(age)
+        self.pose_sender.append(env.sent_at - poses.stamp)
+        self.pose_waits.append(now - env.received_at)
         g = self.goal
         if g is None:
             return

@@ -109,3 +109,41 @@ def test_a_controller_steers_from_where_its_robot_is_now_however_old_its_pose() 
     # 0.04 to 0.06 mm in three runs; steering from the old pose (predict=False), 1.5 to
     # 2.5 mm (the median 0.55 mm against 0.005).
     assert p90 < 0.5, f"p90 distance from the plan {p90:.3f} mm"
+
+
+def test_the_pose_age_statistics_keep_24_bytes_a_step_and_are_exact(central_thread) -> None:
+    """A controller keeps every pose's age for the run's statistics: as doubles (a list of
+    tuples took 144 bytes a step: 2.9 MB over the default world's 20,000 steps), and its
+    figures are those of the plain sort-everything definition."""
+    import random
+    import sys
+
+    _, address = central_thread
+    with ipc.Module("r1.controller", address) as bus:
+        ctl = Controller(bus, "r1", load_kinds()["spar-carrier"], 0.02)
+        rng = random.Random(7)
+        samples = []
+        for _ in range(20_000):
+            wait, sender = rng.random() * 2e-3, rng.random() * 1e-3
+            age = sender + rng.random() * 5e-3 + wait
+            samples.append((age, sender, wait))
+            ctl.pose_ages.append(age)
+            ctl.pose_sender.append(sender)
+            ctl.pose_waits.append(wait)
+        stats = ctl.stats()
+    held = sum(sys.getsizeof(a) for a in (ctl.pose_ages, ctl.pose_sender, ctl.pose_waits))
+    ages = sorted(a * 1000 for a, _, _ in samples)
+    waits = sorted(w * 1000 for _, _, w in samples)
+    p99 = int(0.99 * len(ages))
+    tail = [(s, a - s - w, w) for a, s, w in samples if a * 1000 >= ages[p99]]
+    print("held", held, "bytes;", stats)
+    assert held < 20_000 * 3 * 8 * 1.2  # doubles, and the arrays' slack
+    assert (stats.samples, stats.pose_age_ms_p50, stats.pose_age_ms_p99) == (
+        20_000,
+        ages[10_000],
+        ages[p99],
+    )
+    assert (stats.pose_age_ms_max, stats.pose_wait_ms_p99) == (ages[-1], waits[p99])
+    ms = 1000 / len(tail)
+    assert stats.tail_sender_ms == sum(t[0] for t in tail) * ms
+    assert stats.tail_controller_ms == sum(t[2] for t in tail) * ms
