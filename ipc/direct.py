@@ -97,7 +97,7 @@ class DirectServer:
             rid = sock.recv(wire.NOBLOCK)
         except zmq.Again:
             return None
-        frame = sock.recv(wire.NOBLOCK) if sock.rcvmore else b""
+        frame = sock.recv(wire.NOBLOCK)  # a ROUTER gives the routing id, then the rest
         if sock.rcvmore:  # not ours (a frame is one part): dropped
             while sock.rcvmore:
                 sock.recv(wire.NOBLOCK)

@@ -164,3 +164,41 @@ def test_direct_queries_go_on_while_central_is_down_and_after_it_is_back(procs, 
         assert late.query(Ping(5), timeout=5, direct=True) == Pong(10, by="server")
         assert late.system_counts()["newcomer"]["accepted"] == 0  # asked directly
     assert during == [Pong(n * 2, by="server") for n in range(3)]
+
+
+def test_junk_on_a_direct_socket_is_dropped_and_the_module_goes_on(central_thread) -> None:
+    """Anyone who reaches the endpoint can send anything: short frames, frames of other
+    kinds, several parts, a query of a type the module does not handle. None of it is
+    answered as a query or stops the module; a real query after it is answered."""
+    import zmq
+
+    from ipc import protocol as P
+
+    _, address = central_thread
+    responder = ipc.Module("responder", address)
+    responder.subscribe(Ping, lambda m, e: Pong(m.n, by="responder"))
+    endpoint = responder.offer_direct()
+    done = threading.Event()
+    thread = threading.Thread(target=lambda: responder.dispatch(until=done.is_set))
+    thread.start()
+    ctx = zmq.Context()
+    junk = ctx.socket(zmq.DEALER)
+    junk.connect(endpoint)
+    try:
+        header = P.pack_header(1, time.time(), 7)
+        pong_query = P.direct_frame(P.QUERY, header, ipc.spec_of(Pong).topic_field, b"x", b"")
+        for frame in (b"", b"\x00" * 5, P.NO_IDENTITY + P.PUB + header + b"\xff", pong_query):
+            junk.send(frame)
+        junk.send_multipart([b"a", b"b", b"c"])
+        assert junk.poll(2000), "the query of a type it does not handle is refused"
+        refusal = junk.recv()
+        assert refusal[P.IDENT_LEN : P.PREFIX] == P.ERROR and b"does not handle" in refusal
+        assert not junk.poll(300)  # nothing else is answered
+        with ipc.Module("client", address) as bus:
+            assert bus.query(Ping(3), timeout=5, direct=True) == Pong(3, by="responder")
+    finally:
+        junk.close(0)
+        ctx.term()
+        done.set()
+        thread.join(5)
+        responder.close()
