@@ -41,6 +41,7 @@ import zmq
 from ipc import protocol as P
 from ipc import wire
 from ipc.errors import IpcError, QueryError
+from ipc.inbox import PEER, QUERY_ID, Incoming
 from ipc.schema import MessageSpec, pack
 
 if TYPE_CHECKING:
@@ -347,12 +348,19 @@ class DirectQueries:
         if len(asked) >= P.MAX_ANSWERING:
             del asked[next(iter(asked))]
         asked[asker, qid] = rid
-        self._inbox.push(DIRECT_QUERY, topic + b"?", asker, seq, sent_at, qid, payload, time.time())
+        # A queue of its own (topic + "!"), beside the routed queries' (topic + "?") at the
+        # same priority, that does not count for quiescence.
+        self._inbox.push(DIRECT_QUERY, topic + b"!", asker, seq, sent_at, qid, payload, time.time())
 
     def _refuse_directly(self: Module, rid: bytes, qid: int, why: str) -> None:
         """Tell the asker ``rid`` why its direct query ``qid`` gets no reply."""
         if self._direct is not None and rid:
             self._direct.send(rid, P.direct_error(qid, f"module {self.name!r} {why}"))
+
+    def _refuse_queued(self: Module, item: Incoming, why: str) -> None:
+        """Tell the asker of a queued direct query why it gets no reply."""
+        asker, qid = item[PEER], item[QUERY_ID]
+        self._refuse_directly(self._direct_asked.pop((asker, qid), b""), qid, why)
 
     def _answer_directly(self: Module, env: Envelope, spec: MessageSpec, payload: bytes) -> None:
         """Send the reply to a direct query back on the connection it came on."""

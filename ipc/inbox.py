@@ -28,7 +28,7 @@ from operator import itemgetter
 # the sender (a publish or query) or the responder (a reply); ``arrival`` its order of
 # arrival at this module.
 Incoming = tuple[int, bytes, bytes, str, int, float, int, bytes, float]
-ARRIVAL, KIND, TOPIC, PEER, SEQ = 0, 1, 2, 3, 4
+ARRIVAL, KIND, TOPIC, PEER, SEQ, QUERY_ID = 0, 1, 2, 3, 4, 6
 _canonical_key = itemgetter(PEER, SEQ)
 
 
@@ -36,6 +36,7 @@ _canonical_key = itemgetter(PEER, SEQ)
 class _Queue:
     priority: int
     items: deque[Incoming] = field(default_factory=deque)
+    counted: bool = True  # its messages count for quiescence (not: direct queries)
 
 
 class Inbox:
@@ -46,27 +47,37 @@ class Inbox:
         self._queues: dict[bytes, _Queue] = {}
         self._arrivals = 0
         self._size = 0
-        self.dropped = 0
+        self.dropped = 0  # counted messages dropped (full queues, forgotten ones)
+        self.uncounted = 0  # messages waiting in queues that do not count (direct queries)
 
-    def configure(self, topic: bytes, length: int | None, priority: int) -> None:
-        """Set the queue length (None: unbounded) and priority of one message name."""
+    def configure(
+        self, topic: bytes, length: int | None, priority: int, counted: bool = True
+    ) -> None:
+        """Set the queue length (None: unbounded) and priority of one message name
+        (``counted``: its messages count for quiescence; an uncounted queue is unbounded)."""
         if length is not None and length < 1:
             raise ValueError(f"queue length must be >= 1 or None, got {length}")
+        if length is not None and not counted:
+            raise ValueError("a queue that does not count drops nothing: its length is None")
         q = self._queues.get(topic)
         old = list(q.items) if q else []
         items: deque[Incoming] = deque(maxlen=length)
         items.extend(old)
         self.dropped += len(old) - len(items)
         self._size -= len(old) - len(items)
-        self._queues[topic] = _Queue(priority, items)
+        self._queues[topic] = _Queue(priority, items, counted)
 
-    def forget(self, topic: bytes) -> int:
-        """Drop a message name's queue (after unsubscribing); return how many were dropped."""
+    def forget(self, topic: bytes) -> list[Incoming]:
+        """Drop a message name's queue (after unsubscribing); return what it held."""
         q = self._queues.pop(topic, None)
-        n = len(q.items) if q else 0
-        self._size -= n
-        self.dropped += n
-        return n
+        if q is None:
+            return []
+        self._size -= len(q.items)
+        if q.counted:
+            self.dropped += len(q.items)
+        else:
+            self.uncounted -= len(q.items)
+        return list(q.items)
 
     def push(
         self,
@@ -94,6 +105,8 @@ class Inbox:
             (self._arrivals, kind, topic, peer, seq, sent_at, query_id, payload, received_at)
         )
         self._size += 1
+        if not q.counted:
+            self.uncounted += 1
 
     def sort_canonical(self) -> None:
         """Order every queue by (sender, sequence number) (canonical mode, after a drain)."""
@@ -127,6 +140,8 @@ class Inbox:
                         best, best_priority, best_arrival = q, q.priority, arrival
         assert best is not None
         self._size -= 1
+        if not best.counted:
+            self.uncounted -= 1
         return best.items.popleft()
 
     def __len__(self) -> int:

@@ -586,6 +586,7 @@ class Module(DirectQueries):
             sub.priority = spec.priority if priority is None else priority
         self._inbox.configure(spec.topic, sub.queue_length, sub.priority)
         self._inbox.configure(spec.topic + b"?", None, sub.priority)
+        self._inbox.configure(spec.topic + b"!", None, sub.priority, counted=False)
         if first:
             self._control(P.SUB, spec.topic)
 
@@ -604,6 +605,8 @@ class Module(DirectQueries):
             del self._subs[spec.topic]
             self._inbox.forget(spec.topic)
             self._inbox.forget(spec.topic + b"?")
+            for item in self._inbox.forget(spec.topic + b"!"):  # direct queries: told
+                self._refuse_queued(item, f"does not handle {spec.name!r}")
             self._control(P.UNSUB, spec.topic)
 
     def publish(self, msg: Any, *, to: str | None = None) -> None:
@@ -692,6 +695,7 @@ class Module(DirectQueries):
             IpcError: ``direct`` on a module on a simulated clock or with CURVE keys.
         """
         spec = spec_of(msg)
+        deadline = time.monotonic() + timeout  # asking central for the route counts too
         route: Route | None = self._direct_route(spec, to, timeout) if direct else None
         if route is None:
             pending = self.query_notify(msg, _ignore, to=to)
@@ -699,7 +703,6 @@ class Module(DirectQueries):
         else:
             pending = PendingQuery(next(self._query_ids), spec.name, route.name)
             self._ask_directly(pending, spec, msg, route)
-        deadline = time.monotonic() + timeout
         try:
             while not pending.done:
                 remaining = deadline - time.monotonic()
@@ -897,7 +900,8 @@ class Module(DirectQueries):
             self._sock.send(P.ASKED + self._identity + msgpack.packb(claims))
         # A new central counts from here: what was sent before, but not held, it never saw.
         # Whether it is new is known for sure by the flush (its beats come by then).
-        consumed = self._handled + self._inbox.dropped + self._bad + len(self._inbox)
+        inbox = self._inbox  # (direct queries waiting there are outside the counts)
+        consumed = self._handled + inbox.dropped + self._bad + len(inbox) - inbox.uncounted
         self._base_then = (self._sent - len(self._held), consumed)
         # What was held waits a moment more, for the other modules to rejoin and subscribe
         # (they heard central's return within a beat of us): sent now, it would find none.
@@ -1150,7 +1154,8 @@ class Module(DirectQueries):
                 raise MessageError(f"reply of unknown message type {topic!r}")
             reply = spec_of(cls).decode(payload)
         except MessageError as exc:
-            self._bad += 1
+            if counted:  # (a direct reply is outside central's counts)
+                self._bad += 1
             log.warning("%s: bad reply to %r from %r: %s", self.name, pending.name, peer, exc)
             pending.error = QueryError(f"bad reply to {pending.name!r} from {peer!r}: {exc}")
             pending.done = True
@@ -1200,20 +1205,14 @@ class Module(DirectQueries):
         is_query = direct or kind == P.QUERY
         sub = self._subs.get(topic[:-1] if is_query else topic)
         if sub is None:
-            if direct:  # unsubscribed since it came: the asker is told at once
-                rid = self._direct_asked.pop((peer, query_id), b"")
-                what = topic[:-1].decode(errors="replace")
-                self._refuse_directly(rid, query_id, f"does not handle {what!r}")
-            else:
-                self._inbox.dropped += 1
+            self._inbox.dropped += 1
             return
         try:
             msg = sub.spec.decode(payload)
         except MessageError as exc:
             log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, peer, exc)
             if direct:
-                rid = self._direct_asked.pop((peer, query_id), b"")
-                self._refuse_directly(rid, query_id, f"could not decode it: {exc}")
+                self._refuse_queued(item, f"could not decode it: {exc}")
             else:
                 self._bad += 1
             return
