@@ -15,10 +15,11 @@ What central keeps for a direct query, and what it does not:
   and its reply (``COPY``) after the reply has come, off the round trip;
 - presence: a responder that leaves fails the direct queries waiting on it, as central
   would (``QueryError``), and its route is forgotten;
-- not the quiescence counts: central never sees the exchange. So a module on a
-  simulated clock (a lockstep run, whose barrier must see every message) may not ask
-  directly, and only the blocking :meth:`ipc.Module.query` asks directly: its asker
-  does nothing else until the reply.
+- quiescence, by the asker's word: central never sees the exchange, so an asker with a
+  direct query open reports one message more sent than central has counted (its idle
+  report), and no quiescence wait closes until the reply is in. Simulated time is not
+  kept: a module on a simulated clock (a lockstep run, whose clock central checks on
+  every message) may not ask directly.
 - not CURVE: direct connections are plaintext, so a module that connects with keys
   neither offers nor asks directly;
 - not central's backlog or its hold while central restarts: a direct query needs no

@@ -47,7 +47,7 @@ from ipc import wire
 from ipc.address import central_address
 from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
-from ipc.direct import DIRECT_QUERY, DirectQueries, Route
+from ipc.direct import DIRECT_QUERY, DirectQueries
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.inbox import Inbox, Incoming
 from ipc.protocol import Counts
@@ -645,6 +645,7 @@ class Module(DirectQueries):
         to: str | None = None,
         timeout: float | None = None,
         on_error: Callable[[QueryError], None] | None = None,
+        direct: bool = False,
     ) -> PendingQuery:
         """Ask without waiting: ``handler(reply, env)`` is called when the reply comes.
 
@@ -655,11 +656,26 @@ class Module(DirectQueries):
             timeout: wall seconds; then ``on_error(QueryTimeout)`` is called.
             on_error: called with the :class:`QueryError` if the query fails
                 (nobody handles it, the module asked is gone, timeout); default: log it.
+            direct: ask on a direct connection where the module asked offers one, as
+                :meth:`query` does. The first direct query of a message (and ``to``)
+                waits for central's answer on where it goes (up to ``timeout``, at most
+                2 s); later ones return at once.
+
+        Raises:
+            QueryError: asked directly, and central says it cannot be (not permitted,
+                nobody handles it); through central, those come to ``on_error``.
+            IpcError: ``direct`` on a module on a simulated clock or with CURVE keys.
         """
         spec = spec_of(msg)
-        payload = spec.encode(msg)
         qid = next(self._query_ids)
         deadline = None if timeout is None else time.monotonic() + timeout
+        if direct:
+            route = self._direct_route(spec, to, 2.0 if timeout is None else timeout)
+            if route is not None:
+                pending = PendingQuery(qid, spec.name, route.name, handler, on_error, deadline)
+                self._ask_directly(pending, spec, msg, route)
+                return pending
+        payload = spec.encode(msg)
         pending = PendingQuery(qid, spec.name, to, handler, on_error, deadline)
         header = self._header(qid)
         self._send_data(
@@ -694,28 +710,22 @@ class Module(DirectQueries):
                 (or, asked directly, left before it answered).
             IpcError: ``direct`` on a module on a simulated clock or with CURVE keys.
         """
-        spec = spec_of(msg)
-        deadline = time.monotonic() + timeout  # asking central for the route counts too
-        route: Route | None = self._direct_route(spec, to, timeout) if direct else None
-        if route is None:
-            pending = self.query_notify(msg, _ignore, to=to)
-            pending.handler = None
-        else:
-            pending = PendingQuery(next(self._query_ids), spec.name, route.name)
-            self._ask_directly(pending, spec, msg, route)
+        deadline = time.monotonic() + timeout  # asking central for a route counts too
+        pending = self.query_notify(msg, _ignore, to=to, direct=direct)
+        pending.handler = None
         try:
             while not pending.done:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    self._pending.pop(pending.query_id, None)
-                    asked = to or (route and route.name) or self.who_handles(spec.name)
+                    asked = pending.target or self.who_handles(pending.name) or "(nobody)"
                     raise QueryTimeout(
-                        f"no reply to query {pending.name!r} from module {asked or '(nobody)'!r} "
+                        f"no reply to query {pending.name!r} from module {asked!r} "
                         f"within {timeout} s (asked by {self.name!r})"
                     )
                 self._step(remaining, until=pending)
         finally:
-            if route is not None:
+            if not pending.done:  # timed out, or a handler raised (strict): not waited on
+                self._pending.pop(pending.query_id, None)
                 self._direct_pending.pop(pending.query_id, None)
         if pending.error is not None:
             raise pending.error
@@ -1192,6 +1202,7 @@ class Module(DirectQueries):
         expired = [q for q, p in self._pending.items() if p.deadline and now >= p.deadline]
         for qid in expired:
             p = self._pending.pop(qid)
+            self._direct_pending.pop(qid, None)
             p.done = True
             asked = p.target or "the first handler"
             p.error = QueryTimeout(
@@ -1326,8 +1337,10 @@ class Module(DirectQueries):
     def _report_idle(self, force: bool = False) -> None:
         if not (self._reports_wanted or force):
             return  # nobody waits on quiescence now (protocol.py, idle reports)
+        # A direct query open here is a message in flight that central cannot see: the
+        # report says one more sent than central has, so that quiescence waits for it.
         now = (
-            self._sent - self._base[0],
+            self._sent - self._base[0] + (1 if self._direct_pending else 0),
             self._handled + self._inbox.dropped + self._bad - self._base[1],
         )
         if now != self._reported:

@@ -202,3 +202,42 @@ def test_junk_on_a_direct_socket_is_dropped_and_the_module_goes_on(central_threa
         done.set()
         thread.join(5)
         responder.close()
+
+
+def test_a_direct_query_asked_without_waiting_holds_the_barrier_until_its_reply(
+    central_thread, procs
+) -> None:
+    """query_notify(direct=True): the reply comes to the handler, and while it is open the
+    asker's idle report says a message is in flight, so quiescence waits for the reply
+    (central never sees a direct query)."""
+    _, address = central_thread
+    start_direct_peer(procs, address, "slow", "slowpoke", "0.6")
+    with ipc.Module("client", address) as bus:
+        assert bus.query(Ping(0), timeout=5, direct=True) == Pong(0, by="slowpoke")  # routed
+        got: list[tuple[int, str]] = []
+        t0 = time.monotonic()
+        pending = bus.query_notify(Ping(4), lambda r, e: got.append((r.n, e.sender)), direct=True)
+        assert not pending.done and got == []
+        bus.await_quiet(10.0)
+        took = time.monotonic() - t0
+        table = bus.system_counts()
+    print("quiet after", round(took, 3), "s;", got, table["client"])
+    assert got == [(4, "slowpoke")]  # handled before the barrier closed
+    assert took >= 0.5
+    assert table["client"]["sent"] == table["client"]["accepted"]  # balanced again
+
+
+def test_a_direct_query_that_times_out_leaves_nothing_open(central_thread, procs) -> None:
+    _, address = central_thread
+    start_direct_peer(procs, address, "slow", "slowpoke", "1.0")
+    with ipc.Module("client", address) as bus:
+        errors: list[ipc.QueryError] = []
+        bus.query_notify(
+            Ping(1), lambda r, e: None, timeout=0.2, on_error=errors.append, direct=True
+        )
+        assert wait_until(lambda: errors != [], step=lambda: bus.listen(0.05))
+        with pytest.raises(ipc.QueryTimeout, match="from module 'slowpoke'"):
+            bus.query(Ping(2), timeout=0.2, direct=True)
+        bus.await_quiet(5.0)  # nothing is left open: the barrier closes
+        assert wait_until(lambda: ipc.quiescent(bus.system_counts()), step=lambda: bus.listen(0.05))
+    assert isinstance(errors[0], ipc.QueryTimeout)
