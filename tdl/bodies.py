@@ -160,7 +160,12 @@ class Bodies:
         def error(exc: QueryError) -> None:
             self._agenda.append((self._advance, (node, None, exc)))
 
-        self.bus.query_notify(q.message, reply, to=q.to, timeout=q.timeout, on_error=error)
+        try:
+            self.bus.query_notify(
+                q.message, reply, to=q.to, timeout=q.timeout, on_error=error, direct=q.direct
+            )
+        except QueryError as exc:  # asked directly: central's word comes at once
+            error(exc)
 
     def _body_done(self, node: Node, result: Any) -> None:
         node.result = result

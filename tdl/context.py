@@ -49,6 +49,7 @@ class Query:
     message: Any
     to: str | None
     timeout: float
+    direct: bool = False
 
 
 @dataclass(eq=False)
@@ -232,9 +233,13 @@ class TaskContext:
             raise ValueError(f"sleep: seconds must be >= 0, got {seconds}")
         return Sleep(seconds)
 
-    def query(self, message: Any, *, to: str | None = None, timeout: float = 5.0) -> Query:
-        """Yield this to send a bus query and resume with the reply."""
-        return Query(message, to, timeout)
+    def query(
+        self, message: Any, *, to: str | None = None, timeout: float = 5.0, direct: bool = False
+    ) -> Query:
+        """Yield this to send a bus query and resume with the reply (``direct``: on a direct
+        connection where the module asked offers one, :meth:`ipc.Module.query_notify`; not
+        on a simulated clock, where the command fails with the bus's error)."""
+        return Query(message, to, timeout, direct)
 
     def postpone(self, resume: Any = None) -> Continuation:
         """Return without completing (TDL's POSTPONE): the command completes when the

@@ -69,6 +69,42 @@ def test_a_failed_query_fails_the_command(central_thread) -> None:
         assert isinstance(exc, TaskError) and "is not connected" in exc.error
 
 
+@command
+def ask_directly(ctx, n: int, to: str | None = "responder"):
+    reply = yield ctx.query(Ping(n), to=to, timeout=2.0, direct=True)
+    return reply.n
+
+
+def test_a_command_asks_directly_and_a_refused_route_fails_it(central_thread) -> None:
+    """ctx.query(direct=True): the query goes to the responder's own socket (central counts
+    none of it); a query central says nobody handles fails the command as a routed one."""
+    import threading
+
+    central, address = central_thread
+    resp = ipc.Module("responder", address)
+    resp.subscribe(Ping, lambda m, e: Pong(m.n * 3))
+    resp.offer_direct()
+    done = threading.Event()
+    thread = threading.Thread(target=lambda: resp.dispatch(until=done.is_set))
+    thread.start()
+    try:
+        with ipc.Module("exec", address) as bus:
+            ex = Executive(bus)
+            node = ex.spawn(ask_directly(7))
+            ex.run_until(lambda: node.done, timeout=5)
+            with pytest.raises(UnhandledFailure) as info:
+                ex.run(ask_directly(1, to="nobody"), timeout=5)
+            counted = central.counts_table()["exec"]["accepted"]
+    finally:
+        done.set()
+        thread.join(5)
+        resp.close()
+    assert node.achieved and node.result == 21
+    assert counted == 0  # neither query passed central
+    exc = info.value.exception
+    assert isinstance(exc, TaskError) and "'nobody' is not connected" in exc.error
+
+
 @goal
 def two(ctx):
     ctx.spawn(nap(0.01), label="a")
