@@ -15,7 +15,7 @@ Every figure comes from separate processes on this machine:
   between two DEALERs), the four hops with nothing else done: the floor of the query's.
 
 The last line of output is a JSON object with the figures and the ratios.
-Then a timeline of one query (``query_timeline``): the median of each span between the
+Then a timeline of one query (``query_timeline``), routed and asked directly: the median of each span between the
 stamps the three processes take as a frame reaches or leaves their Python, so that the four
 hops and our Python are told apart.
 
@@ -341,6 +341,16 @@ _TIMELINE = (
 )
 _STAMPS = ("A.t0", "A.send", "C.in", "C.send", "R.recv", "R.handler", "R.send", "C.in")
 _STAMPS += ("C.send", "A.recv", "A.t1")
+# The same query asked directly (ipc/direct.py): two hops, central out of the path.
+_DIRECT_TIMELINE = (
+    ("asker: query() to its send", "python"),
+    ("hop 1: asker to responder", "hop"),
+    ("responder: to its handler", "python"),
+    ("responder: handler to its send", "python"),
+    ("hop 2: responder to asker", "hop"),
+    ("asker: reply to query()'s return", "python"),
+)
+_DIRECT_STAMPS = ("A.t0", "A.send", "R.recv", "R.handler", "R.send", "A.recv", "A.t1")
 
 
 def _stamp_sends(log: list, who: str) -> None:
@@ -369,6 +379,20 @@ def _stamp_arrivals(bus: ipc.Module, log: list, who: str) -> None:
     bus._drain = timed_drain  # type: ignore[method-assign]
 
 
+def _stamp_direct_arrivals(bus: ipc.Module, log: list, who: str) -> None:
+    """Stamp every time a module takes from its direct sockets (its readers for them)."""
+    socks = list(bus._links.socks.values())
+    for sock, handler in [(s, bus._on_direct_replies) for s in socks] + (
+        [(bus._direct.sock, bus._on_direct_queries)] if bus._direct is not None else []
+    ):
+
+        def timed(source: zmq.Socket, handler=handler) -> None:
+            log.append((who + ".recv", time.perf_counter()))
+            handler(source)
+
+        bus.add_reader(sock, timed)
+
+
 def _timed_central(addr: str, ready, out) -> None:
     c = ipc.Central(addr, context=zmq.Context())
     log: list = []
@@ -388,8 +412,10 @@ def _timed_central(addr: str, ready, out) -> None:
     out.send(log)
 
 
-def _timed_responder(addr: str, ready, out) -> None:
+def _timed_responder(addr: str, ready, out, direct: str = "") -> None:
     bus = ipc.Module("bench-responder", addr, context=zmq.Context())
+    if direct:
+        bus.offer_direct(direct)
     log: list = []
     done = []
 
@@ -403,6 +429,7 @@ def _timed_responder(addr: str, ready, out) -> None:
     bus.listen(0.2)
     _stamp_sends(log, "R")
     _stamp_arrivals(bus, log, "R")
+    _stamp_direct_arrivals(bus, log, "R")
     ready.send(True)
     bus.dispatch(until=lambda: bool(done))
     bus.listen(0.2)
@@ -410,29 +437,34 @@ def _timed_responder(addr: str, ready, out) -> None:
     out.send(log)
 
 
-def query_timeline(n: int) -> list[tuple[str, str, float]]:
-    """The median of each span of a query (see _TIMELINE), in us, over ``n`` queries whose
-    stamps came in the expected order (a heartbeat or a sweep between them spoils one)."""
-    addr = f"ipc://{tempfile.mkdtemp()}/central.sock"
+def query_timeline(n: int, direct: bool = False) -> list[tuple[str, str, float]]:
+    """The median of each span of a query (see _TIMELINE, or _DIRECT_TIMELINE asked
+    ``direct``), in us, over ``n`` queries whose stamps came in the expected order (a
+    heartbeat or a sweep between them spoils one)."""
+    where = tempfile.mkdtemp()
+    addr = f"ipc://{where}/central.sock"
+    timeline, stamps = (_DIRECT_TIMELINE, _DIRECT_STAMPS) if direct else (_TIMELINE, _STAMPS)
     c_end, c_far = mp.Pipe()
     central = mp.Process(target=_timed_central, args=(addr, c_far, c_far))
     central.start()
     c_end.recv()
     r_end, r_far = mp.Pipe()
-    responder = mp.Process(target=_timed_responder, args=(addr, r_far, r_far))
+    at = f"ipc://{where}/direct.sock" if direct else ""
+    responder = mp.Process(target=_timed_responder, args=(addr, r_far, r_far, at))
     responder.start()
     r_end.recv()
     bus = ipc.Module("bench-asker", addr, context=zmq.Context())
     m = Pose(**_sample())
     for _ in range(100):
-        bus.query(m, timeout=5.0)
+        bus.query(m, timeout=5.0, direct=direct)
     log: list = []
     sends = ipc.wire.send_to, ipc.wire.send
     _stamp_sends(log, "A")
     _stamp_arrivals(bus, log, "A")
+    _stamp_direct_arrivals(bus, log, "A")
     for _ in range(n):
         log.append(("A.t0", time.perf_counter()))
-        bus.query(m, timeout=5.0)
+        bus.query(m, timeout=5.0, direct=direct)
         log.append(("A.t1", time.perf_counter()))
     ipc.wire.send_to, ipc.wire.send = sends
     bus.query(Pose("stop", 0, 0, 0, 0), timeout=5.0)
@@ -442,8 +474,9 @@ def query_timeline(n: int) -> list[tuple[str, str, float]]:
     c_end.send(True)
     c_log = c_end.recv()
     central.join()
-    events = sorted(log + r_log + c_log, key=lambda e: e[1])
-    spans: list[list[float]] = [[] for _ in _TIMELINE]
+    # Central's stamps are the heartbeats' alone when the queries go direct.
+    events = sorted(log + r_log + ([] if direct else c_log), key=lambda e: e[1])
+    spans: list[list[float]] = [[] for _ in timeline]
     i = 0
     while i < len(events):
         if events[i][0] != "A.t0":
@@ -453,13 +486,13 @@ def query_timeline(n: int) -> list[tuple[str, str, float]]:
         while j < len(events) and events[j][0] != "A.t1":
             j += 1
         window = events[i : j + 1]
-        if tuple(name for name, _ in window) == _STAMPS:
-            for k in range(len(_TIMELINE)):
+        if tuple(name for name, _ in window) == stamps:
+            for k in range(len(timeline)):
                 spans[k].append((window[k + 1][1] - window[k][1]) * 1e6)
         i = j + 1
     if not spans[0]:
         raise RuntimeError("no query's stamps came in the expected order")
-    return [(label, kind, percentile(s, 0.5)) for (label, kind), s in zip(_TIMELINE, spans)]
+    return [(label, kind, percentile(s, 0.5)) for (label, kind), s in zip(timeline, spans)]
 
 
 def main() -> None:
@@ -512,6 +545,13 @@ def main() -> None:
     python = sum(us for _, kind, us in timeline if kind == "python")
     if timeline:
         print(f"  the four hops {hops:.1f} us, our Python {python:.1f} us (medians, summed)")
+    direct_timeline = query_timeline(args.timeline, direct=True) if args.timeline else []
+    for label, kind, us in direct_timeline:
+        print(f"  {label:<36} {kind:<6} {us:6.1f} us")
+    d_hops = sum(us for _, kind, us in direct_timeline if kind == "hop")
+    d_python = sum(us for _, kind, us in direct_timeline if kind == "python")
+    if direct_timeline:
+        print(f"  asked directly: the two hops {d_hops:.1f} us, our Python {d_python:.1f} us")
     raw_rate = max(raw_rates) if raw_rates else float("nan")
     bus_rate = max(bus_rates) if bus_rates else float("nan")
     result = {
@@ -544,6 +584,8 @@ def main() -> None:
         "query_hops_us_p50": round(hops, 1) if timeline else None,
         "query_python_us_p50": round(python, 1) if timeline else None,
         "query_hops_over_raw_rtt": round(hops / raw_p50, 3) if timeline else None,
+        "direct_query_hops_us_p50": round(d_hops, 1) if direct_timeline else None,
+        "direct_query_python_us_p50": round(d_python, 1) if direct_timeline else None,
         # Issue #16's targets: pub/sub at least 0.9 of raw, a query at most 2.3 round trips
         # (a query through central: the direct one is beside it, not instead of it).
         "targets_met": bool(bus_rate >= 0.9 * raw_rate and bus_p50 <= 2.3 * raw_p50),
