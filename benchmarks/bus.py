@@ -15,9 +15,9 @@ Every figure comes from separate processes on this machine:
   between two DEALERs), the four hops with nothing else done: the floor of the query's.
 
 The last line of output is a JSON object with the figures and the ratios.
-Then a timeline of one query (``query_timeline``), routed and asked directly: the median of each span between the
-stamps the three processes take as a frame reaches or leaves their Python, so that the four
-hops and our Python are told apart.
+Then a timeline of one query (``query_timeline``), routed and asked directly: the median
+of each span between the stamps the processes take as a frame reaches or leaves their
+Python, so that the hops and our Python are told apart.
 
 Run: ``python benchmarks/bus.py [--messages N] [--queries N] [--timeline N]``.
 """
