@@ -10,7 +10,7 @@ its own connected there, and the reply comes back on it: two hops instead of fou
 What central keeps for a direct query, and what it does not:
 
 - who may ask what: checked when the route is given (per topic and target, cached by
-  the asker until the responder leaves or rejoins);
+  the asker until the responder leaves the bus);
 - the recording: when central records, the asker sends it a copy of each direct query
   and its reply (``COPY``) after the reply has come, off the round trip;
 - presence: a responder that leaves fails the direct queries waiting on it, as central
@@ -144,9 +144,9 @@ class DirectLinks:
         return sock, True
 
     def forget(self, name: str) -> list[zmq.Socket]:
-        """Drop the routes to module ``name`` (it left, or rejoined) and return their sockets,
-        for the caller to stop polling and close. Routes that found no direct endpoint are
-        dropped too: the module may offer one now."""
+        """Drop the routes to module ``name`` (it left, or stopped handling a message) and
+        return their sockets, for the caller to stop polling and close. Routes that found
+        no direct endpoint are dropped too: the module may offer one now."""
         gone = {r.endpoint for r in self.routes.values() if r is not None and r.name == name}
         self.routes = {k: r for k, r in self.routes.items() if r is not None and r.name != name}
         return [self.socks.pop(e) for e in gone if e in self.socks]
@@ -179,7 +179,7 @@ class DirectQueries:
 
         Askers that ask with ``query(..., direct=True)`` then reach this module in two hops
         instead of four; everything else still goes through central. Offer before others
-        ask: an asker caches where a query goes until this module leaves or rejoins.
+        ask: an asker caches where a query goes until this module leaves the bus.
 
         Args:
             address: where to bind: ``tcp://HOST:PORT`` (``*`` for a port the system
@@ -309,8 +309,8 @@ class DirectQueries:
                 log.warning("%s: malformed direct reply dropped (%s)", self.name, exc)
 
     def _forget_direct(self: Module, name: str, fail: bool = True) -> None:
-        """Module ``name`` left or rejoined: its routes go, and (``fail``) the direct queries
-        waiting on it fail, as central fails the routed ones."""
+        """Module ``name`` left (or no longer handles what it was asked): its routes go,
+        and (``fail``) the direct queries waiting on it fail, as central fails routed ones."""
         for sock in self._links.forget(name):
             self.remove_reader(sock)
             sock.close(0)
