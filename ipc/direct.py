@@ -202,6 +202,8 @@ class DirectQueries:
             )
         if self._direct is None:
             self._direct = DirectServer(self._ctx, address, self.max_message_bytes)
+            for topic, sub in self._subs.items():  # (subscribe() adds the later ones)
+                self._inbox.configure(topic + b"!", None, sub.priority, counted=False)
             self.add_reader(self._direct.sock, self._on_direct_queries)
             self._control(P.DIRECT, self._direct.endpoint.encode())
         return self._direct.endpoint

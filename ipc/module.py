@@ -586,7 +586,8 @@ class Module(DirectQueries):
             sub.priority = spec.priority if priority is None else priority
         self._inbox.configure(spec.topic, sub.queue_length, sub.priority)
         self._inbox.configure(spec.topic + b"?", None, sub.priority)
-        self._inbox.configure(spec.topic + b"!", None, sub.priority, counted=False)
+        if self._direct is not None:  # only then: every queue costs each dispatch a look
+            self._inbox.configure(spec.topic + b"!", None, sub.priority, counted=False)
         if first:
             self._control(P.SUB, spec.topic)
 

@@ -176,8 +176,8 @@ def test_junk_on_a_direct_socket_is_dropped_and_the_module_goes_on(central_threa
 
     _, address = central_thread
     responder = ipc.Module("responder", address)
+    endpoint = responder.offer_direct()  # before it subscribes: a direct queue is made then
     responder.subscribe(Ping, lambda m, e: Pong(m.n, by="responder"))
-    endpoint = responder.offer_direct()
     done = threading.Event()
     thread = threading.Thread(target=lambda: responder.dispatch(until=done.is_set))
     thread.start()
