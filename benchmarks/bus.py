@@ -495,6 +495,20 @@ def query_timeline(n: int, direct: bool = False) -> list[tuple[str, str, float]]
     return [(label, kind, percentile(s, 0.5)) for (label, kind), s in zip(timeline, spans)]
 
 
+def _print_timeline(n: int, direct: bool) -> tuple[list, float, float]:
+    """Run and print :func:`query_timeline` (nothing for ``n`` 0); returns it, and its hops
+    and our Python, summed (us)."""
+    timeline = query_timeline(n, direct=direct) if n else []
+    for label, kind, us in timeline:
+        print(f"  {label:<36} {kind:<6} {us:6.1f} us")
+    hops = sum(us for _, kind, us in timeline if kind == "hop")
+    python = sum(us for _, kind, us in timeline if kind == "python")
+    if timeline:
+        what = "asked directly: the two hops" if direct else "the four hops"
+        print(f"  {what} {hops:.1f} us, our Python {python:.1f} us (medians, summed)")
+    return timeline, hops, python
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--messages", type=int, default=100_000)
@@ -538,20 +552,8 @@ def main() -> None:
         f"raw round trip p50 {raw_p50:.0f} us; through a bare broker {broker_p50:.0f} us; "
         f"bus query p50 {bus_p50:.0f} us, p99 {bus_p99:.0f} us"
     )
-    timeline = query_timeline(args.timeline) if args.timeline else []
-    for label, kind, us in timeline:
-        print(f"  {label:<36} {kind:<6} {us:6.1f} us")
-    hops = sum(us for _, kind, us in timeline if kind == "hop")
-    python = sum(us for _, kind, us in timeline if kind == "python")
-    if timeline:
-        print(f"  the four hops {hops:.1f} us, our Python {python:.1f} us (medians, summed)")
-    direct_timeline = query_timeline(args.timeline, direct=True) if args.timeline else []
-    for label, kind, us in direct_timeline:
-        print(f"  {label:<36} {kind:<6} {us:6.1f} us")
-    d_hops = sum(us for _, kind, us in direct_timeline if kind == "hop")
-    d_python = sum(us for _, kind, us in direct_timeline if kind == "python")
-    if direct_timeline:
-        print(f"  asked directly: the two hops {d_hops:.1f} us, our Python {d_python:.1f} us")
+    timeline, hops, python = _print_timeline(args.timeline, direct=False)
+    direct_timeline, d_hops, d_python = _print_timeline(args.timeline, direct=True)
     raw_rate = max(raw_rates) if raw_rates else float("nan")
     bus_rate = max(bus_rates) if bus_rates else float("nan")
     result = {
