@@ -53,8 +53,10 @@ def test_a_module_that_offers_no_direct_socket_is_asked_through_central(
     assert p.stdout.readline().strip() == "ready"
     with ipc.Module("client", address) as bus:
         replies = [bus.query(Ping(n), timeout=5, direct=True) for n in range(3)]
+        table = central.counts_table()
     assert replies == [Pong(n * 2, by="server") for n in range(3)]
-    assert central.counts_table().get("server", {}).get("delivered", 3) == 3
+    # All three went through central: delivered to the server, its replies taken.
+    assert table["server"]["delivered"] == 3 and table["client"]["accepted"] == 3
 
 
 def test_a_responder_that_dies_fails_the_direct_query_waiting_on_it(central_thread, procs) -> None:
