@@ -292,6 +292,8 @@ class Module(DirectQueries):
         self._poller = zmq.Poller()  # used when there are readers beside the socket
         self._poller.register(self._sock, zmq.POLLIN)
         self._readers: dict[Any, Callable[[Any], None]] = {}
+        self._busy: list[Callable[[], bool]] = []  # hold_idle_while
+        self._idlers: list[Callable[[], object]] = []  # on_idle
 
         self._subs: dict[bytes, _Subscription] = {}
         self._inbox = Inbox(canonical=canonical_order)
@@ -806,9 +808,14 @@ class Module(DirectQueries):
         if n == 0 and not self._stopped and not (until is not None and until.done):
             wait = self._wait_time(timeout)
             if until is None and not self._inbox and not self._events:
-                # Going idle: everything received so far is consumed; say so, for
-                # quiescence detection (only when the counts changed).
-                self._report_idle()
+                if self._idlers and self._run_idlers():
+                    n, wait = 1, 0.0  # they did something: not idle yet, and no wait
+                elif any(busy() for busy in self._busy):
+                    wait = 0.0  # work is waiting for the process's loop: back to it
+                else:
+                    # Going idle: everything received so far is consumed; say so, for
+                    # quiescence detection (only when the counts changed).
+                    self._report_idle()
             # zmq takes a negative timeout as "forever": a deadline just passed is 0.
             ms = None if wait is None else max(0.0, wait) * 1000
             if ms != 0:
@@ -949,6 +956,44 @@ class Module(DirectQueries):
             raise IpcError(f"{self.name}: hold_clock(False) without a hold")
         if self._demand_clock:
             self._update_clock()
+
+    def hold_idle_while(self, busy: Callable[[], bool]) -> None:
+        """Report this module idle only while ``busy()`` is false: for work a handler took
+        on that leaves later, from the process's own loop (a TDL executive's agenda, which
+        :class:`tdl.Executive` registers itself). While it holds, a step does not wait.
+
+        A lockstep step ends once every module has reported idle with counts that match
+        central's (quiescence); work still queued here when the report went would leave in
+        the next step or in this one, as the threads happened to run. ``busy`` is called
+        whenever the module goes idle, so it must be cheap.
+        """
+        self._busy.append(busy)
+
+    def on_idle(self, callback: Callable[[], object]) -> None:
+        """Call ``callback()`` whenever this module has handled everything it received and
+        is about to say so (its idle report): the place for decisions a process makes from
+        its state rather than in a handler (a planner handing down the steps whose
+        predecessors a handler just ended), so that what they send belongs to the same
+        lockstep step as what caused it.
+
+        What the callback sends or queues makes the module not idle yet: it is called again
+        the next time. A callback that sends every time keeps the system from ever being
+        quiet. It must not wait on the bus (no blocking :meth:`query`, no :meth:`listen`);
+        an exception is logged and counted as a handler's is.
+        """
+        self._idlers.append(callback)
+
+    def _run_idlers(self) -> bool:
+        """Run the on_idle callbacks; whether they sent or queued anything."""
+        sent = self._sent
+        for callback in self._idlers:
+            self._call(callback)
+        return (
+            self._sent != sent
+            or bool(self._inbox)
+            or bool(self._events)
+            or any(busy() for busy in self._busy)
+        )
 
     def _wants_step(self) -> int:
         """What a step now would do, received or not (for :func:`ipc.serve`, which steps

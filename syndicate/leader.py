@@ -101,6 +101,7 @@ class Leader:
         self.wall: float | None = None  # wall seconds of the assembly, once it has ended
         self.stats: dict[str, Any] = {}  # controller -> its pose-age figures (None: no answer)
         bus.subscribe(ClockTick, self._begin)
+        bus.on_idle(self._check_over)
         answer_ready(bus)
 
     def _states(self, bus: ipc.Module, tree: str) -> list:
@@ -135,6 +136,11 @@ class Leader:
     def poll(self) -> None:
         """Run what is due; once the assembly has ended, report and stop the simulator."""
         self.executive.step(0)
+        self._check_over()
+
+    def _check_over(self) -> None:
+        # Also whenever the bus module goes idle (ipc.Module.on_idle): the end is noticed
+        # in the simulated step the last handler ended it in, whatever the threads do.
         over = (
             self.account is not None if self.planned else self.root is not None and self.root.done
         )

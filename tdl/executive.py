@@ -75,6 +75,9 @@ class Executive(Kernel):
             from tdl.remote import RemoteLink
 
             self._remote = RemoteLink(self)
+            # What a handler put on the agenda leaves before the module reports idle: a
+            # lockstep step cannot close between the two (the planner's spawns did).
+            bus.hold_idle_while(lambda: bool(self._agenda))
             if publish_events:
                 self._listeners.append(self._remote.publish_event)
 

@@ -153,12 +153,14 @@ class Planner:
         self.started = False
         self.finished = False
         self.acked = False  # the leader has the account (or is gone)
+        self._seen: tuple = ()  # what _decide last looked at
         self.origin = 0.0
         bus.on_disconnect(self._disconnected)
         # A timer keeps this module's clock current in lockstep (it is otherwise woken only
         # by what it receives): re-plans are stamped with their time, late steps noticed.
         bus.add_timer(1.0, lambda timer, now: None)
         bus.subscribe(ClockTick, self._begin)
+        bus.on_idle(self._decide)
         answer_ready(bus)
 
     # ------------------------------------------------------------ the loop
@@ -173,14 +175,32 @@ class Planner:
         return self.executive.now() - self.origin
 
     def poll(self) -> None:
-        """Hand down what is due, notice what ended; when all is over, account."""
+        """Run the executive, then hand down what is due (also done whenever the bus module
+        goes idle: :meth:`_decide`)."""
         self.executive.step(0)
+        self._decide()
+
+    def _decide(self) -> None:
+        """Hand down what is due, notice what ended; when all is over, account.
+
+        Called from :meth:`ipc.Module.on_idle` too: a step ended by a handler is followed
+        by the next one's spawn before this module reports idle, so in lockstep the spawn
+        leaves in the same simulated step whatever the threads do (from the process's loop
+        alone it left one step later in some runs and not in others)."""
         self._adopt()
         if not self.started or self.finished:
             return
+        # What the decisions read changes only with what the module handles, the time and
+        # the plan: called at every idle moment, the look is skipped when none has changed.
+        seen = (self.bus.counts.handled, self.now(), id(self.plan), len(self.failed))
+        if seen == self._seen:
+            return
+        self._seen = seen
         self._watch()
-        self._dispatch()
-        if self._over():
+        skip = self._given_up()  # once a round: it walks every step's predecessors
+        plan = self.plan
+        self._dispatch(skip)
+        if self.plan is plan and self._over(skip):  # (a re-plan: the next round looks)
             self.finished = True
             self.bus.query_notify(
                 PlanDone(json.dumps(self.account())),
@@ -189,6 +209,7 @@ class Planner:
                 timeout=30,
                 on_error=self._unacked,
             )
+        self.executive.run_agenda()  # the spawns leave now
 
     def _unacked(self, exc: Exception) -> None:
         log.error("planner: the leader did not take the account: %s", exc)
@@ -236,8 +257,8 @@ class Planner:
                 self.first_plan = got
             self.plan = got
 
-    def _over(self) -> bool:
-        live = [s for s in self.problem.steps if s not in self.ended and s not in self._given_up()]
+    def _over(self, skip: set[str]) -> bool:
+        live = [s for s in self.problem.steps if s not in self.ended and s not in skip]
         return not live and all(n.done for n in self.nodes.values())
 
     def _given_up(self) -> set[str]:
@@ -268,8 +289,7 @@ class Planner:
                         return False
         return True
 
-    def _dispatch(self) -> None:
-        skip = self._given_up()
+    def _dispatch(self, skip: set[str]) -> None:
         self._start_moves(skip)
         for s in sorted(self.problem.steps, key=lambda s: (self.plan.start.get(s, INF), s)):
             if s in self.nodes or s in skip or not self._ready(s) or not self._moved_for(s):

@@ -32,11 +32,12 @@ def syndicate(*args: str, timeout: float = 900) -> tuple[int, str]:
 
 @pytest.mark.timeout(900)
 def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) -> None:
-    """Two ladders at two stations in one run (a process per robot), of a world other
-    than the default (three ribs each); spar-carrier-3 (of Station1's front spar) breaks
-    down at 20 s: its process leaves the bus, its spare takes its hold, and the spare of
-    the other cell comes over for Station1's carrier shuffles. (The default world's two
-    ladders give the same in 427 to 455 s here, against 268 s for these.)"""
+    """Two ladders at two stations in one run, of a world other than the default (three
+    ribs each); spar-carrier-3 (of Station1's front spar) breaks down at 20 s: its process
+    leaves the bus, its spare takes its hold, and the spare of the other cell comes over
+    for Station1's carrier shuffles. The one-process placement, where a robot that breaks
+    down is a process of its own all the same: 67 s here against 139 to 157 s with a
+    process per robot, which the default world's placements test runs."""
     report = tmp_path / "report.json"
     code, out = syndicate(
         "demo",
@@ -45,7 +46,7 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
         "--ladders",
         "2",
         "--placement",
-        "per-robot",
+        "one",
         "--break",
         "spar-carrier-3@20",
         "--report",
