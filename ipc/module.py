@@ -807,15 +807,17 @@ class Module(DirectQueries):
         n += self._run_ready(until)
         if n == 0 and not self._stopped and not (until is not None and until.done):
             wait = self._wait_time(timeout)
-            if until is None and not self._inbox and not self._events:
-                if self._idlers and self._run_idlers():
-                    n, wait = 1, 0.0  # they did something: not idle yet, and no wait
-                elif any(busy() for busy in self._busy):
-                    wait = 0.0  # work is waiting for the process's loop: back to it
-                else:
-                    # Going idle: everything received so far is consumed; say so, for
-                    # quiescence detection (only when the counts changed).
-                    self._report_idle()
+            # Frames waiting are taken at once, and the module goes idle after them (below).
+            if (
+                until is None
+                and not self._inbox
+                and not self._events
+                and not wire.more_waiting(self._sock)
+            ):
+                held = self._go_idle()
+                if held:
+                    wait = 0.0  # work is waiting (for this loop or the process's): no wait
+                    n += held == 1
             # zmq takes a negative timeout as "forever": a deadline just passed is 0.
             ms = None if wait is None else max(0.0, wait) * 1000
             if ms != 0:
@@ -833,6 +835,18 @@ class Module(DirectQueries):
                 self._wait_frame(ms, until)
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
+        if (
+            n
+            and self._reports_wanted
+            and until is None
+            and not self._inbox
+            and not self._events
+            and not wire.more_waiting(self._sock)
+            and not self._timer_due()
+        ):
+            # Handled all there was: idle now, as the next step would find (in lockstep
+            # that step is one more per module and simulated step, for nothing else).
+            self._go_idle()
         if self._pending:
             self._expire_queries()
         if self._demand_clock:
@@ -983,6 +997,21 @@ class Module(DirectQueries):
         """
         self._idlers.append(callback)
 
+    def _timer_due(self) -> bool:
+        deadline = self._timers.next_deadline()
+        return deadline is not None and deadline <= self.clock.now()
+
+    def _go_idle(self) -> int:
+        """Everything received so far is consumed: run the on_idle callbacks and, unless
+        they did something (1) or work holds it (2, :meth:`hold_idle_while`), say so for
+        quiescence detection (0; the report goes only when the counts changed)."""
+        if self._idlers and self._run_idlers():
+            return 1
+        if self._busy and any(busy() for busy in self._busy):
+            return 2
+        self._report_idle()
+        return 0
+
     def _run_idlers(self) -> bool:
         """Run the on_idle callbacks; whether they sent or queued anything."""
         sent = self._sent
@@ -999,8 +1028,10 @@ class Module(DirectQueries):
         """What a step now would do, received or not (for :func:`ipc.serve`, which steps
         only the modules that are ready or want to): 2, work that one step settles (queued
         messages or events, a timer due, the clock to attach or detach, counts not yet
-        reported idle); 1, something to watch that may take a while (queries to expire,
-        readers, central's state); 0, nothing."""
+        reported idle, where anyone waits on them); 1, something to watch that may take a
+        while (readers, central's state, a query past its deadline); 0, nothing. (A query
+        waiting on its reply is not something to do: stepping every module with one open
+        at every round was a third of the one-process placement's module steps.)"""
         if self._inbox or self._events:
             return 2
         deadline = self._timers.next_deadline()
@@ -1008,20 +1039,24 @@ class Module(DirectQueries):
             return 2
         if self._demand_clock and (self._clock_holds > 0 or deadline is not None) != self._clock_on:
             return 2
-        counts = (
-            self._sent - self._base[0],
-            self._handled + self._inbox.dropped + self._bad - self._base[1],
-        )
-        if counts != self._reported:
-            return 2
+        if self._reports_wanted:
+            counts = (
+                self._sent - self._base[0],
+                self._handled + self._inbox.dropped + self._bad - self._base[1],
+            )
+            if counts != self._reported:
+                return 2
         if (
             self._readers
-            or self._pending
             or self._heartbeat.changes != self._central_seen
             or self._central_state != "up"
             or self._regrace is not None
         ):
             return 1
+        if self._pending:
+            now = time.monotonic()
+            if any(p.deadline and now >= p.deadline for p in self._pending.values()):
+                return 1
         return 0
 
     def _update_clock(self) -> None:
