@@ -185,7 +185,21 @@ def comparable(report: dict) -> dict:
     """The report without what depends on the wall clock or the placement: two lockstep
     runs of the same assembly give the same comparable report."""
     r = {k: v for k, v in report.items() if k not in WALL_FIELDS}
-    r["per_step"] = [
-        {k: v for k, v in s.items() if not k.startswith("wall")} for s in report["per_step"]
-    ]
+    r["per_step"] = _unwalled(report["per_step"])
+    if "ladders" in report:  # a site's: each ladder's steps too
+        r["ladders"] = {
+            name: {**ladder, "per_step": _unwalled(ladder.get("per_step", []))}
+            for name, ladder in report["ladders"].items()
+        }
+    if "plan" in report:  # the planner's: what its solver took of the wall clock
+        plan = {k: v for k, v in report["plan"].items() if k != "plan_seconds"}
+        plan["improvements"] = [
+            {k: v for k, v in i.items() if k != "plan_seconds"}
+            for i in report["plan"].get("improvements", [])
+        ]
+        r["plan"] = plan
     return r
+
+
+def _unwalled(steps: list[dict]) -> list[dict]:
+    return [{k: v for k, v in s.items() if not k.startswith("wall")} for s in steps]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from syndicate.report import comparable
 from tests.conftest import ROOT
 
 TREE = Path(__file__).parent / "trees" / "insert_rib.py"
@@ -84,3 +85,41 @@ def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> N
     steps = [(s["step"], s["detail"]) for s in data["per_step"]]
     assert ("rib insertion", "rib-3") in steps and ("rib insertion", "rib-4") in steps
     assert steps.index(("rib insertion", "rib-3")) < steps.index(("rib insertion", "rib-4"))
+
+
+@pytest.mark.timeout(900)
+def test_a_planned_lockstep_run_is_the_same_in_two_placements(tmp_path) -> None:
+    """The planner hands the leader each step from its own loop. In lockstep that must
+    happen in the simulated step whose events made it due, whatever the threads and
+    processes do: the one-process run and the run with a process per robot, side by side,
+    give the same report but for the wall clock. (Before ``ipc.Module.on_idle`` the spawns
+    left one step late in some runs: 31,859 and 31,860 steps in two runs of more-carriers.)"""
+    world = str(ROOT / "examples" / "worlds" / "three-ribs")
+    runs = {}
+    for placement, cpu in (("one", ["--cpu", "0"]), ("per-robot", [])):
+        report = tmp_path / f"{placement}.json"
+        args = ["demo", "--world", world, "--planner", "--placement", placement, *cpu]
+        runs[placement] = (
+            report,
+            subprocess.Popen(
+                [sys.executable, "-m", "syndicate.cli", *args, "--report", str(report)],
+                cwd=ROOT,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            ),
+        )
+    try:
+        for placement, (_, p) in runs.items():
+            _, err = p.communicate(timeout=800)
+            assert p.returncode == 0, f"{placement}: {err[-3000:]}"
+    finally:
+        for _, p in runs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    one, per_robot = (json.loads(r.read_text()) for r, _ in runs.values())
+    assert one["ok"] and one["ribs_installed"] == 3 and one["unintended_collisions"] == 0
+    assert one["plan"]["steps"]  # the planner's account: every step's start and end
+    assert (one["processes"], per_robot["processes"]) == (1, 10)  # the planner: one more
+    assert comparable(one) == comparable(per_robot)
