@@ -813,11 +813,9 @@ class Module(DirectQueries):
                 and not self._inbox
                 and not self._events
                 and not wire.more_waiting(self._sock)
+                and self._go_idle() == 1
             ):
-                held = self._go_idle()
-                if held:
-                    wait = 0.0  # work is waiting (for this loop or the process's): no wait
-                    n += held == 1
+                n, wait = 1, 0.0  # the on_idle callbacks sent: back soon, to report idle
             # zmq takes a negative timeout as "forever": a deadline just passed is 0.
             ms = None if wait is None else max(0.0, wait) * 1000
             if ms != 0:
@@ -974,7 +972,8 @@ class Module(DirectQueries):
     def hold_idle_while(self, busy: Callable[[], bool]) -> None:
         """Report this module idle only while ``busy()`` is false: for work a handler took
         on that leaves later, from the process's own loop (a TDL executive's agenda, which
-        :class:`tdl.Executive` registers itself). While it holds, a step does not wait.
+        :class:`tdl.Executive` registers itself). The module waits as it would: the
+        report goes once the loop has done the work and the module looks again.
 
         A lockstep step ends once every module has reported idle with counts that match
         central's (quiescence); work still queued here when the report went would leave in

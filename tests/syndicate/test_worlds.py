@@ -113,6 +113,14 @@ EXAMPLES = [
 # reading the world it is given is shown by a user's tree on a world of its own across
 # processes (tests/syndicate/test_run.py), in a fraction of the time.
 PLANNED = {"more-carriers"}
+EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
+    "long-spars": 58,
+    "two-intersections": 53,
+    "more-carriers": 53,
+    "seven-ribs": 50,
+    "mirrored": 45,
+    "three-ribs": 22,
+}
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +129,9 @@ def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
     the one-process placement keeps a core busy; this machine has two): their reports,
     shared by the tests."""
     tmp = tmp_path_factory.mktemp("worlds")
-    pending = list(EXAMPLES)
+    # The longest first, so that the last to start is a short one and the two CPUs end
+    # close together.
+    pending = sorted(EXAMPLES, key=lambda n: -EXPECTED_S.get(n, 60))
     running: dict[str, subprocess.Popen] = {}
     cpu: dict[str, int] = {}
     done: dict[str, tuple[int, dict]] = {}
