@@ -45,7 +45,7 @@ def late_answers(address: str, hold: str) -> list[int]:
             while not stop.is_set():
                 bus.listen(0.05)
                 bus.listen(0)  # nothing new: the worker reports idle here
-                time.sleep(0.003)  # the loop's own work, before it answers
+                time.sleep(0.01)  # the loop's own work, before it answers
                 answer()
 
     thread = threading.Thread(target=worker, daemon=True)
