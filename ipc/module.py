@@ -808,13 +808,7 @@ class Module(DirectQueries):
         if n == 0 and not self._stopped and not (until is not None and until.done):
             wait = self._wait_time(timeout)
             # Frames waiting are taken at once, and the module goes idle after them (below).
-            if (
-                until is None
-                and not self._inbox
-                and not self._events
-                and not wire.more_waiting(self._sock)
-                and self._go_idle() == 1
-            ):
+            if self._all_taken(until) and self._go_idle() == 1:
                 n, wait = 1, 0.0  # the on_idle callbacks sent: back soon, to report idle
             # zmq takes a negative timeout as "forever": a deadline just passed is 0.
             ms = None if wait is None else max(0.0, wait) * 1000
@@ -833,15 +827,7 @@ class Module(DirectQueries):
                 self._wait_frame(ms, until)
             n += self._run_ready(until)
             n += self._timers.fire_due(self.clock.now())
-        if (
-            n
-            and self._reports_wanted
-            and until is None
-            and not self._inbox
-            and not self._events
-            and not wire.more_waiting(self._sock)
-            and not self._timer_due()
-        ):
+        if n and self._reports_wanted and self._all_taken(until) and not self._timer_due():
             # Handled all there was: idle now, as the next step would find (in lockstep
             # that step is one more per module and simulated step, for nothing else).
             self._go_idle()
@@ -996,6 +982,16 @@ class Module(DirectQueries):
         """
         self._idlers.append(callback)
 
+    def _all_taken(self, until: PendingQuery | None) -> bool:
+        """Whether everything received is handled: nothing queued, nothing on the socket
+        (and no blocking query waiting on its reply, which handles only that)."""
+        return (
+            until is None
+            and not self._inbox
+            and not self._events
+            and not wire.more_waiting(self._sock)
+        )
+
     def _timer_due(self) -> bool:
         deadline = self._timers.next_deadline()
         return deadline is not None and deadline <= self.clock.now()
@@ -1012,16 +1008,12 @@ class Module(DirectQueries):
         return 0
 
     def _run_idlers(self) -> bool:
-        """Run the on_idle callbacks; whether they sent or queued anything."""
+        """Run the on_idle callbacks; whether they sent or queued anything (work they leave
+        for the process's loop is :meth:`hold_idle_while`'s, and waits as it would)."""
         sent = self._sent
         for callback in self._idlers:
             self._call(callback)
-        return (
-            self._sent != sent
-            or bool(self._inbox)
-            or bool(self._events)
-            or any(busy() for busy in self._busy)
-        )
+        return self._sent != sent or bool(self._inbox) or bool(self._events)
 
     def _wants_step(self) -> int:
         """What a step now would do, received or not (for :func:`ipc.serve`, which steps
