@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import shapely
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import unary_union
 
@@ -170,6 +171,7 @@ def turn_clearance(
         ValueError: no distance up to 1 m clears them.
     """
     spars = spar_outlines(ladder, factory).buffer(margin)
+    shapely.prepare(spars)  # asked for every sampled pose of the rib
     ux, uy = math.cos(factory.assembled(rib).theta), math.sin(factory.assembled(rib).theta)
 
     def clear(d: float) -> bool:
@@ -185,9 +187,9 @@ def turn_clearance(
 
     # The distances that work, every centimetre; the default's when it and a band of
     # 3 cm about it work, else the middle of the widest run (the most room either way).
-    ok = [round(k * 0.01, 2) for k in range(2, 101) if clear(k * 0.01)]
     if all(clear(TURN_CLEAR + e) for e in (-0.03, 0.0, 0.03)):
         return TURN_CLEAR
+    ok = [round(k * 0.01, 2) for k in range(2, 101) if clear(k * 0.01)]
     runs: list[list[float]] = []
     for d in ok:
         if runs and abs(d - runs[-1][-1] - 0.01) < 1e-9:

@@ -38,6 +38,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 
+import shapely
 from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
@@ -337,6 +338,9 @@ def spar_route(
     blocked_bases = unary_union([road, staging, *keep])
     parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
 
+    for fixed in (room, parts_on_floor, blocked_bases):
+        shapely.prepare(fixed)  # asked thousands of times in the search
+
     def ok(body, bases) -> bool:
         return (
             room.contains(bases)
@@ -368,8 +372,9 @@ def spar_route(
                 cost = abs(row - turned.y) + abs(final.x - turned.x) + abs(final.y - row)
                 cands.append((cost + 0.01 * abs(d), p, row))
     cands.sort(key=lambda c: c[0])
+    turns: dict[tuple[float, float], bool] = {}
     for _, p, row in cands:
-        if _carry_ok(spar, slot, final, p, turn, row, sc, ok):
+        if _carry_ok(spar, slot, final, p, turn, row, sc, ok, turns):
             return (round(p[0], 4), round(p[1], 4)), round(row, 4)
     raise LayoutError(
         f"no route carries {spar.name} from {f.depot} to {f.station}: every pivot near its "
@@ -397,8 +402,12 @@ def _swept(a: list[Polygon], b: list[Polygon]) -> tuple[Polygon, Polygon | Multi
     return hulls[0], unary_union(hulls[1:])
 
 
-def _carry_ok(spar, slot, final, pivot, turn, row, kind, ok) -> bool:
-    """Whether every stage of the carry is clear (the rotation in sampled pieces)."""
+def _carry_ok(spar, slot, final, pivot, turn, row, kind, ok, turns: dict) -> bool:
+    """Whether every stage of the carry is clear (the rotation in sampled pieces).
+    ``turns`` keeps whether the rotation about each pivot is clear: it does not depend on
+    the row, and the search tries every row of a pivot."""
+    if turns.get(pivot) is False:
+        return False
     turned = slot.rotated_about(pivot[0], pivot[1], turn)
     legs = [
         (turned, Pose(turned.x, row, turned.theta)),
@@ -414,9 +423,13 @@ def _carry_ok(spar, slot, final, pivot, turn, row, kind, ok) -> bool:
     for a, b in legs:
         if not ok(*_swept(group_parts(spar, a, kind), group_parts(spar, b, kind))):
             return False
-    stages = [
-        group_parts(spar, slot.rotated_about(pivot[0], pivot[1], turn * i / ROTATION_SAMPLES), kind)
-        for i in range(ROTATION_SAMPLES + 1)
-    ]
-    pieces = [_swept(a, b) for a, b in itertools.pairwise(stages)]
-    return ok(unary_union([p[0] for p in pieces]), unary_union([p[1] for p in pieces]))
+    if pivot not in turns:
+        stages = [
+            group_parts(
+                spar, slot.rotated_about(pivot[0], pivot[1], turn * i / ROTATION_SAMPLES), kind
+            )
+            for i in range(ROTATION_SAMPLES + 1)
+        ]
+        pieces = [_swept(a, b) for a, b in itertools.pairwise(stages)]
+        turns[pivot] = ok(unary_union([p[0] for p in pieces]), unary_union([p[1] for p in pieces]))
+    return turns[pivot]

@@ -97,6 +97,7 @@ class Leader:
         bus.on_disconnect(self.state.fleet.lose)  # a robot's executive gone: it broke down
         self.root: Any = None
         self.code: int | None = None  # set when finished: 0 ok, 1 the assembly failed
+        self.collided = False  # stopped at an unintended collision, the tasks not done
         self.t0 = 0.0
         self.wall: float | None = None  # wall seconds of the assembly, once it has ended
         self.stats: dict[str, Any] = {}  # controller -> its pose-age figures (None: no answer)
@@ -141,10 +142,14 @@ class Leader:
     def _check_over(self) -> None:
         # Also whenever the bus module goes idle (ipc.Module.on_idle): the end is noticed
         # in the simulated step the last handler ended it in, whatever the threads do.
-        over = (
+        done = (
             self.account is not None if self.planned else self.root is not None and self.root.done
         )
-        if not over or self.wall is not None:
+        # A run that collides has failed: it stops at the step its first unintended
+        # collision is seen in, as a real cell stops, instead of driving on through parts
+        # that interpenetrate (what follows would be the first one's consequences).
+        self.collided = not done and bool(self.state.collisions)
+        if not (done or self.collided) or self.wall is not None:
             return
         # Ask every controller for its pose-age figures without blocking: in the
         # one-process placement they answer from this very loop.
@@ -167,8 +172,7 @@ class Leader:
         assert self.wall is not None
         ok, error = True, ""
         if self.planned:
-            assert self.account is not None
-            failed = self.account["failed"]
+            failed = self.account["failed"] if self.account is not None else {}
             if failed:
                 ok, error = False, "; ".join(f"{s}: {why}" for s, why in failed.items())
         else:
@@ -180,6 +184,8 @@ class Leader:
             data = site_report(self.states, self.bus, self.wall, ok, error, got, self.account)
         else:
             data = report(self.state, self.bus, self.wall, ok, error, got)
+        if self.collided:
+            data["error"] += " (the run stopped there)"
         if self.tree and self.root is not None:  # a user's tree: what its root returned
             data["result"] = _json_or_text(self.root.result)
         ok = data["ok"]

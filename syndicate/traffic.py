@@ -27,10 +27,14 @@ between.
 
 from __future__ import annotations
 
+import functools
 import itertools
+import math
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import unary_union
 
@@ -56,7 +60,26 @@ class FloorBlocked(TaskException):
 
 def footprint(kind: RobotKind, pose: Pose) -> Polygon | MultiPolygon:
     """A robot's base on the floor at ``pose`` (the union of its footprint shapes)."""
-    return unary_union([Polygon([pose.apply(*v) for v in s.vertices()]) for s in kind.footprint])
+    return placed(_base(kind), pose)
+
+
+@functools.cache
+def _base(kind: RobotKind) -> Polygon | MultiPolygon:
+    """A kind's base in its own frame: the union is made once, not at every pose (the
+    layout's search places bases tens of thousands of times)."""
+    return unary_union([Polygon(s.vertices()) for s in kind.footprint])
+
+
+def placed(shape: Polygon | MultiPolygon, pose: Pose) -> Polygon | MultiPolygon:
+    """``shape``, given in a body frame, at ``pose`` on the floor: each vertex as
+    :meth:`Pose.apply` places it, the same arithmetic in the same order."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+
+    def move(xy: np.ndarray) -> np.ndarray:
+        x, y = xy[:, 0], xy[:, 1]
+        return np.column_stack((pose.x + c * x - s * y, pose.y + s * x + c * y))
+
+    return shapely.transform(shape, move)
 
 
 def swept(kind: RobotKind, start: Pose, end: Pose, turns: int = 6) -> Polygon | MultiPolygon:

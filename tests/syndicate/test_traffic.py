@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from shapely.geometry import Point, box
+from shapely.geometry import Point, Polygon, box
+from shapely.ops import unary_union
 
 from behaviors.tasks import move_to
 from simulator.geometry import Pose
@@ -32,6 +33,23 @@ def test_a_swept_footprint_covers_the_line_and_the_turn() -> None:
     assert turned.contains(footprint(KIND, Pose(0, 0, math.pi / 4)).buffer(-1e-6))
     manager = IntersectionManager({"X": box(1.0, -1.0, 2.0, 1.0)})
     assert manager.crossed(line) == ["X"] and manager.crossed(footprint(KIND, Pose(0, 0, 0))) == []
+
+
+@pytest.mark.parametrize("kind", sorted(load_kinds()))
+def test_a_footprint_is_its_shapes_placed_vertex_by_vertex_as_a_pose_places_them(kind) -> None:
+    # The base is made once in the kind's frame and moved (the layout's search places
+    # tens of thousands): the same floor as placing every shape's vertices and uniting.
+    k = load_kinds()[kind]
+    for pose in (Pose(0, 0, 0), Pose(3.2, -1.7, 0.61), Pose(-0.4, 9.1, -2.9)):
+        by_vertex = unary_union(
+            [Polygon([pose.apply(*v) for v in s.vertices()]) for s in k.footprint]
+        )
+        got = footprint(k, pose)
+        assert got.symmetric_difference(by_vertex).area < 1e-12
+        assert got.area == pytest.approx(by_vertex.area, rel=1e-12)
+        if len(k.footprint) == 1:  # one shape: every vertex, bit for bit
+            corners = {pose.apply(*v) for v in k.footprint[0].vertices()}
+            assert set(got.exterior.coords) == corners
 
 
 @goal

@@ -286,6 +286,11 @@ def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> Non
     assert first["b"].startswith("spar-carrier-") or first["a"].startswith("spar-carrier-")
     assert 0.0 < first["x_m"] < 2.0 and 0.0 < first["y_m"] < 1.0 and first["sim_time_s"] > 0
     assert "unintended collision(s): front-spar / spar-carrier-" in data["error"]
+    # It stopped at the step the first collision was seen in, as a real cell stops, not
+    # hundreds of simulated seconds later at the end of its tasks.
+    assert data["error"].endswith("(the run stopped there)")
+    assert data["sim_seconds"] - first["sim_time_s"] < 0.1
+    assert data["ribs_installed"] == 0
 
 
 def test_the_check_finds_a_missing_spare_and_a_station_nobody_can_reach(tmp_path) -> None:
