@@ -13,6 +13,27 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("ipc", "tdl", "behaviors", "simulator", "syndicate", "examples", "benchmarks", "tests")
+
+
+def _compile_packages() -> None:
+    """Write the project's bytecode once, before any test starts a process.
+
+    The suite starts hundreds of Python processes. Where ``PYTHONDONTWRITEBYTECODE`` is
+    set (as on this project's machines and in CI) none of them writes a ``.pyc``, so each
+    one compiled every module of ours it imports from source again: a quarter of a
+    second per process here, half of what a robot's process takes to start. Bytecode
+    already written is still read under that setting."""
+    import compileall
+
+    for pkg in PACKAGES:
+        try:
+            compileall.compile_dir(ROOT / pkg, quiet=2)
+        except OSError:  # a checkout we may not write to: the processes compile as before
+            return
+
+
+_compile_packages()
 
 
 class Processes:
