@@ -59,6 +59,15 @@ def _stat_field(pid: int | str, field: int) -> int | None:
     return int(stat[stat.rindex(")") + 2 :].split()[field - 3])
 
 
+def cpu_seconds_of(pid: int) -> float | None:
+    """The CPU time the process ``pid`` has used so far, user and system, in seconds
+    (Linux's /proc), or None where it cannot be read (no such process, no /proc)."""
+    user, system = _stat_field(pid, 14), _stat_field(pid, 15)
+    if user is None or system is None:
+        return None
+    return (user + system) / os.sysconf("SC_CLK_TCK")
+
+
 def nice_of(pid: int) -> int | None:
     """The nice value of the process ``pid`` (Linux's /proc), or None where it cannot be
     read (no such process, no /proc)."""

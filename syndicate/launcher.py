@@ -29,7 +29,14 @@ from pathlib import Path
 from typing import Any
 
 import ipc
-from ipc.child import check_cpu_choice, child_setup, fifo_of, nice_of, raise_to_fifo
+from ipc.child import (
+    check_cpu_choice,
+    child_setup,
+    cpu_seconds_of,
+    fifo_of,
+    nice_of,
+    raise_to_fifo,
+)
 from simulator import messages as S
 from simulator.process import wait_ready
 from syndicate.cpu import CpuTimes, cpu_load, cpu_times
@@ -44,6 +51,10 @@ from tdl import Executive
 # In lockstep every process waits on the barrier anyway: all run at the same priority.
 DELIBERATIVE_NICE = 5
 PLACEMENTS = ("separate", "per-robot", "one")
+READY_BASE_S = 30.0  # s: a start's allowance, and half a second per process
+WORKING_CPU = 0.2  # of a core: processes using this much while starting are working
+STALL_S = 10.0  # s: processes not ready that use no CPU for this long are stuck
+READY_LIMIT_S = 600.0  # s: the longest a start may take, however busy
 # Where the system's message types are declared: imported by a recording central.
 MESSAGE_MODULES = "simulator.messages,behaviors.messages,tdl.messages,syndicate.messages"
 MODES = ("lockstep", "realtime")
@@ -497,27 +508,56 @@ class Stack:
             clock = ipc.lockstep_clock(self.mode == "lockstep")
             self.bus = ipc.Module(self.client, self.address, clock=clock, keys=self.keys)
             self.executive = Executive(self.bus)
-            # The wait grows with the processes to start (each imports the stack).
+            # The wait grows with the processes to start (each imports the stack), and
+            # goes on while they work: a leader laying out a large world on a slow or
+            # busy machine is not stuck (a 30 s limit alone failed long-spars in a slow
+            # hour, its layout then taking 20 s). It ends STALL_S after they stop using
+            # CPU, or at READY_LIMIT_S whatever they do.
             names = {*self.components, "simulator"}
             t0 = time.monotonic()
-            allowed = 30.0 + 0.5 * len(self.children)
+            allowed = READY_BASE_S + 0.5 * len(self.children)
             ready: set[str] = set()
+            used, working = self._children_cpu(), t0
+            looked = t0
             while not names <= ready:
                 self.check()
                 try:
                     ready |= wait_ready(self.bus, names - ready, timeout=1.0, answered=ready)
                 except TimeoutError:
-                    waited = time.monotonic() - t0
-                    if waited > allowed:
+                    now = time.monotonic()
+                    used, before = self._children_cpu(), used
+                    # Working: a fifth of a core or more since the last look (heartbeats
+                    # and a waiting central take a few hundredths).
+                    if (
+                        used is not None
+                        and before is not None
+                        and used - before >= WORKING_CPU * (now - looked)
+                    ):
+                        working = now
+                    looked = now
+                    waited = now - t0
+                    if waited > allowed and (now - working > STALL_S or waited > READY_LIMIT_S):
                         missing = ", ".join(sorted(names - ready))
+                        idle = "" if used is None else f", {now - working:.0f} s idle"
                         raise TimeoutError(
                             f"not ready after {waited:.1f} s (of {allowed:.0f} s allowed "
-                            f"for {len(self.children)} processes): {missing}"
+                            f"for {len(self.children)} processes{idle}): {missing}"
                         ) from None
         except BaseException:
             self.close()
             raise
         return self
+
+    def _children_cpu(self) -> float | None:
+        """The CPU seconds this stack's processes have used, summed; None where one's
+        cannot be read (no /proc, a process of another host's)."""
+        total = 0.0
+        for proc in self.children.values():
+            used = cpu_seconds_of(proc.pid)
+            if used is None:
+                return None
+            total += used
+        return total
 
     def _spawn_system(self, *options: str) -> None:
         """Start the one-process system (``syndicate.allinone``), with ``options`` of its

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -242,3 +243,35 @@ def test_the_recordings_log_has_the_run_in_order(foxglove) -> None:
     # The bus's start-up errors (a readiness poll answered before its peer is up) once each.
     errors = [d["message"] for _, d in logs if d["level"] == 1]
     assert len(errors) == len(set(errors))
+
+
+@pytest.mark.timeout(120)
+def test_a_start_that_works_past_its_allowance_is_waited_for_and_one_that_idles_is_not(
+    tmp_path, monkeypatch
+) -> None:
+    # The launcher's readiness wait goes on while the processes starting use CPU (a large
+    # world laid out on a busy machine) and ends once they stop using it. Scaled down
+    # here: 1.5 s allowed, 2 s without CPU ends it; the leader imports the user's tree,
+    # which first spends 5 s computing, or 8 s asleep.
+    from syndicate import launcher
+    from syndicate.world import load_world
+
+    monkeypatch.setattr(launcher, "READY_BASE_S", 1.0)
+    monkeypatch.setattr(launcher, "STALL_S", 2.0)
+    scenario = load_world().scenario()
+    for name, first in (
+        ("busy", "while time.process_time() < 5.0: pass"),
+        ("idle", "time.sleep(8)"),
+    ):
+        tree = tmp_path / f"{name}.py"
+        tree.write_text(TREE.read_text() + f"\nimport time\n\n{first}\n")
+        stack = launcher.Stack(scenario, placement="one", executives=True, tree=str(tree))
+        t0 = time.monotonic()
+        if name == "busy":
+            with stack:
+                assert time.monotonic() - t0 > 4.5  # waited for, past its allowance
+        else:
+            with pytest.raises(TimeoutError, match=r"of 2 s allowed for 1 processes, \d+ s idle"):
+                with stack:
+                    pass
+            assert time.monotonic() - t0 < 7.5  # not waited for to the end of its sleep
