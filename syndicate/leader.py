@@ -142,6 +142,8 @@ class Leader:
     def _check_over(self) -> None:
         # Also whenever the bus module goes idle (ipc.Module.on_idle): the end is noticed
         # in the simulated step the last handler ended it in, whatever the threads do.
+        if self.wall is not None:  # already ending
+            return
         done = (
             self.account is not None if self.planned else self.root is not None and self.root.done
         )
@@ -149,7 +151,7 @@ class Leader:
         # collision is seen in, as a real cell stops, instead of driving on through parts
         # that interpenetrate (what follows would be the first one's consequences).
         self.collided = not done and bool(self.state.collisions)
-        if not (done or self.collided) or self.wall is not None:
+        if not (done or self.collided):
             return
         # Ask every controller for its pose-age figures without blocking: in the
         # one-process placement they answer from this very loop.

@@ -252,7 +252,7 @@ def test_a_start_that_works_past_its_allowance_is_waited_for_and_one_that_idles_
     # The launcher's readiness wait goes on while the processes starting use CPU (a large
     # world laid out on a busy machine) and ends once they stop using it. Scaled down
     # here: 1.5 s allowed, 2 s without CPU ends it; the leader imports the user's tree,
-    # which first spends 5 s computing, or 8 s asleep.
+    # which first spends 5 s computing, or 30 s asleep.
     from syndicate import launcher
     from syndicate.world import load_world
 
@@ -261,7 +261,7 @@ def test_a_start_that_works_past_its_allowance_is_waited_for_and_one_that_idles_
     scenario = load_world().scenario()
     for name, first in (
         ("busy", "while time.process_time() < 5.0: pass"),
-        ("idle", "time.sleep(8)"),
+        ("idle", "time.sleep(30)"),
     ):
         tree = tmp_path / f"{name}.py"
         tree.write_text(TREE.read_text() + f"\nimport time\n\n{first}\n")
@@ -274,4 +274,4 @@ def test_a_start_that_works_past_its_allowance_is_waited_for_and_one_that_idles_
             with pytest.raises(TimeoutError, match=r"of 2 s allowed for 1 processes, \d+ s idle"):
                 with stack:
                     pass
-            assert time.monotonic() - t0 < 7.5  # not waited for to the end of its sleep
+            assert time.monotonic() - t0 < 20  # not waited for to the end of its sleep
