@@ -291,6 +291,12 @@ def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> Non
     assert data["error"].endswith("(the run stopped there)")
     assert data["sim_seconds"] - first["sim_time_s"] < 0.1
     assert data["ribs_installed"] == 0
+    # The same when the planning layer hands the steps down: it stops before the planner
+    # has an account to give, and says so.
+    code, planned = run_world(folder, tmp_path, "--no-check", "--planner")
+    assert code == 1 and not planned["ok"] and planned.get("plan") is None
+    assert planned["collisions"] == data["collisions"]
+    assert planned["error"] == data["error"] and planned["ladders_complete"] == 0
 
 
 def test_the_check_finds_a_missing_spare_and_a_station_nobody_can_reach(tmp_path) -> None:
