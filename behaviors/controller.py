@@ -27,6 +27,7 @@ from behaviors import messages as M
 from behaviors.messages import REAL_LOST
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, integrate, twist_to, wrap
+from simulator.guard import SLACK, over_limit, speed_up_scale
 from simulator.messages import Poses, RealLost, Switched, VelocityCommand
 from simulator.model import RobotKind
 
@@ -45,6 +46,19 @@ REAL_DONE_RAD = math.radians(0.01)
 # member of a group than for another does not bend their formation. Older than this, the
 # stamp is not trusted (another host's clock): the pose is taken as it is.
 PREDICT_MAX_S = 0.1
+# A gap of more than this many control periods between two poses is a stall (this process
+# or the bus stood still): the plan is re-timed from where the robot is, from rest, rather
+# than chased. The simulator's and a driver's watchdogs stop a robot after as long.
+STALL_PERIODS = 3
+MODES = ("line", "rotate", "rotate_about", "pose", "stop")
+TRACKS = ("plan", "velocity")
+# The goal's fields that are numbers: each must be finite, the limits not negative.
+_NUMBERS = ("dx", "dy", "angle", "px", "py", "x", "y", "theta", "vmax", "amax", "start_time")
+
+
+def _capped(asked: float, limit: float) -> float:
+    """A goal's limit (0: none) within the kind's."""
+    return min(asked, limit) if asked > 0 else limit
 
 
 class Controller:
@@ -70,6 +84,11 @@ class Controller:
         self.prev_togo: float | None = None
         self.moving = False
         self.twist = (0.0, 0.0, 0.0)  # the last twist sent: the one in force
+        self.last_tick: float | None = None  # the bus time of the last pose handled
+        self.waiting = False  # held still by the simulator: the plan re-timed, not begun
+        self.retimed = 0  # how often a plan was re-timed after a hold or a stall
+        self.saturated = 0  # twists scaled back onto the kind's limits here
+        self.refused = 0  # goals refused (an unknown mode, a value not finite)
         # Realtime (the wall clock): steer from the pose predicted for now. In lockstep a
         # pose is of the very step its twist is for: nothing to predict.
         self.predict = not getattr(bus.clock, "simulated", False)
@@ -122,9 +141,23 @@ class Controller:
     def _on_goal(self, goal: M.Goal, env: ipc.Envelope) -> None:
         if goal.robot != self.robot:
             return
+        why = self._invalid(goal)
+        if why:  # refused once, with a reason: the goal in force (if any) goes on
+            self.refused += 1
+            self.bus.publish(
+                M.GoalStatus(
+                    goal.id,
+                    self.robot,
+                    "failed",
+                    reason=f"refused: {why}",
+                    time=self.bus.clock.now(),
+                )
+            )
+            return
         if self.goal is not None:
             self._status("preempted", reason=f"replaced by goal {goal.id}")
         self.goal, self.plan, self.start = goal, None, None
+        self.waiting, self.last_tick = False, None
         self.group_key = f"{goal.start_time:.6f}:{goal.group}" if goal.group else ""
         self.slowest = {}
         self.finalizing, self.jumped, self.prev_togo = goal.mode == "pose", False, None
@@ -137,6 +170,21 @@ class Controller:
             self.listening = True
             self.bus.subscribe(Poses, self._on_poses, queue_length=1)
             self.bus.hold_clock(True)
+
+    @staticmethod
+    def _invalid(g: M.Goal) -> str:
+        """Why a goal cannot be taken ("" if it can)."""
+        if g.mode not in MODES:
+            return f"unknown mode {g.mode!r} (known: {', '.join(MODES)})"
+        if g.track not in TRACKS:
+            return f"unknown track {g.track!r} (known: {', '.join(TRACKS)})"
+        for name in _NUMBERS:
+            v = getattr(g, name)
+            if not math.isfinite(v):
+                return f"{name} is {v} (not finite)"
+        if g.vmax < 0 or g.amax < 0:
+            return f"negative limits: vmax {g.vmax}, amax {g.amax}"
+        return ""
 
     def _on_group_progress(self, p: M.GroupProgress, env: ipc.Envelope) -> None:
         if p.group == self.group_key and p.robot != self.robot:
@@ -189,21 +237,18 @@ class Controller:
 
     def _make_plan(self, g: M.Goal) -> Plan | None:
         k = self.kind
+        # A goal's own limits (a group's, a slow approach) only ever lower the kind's.
         if g.mode == "line":
-            return LinePlan(
-                g.dx,
-                g.dy,
-                Profile(math.hypot(g.dx, g.dy), g.vmax or k.max_speed, g.amax or k.max_accel),
-            )
+            v, a = _capped(g.vmax, k.max_speed), _capped(g.amax, k.max_accel)
+            return LinePlan(g.dx, g.dy, Profile(math.hypot(g.dx, g.dy), v, a))
         if g.mode == "rotate":
-            return RotatePlan(
-                Profile(g.angle, g.vmax or k.max_turn_rate, g.amax or k.max_turn_accel)
-            )
+            v, a = _capped(g.vmax, k.max_turn_rate), _capped(g.amax, k.max_turn_accel)
+            return RotatePlan(Profile(g.angle, v, a))
         if g.mode == "rotate_about":
             assert self.start is not None
             r = math.hypot(self.start.x - g.px, self.start.y - g.py)
-            w = g.vmax or min(k.max_turn_rate, k.max_speed / r if r > 1e-9 else math.inf)
-            a = g.amax or min(k.max_turn_accel, k.max_accel / r if r > 1e-9 else math.inf)
+            w = _capped(g.vmax, min(k.max_turn_rate, k.max_speed / r if r > 1e-9 else math.inf))
+            a = _capped(g.amax, min(k.max_turn_accel, k.max_accel / r if r > 1e-9 else math.inf))
             return RotateAboutPlan(g.px, g.py, Profile(g.angle, w, a))
         return None
 
@@ -237,9 +282,10 @@ class Controller:
     # ------------------------------------------------------------- control
 
     def _on_poses(self, poses: Poses, env: ipc.Envelope) -> None:
-        pose = next((Pose(r.x, r.y, r.theta) for r in poses.robots if r.name == self.robot), None)
-        if pose is None:
+        me = next((r for r in poses.robots if r.name == self.robot), None)
+        if me is None:
             return
+        pose = Pose(me.x, me.y, me.theta)
         self.here = pose
         now = time.time()
         age = now - poses.stamp
@@ -249,19 +295,39 @@ class Controller:
         g = self.goal
         if g is None:
             return
-        if self.predict and not self.real and 0.0 < age <= PREDICT_MAX_S:
+        # Held by the simulator, it stands where the pose says: nothing to predict.
+        if self.predict and not self.real and not me.held and 0.0 < age <= PREDICT_MAX_S:
             pose = integrate(pose, *self.twist, age)  # where it is now
         # The bus clock: simulated time in lockstep (taken from these very poses), the wall
         # clock in realtime, the same clock the executives choose group start times on.
         now = self.bus.clock.now()
         t_next = now + self.step
+        stalled = self.last_tick is not None and now - self.last_tick > STALL_PERIODS * self.step
+        self.last_tick = now
         if self.start is None:
+            if me.held:
+                self._send(0.0, 0.0, 0.0, poses.step)
+                return  # not begun: it begins once it is let go
             if g.start_time >= 0 and t_next <= g.start_time + 1e-9:
                 return  # not yet: the group starts together
             self.start = pose
             self.start_time = g.start_time if g.start_time >= 0 else now
             self.plan = self._make_plan(g)
             self._status("active")
+        if self.plan is not None and not self.finalizing and g.track == "plan":
+            if me.held or stalled:
+                # Stopped (or it stood still here): the rest of the plan from where the
+                # robot is, from rest, never a dash to where the plan's clock has got to.
+                self._retime(pose, now)
+                if me.held:
+                    self.waiting = True
+                    self._send(0.0, 0.0, 0.0, poses.step, force=True)
+                    return
+            elif self.waiting:
+                # Let go: the rest begins when the simulator let go of it, the same moment
+                # for every member of its group, however late this pose came.
+                self.waiting = False
+                self.start_time = me.released if 0 <= me.released <= now else now
         goal_pose = self._goal_pose()
         err, err_rad = pose.distance(goal_pose), abs(pose.angle_to(goal_pose))
         # A plan is done when its time is up (it lands on the goal then), not when the
@@ -281,9 +347,9 @@ class Controller:
             twist = self._velocity_mode(pose, goal_pose, g)
         elif self.finalizing or self.plan is None:
             if self.real:
-                twist = self._limited(self._closed(pose, goal_pose, goal_pose, goal_pose))
+                twist = self._closed(pose, goal_pose, goal_pose, goal_pose)
             else:
-                twist = self._limited(twist_to(pose, goal_pose, self.step))
+                twist = twist_to(pose, goal_pose, self.step)
         else:
             tau = min(t_next - self.start_time, self.plan.profile.duration)
             if self.real and self.group_key:  # it may lag: tell the others how far it is
@@ -303,10 +369,22 @@ class Controller:
                 before = self.plan.pose(self.start, ahead)
                 after = self.plan.pose(self.start, min(ahead + self.step, end))
                 reference = self.plan.pose(self.start, here_tau)
-                twist = self._limited(self._closed(pose, before, after, reference))
+                twist = self._closed(pose, before, after, reference)
             else:
                 twist = twist_to(pose, target, self.step)
-        self._send(*twist, poses.step)
+        self._send(*self._saturated(twist), poses.step)
+
+    def _retime(self, pose: Pose, now: float) -> None:
+        """Replace the plan by what is left of it from where the robot is, from rest,
+        starting ``now`` (its limits unchanged)."""
+        assert self.plan is not None and self.start is not None
+        end = self.plan.profile.duration
+        expected = self.plan.profile.at(min(max(0.0, now - self.start_time), end))
+        done = self.plan.progress(self.start, pose, expected)
+        self.plan, self.start = self.plan.rest(self.start, done)
+        self.start_time = now
+        if not self.waiting:
+            self.retimed += 1
 
     def _closed(
         self, pose: Pose, before: Pose, after: Pose, reference: Pose
@@ -332,21 +410,30 @@ class Controller:
         half = math.pi / 2
         if prev is not None and 0 < prev < half and -half < togo <= 0:
             self.jumped, self.finalizing = True, True  # it jumped across the goal
-            return self._limited(twist_to(pose, goal_pose, self.step))
+            return twist_to(pose, goal_pose, self.step)
         rate = g.vmax or self.kind.max_turn_rate
         # The twist of a rotation about (px, py) at `rate`, in the body frame.
         rel = pose.relative(Pose(g.px, g.py, pose.theta))
         w = sign * rate
         return (w * rel.y, -w * rel.x, w)
 
-    def _limited(self, twist: tuple[float, float, float]) -> tuple[float, float, float]:
-        vx, vy, w = twist
-        scale = max(math.hypot(vx, vy) / self.kind.max_speed, abs(w) / self.kind.max_turn_rate, 1.0)
-        return vx / scale, vy / scale, w / scale
+    def _saturated(self, twist: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The twist within the kind's limits of speed and turn rate, and its speed-up from
+        the twist in force within the kind's accelerations over one control period (the
+        whole twist scaled: the robot keeps to its line or arc). A plan followed as it is
+        needs neither; a correction after a fault does."""
+        ratio = over_limit(twist, self.kind)
+        scale = 1.0 if ratio <= 1.0 + SLACK else 1.0 / ratio
+        bounded = (twist[0] * scale, twist[1] * scale, twist[2] * scale)
+        scale *= speed_up_scale(self.twist, bounded, self.kind, self.step)
+        if scale >= 1.0:
+            return twist
+        self.saturated += 1
+        return twist[0] * scale, twist[1] * scale, twist[2] * scale
 
-    def _send(self, vx: float, vy: float, w: float, step: int) -> None:
+    def _send(self, vx: float, vy: float, w: float, step: int, force: bool = False) -> None:
         moving = bool(vx or vy or w)
-        if not moving and not self.moving:
+        if not moving and not self.moving and not force:
             return  # already still: nothing to say
         self.moving = moving
         self.twist = (vx, vy, w)

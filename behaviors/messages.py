@@ -12,6 +12,8 @@ Units: m, rad, s. Times are on the bus clock (simulated time in lockstep).
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import ipc
 from simulator.geometry import Pose
 
@@ -36,17 +38,17 @@ class Goal:
     id: int
     robot: str
     mode: str
-    dx: float = 0.0
-    dy: float = 0.0
-    angle: float = 0.0
-    px: float = 0.0
-    py: float = 0.0
-    x: float = 0.0
-    y: float = 0.0
-    theta: float = 0.0
-    vmax: float = 0.0
-    amax: float = 0.0
-    start_time: float = -1.0
+    dx: ipc.Finite = 0.0
+    dy: ipc.Finite = 0.0
+    angle: ipc.Finite = 0.0
+    px: ipc.Finite = 0.0
+    py: ipc.Finite = 0.0
+    x: ipc.Finite = 0.0
+    y: ipc.Finite = 0.0
+    theta: ipc.Finite = 0.0
+    vmax: Annotated[float, ipc.Range(0.0)] = 0.0
+    amax: Annotated[float, ipc.Range(0.0)] = 0.0
+    start_time: ipc.Finite = -1.0
     track: str = "plan"
     stamp: float = 0.0
     group: str = ""  # a group primitive's members (comma-separated): they keep pace

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from simulator.geometry import Pose
+from simulator.geometry import Pose, wrap
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,16 @@ class Profile:
         return sign * s
 
 
+def _rest_of(profile: Profile, s: float) -> Profile:
+    """The profile over what is left after ``s``, from rest, with the same limits."""
+    return Profile(profile.total - s, profile.vmax, profile.amax)
+
+
+def _near(s: float, total: float) -> float:
+    """``s`` kept within the plan's span (0 to ``total``, either sign)."""
+    return min(max(s, min(0.0, total)), max(0.0, total))
+
+
 @dataclass(frozen=True)
 class LinePlan:
     """Straight line by (dx, dy) in the world frame, heading held."""
@@ -80,9 +90,28 @@ class LinePlan:
     profile: Profile
 
     def pose(self, start: Pose, t: float) -> Pose:
+        return self.pose_at(start, self.profile.at(t))
+
+    def pose_at(self, start: Pose, s: float) -> Pose:
+        """The pose ``s`` metres along the line."""
         length = math.hypot(self.dx, self.dy)
-        f = self.profile.at(t) / length if length else 0.0
+        f = s / length if length else 0.0
         return Pose(start.x + f * self.dx, start.y + f * self.dy, start.theta)
+
+    def progress(self, start: Pose, pose: Pose, near: float) -> float:
+        """How far along the line ``pose`` is (its projection), within the plan."""
+        length = math.hypot(self.dx, self.dy)
+        if not length:
+            return 0.0
+        along = ((pose.x - start.x) * self.dx + (pose.y - start.y) * self.dy) / length
+        return _near(math.copysign(along, self.profile.total), self.profile.total)
+
+    def rest(self, start: Pose, s: float) -> tuple[LinePlan, Pose]:
+        """What is left after ``s``, from rest: the plan and its start pose."""
+        length = math.hypot(self.dx, self.dy)
+        f = 1.0 - abs(s) / length if length else 0.0
+        left = _rest_of(self.profile, s)
+        return LinePlan(f * self.dx, f * self.dy, left), self.pose_at(start, s)
 
 
 @dataclass(frozen=True)
@@ -92,7 +121,18 @@ class RotatePlan:
     profile: Profile
 
     def pose(self, start: Pose, t: float) -> Pose:
-        return Pose(start.x, start.y, start.theta + self.profile.at(t))
+        return self.pose_at(start, self.profile.at(t))
+
+    def pose_at(self, start: Pose, s: float) -> Pose:
+        return Pose(start.x, start.y, start.theta + s)
+
+    def progress(self, start: Pose, pose: Pose, near: float) -> float:
+        """How far it has turned (the heading, unwrapped about ``near``)."""
+        turned = near + wrap(pose.theta - start.theta - near)
+        return _near(turned, self.profile.total)
+
+    def rest(self, start: Pose, s: float) -> tuple[RotatePlan, Pose]:
+        return RotatePlan(_rest_of(self.profile, s)), self.pose_at(start, s)
 
 
 @dataclass(frozen=True)
@@ -106,7 +146,19 @@ class RotateAboutPlan:
     profile: Profile
 
     def pose(self, start: Pose, t: float) -> Pose:
-        return start.rotated_about(self.px, self.py, self.profile.at(t))
+        return self.pose_at(start, self.profile.at(t))
+
+    def pose_at(self, start: Pose, s: float) -> Pose:
+        return start.rotated_about(self.px, self.py, s)
+
+    def progress(self, start: Pose, pose: Pose, near: float) -> float:
+        """How far it has turned about the point (from its heading, which turns with it,
+        unwrapped about ``near``: as exact near the point as far from it)."""
+        turned = near + wrap(pose.theta - start.theta - near)
+        return _near(turned, self.profile.total)
+
+    def rest(self, start: Pose, s: float) -> tuple[RotateAboutPlan, Pose]:
+        return RotateAboutPlan(self.px, self.py, _rest_of(self.profile, s)), self.pose_at(start, s)
 
 
 Plan = LinePlan | RotatePlan | RotateAboutPlan

@@ -14,7 +14,7 @@ from ipc.module import Envelope, Module, PendingQuery, quiescent
 from ipc.permissions import Permissions
 from ipc.protocol import ClockTick, Counts
 from ipc.record import Record, read_recording
-from ipc.schema import MessageSpec, lookup, message, registered, spec_of
+from ipc.schema import Finite, MessageSpec, Range, lookup, message, registered, spec_of
 from ipc.serve import run, serve
 from ipc.timers import Timer
 
@@ -43,6 +43,7 @@ __all__ = [
     "ConnectError",
     "Counts",
     "Envelope",
+    "Finite",
     "IpcError",
     "MessageError",
     "MessageSpec",
@@ -51,6 +52,7 @@ __all__ = [
     "Permissions",
     "QueryError",
     "QueryTimeout",
+    "Range",
     "Record",
     "RecordingProcess",
     "SimClock",

@@ -310,6 +310,9 @@ class Module(DirectQueries):
         self._seq = 0
         self._query_ids = itertools.count(1)
         self._sent = self._received = self._handled = self._bad = self._errors = 0
+        # Messages that did not fit their declared types and ranges, by sender (dropped).
+        self._bad_from: dict[str, int] = {}
+        self._bad_said: set[tuple[str, str]] = set()
         self._reported: tuple[int, int] | None = None
         self._reports_wanted = False  # central says whether idle reports are wanted now
         self._quiet_token = 0
@@ -1293,7 +1296,14 @@ class Module(DirectQueries):
         try:
             msg = sub.spec.decode(payload)
         except MessageError as exc:
-            log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, peer, exc)
+            # Said once per sender and type (a flood is not a flood of warnings); every one
+            # is counted by its sender.
+            bad = self._bad_from
+            first = (peer, sub.spec.name) not in self._bad_said
+            bad[peer] = bad.get(peer, 0) + 1
+            if first and len(self._bad_said) < P.MAX_ANSWERING:
+                self._bad_said.add((peer, sub.spec.name))
+                log.warning("%s: dropped bad %r from %r: %s", self.name, sub.spec.name, peer, exc)
             if direct:
                 self._refuse_queued(item, f"could not decode it: {exc}")
             else:
@@ -1393,6 +1403,12 @@ class Module(DirectQueries):
         return frozenset(self._peers)
 
     # ---------------------------------------------------------------- counts
+
+    @property
+    def refused_by_sender(self) -> dict[str, int]:
+        """Messages dropped here because a field was not of its declared type or outside
+        its declared range (:class:`ipc.Range`), by sender."""
+        return dict(self._bad_from)
 
     @property
     def counts(self) -> Counts:

@@ -17,6 +17,16 @@ is accepted and widened), ``str``, ``bytes``, ``list[T]``, ``tuple[T, ...]``,
 ``tuple[A, B]``, ``dict[str, T]``, ``T | None``, :class:`enum.Enum`
 subclasses (sent by value) and other message classes (nested).
 
+A number may declare its range, checked on send and on receive like its type:
+``Annotated[float, Range(lo, hi)]``, or :data:`Finite` for any finite float. NaN and the
+infinities are outside every range. A message with a value outside is refused whole (on
+receive: dropped and counted by sender, :attr:`ipc.Module.refused_by_sender`)::
+
+    @message("sim.Velocity")
+    class Velocity:
+        vx: Finite            # m/s
+        speed: Annotated[float, Range(0.0, 10.0)]
+
 Errors name the message and the field path, e.g.
 ``MessageError: sim.Pose.x: expected float, got str``.
 """
@@ -25,11 +35,13 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import sys
 import threading
 import types
 import typing
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import msgpack
 
@@ -72,6 +84,46 @@ class _Scalar(_Codec):
         if self.kind is int and isinstance(value, int) and not isinstance(value, bool):
             return int(value)
         _fail(path, self.name, value)
+
+    from_wire = to_wire
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """The bounds of a number field (inclusive): ``Annotated[float, Range(lo, hi)]``.
+    Either bound may be infinite; the value itself must always be finite."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not self.lo <= self.hi:
+            raise TypeError(f"a range needs lo <= hi, got {self.lo}, {self.hi}")
+
+
+Finite = Annotated[float, Range()]
+"""A float that must be finite (no NaN, no infinity)."""
+
+
+class _Ranged(_Scalar):
+    """A number within a :class:`Range` (finite whatever the bounds)."""
+
+    def __init__(self, kind: type, bounds: Range) -> None:
+        super().__init__(kind)
+        # Infinite bounds as the largest finite floats: one comparison each way then
+        # refuses NaN (no comparison holds) and the infinities alike.
+        self.lo = max(bounds.lo, -sys.float_info.max)
+        self.hi = min(bounds.hi, sys.float_info.max)
+        self.bounds = bounds
+        self.name = f"{kind.__name__} in [{bounds.lo}, {bounds.hi}]"
+
+    def to_wire(self, value: Any, path: str) -> Any:
+        value = super().to_wire(value, path)
+        if not self.lo <= value <= self.hi:
+            b = self.bounds
+            want = "a finite number" if b == Range() else f"a finite number in [{b.lo}, {b.hi}]"
+            raise MessageError(f"{path}: expected {want}, got {value!r}")
+        return value
 
     from_wire = to_wire
 
@@ -209,6 +261,15 @@ class _Any(_Codec):
 def _codec_for(tp: Any, where: str) -> _Codec:
     if tp is Any:
         return _Any()
+    if typing.get_origin(tp) is Annotated:
+        base, *meta = typing.get_args(tp)
+        inner = _codec_for(base, where)
+        bounds = [m for m in meta if isinstance(m, Range)]
+        if not bounds:
+            return inner
+        if not (isinstance(inner, _Scalar) and inner.kind in (int, float)):
+            raise TypeError(f"{where}: a Range applies to an int or a float, not {base!r}")
+        return _Ranged(inner.kind, bounds[0])
     if tp in (bool, int, float, str, bytes):
         return _Scalar(tp)
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
@@ -245,7 +306,7 @@ class MessageSpec:
         if not 0 < len(self.topic) <= 255:
             raise TypeError(f"message name {name!r} must be 1 to 255 bytes long")
         self.topic_field = bytes((len(self.topic),)) + self.topic
-        hints = typing.get_type_hints(cls)
+        hints = typing.get_type_hints(cls, include_extras=True)
         self.fields = [f.name for f in dataclasses.fields(cls)]
         self.codecs = [_codec_for(hints[f], f"{name}.{f}") for f in self.fields]
         self.layout = tuple((f, c.name) for f, c in zip(self.fields, self.codecs))
@@ -317,7 +378,12 @@ def _compile(spec: MessageSpec) -> tuple[Callable[..., list[Any]], Callable[...,
         names.append(v)
         where = f"(path or NAME) + {'.' + f!r}"
         enc.append(f"    {v} = obj.{f}")
-        if isinstance(c, _Scalar):
+        if isinstance(c, _Ranged):  # the type's fast path, and the bounds beside it
+            env[f"t{i}"], env[f"lo{i}"], env[f"hi{i}"] = c.kind, c.lo, c.hi
+            test = f"type({v}) is not t{i} or not lo{i} <= {v} <= hi{i}"
+            enc.append(f"    if {test}: {v} = c{i}.to_wire({v}, {where})")
+            dec_line = f"    if {test}: {v} = c{i}.from_wire({v}, {where})"
+        elif isinstance(c, _Scalar):
             env[f"t{i}"] = c.kind
             enc.append(f"    if type({v}) is not t{i}: {v} = c{i}.to_wire({v}, {where})")
             dec_line = f"    if type({v}) is not t{i}: {v} = c{i}.from_wire({v}, {where})"

@@ -19,16 +19,25 @@ Units: m, rad, s; ``stamp`` fields are wall-clock send times (epoch seconds).
 
 from __future__ import annotations
 
+import dataclasses
+
 import ipc
 from simulator.geometry import Pose
 
 
 @ipc.message("sim.RobotPose")
 class RobotPose:
+    """``held``: the simulator holds it still (its command went stale, or a member of its
+    group's did, or the bus was lost): its controller re-times its plan from here.
+    ``released``: when its last hold ended, on the bus clock (-1: never held), the same
+    moment for a whole group, from which the re-timed plans begin."""
+
     name: str
-    x: float
-    y: float
-    theta: float
+    x: ipc.Finite
+    y: ipc.Finite
+    theta: ipc.Finite
+    held: bool = False
+    released: float = -1.0
 
 
 @ipc.message("sim.Poses", hold=False)
@@ -46,9 +55,9 @@ class VelocityCommand:
     """A body twist for one robot (m/s, m/s, rad/s), computed from the poses of ``step``."""
 
     robot: str
-    vx: float
-    vy: float
-    omega: float
+    vx: ipc.Finite
+    vy: ipc.Finite
+    omega: ipc.Finite
     step: int = -1
     stamp: float = 0.0
 
@@ -84,6 +93,13 @@ class WorldState:
     max_disagreement: float = 0.0  # m, over the run so far
     collisions: int = 0  # unintended contacts so far
     max_formation_deviation: float = 0.0  # m: largest change of holders' pairwise distances
+    # What the simulator's guard did to the commands (simulator.guard): scaled back onto
+    # the limits, refused (by sender, ``name: count``), robots stopped for stale commands,
+    # and the largest command received over its kind's limits (1.0: on them).
+    commands_clamped: int = 0
+    commands_refused: dict[str, int] = dataclasses.field(default_factory=dict)
+    stale_stops: int = 0
+    max_command_over_limit: float = 0.0
 
 
 def part_pose(state: WorldState, name: str) -> Pose:
@@ -245,9 +261,9 @@ class RealTwist:
     watchdog."""
 
     robot: str
-    vx: float
-    vy: float
-    omega: float
+    vx: ipc.Finite
+    vy: ipc.Finite
+    omega: ipc.Finite
     stamp: float = 0.0  # the bus clock when sent (s)
 
 
@@ -257,13 +273,13 @@ class RealOdometry:
     clock (s)."""
 
     robot: str
-    x: float
-    y: float
-    theta: float
-    vx: float
-    vy: float
-    omega: float
-    stamp: float
+    x: ipc.Finite
+    y: ipc.Finite
+    theta: ipc.Finite
+    vx: ipc.Finite
+    vy: ipc.Finite
+    omega: ipc.Finite
+    stamp: ipc.Finite
 
 
 @ipc.message("real.Tool")

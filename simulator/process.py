@@ -26,11 +26,13 @@ from collections.abc import Callable
 import ipc
 from simulator import messages as M
 from simulator.geometry import Pose, wrap
-from simulator.model import DataError, load_scenario
+from simulator.guard import CommandGuard
+from simulator.model import DataError, Scenario, load_scenario
 from simulator.tracking import RealLinks, Tracking
 from simulator.world import CommandedVelocity, World
 
 log = logging.getLogger("simulator")
+DEADLINE_PERIODS = 3
 
 
 class Simulator:
@@ -51,10 +53,13 @@ class Simulator:
             raise ValueError(f"mode must be 'lockstep' or 'realtime', got {mode!r}")
         self.bus, self.world, self.mode = bus, world, mode
         self.step = world.scenario.step
+        if world.guard is None:  # a world a script set up: bounded here as any other
+            world.guard = CommandGuard(command_deadline(world.scenario))
         self.quiet_timeout = quiet_timeout
         self.stopped = False
         self.ready: set[str] = set()
         self.commands = 0
+        self.released: dict[str, float] = {}  # robot -> when its last hold ended (bus clock)
         self.late_commands = 0  # lockstep: commands computed from an earlier step's poses
         bus.subscribe(M.VelocityCommand, self._on_velocity)
         bus.subscribe(M.GrabRequest, self._on_grab)
@@ -81,7 +86,19 @@ class Simulator:
         self.commands += 1
         if self.mode == "lockstep" and cmd.step != self.world.steps:
             self.late_commands += 1
-        self.world.command(cmd.robot, cmd.vx, cmd.vy, cmd.omega, cmd.step)
+        if not self.world.command(cmd.robot, cmd.vx, cmd.vy, cmd.omega, cmd.step, env.sender):
+            refused = self.world.guard.counts.refused if self.world.guard else {}
+            if refused.get(env.sender) == 1:  # said once per sender; every one is counted
+                log.warning(
+                    "refused a velocity for %s from %s: (%r, %r, %r) is not finite or far "
+                    "beyond its kind's limits",
+                    cmd.robot,
+                    env.sender,
+                    cmd.vx,
+                    cmd.vy,
+                    cmd.omega,
+                )
+            return
         track = self.tracking.get(cmd.robot)
         if track is not None:  # one controller for both: its twist drives the real robot
             # A body twist is the same in any world frame: it goes through untransformed.
@@ -93,9 +110,13 @@ class Simulator:
     def _on_central(self, state: str) -> None:
         if state == "lost":
             # Nobody can command the robots while the bus is down: stop them all, as a real
-            # base's driver does for want of commands; their controllers resume after.
-            for name in self.world.robots:
-                self.world.command(name, 0.0, 0.0, 0.0, self.world.steps)
+            # base's driver does for want of commands. Each stays held (its poses say so)
+            # until its controller has spoken again, and re-timed its plan from there.
+            if self.world.guard is not None:
+                self.world.guard.expire()
+            else:
+                for name in self.world.robots:
+                    self.world.stop(name)
             log.warning("central lost: every robot stopped until it is back")
 
     # ------------------------------------------------------- the switch
@@ -144,7 +165,7 @@ class Simulator:
         robot = self.world.robots[q.robot]
         # From where the real robot was: no jump. The real one is told to stop.
         robot.source = CommandedVelocity()
-        robot.twist = (0.0, 0.0, 0.0)
+        self.world.stop(q.robot)
         self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
         self.bus.publish(M.Switched(q.robot, track.link.name, False))
         self._changed(f"{q.robot} back to simulation")
@@ -174,7 +195,8 @@ class Simulator:
             # Lost: it is stopped where it was, and its controller told (it stops commanding).
             del self.tracking[name]
             robot = self.world.robots[name]
-            robot.source, robot.twist = CommandedVelocity(), (0.0, 0.0, 0.0)
+            robot.source = CommandedVelocity()
+            self.world.stop(name)
             self.bus.publish(M.RealTwist(track.link.name, 0.0, 0.0, 0.0), to=track.link.name)
             self.bus.publish(M.RealLost(name, track.link.name, now, now - track.link.heard))
             self.bus.publish(M.Switched(name, track.link.name, False))
@@ -251,7 +273,15 @@ class Simulator:
             w.max_disagreement(),
             len(w.collisions),
             w.max_formation_deviation(),
+            *self._guard_counts(),
         )
+
+    def _guard_counts(self) -> tuple[int, dict[str, int], int, float]:
+        g = self.world.guard
+        if g is None:
+            return 0, {}, 0, 0.0
+        c = g.counts
+        return c.clamped, dict(c.refused), c.stale_stops, round(c.worst_ratio, 6)
 
     def layout(self) -> M.Layout:
         w = self.world
@@ -278,14 +308,24 @@ class Simulator:
 
     def poses(self) -> M.Poses:
         w = self.world
+        held = w.guard.held if w.guard is not None else ()
+        out = self.released
         return M.Poses(
-            w.time, w.steps, [M.RobotPose(n, p.x, p.y, p.theta) for n, p in w.poses()], time.time()
+            w.time,
+            w.steps,
+            [M.RobotPose(n, p.x, p.y, p.theta, n in held, out.get(n, -1.0)) for n, p in w.poses()],
+            time.time(),
         )
 
     def _advance(self, dt: float) -> None:
         if self.tracking:
             self._check_presence()
+        guard = self.world.guard
+        held, now = (guard.held if guard is not None else set()), self.bus.clock.now()
         collisions, contacts = self.world.advance(dt)
+        if guard is not None and held:
+            for name in held - guard.held:  # let go now: their plans resume from here
+                self.released[name] = now
         t = self.world.time
         observe = getattr(self.bus.clock, "observe", None)
         if observe is not None:  # what it says of this step carries its time
@@ -367,6 +407,12 @@ class Simulator:
             now = time.monotonic()
             self._advance(now - last)  # the commands in force, over real elapsed time
             last = now
+
+
+def command_deadline(scenario: Scenario) -> float:
+    """How old a moving command may get before its robot is stopped: three control
+    periods (a lockstep step, or a realtime pose period, whichever is longer)."""
+    return DEADLINE_PERIODS * max(scenario.step, 1.0 / scenario.pose_rate)
 
 
 def wait_ready(

@@ -37,6 +37,7 @@ import pymunk
 from shapely.geometry import Polygon
 
 from simulator.geometry import Pose, integrate
+from simulator.guard import CommandGuard
 from simulator.model import PartSpec, RobotKind, RobotSpec, Scenario, Shape
 
 BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR, PLACED = 1, 2, 4, 8, 16, 32
@@ -144,6 +145,8 @@ class World:
         self._touching: dict[frozenset[str], tuple[float, float]] = {}
         self._sensing: set[tuple[str, str]] = set()
         self.collisions: list[Collision] = []
+        # What bounds the commands (simulator.guard): none for a world a script drives.
+        self.guard: CommandGuard | None = None
         for r in scenario.robots:
             self._add_robot(r)
         for p in scenario.parts:
@@ -212,11 +215,46 @@ class World:
 
     # ------------------------------------------------------------ commands
 
-    def command(self, robot: str, vx: float, vy: float, omega: float, step: int = -1) -> None:
-        """Set a robot's body twist (m/s, m/s, rad/s), held until the next command."""
+    def command(
+        self, robot: str, vx: float, vy: float, omega: float, step: int = -1, sender: str = ""
+    ) -> bool:
+        """Set a robot's body twist (m/s, m/s, rad/s), held until the next command.
+
+        With a :attr:`guard` (the simulator's process sets one), the twist is bounded by
+        the robot's kind and stops when stale (:mod:`simulator.guard`); False when the
+        guard refuses it (not finite, or far beyond the limits). Without, a script's twist
+        is applied as it is.
+        """
         r = self._robot(robot)
-        r.twist = (vx, vy, omega)
         r.command_step = step
+        if self.guard is None:
+            r.twist = (vx, vy, omega)
+            return True
+        return self.guard.command(r, (vx, vy, omega), self.time, sender)
+
+    def stop(self, robot: str) -> None:
+        """Stop a robot now, whatever it was told (a switch, a loss)."""
+        r = self._robot(robot)
+        if self.guard is not None:
+            self.guard.stop(r)
+        r.twist = (0.0, 0.0, 0.0)
+
+    def groups(self) -> list[set[str]]:
+        """The robots that hold a part together (two or more), as disjoint sets."""
+        out: list[set[str]] = []
+        for p in self.parts.values():
+            if len(p.holders) < 2:
+                continue
+            g = set(p.holders)
+            for other in [o for o in out if o & g]:
+                out.remove(other)
+                g |= other
+            out.append(g)
+        return out
+
+    def held(self, robot: str) -> bool:
+        """Whether the guard holds ``robot`` still now (stale, or its group held)."""
+        return self.guard is not None and robot in self.guard.held
 
     def _robot(self, name: str) -> SimRobot:
         try:
@@ -350,6 +388,8 @@ class World:
 
     def advance(self, dt: float) -> tuple[list[Collision], list[Contact]]:
         """Move everything ``dt`` seconds on; return the new collisions and sensor contacts."""
+        if self.guard is not None:
+            self.guard.apply(self.robots, self.groups(), self.time, dt)
         for r in self.robots.values():
             r.pose = r.source.advance(r, dt)
             self._place(r.body, r.pose)

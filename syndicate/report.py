@@ -3,7 +3,10 @@
 Fields (docs/assembly.md): ``ok``, ``error``, ``sim_seconds``, ``wall_seconds``,
 ``steps``, ``ribs_installed``, ``rib_errors_mm``/``rib_errors_deg`` (per rib),
 ``spar_errors_mm``/``spar_errors_deg``, ``unintended_collisions``,
-``max_formation_deviation_mm``, ``max_holder_disagreement_mm``, ``shuffles``,
+``max_formation_deviation_mm`` (over :data:`FORMATION_TOLERANCE_MM`, the run is not
+``ok``), ``max_holder_disagreement_mm``, ``guard`` (what the simulator's guard did to
+the commands: clamped, refused by sender, stale stops, the largest over the limits),
+``shuffles``,
 ``collisions`` (each unintended one: the pair, where and when; any makes the run
 not ``ok``), ``intersections`` (passages and waits), ``pose_age_ms`` (at the controllers),
 ``per_step`` (simulated and wall start and end), ``robots`` (the fleet table);
@@ -21,6 +24,20 @@ from simulator.messages import TrackingQuery, WorldQuery
 from syndicate.state import LeaderState
 
 WALL_FIELDS = ("wall_seconds", "pose_age_ms", "processes", "cpu")
+# A carrying group whose pairwise distances change by more than this has bent what it
+# holds: the run is not ok (docs/reliability.md). The hybrid demo's real carrier keeps
+# within it; lockstep keeps to 0.000 mm.
+FORMATION_TOLERANCE_MM = 5.0
+
+
+def _guard(state) -> dict:
+    """What the simulator's guard did to the commands (simulator.guard)."""
+    return {
+        "commands_clamped": state.commands_clamped,
+        "commands_refused": dict(state.commands_refused),
+        "stale_stops": state.stale_stops,
+        "max_command_over_limit": state.max_command_over_limit,
+    }
 
 
 def _errors(lead: LeaderState, state, kind: str) -> tuple[dict, dict]:
@@ -104,6 +121,13 @@ def report(
         )
         more = f" (and {len(pairs) - 3} more)" if len(pairs) > 3 else ""
         error = f"{state.collisions} unintended collision(s): {named}{more}"
+    bent = state.max_formation_deviation * 1000
+    if bent > FORMATION_TOLERANCE_MM and ok:
+        ok = False
+        error = (
+            f"a carrying formation bent by {bent:.1f} mm "
+            f"(more than the {FORMATION_TOLERANCE_MM:g} mm tolerated)"
+        )
     return {
         "ok": ok,
         "error": error,
@@ -119,6 +143,7 @@ def report(
         "collisions": pairs,
         "max_formation_deviation_mm": round(state.max_formation_deviation * 1000, 6),
         "max_holder_disagreement_mm": round(state.max_disagreement * 1000, 6),
+        "guard": _guard(state),
         "shuffles": lead.shuffles,
         "intersections": lead.traffic.stats() if lead.traffic else {},
         "floor_waits": lead.traffic.floor_waits if lead.traffic else 0,
