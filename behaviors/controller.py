@@ -85,6 +85,7 @@ class Controller:
         self.moving = False
         self.twist = (0.0, 0.0, 0.0)  # the last twist sent: the one in force
         self.last_tick: float | None = None  # the bus time of the last pose handled
+        self.sent_at = -math.inf  # the bus time the twist in force was sent
         self.waiting = False  # held still by the simulator: the plan re-timed, not begun
         self.retimed = 0  # how often a plan was re-timed after a hold or a stall
         self.saturated = 0  # twists scaled back onto the kind's limits here
@@ -113,9 +114,15 @@ class Controller:
 
     def stats(self) -> M.ControllerStats:
         """Pose-age statistics: how stale poses were on arrival here (wall ms)."""
+        faults = {
+            "dropped_by_sender": self.bus.refused_by_sender,
+            "goals_refused": self.refused,
+            "retimed": self.retimed,
+            "saturated": self.saturated,
+        }
         n = len(self.pose_ages)
         if not n:
-            return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0)
+            return M.ControllerStats(self.robot, 0, 0.0, 0.0, 0.0, **faults)
         ages = sorted(a * 1000 for a in self.pose_ages)
         p99 = min(n - 1, int(0.99 * n))
         # The wait's 99th percentile: the smallest of the n - p99 largest (no full sort).
@@ -134,6 +141,7 @@ class Controller:
             tail_sender_ms=sum(t[0] for t in tail) * ms,
             tail_bus_ms=sum(t[1] for t in tail) * ms,
             tail_controller_ms=sum(t[2] for t in tail) * ms,
+            **faults,
         )
 
     # --------------------------------------------------------------- goals
@@ -302,7 +310,7 @@ class Controller:
         # clock in realtime, the same clock the executives choose group start times on.
         now = self.bus.clock.now()
         t_next = now + self.step
-        stalled = self.last_tick is not None and now - self.last_tick > STALL_PERIODS * self.step
+        gap_from = self.last_tick
         self.last_tick = now
         if self.start is None:
             if me.held:
@@ -315,7 +323,7 @@ class Controller:
             self.plan = self._make_plan(g)
             self._status("active")
         if self.plan is not None and not self.finalizing and g.track == "plan":
-            if me.held or stalled:
+            if me.held or self._stood_still(pose, gap_from, now):
                 # Stopped (or it stood still here): the rest of the plan from where the
                 # robot is, from rest, never a dash to where the plan's clock has got to.
                 self._retime(pose, now)
@@ -372,7 +380,22 @@ class Controller:
                 twist = self._closed(pose, before, after, reference)
             else:
                 twist = twist_to(pose, target, self.step)
-        self._send(*self._saturated(twist), poses.step)
+        self._send(*self._saturated(twist, now), poses.step)
+
+    def _stood_still(self, pose: Pose, since: float | None, now: float) -> bool:
+        """After a gap of more than :data:`STALL_PERIODS` since the last pose (this process
+        or the bus stood still), whether the robot stood still too (a driver's watchdog
+        stopped it): it is behind its plan by more than half of what the plan moved on
+        meanwhile. A robot that went on with its twist is near its plan: nothing to
+        re-time."""
+        if since is None or now - since <= STALL_PERIODS * self.step:
+            return False
+        assert self.plan is not None and self.start is not None
+        prof, t0 = self.plan.profile, self.start_time
+        then = prof.at(min(max(0.0, since - t0), prof.duration))
+        expected = prof.at(min(max(0.0, now - t0), prof.duration))
+        behind = abs(expected - self.plan.progress(self.start, pose, expected))
+        return behind > 0.5 * abs(expected - then) > 0.0
 
     def _retime(self, pose: Pose, now: float) -> None:
         """Replace the plan by what is left of it from where the robot is, from rest,
@@ -417,15 +440,19 @@ class Controller:
         w = sign * rate
         return (w * rel.y, -w * rel.x, w)
 
-    def _saturated(self, twist: tuple[float, float, float]) -> tuple[float, float, float]:
+    def _saturated(
+        self, twist: tuple[float, float, float], now: float
+    ) -> tuple[float, float, float]:
         """The twist within the kind's limits of speed and turn rate, and its speed-up from
-        the twist in force within the kind's accelerations over one control period (the
-        whole twist scaled: the robot keeps to its line or arc). A plan followed as it is
-        needs neither; a correction after a fault does."""
+        the twist in force within the kind's accelerations over the time since that was
+        sent (one control period at least, :data:`STALL_PERIODS` at most; the whole twist
+        scaled: the robot keeps to its line or arc). A plan followed as it is needs
+        neither; a correction after a fault does."""
         ratio = over_limit(twist, self.kind)
         scale = 1.0 if ratio <= 1.0 + SLACK else 1.0 / ratio
         bounded = (twist[0] * scale, twist[1] * scale, twist[2] * scale)
-        scale *= speed_up_scale(self.twist, bounded, self.kind, self.step)
+        dt = min(max(now - self.sent_at, self.step), STALL_PERIODS * self.step)
+        scale *= speed_up_scale(self.twist, bounded, self.kind, dt)
         if scale >= 1.0:
             return twist
         self.saturated += 1
@@ -437,4 +464,5 @@ class Controller:
             return  # already still: nothing to say
         self.moving = moving
         self.twist = (vx, vy, w)
+        self.sent_at = self.bus.clock.now()
         self.bus.publish(VelocityCommand(self.robot, vx, vy, w, step, time.time()))

@@ -12,6 +12,7 @@ Units: m, rad, s. Times are on the bus clock (simulated time in lockstep).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Annotated
 
 import ipc
@@ -107,6 +108,13 @@ class ControllerStats:
     tail_sender_ms: float = 0.0
     tail_bus_ms: float = 0.0
     tail_controller_ms: float = 0.0
+    # Faults met: messages dropped for a field outside its declared type or range (by
+    # sender), goals refused (an unknown mode, a value not finite), plans re-timed after a
+    # hold or a stall, twists scaled back onto the kind's limits.
+    dropped_by_sender: dict[str, int] = dataclasses.field(default_factory=dict)
+    goals_refused: int = 0
+    retimed: int = 0
+    saturated: int = 0
 
 
 @ipc.message("beh.Request")

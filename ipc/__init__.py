@@ -11,7 +11,7 @@ from ipc.auth import KEYS_ENV, make_keys
 from ipc.clock import Clock, SimClock, WallClock, lockstep_clock
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.module import Envelope, Module, PendingQuery, quiescent
-from ipc.permissions import Permissions
+from ipc.permissions import Permissions, Subject
 from ipc.protocol import ClockTick, Counts
 from ipc.record import Record, read_recording
 from ipc.schema import Finite, MessageSpec, Range, lookup, message, registered, spec_of
@@ -56,6 +56,7 @@ __all__ = [
     "Record",
     "RecordingProcess",
     "SimClock",
+    "Subject",
     "Timer",
     "WallClock",
     "central_address",

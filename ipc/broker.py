@@ -37,7 +37,7 @@ from ipc.address import central_address
 from ipc.auth import may_take, server_keys
 from ipc.backlog import Backlogs
 from ipc.direct import check_endpoint
-from ipc.permissions import Permissions
+from ipc.permissions import Permissions, Subject
 from ipc.record import open_recorder
 from ipc.zap import KeyAuthenticator
 
@@ -78,6 +78,7 @@ MAX_MESSAGE_BYTES = P.MAX_MESSAGE_BYTES  # a larger frame is refused by ZeroMQ, 
 MAX_TOKEN = 64  # bytes of a quiescence waiter's token
 MAX_WAITERS = 1024  # quiescence waiters at once (a module's newer one replaces its older)
 MAX_TOPICS_PER_MODULE = 4096
+MAX_SUBJECT_RIGHTS = 100_000  # (sender, topic, subject) answers kept (then asked again)
 MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
@@ -213,6 +214,11 @@ class Central:
         restricted = permissions.restricted if permissions else {}
         self._restricted = {t.encode() for t in restricted}
         self._rights: dict[bytes, dict[bytes, bool]] = {}  # ident -> restricted topic -> may
+        # Topics whose messages are for a subject, and what each sender may send for whom.
+        self._subjects = {
+            t.encode(): s for t, s in (permissions.subjects if permissions else {}).items()
+        }
+        self._subject_rights: dict[tuple[bytes, bytes, str], bool] = {}
         self._clock_name = permissions.clock.encode() if permissions and permissions.clock else None
         # The latest simulated time the clock's source sent; clocks start at 0 (SimClock).
         self._clock_time = 0.0
@@ -569,6 +575,8 @@ class Central:
         self._unbalanced.discard(ident)
         self._backlog.forget(ident)
         self._rights.pop(ident, None)
+        if self._subject_rights:
+            self._subject_rights = {k: v for k, v in self._subject_rights.items() if k[0] != ident}
         self._welcomed_at.pop(ident, None)
         self._direct.pop(ident, None)
         for key in [k for k in self._refusals_logged if k[0] == name.decode()]:
@@ -641,9 +649,12 @@ class Central:
                 return self._refuse(ident, f"may not send {topic.decode()!r}")
         return True
 
-    def _may_send(self, ident: bytes, topic: bytes, frame: bytes) -> bool:
+    def _may_send(self, ident: bytes, topic: bytes, frame: bytes, payload_at: int) -> bool:
         """Whether the permissions let ``ident`` send this data frame (counted if not)."""
         if not self._permitted(ident, topic):
+            return False
+        subject = self._subjects.get(topic)
+        if subject is not None and not self._for_own(ident, topic, frame, payload_at, subject):
             return False
         if self._clock_name is not None:
             sim = P.sim_time(frame)
@@ -651,6 +662,27 @@ class Central:
                 self._clock_time = max(self._clock_time, sim)
             elif sim > self._clock_time:
                 return self._refuse(ident, "a simulated time ahead of the clock's", f": {sim}")
+        return True
+
+    def _for_own(
+        self, ident: bytes, topic: bytes, frame: bytes, payload_at: int, subject: Subject
+    ) -> bool:
+        """Whether the message is for a subject its sender may send for (counted if not)."""
+        try:
+            data = msgpack.unpackb(frame[payload_at:], raw=False)
+            named = data[subject.field]
+        except Exception:  # msgpack raises several unrelated types; a short list, no name
+            named = None
+        if not isinstance(named, str):
+            return self._refuse(ident, f"{topic.decode()!r} names no subject")
+        key = ident, topic, named
+        may = self._subject_rights.get(key)
+        if may is None:
+            may = subject.allows(self._names[ident].decode(), named)
+            if len(self._subject_rights) < MAX_SUBJECT_RIGHTS:
+                self._subject_rights[key] = may
+        if not may:
+            return self._refuse(ident, f"may not send {topic.decode()!r} for {named!r}")
         return True
 
     def _refuse(self, ident: bytes, why: str, detail: str = "") -> bool:
@@ -668,7 +700,7 @@ class Central:
         self._accepted[ident] += 1
         self._dirty.add(ident)
         start, end, topic = P.peer_span(frame)
-        if self.permissions is not None and not self._may_send(ident, topic, frame):
+        if self.permissions is not None and not self._may_send(ident, topic, frame, end):
             return
         receivers = self._subs.get(topic)
         if receivers and end > start + 1:  # directed: only the named module
@@ -684,7 +716,7 @@ class Central:
         target = frame[start + 1 : end]
         self._accepted[ident] += 1
         self._dirty.add(ident)
-        if self.permissions is not None and not self._may_send(ident, topic, frame):
+        if self.permissions is not None and not self._may_send(ident, topic, frame, end):
             qid_b = P.query_id(frame).to_bytes(8, "little", signed=True)
             self._deliver(ident + P.ERROR + qid_b + b"query %s: not permitted" % topic)
             return
@@ -722,7 +754,7 @@ class Central:
         start, end, topic = P.peer_span(frame)
         self._accepted[ident] += 1
         self._dirty.add(ident)
-        if self._clock_name is not None and not self._may_send(ident, b"", frame):
+        if self._clock_name is not None and not self._may_send(ident, b"", frame, end):
             return
         asker = frame[start + 1 : end]
         dest = self._ids.get(asker)

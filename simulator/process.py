@@ -281,7 +281,12 @@ class Simulator:
         if g is None:
             return 0, {}, 0, 0.0
         c = g.counts
-        return c.clamped, dict(c.refused), c.stale_stops, round(c.worst_ratio, 6)
+        # Refused by the guard, or dropped on arrival for a value outside its declared
+        # range (a NaN, an infinity): by sender.
+        refused = dict(c.refused)
+        for sender, n in self.bus.refused_by_sender.items():
+            refused[sender] = refused.get(sender, 0) + n
+        return c.clamped, refused, c.stale_stops, round(c.worst_ratio, 6)
 
     def layout(self) -> M.Layout:
         w = self.world

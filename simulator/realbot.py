@@ -32,6 +32,7 @@ from typing import Any
 import ipc
 from simulator import messages as M
 from simulator.geometry import Pose
+from simulator.model import load_kinds
 from simulator.standin import StandIn, StandInParams
 
 HEARTBEAT_HZ = 10.0
@@ -167,6 +168,7 @@ def params_from(args: argparse.Namespace) -> StandInParams:
         noise=args.noise,
         watchdog_s=args.watchdog,
         seed=args.seed,
+        limits=load_kinds()[args.kind] if args.kind else None,
     )
 
 
@@ -209,6 +211,11 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--watchdog", type=float, default=0.25, help="stop when no command came for this long (s)"
     )
+    ap.add_argument(
+        "--kind",
+        default="",
+        help="the robot kind it plays (robots.json): commands bounded by its limits",
+    )
     ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     ap.add_argument("--step", type=float, default=0.02, help="lockstep: the step (s)")
     ap.add_argument("--transport", choices=("bus", "dds"), default="bus")
@@ -225,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         bot = StandIn(params_from(args))
+    except KeyError:
+        print(f"simulator.realbot: --kind: no robot kind {args.kind!r}", file=sys.stderr)
+        return 2
     except ValueError as exc:
         print(f"simulator.realbot: {exc}", file=sys.stderr)
         return 2

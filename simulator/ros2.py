@@ -266,20 +266,50 @@ def serve_dds(
 
 # ----------------------------------------------------------- the driver bridge
 
+BRIDGE_DEADLINE_S = 0.1  # s: a moving twist older than this is taken back (a stop)
 
-def bridge(robot: str, namespace: str = "", domain: int | None = None, central=None) -> int:
+
+def bridge(
+    robot: str,
+    namespace: str = "",
+    domain: int | None = None,
+    central=None,
+    limits=None,
+    deadline_s: float = BRIDGE_DEADLINE_S,
+) -> int:
     """The bus side of a ROS 2 base: ``real.Twist`` to ``cmd_vel``, ``odom`` to
-    ``real.Odometry``, a heartbeat while odometry flows (realtime)."""
+    ``real.Odometry``, a heartbeat while odometry flows (realtime).
+
+    Every twist is bounded by ``limits`` (a robot kind) if given (:func:`simulator.guard.
+    bound`); one that is refused is not sent. When no twist came for ``deadline_s`` after a
+    moving one, the base is told to stop: a bus that stalls leaves no command in force."""
     import ipc
     from simulator import messages as M
+    from simulator.guard import bound
 
     base = RosBase("driver", namespace, domain)
     bus = ipc.Module(robot, central)
     last_stamp = [math.nan]
+    moving_since = [math.nan]  # when the last moving twist was sent (monotonic s)
+
+    def send(vx: float, vy: float, omega: float) -> None:
+        base.commands.write(Twist(Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, omega)))
+        moving_since[0] = time.monotonic() if (vx or vy or omega) else math.nan
 
     def twist(m: M.RealTwist, env: ipc.Envelope) -> None:
-        if m.robot == robot:
-            base.commands.write(Twist(Vector3(m.vx, m.vy, 0.0), Vector3(0.0, 0.0, m.omega)))
+        if m.robot != robot:
+            return
+        t: tuple[float, float, float] | None = (m.vx, m.vy, m.omega)
+        if limits is not None:
+            t, _ = bound((m.vx, m.vy, m.omega), limits)
+        if t is not None:
+            send(*t)
+
+    def watchdog(timer, now) -> None:
+        if time.monotonic() - moving_since[0] > deadline_s:  # nan: still, nothing to do
+            send(0.0, 0.0, 0.0)
+
+    bus.add_timer(deadline_s / 3, watchdog)
 
     def poll(timer, now) -> None:
         for o in base.odometry.take(N=50):
@@ -318,11 +348,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--namespace", default="", help="its ROS 2 namespace (topics under it)")
     ap.add_argument("--domain", type=int, default=None, help="DDS domain ($ROS_DOMAIN_ID)")
     ap.add_argument("--interface", default=None, help="widen discovery to this address")
+    ap.add_argument("--kind", default="", help="its robot kind: twists bounded by its limits")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)
     if args.interface:
         os.environ["SYNDICATE_DDS_INTERFACE"] = args.interface
-    return bridge(args.robot, args.namespace, args.domain, args.central)
+    limits = None
+    if args.kind:
+        from simulator.model import load_kinds
+
+        kinds = load_kinds()
+        if args.kind not in kinds:
+            print(f"simulator.ros2: --kind: no robot kind {args.kind!r}", file=sys.stderr)
+            return 2
+        limits = kinds[args.kind]
+    return bridge(args.robot, args.namespace, args.domain, args.central, limits)
 
 
 if __name__ == "__main__":

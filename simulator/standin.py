@@ -27,6 +27,7 @@ import random
 from dataclasses import dataclass, field
 
 from simulator.geometry import Pose, integrate
+from simulator.guard import Limits, bound
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,9 @@ class StandInParams:
     noise: tuple[float, float, float] = (0.001, 0.001, 0.001)  # m/s, m/s, rad/s (1 sigma)
     watchdog_s: float = 0.25
     seed: int = 0
+    # The kind it plays (simulator.model.RobotKind): its commands bounded by the kind's
+    # limits, as a real base's driver bounds them (simulator.guard.bound). None: not.
+    limits: Limits | None = None
 
     def __post_init__(self) -> None:
         for name in ("lag_s", "watchdog_s"):
@@ -64,13 +68,24 @@ class StandIn:
         self.commanded = (0.0, 0.0, 0.0)
         self.last_command: float | None = None  # true time of the last command
         self.stopped_by_watchdog = 0  # how many times the watchdog stopped it
+        self.clamped = 0  # commands scaled back onto its kind's limits
+        self.refused = 0  # commands refused: not finite, or far beyond the limits
         self.time = 0.0  # true time
         self._rng = random.Random(self.params.seed)
 
-    def command(self, vx: float, vy: float, omega: float) -> None:
-        """A body twist (m/s, m/s, rad/s), held until the next or the watchdog."""
-        self.commanded = (vx, vy, omega)
+    def command(self, vx: float, vy: float, omega: float) -> bool:
+        """A body twist (m/s, m/s, rad/s), held until the next or the watchdog; bounded by
+        its kind's limits if it has some (False: refused, the command before holds)."""
+        twist: tuple[float, float, float] | None = (vx, vy, omega)
+        if self.params.limits is not None:
+            twist, what = bound((vx, vy, omega), self.params.limits)
+            if twist is None:
+                self.refused += 1
+                return False
+            self.clamped += what == "clamped"
+        self.commanded = twist
         self.last_command = self.time
+        return True
 
     def stop(self) -> None:
         self.command(0.0, 0.0, 0.0)

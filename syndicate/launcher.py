@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import ipc
+from behaviors.messages import Goal
 from ipc.child import (
     check_cpu_choice,
     child_setup,
@@ -196,6 +197,7 @@ class Stack:
             doc = json.loads(self.scenario_file.read_text())
         self.robots = [r["name"] for r in doc["robots"]]
         self.homes = {r["name"]: r["pose"] for r in doc["robots"]}
+        self.kinds = {r["name"]: r["kind"] for r in doc["robots"]}
         # ROBOT=REAL or ROBOT=REAL@STEP (the leader reads the step).
         self.real_specs = tuple(real)
         self.real = {r: v.partition("@")[0] for r, v in (s.partition("=")[::2] for s in real)}
@@ -325,8 +327,16 @@ class Stack:
             publish={
                 ipc.spec_of(S.VelocityCommand).name: ("*.controller",),
                 ipc.spec_of(S.StopRequest).name: ("leader", self.client),
+                ipc.spec_of(S.Poses).name: ("simulator",),
+                ipc.spec_of(S.RealTwist).name: ("simulator",),
             },
             clock="simulator",
+            # A command is for one robot: only that robot's own part may send it.
+            subjects={
+                ipc.spec_of(S.VelocityCommand).name: _subject(S.VelocityCommand, "{}.controller"),
+                ipc.spec_of(Goal).name: _subject(Goal, "{}.behaviors", "{}.executive"),
+                ipc.spec_of(S.RealOdometry).name: _subject(S.RealOdometry, "{}"),
+            },
         )
 
     @property
@@ -620,6 +630,8 @@ class Stack:
                 start,
                 "--frame",
                 ",".join(str(v) for v in self.real_frame),
+                "--kind",
+                self.kinds[robot],
                 *self.real_options,
             )
 
@@ -755,6 +767,11 @@ class Stack:
 CENTRAL_RESTARTS = 3
 # The groups of processes a run can place on other hosts (Stack(hosts=...), --host).
 HOST_GROUPS = ("central", "system", "robots")
+
+
+def _subject(msg_type: type, *senders: str) -> ipc.Subject:
+    """A permission for messages that name their robot in a field called ``robot``."""
+    return ipc.Subject(ipc.spec_of(msg_type).fields.index("robot"), senders)
 
 
 def deliberative(name: str) -> bool:

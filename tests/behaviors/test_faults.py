@@ -4,6 +4,7 @@ the simulator's guard holds the group together and the controllers re-time their
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import signal
@@ -69,7 +70,7 @@ def _freeze_mid_carry(rig: Rig, pid: int, seconds: float) -> float:
 def _speeds(poses, name: str) -> list[float]:
     """The robot's speed between consecutive poses (m/s of simulated time)."""
     out = []
-    for a, b in zip(poses, poses[1:]):
+    for a, b in itertools.pairwise(poses):
         if b.time > a.time:
             out.append(math.dist(_xy(a, name), _xy(b, name)) / (b.time - a.time))
     return out
@@ -118,7 +119,7 @@ def test_one_controller_frozen_for_2_s_stops_its_whole_group_and_the_spar_is_not
     # (c2's controller went on commanding; the simulator held c2 with c1).
     still = {}
     for c in CARRIERS:
-        for a, b in zip(after, after[1:]):
+        for a, b in itertools.pairwise(after):
             if math.dist(_xy(a, c), _xy(b, c)) == 0.0:
                 still[c] = b.step
                 break

@@ -4,17 +4,15 @@ one controller closing a loop in this process, on poses held back)."""
 from __future__ import annotations
 
 import math
-import threading
 import time
-import uuid
 from collections import deque
 
 import pytest
-import zmq
 
 import ipc
 from behaviors import messages as M
 from behaviors.controller import Controller
+from behaviors.plans import LinePlan, Profile
 from behaviors.tasks import hold, move_to, rotate
 from simulator.geometry import Pose, integrate
 from simulator.messages import Poses, RobotPose, VelocityCommand
@@ -45,33 +43,40 @@ def move_then_wait_simple(ctx):
     yield rotate("r1", 1e-4)
 
 
-def _follow_line_with_old_poses(predict: bool, ages: tuple[float, ...]) -> list[float]:
-    """A controller (a thread of this process) drives a robot integrated here over the wall
-    clock, whose poses reach it late: the k-th is held ``ages[k % len(ages)]`` s before it is
-    published, with the stamp of when it was taken. Returns the robot's distance from its
-    plan (mm) at each pass of this loop during the move."""
-    ctx = zmq.Context()
-    address = f"inproc://central-{uuid.uuid4().hex[:8]}"
-    central = ipc.Central(address, context=ctx).start()
-    ctl_bus = ipc.Module("r1.controller", address, context=ctx)
-    plant = ipc.Module("plant", address, context=ctx)
-    done = threading.Event()
-    loop = threading.Thread(target=lambda: ctl_bus.dispatch(until=done.is_set, poll=0.01))
-    try:
-        ctl = Controller(ctl_bus, "r1", load_kinds()["spar-carrier"], 0.02)
-        ctl.predict = predict
-        loop.start()
+def _follow_line_with_old_poses(procs, sock_dir, ages: tuple[float, ...]) -> list[float]:
+    """A controller (a process of its own, as in a run: a thread of this one would be
+    starved of the interpreter by the plant's loop, its last twist in force meanwhile)
+    drives a robot integrated here over the wall clock, whose poses reach it late: the
+    k-th is held ``ages[k % len(ages)]`` s before it is published, with the stamp of when it
+    was taken. Returns the robot's distance from its plan (mm) at each pass of this loop
+    during the move."""
+    import json
+
+    address = f"ipc://{sock_dir}/central"
+    central = procs.start("-m", "ipc.central", "--address", address)
+    assert central.stdout.readline().startswith("central: listening")
+    scenario = sock_dir / "one.json"
+    scenario.write_text(json.dumps({"robots": [robot("r1", "spar-carrier", 0.0, 0.0)]}))
+    procs.start(
+        "-m", "behaviors.robot", "--scenario", str(scenario), "--robot", "r1",
+        "--part", "controller", "--mode", "realtime", "--central", address,
+    )  # fmt: skip
+    kind = load_kinds()["spar-carrier"]
+    with ipc.Module("plant", address) as plant:
         twist = [(0.0, 0.0, 0.0)]
         plant.subscribe(VelocityCommand, lambda m, e: twist.__setitem__(0, (m.vx, m.vy, m.omega)))
-        states: list[str] = []
-        plant.subscribe(M.GoalStatus, lambda m, e: states.append(m.state))
-        assert wait_until(lambda: plant.who_handles(ipc.spec_of(M.Goal).name) is not None)
+        states: list[M.GoalStatus] = []
+        plant.subscribe(M.GoalStatus, lambda m, e: states.append(m))
+        name = ipc.spec_of(M.Goal).name
+        assert wait_until(
+            lambda: plant.who_handles(name) is not None, 30, lambda: plant.listen(0.01)
+        )
         plant.publish(M.Goal(1, "r1", "line", dx=0.8, vmax=0.3))
         pose, last, k = Pose(0.0, 0.0, 0.0), time.monotonic(), 0
         next_pose, held = last, deque()
         track: list[tuple[float, Pose]] = []
-        deadline = last + 10.0
-        while "succeeded" not in states and time.monotonic() < deadline:
+        deadline = last + 20.0
+        while not any(s.state == "succeeded" for s in states) and time.monotonic() < deadline:
             now = time.monotonic()
             pose, last = integrate(pose, *twist[0], now - last), now
             track.append((now, pose))
@@ -82,31 +87,26 @@ def _follow_line_with_old_poses(predict: bool, ages: tuple[float, ...]) -> list[
             while held and held[0][0] <= now:
                 plant.publish(held.popleft()[1])
             plant.listen(0.0005)
-        assert states == ["active", "succeeded"], states
-        plan, start, t0 = ctl.plan, ctl.start, ctl.start_time
-        assert plan is not None and start is not None
-        end = plan.profile.duration
-        return [p.distance(plan.pose(start, min(t - t0, end))) * 1000 for t, p in track if t >= t0]
-    finally:
-        done.set()
-        if loop.is_alive():
-            loop.join()
-        ctl_bus.close()
-        plant.close()
-        central.stop()
-        ctx.term()
+    assert [s.state for s in states] == ["active", "succeeded"], states
+    # The controller's plan, as it made it: from where the robot was (the origin) when the
+    # goal became active, on the wall clock both processes read (monotonic).
+    plan, t0 = LinePlan(0.8, 0.0, Profile(0.8, 0.3, kind.max_accel)), states[0].time
+    start, end = Pose(0.0, 0.0, 0.0), plan.profile.duration
+    return [p.distance(plan.pose(start, min(t - t0, end))) * 1000 for t, p in track if t >= t0]
 
 
-@pytest.mark.timeout(60)
-def test_a_controller_steers_from_where_its_robot_is_now_however_old_its_pose() -> None:
+@pytest.mark.timeout(90)
+def test_a_controller_steers_from_where_its_robot_is_now_however_old_its_pose(
+    procs, sock_dir
+) -> None:
     # Poses 0 or 12 ms old by turns, as on a loaded machine (the demo's p99 is 6 ms): a
     # controller that steered from the pose as it was would be told, every other step,
     # that its robot is 12 ms of motion (3.6 mm at 0.3 m/s) behind where it is.
     ages = (0.0, 0.012)
-    errors = sorted(_follow_line_with_old_poses(True, ages))
+    errors = sorted(_follow_line_with_old_poses(procs, sock_dir, ages))
     assert len(errors) > 1000  # the move's 3 s or so, sampled each pass of the loop
     p90 = errors[int(0.9 * len(errors))]
-    # 0.04 to 0.06 mm in three runs; steering from the old pose (predict=False), 1.5 to
+    # 0.04 to 0.06 mm in three runs; steering from the old pose (no prediction), 1.5 to
     # 2.5 mm (the median 0.55 mm against 0.005).
     assert p90 < 0.5, f"p90 distance from the plan {p90:.3f} mm"
 

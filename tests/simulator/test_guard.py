@@ -81,7 +81,7 @@ def test_a_robot_speeds_up_no_faster_than_its_kind_accelerates_but_stops_at_once
 
 def test_a_robot_whose_commands_stop_coming_is_stopped_after_the_deadline() -> None:
     w = guarded([r("a", "rib-carrier", 0.0, 0.0)])
-    w.command("a", 0.008, 0.0, 0.0)  # within one step's speed-up (0.4 m/s² × 20 ms): no ramp
+    w.command("a", 0.008, 0.0, 0.0)  # within one step's speed-up (0.4 m/s2 for 20 ms): no ramp
     v = speeds(w, "a", 10)
     # The command of t = 0 holds through the deadline (3 steps), then the robot stands.
     assert v[:4] == [pytest.approx(0.008)] * 4

@@ -10,6 +10,7 @@ import time
 import pytest
 
 import ipc
+from behaviors.messages import Goal
 from simulator import messages as S
 from syndicate.launcher import Stack
 from tests.syndicate.test_view import SCENARIO, errand
@@ -19,10 +20,17 @@ from tests.syndicate.test_view import SCENARIO, errand
 def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> None:
     with Stack(SCENARIO, client="test.exec") as stack:
         evil = ipc.Module("evil", stack.address)
+        # Named as a robot's controller (and behaviors), of a robot that is not c1: a right
+        # given to one robot's parts is no right over another's.
+        other = ipc.Module("c9.controller", stack.address)
+        other_beh = ipc.Module("c9.behaviors", stack.address)
         try:
             # Full speed to c1's wheels, and a stop to the simulator.
             for _ in range(10):
                 evil.publish(S.VelocityCommand("c1", 1.0, 0.0, 2.0, 0, time.time()))
+                other.publish(S.VelocityCommand("c1", 1.0, 0.0, 2.0, 0, time.time()))
+                other_beh.publish(Goal(99, "c1", "line", dx=5.0), to="c1.controller")
+                evil.publish(S.Poses(0.0, 0, [S.RobotPose("c1", 9.0, 9.0, 0.0)], time.time()))
             t0 = time.monotonic()
             with pytest.raises(ipc.QueryError, match="not permitted"):
                 evil.query(S.StopRequest(), to="simulator", timeout=10)
@@ -32,6 +40,8 @@ def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> 
                 ipc.Module("c1.controller", stack.address, connect_timeout=5)
         finally:
             evil.close()
+            other.close()
+            other_beh.close()
         stack.run(errand())
         final = stack.world()
         central_log = stack.log("central")
@@ -45,6 +55,9 @@ def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> 
     assert final.step == 578 and final.time == pytest.approx(11.56)
     assert "a message from evil refused (may not send 'sim.Velocity')" in central_log
     assert "a message from evil refused (may not send 'sim.Stop')" in central_log
+    assert "a message from evil refused (may not send 'sim.Poses')" in central_log
+    assert "from c9.controller refused (may not send 'sim.Velocity' for 'c1')" in central_log
+    assert "from c9.behaviors refused (may not send 'ctl.Goal' for 'c1')" in central_log
 
 
 @pytest.mark.timeout(300)
