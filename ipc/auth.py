@@ -89,15 +89,40 @@ def client_keys(directory: str | Path, module_name: str) -> tuple[bytes, bytes, 
     raise ConnectError(f"module {module_name!r}: no key in {directory} (looked for {tried})")
 
 
-def server_keys(directory: str | Path) -> tuple[bytes, bytes]:
-    """Central's (public, secret) keys.
+def check_private(directory: str | Path) -> None:
+    """Refuse a key folder that others may read or write, as ssh refuses a private key that
+    is not private: the folder must have no group or other access, and no secret key in it
+    may be readable by anyone but its owner.
 
     Raises:
-        ValueError: the folder has no ``central.key_secret``.
+        ValueError: naming the folder or the file and its mode, and the fix.
+    """
+    directory = Path(directory)
+    mode = directory.stat().st_mode & 0o777
+    if mode & 0o077:
+        raise ValueError(
+            f"{directory}: the key folder is open to others (mode {mode:04o}); "
+            f"make it private: chmod 700 {directory}"
+        )
+    for secret in sorted(directory.glob("*.key_secret")):
+        mode = secret.stat().st_mode & 0o777
+        if mode & 0o077:
+            raise ValueError(
+                f"{secret}: a secret key readable by others (mode {mode:04o}); "
+                f"make it private: chmod 600 {secret}"
+            )
+
+
+def server_keys(directory: str | Path) -> tuple[bytes, bytes]:
+    """Central's (public, secret) keys, from a folder that is private (:func:`check_private`).
+
+    Raises:
+        ValueError: the folder has no ``central.key_secret``, or it is not private.
     """
     path = Path(directory) / f"{CENTRAL_KEY}.key_secret"
     if not path.exists():
         raise ValueError(f"{path}: central has no secret key here (make it: syndicate keys DIR)")
+    check_private(directory)
     public, secret = zmq.auth.load_certificate(path)
     assert secret is not None
     return public, secret

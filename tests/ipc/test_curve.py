@@ -92,3 +92,19 @@ def test_a_module_with_keys_neither_offers_nor_asks_directly(curve_central) -> N
             alice.offer_direct()
         with pytest.raises(ipc.IpcError, match="CURVE keys; direct connections are plaintext"):
             alice.query(Ping(1), timeout=1, direct=True)
+
+
+@pytest.mark.parametrize("what", ["folder", "secret"])
+def test_central_refuses_keys_that_others_may_read(tmp_path, what) -> None:
+    """As ssh refuses a private key that is not private: a folder open to others (0755),
+    or a secret key readable by them (0644), stops central before it listens, naming the
+    file and the fix."""
+    keys = tmp_path / "keys"
+    ipc.make_keys(keys, ["alice"])
+    loose = keys if what == "folder" else keys / "alice.key_secret"
+    loose.chmod(0o755 if what == "folder" else 0o644)
+    with pytest.raises(ValueError, match=rf"{loose.name}.*mode 0(755|644).*chmod"):
+        ipc.Central("tcp://127.0.0.1:0", keys=keys)
+    loose.chmod(0o700 if what == "folder" else 0o600)
+    central = ipc.Central("tcp://127.0.0.1:0", keys=keys).start()  # private again: it starts
+    central.stop()
