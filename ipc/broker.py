@@ -95,7 +95,8 @@ class Central:
             :class:`ipc.mcap.McapRecorder` with annotators).
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
-        liveness: seconds without a heartbeat before a module is declared gone.
+        liveness: seconds a connection may answer no ping (libzmq's ZMTP heartbeats)
+            before it is closed and its module declared gone.
         max_message_bytes: the largest frame taken; a larger one closes its sender's
             connection unread.
         insecure: allow an address other hosts can reach with nothing authenticating peers.
@@ -164,6 +165,10 @@ class Central:
         # A full receiver makes send() fail with EAGAIN (and an unknown one EHOSTUNREACH)
         # instead of a silent drop: central keeps a backlog for that receiver alone.
         sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
+        # Liveness from libzmq: every connection pinged in its I/O thread, and one whose
+        # peer answers nothing closed; the sweep finds a module whose connection is gone
+        # (a send to it is then unroutable: ROUTER_MANDATORY).
+        wire.zmtp_heartbeats(sock, liveness)
         self.address = self._bind(address)
         self.also_at = tuple(self._bind(at) for at in also_at)
         self.liveness = liveness
@@ -536,6 +541,12 @@ class Central:
         if holder is not None and holder != ident:
             self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
             return
+        if holder is not None and isinstance(_info, dict) and _info.get("fresh"):
+            # Back on a new connection, before the sweep saw the old one close: it counts
+            # afresh from this hello, as a module we had forgotten would.
+            for counter in (self._accepted, self._delivered):
+                counter.pop(ident, None)
+            self._reported.pop(ident, None)
         if holder is None:
             self._broadcast(P.CONNECT, name_b)
             self._names[ident], self._ids[name_b] = name_b, ident
@@ -592,17 +603,31 @@ class Central:
             # To each module's heartbeat socket; a full one is skipped (beats are not kept).
             self._next_beat = now + P.HEARTBEAT_PERIOD_S
             beat = P.BEAT + self.instance
+            closed = []
             for ident in self._names:
                 beat_rid = ident + b"b"
                 with contextlib.suppress(zmq.ZMQError):  # full or gone: beats are not kept
                     self._sock.send(beat_rid, zmq.SNDMORE | zmq.NOBLOCK)
                     self._sock.send(ident + beat, zmq.NOBLOCK)
+                # And to its own socket: unroutable once libzmq has closed that connection
+                # (its process gone, or frozen: its pings unanswered), whatever its Python
+                # threads are doing. A full queue is a live one.
+                try:
+                    self._sock.send(ident, zmq.SNDMORE | zmq.NOBLOCK)
+                    self._sock.send(ident + beat, zmq.NOBLOCK)
+                except zmq.ZMQError as exc:
+                    if exc.errno == zmq.EHOSTUNREACH:
+                        closed.append(ident)
+            for ident in closed:
+                self._remove(ident, f"its connection closed (no answer for {self.liveness} s)")
         if self._reports and now > self._reports_until and not self._quiet_waiters:
             self._reports = False  # nobody waits on them: modules stop sending them
             self._broadcast(P.REPORTS, b"\x00")
+        # Liveness is libzmq's (_on_closed); this only gives up on a module whose
+        # connection lives on but that has said nothing at all for a long time.
         for ident, seen in list(self._last_seen.items()):
-            if now - seen > self.liveness:
-                self._remove(ident, f"no heartbeat for {self.liveness} s")
+            if now - seen > P.SILENT_S:
+                self._remove(ident, f"silent for {P.SILENT_S:g} s")
 
     def _on_sub(self, ident: bytes, frame: bytes) -> None:
         topic = frame[P.PREFIX :]

@@ -162,6 +162,7 @@ class _Heartbeat(threading.Thread):
         self.instance = b""  # the central heard last
         self.first_instance = b""  # the central heard first
         self.last_beat = time.monotonic()
+        self.closed = 0  # losses by a closed connection (central then forgot us)
 
     def run(self) -> None:
         sock = self._ctx.socket(zmq.DEALER)
@@ -170,9 +171,16 @@ class _Heartbeat(threading.Thread):
         sock.setsockopt(zmq.SNDHWM, 10)  # beats that cannot go are stale: never queue many
         if self._keys is not None:
             apply_client_keys(sock, self._keys)
+        # Central's liveness from libzmq: this connection is pinged in libzmq's I/O thread,
+        # and closed by it when central answers nothing (frozen, gone); the close is an
+        # event here. A starved thread reads it late, but never sees one that did not
+        # happen: central is not taken as lost for want of our own time to listen.
+        wire.zmtp_heartbeats(sock)
+        monitor = sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         sock.connect(self._address)
         poller = zmq.Poller()
         poller.register(sock, zmq.POLLIN)
+        poller.register(monitor, zmq.POLLIN)
         poller.register(self._wake_r, zmq.POLLIN)
         next_beat = 0.0
         try:
@@ -189,25 +197,35 @@ class _Heartbeat(threading.Thread):
                 ready = dict(poller.poll(max(1, int((next_beat - now) * 1000))))
                 if self._wake_r in ready:
                     continue  # stopping
-                if ready:
+                closed = False
+                if monitor in ready:
+                    while True:
+                        try:
+                            monitor.recv_multipart(zmq.NOBLOCK)
+                        except zmq.Again:
+                            break
+                        closed = True
+                if sock in ready:
                     while True:
                         try:
                             frame = sock.recv(zmq.NOBLOCK)
                         except zmq.Again:
                             break
                         self._heard(frame[P.PREFIX : P.PREFIX + 8])
-                elif self.state != "lost" and time.monotonic() - self.last_beat > P.CENTRAL_LOST_S:
-                    self.state = "lost"
-                    self.changes += 1
-                    log.warning(
-                        "%s: central lost (no beat for %.1f s); holding what is sent until "
-                        "it is back",
-                        self._name,
-                        time.monotonic() - self.last_beat,
-                    )
+                silent = time.monotonic() - self.last_beat
+                if self.state != "lost" and (closed or silent > P.CENTRAL_SILENT_S):
+                    self._lost("its connection closed" if closed else f"no beat for {silent:.1f} s")
         finally:
+            sock.disable_monitor()
+            monitor.close(0)
             sock.close()
             os.close(self._wake_r)
+
+    def _lost(self, why: str) -> None:
+        self.state = "lost"
+        self.changes += 1
+        self.closed += why.startswith("its connection closed")
+        log.warning("%s: central lost (%s); holding what is sent until it is back", self._name, why)
 
     def _heard(self, instance: bytes) -> None:
         self.last_beat = time.monotonic()
@@ -286,6 +304,7 @@ class Module(DirectQueries):
         self._sock.setsockopt(zmq.SNDHWM, _HWM)
         self._sock.setsockopt(zmq.RCVHWM, _HWM)
         self._sock.setsockopt(zmq.SNDTIMEO, 5000)
+        wire.zmtp_heartbeats(self._sock)  # a central that answers nothing: connection closed
         if self._keys is not None:
             apply_client_keys(self._sock, self._keys)
         self._rcvtimeo = -1  # the socket's receive timeout (ms), as last set
@@ -344,6 +363,7 @@ class Module(DirectQueries):
         self._base_then = (0, 0)  # what the base becomes if the central is a new one
         self._joined = b""  # the instance of the central we last (re)joined
         self._forgotten = False  # central said we were gone (swept): it counts afresh
+        self._closed_seen = 0  # the heartbeat's closed connections acted on
 
         self._sock.connect(self.address)
         self._register(connect_timeout)
@@ -357,8 +377,10 @@ class Module(DirectQueries):
 
     # ------------------------------------------------------------------ setup
 
-    def _hello_frame(self) -> bytes:
-        info = {"pid": os.getpid(), "host": socket.gethostname()}
+    def _hello_frame(self, fresh: bool = False) -> bytes:
+        info: dict[str, Any] = {"pid": os.getpid(), "host": socket.gethostname()}
+        if fresh:  # our connection closed: count us afresh (central may not know yet)
+            info["fresh"] = True
         return P.HELLO + self._identity + msgpack.packb([self.name, info])
 
     def _register(self, timeout: float) -> None:
@@ -869,6 +891,10 @@ class Module(DirectQueries):
         beat = self._heartbeat
         if beat.changes != self._central_seen:
             self._central_seen = beat.changes
+            if beat.closed != self._closed_seen:
+                # The connection closed: central closed its end too, and forgot us. Its
+                # counts begin afresh at our hello, as after a sweep.
+                self._closed_seen, self._forgotten = beat.closed, True
             if beat.state == "lost" and self._central_state == "up":
                 self._central_state = "lost"
                 self._central_event("lost")
@@ -899,7 +925,7 @@ class Module(DirectQueries):
 
     def _start_rejoining(self) -> None:
         self._central_state = "rejoining"
-        self._rejoin_hello = self._hello_frame()
+        self._rejoin_hello = self._hello_frame(fresh=self._forgotten)
         self._rejoin_retry = 0.0
 
     def _rejoined(self, welcome: bytes) -> None:

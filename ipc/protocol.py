@@ -134,14 +134,24 @@ HEADER_ERROR = struct.error
 _TOPIC_AT = PREFIX + HEADER.size
 
 HEARTBEAT_PERIOD_S = 0.2
-# A module silent this long is reported disconnected; with the sweep period
-# below that makes "within one second" with margin.
+# Liveness is libzmq's (ZMTP 3.1 heartbeats, in its I/O thread, which no busy Python thread
+# can starve): every connection is pinged at ZMTP_PING_IVL_MS, and one that answers
+# nothing for LIVENESS_S is closed by libzmq itself; central hears of the close
+# (ZMQ_ROUTER_NOTIFY) and reports the module disconnected, within one second. A frozen or
+# dead process answers nothing; a busy one's libzmq answers all the same.
 LIVENESS_S = 0.7
+ZMTP_PING_IVL_MS = 200
+# Any other silence: a module that says nothing at all (no beat, no data) for this long
+# while its connection lives (a Python that is wedged, not busy) is given up on too.
+SILENT_S = 30.0
 SWEEP_PERIOD_S = 0.1
-# Central beats to every module at the heartbeat period, with its instance id (8 bytes);
-# a module that hears none for this long takes central as lost, and rejoins the first
-# central it hears again (docs/reliability.md).
+# Central beats to every module at the heartbeat period, with its instance id (8 bytes),
+# which tells a module that central is back, or restarted. A module takes central as lost
+# when libzmq closes the connection (its pings unanswered for LIVENESS_S, or the socket
+# closed), or, failing that, when it has heard no beat for CENTRAL_SILENT_S; it rejoins the
+# first central it hears again (docs/reliability.md).
 CENTRAL_LOST_S = 0.8
+CENTRAL_SILENT_S = 10.0
 # What a module holds while central is lost (frames; the oldest dropped and counted).
 HELD_MAX = 10_000
 # After rejoining, what was held is sent this much later: the others rejoin meanwhile.

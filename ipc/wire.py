@@ -23,6 +23,8 @@ from collections.abc import Callable
 import zmq
 import zmq.backend
 
+from ipc import protocol as P
+
 NOBLOCK = int(zmq.NOBLOCK)
 SNDMORE = int(zmq.SNDMORE)
 _EVENTS = int(zmq.EVENTS)
@@ -55,3 +57,13 @@ def send_to(sock: zmq.Socket, rid: bytes, frame: bytes) -> None:
 def more_waiting(sock: zmq.Socket) -> bool:
     """Whether a receive on ``sock`` would find something now."""
     return bool(sock.getsockopt(_EVENTS) & _POLLIN)
+
+
+def zmtp_heartbeats(sock: zmq.Socket, liveness: float = P.LIVENESS_S) -> None:
+    """Ping ``sock``'s peers every :data:`ipc.protocol.ZMTP_PING_IVL_MS` and close a
+    connection whose peer answers nothing for ``liveness`` seconds (libzmq's ZMTP
+    heartbeats, in its I/O thread; tcp:// and ipc://: inproc has no connection to lose)."""
+    ttl = int(liveness * 1000)
+    sock.setsockopt(zmq.HEARTBEAT_IVL, P.ZMTP_PING_IVL_MS)
+    sock.setsockopt(zmq.HEARTBEAT_TIMEOUT, ttl)
+    sock.setsockopt(zmq.HEARTBEAT_TTL, ttl)

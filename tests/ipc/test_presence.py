@@ -76,3 +76,64 @@ def test_a_central_started_twice_says_so(sock_dir) -> None:
     with ipc.Central(f"ipc://{sock_dir}/central") as central:
         with pytest.raises(RuntimeError, match="serving already"):
             central.start()
+
+
+def test_a_frozen_module_is_reported_gone_within_a_second_and_a_half(central_proc, procs) -> None:
+    """SIGSTOP: its libzmq answers no ping either, and central's closes the connection."""
+    peer = start_peer(procs, central_proc, "idle", "frozen")
+    with ipc.Module("watcher", central_proc) as bus:
+        gone: list[float] = []
+        bus.on_disconnect(lambda n: gone.append(time.monotonic()) if n == "frozen" else None)
+        assert wait_until(lambda: bus.is_connected("frozen"), step=lambda: bus.listen(0.02))
+        frozen_at = time.monotonic()
+        peer.send_signal(signal.SIGSTOP)
+        try:
+            assert wait_until(lambda: gone != [], timeout=5, step=lambda: bus.listen(0.02))
+        finally:
+            peer.send_signal(signal.SIGCONT)
+    print(f"reported {gone[0] - frozen_at:.3f} s after the freeze")
+    assert gone[0] - frozen_at < 1.5
+
+
+BUSY = """
+import sys, threading, time, logging
+import ipc
+logging.basicConfig(level=logging.WARNING, format="%(message)s")
+stop = time.monotonic() + float(sys.argv[2])
+def spin():
+    n = 0
+    while time.monotonic() < stop:
+        n += 1
+for _ in range(16):
+    threading.Thread(target=spin, daemon=True).start()
+bus = ipc.Module("busy", sys.argv[1])
+losses = []
+bus.on_central(lambda state: losses.append(state) if state == "lost" else None)
+print("up", flush=True)
+while time.monotonic() < stop:
+    bus.listen(0.05)
+print("losses", len(losses), flush=True)
+bus.close()
+"""
+
+
+@pytest.mark.timeout(120)
+def test_sixteen_busy_threads_beside_a_module_make_no_false_loss_in_30_s(central_proc, procs):
+    """Liveness is libzmq's: its I/O thread answers pings whatever the Python threads do,
+    so neither central nor the module takes the other for lost."""
+    seconds = 30.0
+    peer = procs.start("-c", BUSY, central_proc, str(seconds + 5.0))  # it outlasts the watch
+    assert peer.stdout.readline().strip() == "up", peer.stderr.read()
+    with ipc.Module("watcher", central_proc) as bus:
+        lost: list[str] = []
+        bus.on_disconnect(lost.append)
+        assert wait_until(lambda: bus.is_connected("busy"), step=lambda: bus.listen(0.02))
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            bus.listen(0.05)
+        still = bus.is_connected("busy")
+    out = peer.stdout.readline().strip()  # when its own time is up
+    peer.wait(timeout=20)
+    print(f"watcher saw {lost}; the busy module said {out!r}")
+    assert lost == [] and still
+    assert out == "losses 0", peer.stderr.read()
