@@ -78,6 +78,7 @@ MAX_MESSAGE_BYTES = P.MAX_MESSAGE_BYTES  # a larger frame is refused by ZeroMQ, 
 MAX_TOKEN = 64  # bytes of a quiescence waiter's token
 MAX_WAITERS = 1024  # quiescence waiters at once (a module's newer one replaces its older)
 MAX_TOPICS_PER_MODULE = 4096
+RECORDING_CLOSE_S = 90.0  # how long stop() waits for a recording to be written and closed
 MAX_SUBJECT_RIGHTS = 100_000  # (sender, topic, subject) answers kept (then asked again)
 MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
@@ -347,7 +348,8 @@ class Central:
         """Stop serving; with :meth:`start`, waits for the thread to end."""
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5.0)
+            # A recording is closed on the way out: its writer may have a backlog to write.
+            self._thread.join(timeout=5.0 if self._recorder is None else RECORDING_CLOSE_S)
 
     def __enter__(self) -> Central:
         return self.start()
@@ -370,6 +372,16 @@ class Central:
                 Path(at[len("ipc://") :]).unlink(missing_ok=True)
         if self._recorder is not None:
             self._recorder.close()
+            # The last word on the recording, for whoever runs us (syndicate's launcher
+            # reads it: a recording that lost anything fails the run).
+            rec = self._recorder
+            error = getattr(rec, "error", "")
+            log.warning(
+                "central: recording closed: %d messages, %d lost%s",
+                getattr(rec, "written", None) or getattr(rec, "count", 0),
+                getattr(rec, "lost", 0),
+                f"; failed: {error}" if error else "",
+            )
 
     @property
     def modules(self) -> list[str]:

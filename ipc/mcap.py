@@ -396,3 +396,51 @@ def _read_stream(path: Path) -> tuple[list[McapRecord], str]:
             why = f"cut short: {exc}"
     out.sort(key=lambda r: r.log_time)
     return out, why
+
+
+@dataclass(frozen=True)
+class McapSummary:
+    """What an MCAP recording holds: ``complete`` when its summary and footer are written
+    (any MCAP reader opens it at once); ``span_s`` from the first message's log time to the
+    last's; ``why`` says what is wrong with one that is not complete."""
+
+    messages: int
+    start_s: float
+    end_s: float
+    complete: bool
+    why: str = ""
+
+    @property
+    def span_s(self) -> float:
+        return max(0.0, self.end_s - self.start_s)
+
+
+def summarize(path: str | Path) -> McapSummary:
+    """The :class:`McapSummary` of a recording: from its summary section when it has one,
+    else from its records as far as they can be read (a file cut short).
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: not an MCAP recording at all.
+    """
+    path = Path(path)
+    with path.open("rb") as f:
+        try:
+            summary = make_reader(f).get_summary()
+        except Exception:  # the mcap library raises its own error types: cut short
+            summary = None
+    if summary is not None and summary.statistics is not None:
+        st = summary.statistics
+        return McapSummary(
+            st.message_count, st.message_start_time / 1e9, st.message_end_time / 1e9, True
+        )
+    cut: list[str] = []
+    records = list(read_mcap(path, on_truncated=lambda n, why: cut.append(why)))
+    times = [r.log_time for r in records]
+    return McapSummary(
+        len(records),
+        min(times, default=0.0),
+        max(times, default=0.0),
+        False,
+        cut[0] if cut else "no summary written",
+    )

@@ -92,6 +92,9 @@ class RecordingProcess:
             command, stdin=subprocess.DEVNULL, preexec_fn=functools.partial(child_setup, nice)
         )
         self._lost = 0
+        self._next_look = 0.0
+        self.written: int | None = None  # what the child wrote, once it has said
+        self.error = ""  # why the recording failed ("" while it has not)
         try:
             self._await(_READY, READY_TIMEOUT_S)
         except BaseException:
@@ -135,17 +138,36 @@ class RecordingProcess:
 
     def _hand(self, frame: bytes) -> bool:
         """Send ``frame`` to the child, waiting while it is behind; False if it is gone."""
+        now = time.monotonic()
+        if now >= self._next_look and self._proc is not None:
+            # A child that failed (a full disk) stops reading; what is handed meanwhile
+            # would wait in the pipe for nobody: look at least twice a second.
+            self._next_look = now + 0.5
+            if self._sock.poll(0) or self._proc.poll() is not None:
+                self._gone()
         while self._proc is not None:
             try:
                 self._sock.send(frame, zmq.NOBLOCK)
                 return True
             except zmq.Again:
                 if self._proc.poll() is not None:
-                    log.error("the recording process died (code %s)", self._proc.returncode)
-                    self._proc = None
+                    self._gone()
                     break
                 self._sock.poll(100, zmq.POLLOUT)  # behind: wait for it
         return False
+
+    def _gone(self) -> None:
+        """The child stopped: its reason (and how much it wrote) if it said, else its exit."""
+        assert self._proc is not None
+        if self._sock.poll(1000):
+            got = self._sock.recv()
+            if got.startswith(_ERROR):
+                written, _, why = got[len(_ERROR) :].decode(errors="replace").partition(":")
+                self.written, self.error = int(written or 0), why
+        self._proc.wait()
+        self.error = self.error or f"the recording process exited (code {self._proc.returncode})"
+        log.error("recording to %s failed: %s", self.path, self.error)
+        self._proc = None
 
     @property
     def pid(self) -> int | None:
@@ -154,16 +176,25 @@ class RecordingProcess:
 
     @property
     def lost(self) -> int:
-        """Events not recorded: the recording process had died."""
-        return self._lost
+        """Events not recorded: handed after the recording process had stopped, or handed
+        and never written (it failed first)."""
+        if self.written is None:
+            return self._lost
+        return self._lost + max(0, self.count - self.written)
 
     def close(self) -> None:
-        """Have the child write what is left and close the file; wait for it."""
+        """Have the child write what is left and close the file; wait for it. A child that
+        failed leaves :attr:`error` set (what was written before stays readable)."""
         if self._hand(b""):  # the end
             try:
                 self._await(_CLOSED, CLOSE_TIMEOUT_S)
+                self.written = self.count
             except ValueError as exc:
-                log.error("recording to %s: %s", self.path, exc)
+                self.error = self.error or str(exc)
+                if self.written is None and ":" in self.error and self.error[0].isdigit():
+                    written, _, why = self.error.partition(":")
+                    self.written, self.error = int(written), why
+                log.error("recording to %s failed: %s", self.path, self.error)
         self._stop_child()
 
     def _stop_child(self) -> None:
@@ -219,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     sock.send(_READY)
     write = recorder.write
+    written, failed = 0, ""
     try:
         while True:
             if not sock.poll(200):
@@ -229,17 +261,29 @@ def main(argv: list[str] | None = None) -> int:
             if not frame:
                 break
             at, *event = msgpack.unpackb(frame)
-            write(*event, at=at)
+            try:
+                write(*event, at=at)
+            except OSError as exc:  # a full disk, say: what was written stays readable
+                failed = f"writing {args.output}: {exc}"
+                break
+            written += 1
     finally:
-        recorder.close()
+        if not failed:
+            try:
+                recorder.close()
+            except OSError as exc:
+                failed = f"closing {args.output}: {exc}"
+        if failed:
+            print(f"ipc.recorder: {failed}", file=sys.stderr, flush=True)
         if not orphaned:
+            word = _ERROR + f"{written}:{failed}".encode() if failed else _CLOSED
             with contextlib.suppress(zmq.ZMQError):
-                sock.send(_CLOSED, zmq.NOBLOCK)
+                sock.send(word, zmq.NOBLOCK)
         sock.close()
         ctx.term()
         if orphaned and args.dir:  # central, killed, could not remove its socket's folder
             shutil.rmtree(args.dir, ignore_errors=True)
-    return 0
+    return 3 if failed else 0
 
 
 if __name__ == "__main__":

@@ -228,6 +228,8 @@ def run(
     data["processes"] = count
     data["seed"] = seed
     data["cpu"] = cpu
+    if record and stack is not None:
+        _judge_recording(data, stack.recording)
     if report:  # the leader wrote it; the launcher adds what only it knows
         with open(report, "w") as f:
             f.write(json.dumps(data, indent=2) + "\n")
@@ -255,7 +257,27 @@ def run(
         )
     for rp in data.get("replans", []):
         print(f"  re-planned at {rp['sim_time_s']:.1f} s: {rp['why']}", file=out)
-    if record:
-        print(f"syndicate: recorded in {record} (syndicate render {record})", file=out)
+    rec = data.get("recording")
+    if rec and not rec["error"]:
+        print(
+            f"syndicate: recorded {rec['messages']} messages in {record} "
+            f"(syndicate render {record})",
+            file=out,
+        )
+    elif rec:
+        print(f"syndicate: the recording {record} is not whole: {rec['error']}", file=sys.stderr)
     print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
     return 0 if data["ok"] else 1
+
+
+def _judge_recording(data: dict, recording: dict) -> None:
+    """Add what the recording holds to the report (``recording``: messages, dropped,
+    complete, and ``coverage``, its span over the simulated span in lockstep, where its log
+    times are simulated); one that lost anything, or is not complete, fails the run."""
+    rec = dict(recording)
+    if data.get("sim_seconds"):
+        rec["coverage"] = round(rec.get("span_s", 0.0) / data["sim_seconds"], 6)
+    data["recording"] = rec
+    if rec.get("error") and data.get("ok"):
+        data["ok"] = False
+        data["error"] = f"the recording is not whole: {rec['error']}"

@@ -20,6 +20,7 @@ import contextlib
 import functools
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -38,6 +39,7 @@ from ipc.child import (
     nice_of,
     raise_to_fifo,
 )
+from ipc.mcap import summarize
 from simulator import messages as S
 from simulator.process import wait_ready
 from syndicate.cpu import CpuTimes, cpu_load, cpu_times
@@ -236,6 +238,8 @@ class Stack:
         self._cpu_at_start: CpuTimes | None = None
         self._finished: dict[str, float] = {}  # child -> when it exited 0 (monotonic s)
         self.failed = False  # a child died: its logs are kept at close (kept_logs)
+        # With ``record``, after close: what the recording holds (recording_outcome).
+        self.recording: dict[str, Any] = {}
         self.kept_logs: Path | None = None
 
     # ----------------------------------------------------------- processes
@@ -741,8 +745,14 @@ class Stack:
                 self.bus.close()
                 self.bus = None
             # Central last: a module's goodbye waits for central's answer (ipc.Module.close).
-            stop_all(p for n, p in self.children.items() if n != "central")
-            stop_all(p for n, p in self.children.items() if n == "central")
+            # The process that hosts it, recording, is given the time to write the rest and
+            # close the file: the command returns once the recording is complete.
+            host = "system" if self.central_inside else "central"
+            grace = RECORDING_CLOSE_S if self.record_file else 5.0
+            stop_all(p for n, p in self.children.items() if n not in ("central", host))
+            stop_all((p for n, p in self.children.items() if n == host), grace=grace)
+            if self.record_file and host in self.children:
+                self.recording = recording_outcome(self.record_file, self.log(host))
             if self.failed:
                 self._keep_logs()
             shutil.rmtree(self.dir, ignore_errors=True)
@@ -767,6 +777,44 @@ class Stack:
 CENTRAL_RESTARTS = 3
 # The groups of processes a run can place on other hosts (Stack(hosts=...), --host).
 HOST_GROUPS = ("central", "system", "robots")
+
+
+# How long the process that hosts central may take to close a recording (its recording
+# process writes what it has been handed, then the file's summary).
+RECORDING_CLOSE_S = 90.0
+_CLOSED_LINE = re.compile(
+    r"central: recording closed: (\d+) messages, (\d+) lost(?:; failed: (.*))?"
+)
+
+
+def recording_outcome(path: str, central_log: str) -> dict[str, Any]:
+    """What a run's recording holds once central has closed it: ``messages``, ``dropped``
+    (what central handed it and it did not write), ``complete`` (its summary written: any
+    reader opens it), ``span_s`` (first to last message, on its log clock), and ``error``
+    (why it is not complete, or lost anything; empty if neither)."""
+    said = _CLOSED_LINE.findall(central_log)
+    lost, failed = (int(said[-1][1]), said[-1][2]) if said else (0, "")
+    if not said:
+        failed = "central did not say that it closed the recording (stopped before it could)"
+    try:
+        if path.endswith(".mcap"):
+            summary = summarize(path)
+            messages, complete, span = summary.messages, summary.complete, summary.span_s
+            failed = failed or ("" if complete else summary.why)
+        else:
+            messages, complete, span = sum(1 for _ in ipc.read_recording(path)), True, 0.0
+    except (OSError, ValueError) as exc:
+        messages, complete, span, failed = 0, False, 0.0, failed or str(exc)
+    if lost and not failed:
+        failed = f"{lost} messages lost"
+    return {
+        "file": path,
+        "messages": messages,
+        "dropped": lost,
+        "complete": complete and not lost,
+        "span_s": round(span, 6),
+        "error": failed,
+    }
 
 
 def _subject(msg_type: type, *senders: str) -> ipc.Subject:

@@ -101,9 +101,9 @@ import ipc
 logging.basicConfig(level=logging.WARNING, format="%(message)s")
 stop = time.monotonic() + float(sys.argv[2])
 def spin():
-    n = 0
     while time.monotonic() < stop:
-        n += 1
+        for _ in range(200_000):  # pure bytecode: holds the interpreter as long as it may
+            pass
 for _ in range(16):
     threading.Thread(target=spin, daemon=True).start()
 bus = ipc.Module("busy", sys.argv[1])
