@@ -225,6 +225,8 @@ class Central:
             t.encode(): s for t, s in (permissions.subjects if permissions else {}).items()
         }
         self._subject_rights: dict[tuple[bytes, bytes, str], bool] = {}
+        self._main_seen: set[bytes] = set()  # modules whose own socket's hello came
+        self._beat_rids: dict[bytes, bytes] = {}  # a module's latest heartbeat socket
         self._clock_name = permissions.clock.encode() if permissions and permissions.clock else None
         # The latest simulated time the clock's source sent; clocks start at 0 (SimClock).
         self._clock_time = 0.0
@@ -398,7 +400,7 @@ class Central:
                 raise ValueError(f"frame of {len(frame)} bytes is too short")
             # The identity field must be the connection's own (or, for beats and the
             # hellos sent with them, the heartbeat socket's): no frame speaks for another.
-            if rid != ident and (rid != ident + b"b" or kind not in (P.BEAT, P.HELLO)):
+            if rid != ident and (kind not in (P.BEAT, P.HELLO) or not P.is_beat_id(rid, ident)):
                 ident = rid[: P.IDENT_LEN]
                 self.forged[self._names.get(ident, b"").decode() or UNREGISTERED] += 1
                 raise ValueError("frame claims an identity not its connection's")
@@ -408,8 +410,14 @@ class Central:
                 # A beat from an unknown id is benign: a module central gave up on.
                 if ident in self._names:
                     self._last_seen[ident] = time.monotonic()
+                    if rid != ident:  # its heartbeat socket: beats go to the latest one
+                        self._beat_rids[ident] = rid
                 return
             if kind == P.HELLO:
+                if rid == ident:  # on its own socket: that connection is there to probe
+                    self._main_seen.add(ident)
+                else:
+                    self._beat_rids[ident] = rid
                 self._on_hello(ident, frame[P.PREFIX :])
                 return
             if ident not in self._names:
@@ -554,11 +562,13 @@ class Central:
             self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
             return
         if holder is not None and isinstance(_info, dict) and _info.get("fresh"):
-            # Back on a new connection, before the sweep saw the old one close: it counts
-            # afresh from this hello, as a module we had forgotten would.
+            # It took us for lost (its connection to us closed: we stalled) and rejoins: it
+            # counts afresh from this hello, and re-claims the queries it is answering, as
+            # a module we had forgotten would.
             for counter in (self._accepted, self._delivered):
                 counter.pop(ident, None)
             self._reported.pop(ident, None)
+            self._welcomed_at[ident] = time.monotonic()
         if holder is None:
             self._broadcast(P.CONNECT, name_b)
             self._names[ident], self._ids[name_b] = name_b, ident
@@ -598,6 +608,8 @@ class Central:
         self._unbalanced.discard(ident)
         self._backlog.forget(ident)
         self._rights.pop(ident, None)
+        self._main_seen.discard(ident)
+        self._beat_rids.pop(ident, None)
         if self._subject_rights:
             self._subject_rights = {k: v for k, v in self._subject_rights.items() if k[0] != ident}
         self._welcomed_at.pop(ident, None)
@@ -616,14 +628,18 @@ class Central:
             self._next_beat = now + P.HEARTBEAT_PERIOD_S
             beat = P.BEAT + self.instance
             closed = []
+            main_seen = self._main_seen
             for ident in self._names:
-                beat_rid = ident + b"b"
+                beat_rid = self._beat_rids.get(ident) or P.beat_id(ident)
                 with contextlib.suppress(zmq.ZMQError):  # full or gone: beats are not kept
                     self._sock.send(beat_rid, zmq.SNDMORE | zmq.NOBLOCK)
                     self._sock.send(ident + beat, zmq.NOBLOCK)
                 # And to its own socket: unroutable once libzmq has closed that connection
                 # (its process gone, or frozen: its pings unanswered), whatever its Python
-                # threads are doing. A full queue is a live one.
+                # threads are doing. A full queue is a live one. (A module that came back
+                # by its heartbeat socket's hello is probed once its own has spoken.)
+                if ident not in main_seen:
+                    continue
                 try:
                     self._sock.send(ident, zmq.SNDMORE | zmq.NOBLOCK)
                     self._sock.send(ident + beat, zmq.NOBLOCK)

@@ -145,14 +145,16 @@ class _Heartbeat(threading.Thread):
         address: str,
         identity: bytes,
         name: str,
-        hello: bytes,
+        hellos: tuple[bytes, bytes],
         keys: tuple[bytes, bytes, bytes] | None = None,
     ) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
         self._ctx, self._address, self._identity = ctx, address, identity
         self._keys = keys
         self._frame = P.BEAT + identity
-        self._name, self._hello = name, hello
+        # Its hello while central is lost: the plain one, or after its connection closed
+        # (central stalled, and will count us afresh) the fresh one.
+        self._name, self._hello, self._fresh_hello = name, hellos[0], hellos[1]
         self._stop_event = threading.Event()
         # stop() writes to this pipe to wake the thread from its wait for central's beats:
         # a module's close took up to a heartbeat period (0.2 s) without it.
@@ -164,10 +166,13 @@ class _Heartbeat(threading.Thread):
         self.last_beat = time.monotonic()
         self.closed = 0  # losses by a closed connection (central then forgot us)
 
-    def run(self) -> None:
+    def _open(self, generation: int) -> tuple[zmq.Socket, zmq.Socket]:
+        """The heartbeat socket (and its monitor) of this ``generation``: each connection
+        after a close has a routing id of its own, so that central, which may still hold
+        the closed one's (it stalled), takes the new one at once."""
         sock = self._ctx.socket(zmq.DEALER)
         sock.setsockopt(zmq.LINGER, 0)
-        sock.setsockopt(zmq.ROUTING_ID, P.beat_id(self._identity))
+        sock.setsockopt(zmq.ROUTING_ID, P.beat_id(self._identity, generation))
         sock.setsockopt(zmq.SNDHWM, 10)  # beats that cannot go are stale: never queue many
         if self._keys is not None:
             apply_client_keys(sock, self._keys)
@@ -175,9 +180,14 @@ class _Heartbeat(threading.Thread):
         # and closed by it when central answers nothing (frozen, gone); the close is an
         # event here. A starved thread reads it late, but never sees one that did not
         # happen: central is not taken as lost for want of our own time to listen.
-        wire.zmtp_heartbeats(sock)
+        wire.zmtp_heartbeats(sock, P.CENTRAL_LOST_S)
         monitor = sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         sock.connect(self._address)
+        return sock, monitor
+
+    def run(self) -> None:
+        generation = 0
+        sock, monitor = self._open(generation)
         poller = zmq.Poller()
         poller.register(sock, zmq.POLLIN)
         poller.register(monitor, zmq.POLLIN)
@@ -212,6 +222,17 @@ class _Heartbeat(threading.Thread):
                         except zmq.Again:
                             break
                         self._heard(frame[P.PREFIX : P.PREFIX + 8])
+                if closed:  # a new connection, under a new routing id
+                    for old in (sock, monitor):
+                        poller.unregister(old)
+                    sock.disable_monitor()
+                    monitor.close(0)
+                    sock.close()
+                    generation += 1
+                    sock, monitor = self._open(generation)
+                    poller.register(sock, zmq.POLLIN)
+                    poller.register(monitor, zmq.POLLIN)
+                    next_beat = 0.0
                 silent = time.monotonic() - self.last_beat
                 if self.state != "lost" and (closed or silent > P.CENTRAL_SILENT_S):
                     self._lost("its connection closed" if closed else f"no beat for {silent:.1f} s")
@@ -224,7 +245,9 @@ class _Heartbeat(threading.Thread):
     def _lost(self, why: str) -> None:
         self.state = "lost"
         self.changes += 1
-        self.closed += why.startswith("its connection closed")
+        if why.startswith("its connection closed"):
+            self.closed += 1
+            self._hello = self._fresh_hello
         log.warning("%s: central lost (%s); holding what is sent until it is back", self._name, why)
 
     def _heard(self, instance: bytes) -> None:
@@ -304,7 +327,8 @@ class Module(DirectQueries):
         self._sock.setsockopt(zmq.SNDHWM, _HWM)
         self._sock.setsockopt(zmq.RCVHWM, _HWM)
         self._sock.setsockopt(zmq.SNDTIMEO, 5000)
-        wire.zmtp_heartbeats(self._sock)  # a central that answers nothing: connection closed
+        # No ping timeout here: a central that stalls keeps this connection (and what is on
+        # it); the heartbeat socket's tells its loss (_Heartbeat).
         if self._keys is not None:
             apply_client_keys(self._sock, self._keys)
         self._rcvtimeo = -1  # the socket's receive timeout (ms), as last set
@@ -368,7 +392,12 @@ class Module(DirectQueries):
         self._sock.connect(self.address)
         self._register(connect_timeout)
         self._heartbeat = _Heartbeat(
-            self._ctx, self.address, self._identity, name, self._hello_frame(), self._keys
+            self._ctx,
+            self.address,
+            self._identity,
+            name,
+            (self._hello_frame(), self._hello_frame(fresh=True)),
+            self._keys,
         )
         self._heartbeat.start()
         attach = getattr(self.clock, "attach", None)
@@ -413,10 +442,11 @@ class Module(DirectQueries):
                         return
                     if kind == P.REFUSE:
                         # The holder of the name may be leaving (its goodbye is on another
-                        # socket and can arrive after our hello) or dead and not yet swept:
-                        # keep asking for one liveness period before believing it.
+                        # socket and can arrive after our hello) or dead and not yet swept (a
+                        # dead process's connection closes at once: within a sweep or two):
+                        # keep asking a moment before believing it.
                         now = time.monotonic()
-                        refused_until = refused_until or now + P.LIVENESS_S + 3 * P.SWEEP_PERIOD_S
+                        refused_until = refused_until or now + P.GONE_SWEPT_S
                         if now < refused_until and now < deadline:
                             retry = True
                             break

@@ -135,12 +135,16 @@ _TOPIC_AT = PREFIX + HEADER.size
 
 HEARTBEAT_PERIOD_S = 0.2
 # Liveness is libzmq's (ZMTP 3.1 heartbeats, in its I/O thread, which no busy Python thread
-# can starve): every connection is pinged at ZMTP_PING_IVL_MS, and one that answers
-# nothing for LIVENESS_S is closed by libzmq itself; central hears of the close
-# (ZMQ_ROUTER_NOTIFY) and reports the module disconnected, within one second. A frozen or
-# dead process answers nothing; a busy one's libzmq answers all the same.
-LIVENESS_S = 0.7
+# can starve): central pings every connection at ZMTP_PING_IVL_MS and libzmq closes one
+# that answers nothing for LIVENESS_S; central then finds the module unroutable and
+# reports it disconnected. A process that dies closes its connection at once (reported
+# within a sweep); one that is frozen answers nothing (reported after LIVENESS_S); a busy
+# one's libzmq answers all the same (never reported). LIVENESS_S is longer than a stall of
+# central's own that the system rides out (a central frozen for 3 s: its libzmq, frozen
+# too, would otherwise time every connection out the moment it resumes).
+LIVENESS_S = 5.0
 ZMTP_PING_IVL_MS = 200
+GONE_SWEPT_S = 1.0  # a module whose process died is swept by then (its connection closed)
 # Any other silence: a module that says nothing at all (no beat, no data) for this long
 # while its connection lives (a Python that is wedged, not busy) is given up on too.
 SILENT_S = 30.0
@@ -184,9 +188,16 @@ def new_identity() -> bytes:
     return bytes(ident)
 
 
-def beat_id(identity: bytes) -> bytes:
-    """The routing id of a module's heartbeat socket."""
-    return identity + b"b"
+def beat_id(identity: bytes, generation: int = 0) -> bytes:
+    """The routing id of a module's heartbeat socket: a new one (its generation, one byte)
+    for each connection after its first closed."""
+    return identity + b"b" + (bytes((generation % 255 + 1,)) if generation else b"")
+
+
+def is_beat_id(rid: bytes, identity: bytes) -> bool:
+    """Whether ``rid`` is one of the heartbeat socket routing ids of ``identity``."""
+    n = len(identity)
+    return len(rid) in (n + 1, n + 2) and rid[:n] == identity and rid[n : n + 1] == b"b"
 
 
 def short(field: bytes, what: str) -> bytes:

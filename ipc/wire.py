@@ -59,11 +59,9 @@ def more_waiting(sock: zmq.Socket) -> bool:
     return bool(sock.getsockopt(_EVENTS) & _POLLIN)
 
 
-def zmtp_heartbeats(sock: zmq.Socket, liveness: float = P.LIVENESS_S) -> None:
+def zmtp_heartbeats(sock: zmq.Socket, timeout: float) -> None:
     """Ping ``sock``'s peers every :data:`ipc.protocol.ZMTP_PING_IVL_MS` and close a
-    connection whose peer answers nothing for ``liveness`` seconds (libzmq's ZMTP
+    connection whose peer answers nothing for ``timeout`` seconds (libzmq's ZMTP
     heartbeats, in its I/O thread; tcp:// and ipc://: inproc has no connection to lose)."""
-    ttl = int(liveness * 1000)
     sock.setsockopt(zmq.HEARTBEAT_IVL, P.ZMTP_PING_IVL_MS)
-    sock.setsockopt(zmq.HEARTBEAT_TIMEOUT, ttl)
-    sock.setsockopt(zmq.HEARTBEAT_TTL, ttl)
+    sock.setsockopt(zmq.HEARTBEAT_TIMEOUT, int(timeout * 1000))

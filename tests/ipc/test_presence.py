@@ -8,6 +8,7 @@ import time
 import pytest
 
 import ipc
+from ipc import protocol as P
 from tests.conftest import wait_until
 from tests.ipc.test_query import start_peer
 
@@ -78,7 +79,7 @@ def test_a_central_started_twice_says_so(sock_dir) -> None:
             central.start()
 
 
-def test_a_frozen_module_is_reported_gone_within_a_second_and_a_half(central_proc, procs) -> None:
+def test_a_frozen_module_is_reported_gone_after_the_liveness_period(central_proc, procs) -> None:
     """SIGSTOP: its libzmq answers no ping either, and central's closes the connection."""
     peer = start_peer(procs, central_proc, "idle", "frozen")
     with ipc.Module("watcher", central_proc) as bus:
@@ -88,11 +89,12 @@ def test_a_frozen_module_is_reported_gone_within_a_second_and_a_half(central_pro
         frozen_at = time.monotonic()
         peer.send_signal(signal.SIGSTOP)
         try:
-            assert wait_until(lambda: gone != [], timeout=5, step=lambda: bus.listen(0.02))
+            limit = P.LIVENESS_S + 1.0
+            assert wait_until(lambda: gone != [], timeout=limit + 2, step=lambda: bus.listen(0.02))
         finally:
             peer.send_signal(signal.SIGCONT)
     print(f"reported {gone[0] - frozen_at:.3f} s after the freeze")
-    assert gone[0] - frozen_at < 1.5
+    assert P.LIVENESS_S - 0.5 < gone[0] - frozen_at < limit
 
 
 BUSY = """
