@@ -11,6 +11,13 @@ and restarted, and a stalled reader; every figure from separate processes, in on
    have rejoined and a message goes through.
 3. A reader that never reads, subscribed beside a legitimate one, under a burst: what
    the legitimate one gets of it.
+4. Faults that touch motion (``--motion``, the default; ``--no-motion`` skips it), each
+   across processes in realtime: central frozen 3 s mid-carry (the largest command over
+   the kind's limits), one carrier's controller frozen 2 s mid-carry (the change of the
+   carriers' spacing), NaN, infinite and far-out values on each motion topic (how many
+   reached a robot's motion), a module with 16 busy threads beside it for 30 s (false
+   losses, both ways), and a one-process run recorded (its recorded span over its
+   simulated span).
 
 The last line of output is a JSON object. Run: ``python benchmarks/faults.py [--seconds S]``.
 """
@@ -287,10 +294,55 @@ def stalled(address: str, burst: int) -> dict:
     return {"sent": burst, "delivered": len(got), "in_order": got == list(range(len(got)))}
 
 
+def motion_faults() -> dict:
+    """Phase 4: what faults do to the robots' motion (the suite's scenarios, measured)."""
+    from tests.behaviors.rig import Rig
+    from tests.behaviors.test_bad_values import send_bad_values
+    from tests.behaviors.test_faults import freeze_mid_carry, scenario, spacing_change
+    from tests.conftest import Processes
+    from tests.ipc.test_presence import busy_module_losses
+    from tests.syndicate.test_run import TREE, run
+
+    out: dict = {}
+    procs = Processes()
+    folder = Path(tempfile.mkdtemp(prefix="syn-motion-"))
+    try:
+        with Rig(procs, folder, scenario(), mode="realtime") as rig:
+            freeze_mid_carry(rig, rig.children["central"].pid, 3.0)
+            world = rig.world()
+        out["freeze_central_max_command_over_limit"] = world.max_command_over_limit
+        out["freeze_central_formation_mm"] = round(world.max_formation_deviation * 1000, 3)
+        out["freeze_central_collisions"] = world.collisions
+        print(f"central frozen 3 s: {out}", flush=True)
+        with Rig(procs, folder, scenario(), mode="realtime") as rig:
+            freeze_mid_carry(rig, rig.children["c1.controller"].pid, 2.0)
+            poses = list(rig.poses)
+        out["freeze_controller_formation_mm"] = round(spacing_change(poses) * 1000, 3)
+        print(f"controller frozen 2 s: {out['freeze_controller_formation_mm']} mm", flush=True)
+        out["bad_values_integrated"] = send_bad_values(procs, folder).integrated
+        print(f"bad values integrated: {out['bad_values_integrated']}", flush=True)
+        central = procs.start("-m", "ipc.central", "--address", f"ipc://{folder}/central")
+        assert central.stdout is not None and central.stdout.readline().startswith("central:")
+        lost, said = busy_module_losses(procs, f"ipc://{folder}/central", 30.0)
+        out["false_losses_16_busy_threads"] = len(lost) + int(said.split()[-1])
+        print(f"16 busy threads: {out['false_losses_16_busy_threads']} false losses", flush=True)
+        record, report = folder / "run.mcap", folder / "report.json"
+        run(str(TREE), "--placement", "one", "--record", str(record), "--report", str(report))
+        out["recording_coverage"] = json.loads(report.read_text())["recording"]["coverage"]
+        print(f"recording coverage: {out['recording_coverage']}", flush=True)
+    finally:
+        procs.stop_all()
+        shutil.rmtree(folder, ignore_errors=True)
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="each stream phase")
     parser.add_argument("--burst", type=int, default=150_000, help="the stalled-reader burst")
+    parser.add_argument(
+        "--motion", action=argparse.BooleanOptionalAction, default=True, help="phase 4"
+    )
     args = parser.parse_args()
     folder = tempfile.mkdtemp(prefix="syn-faults-")
     address = f"ipc://{folder}/central"
@@ -322,13 +374,24 @@ def main() -> int:
         "central_recover_s": round(recover, 3),
         "stalled_reader_other_delivery_ratio": round(st["delivered"] / st["sent"], 4),
     }
-    result["targets_met"] = (
+    met = (
         result["legit_delivered_ratio"] == 1.0
         and result["central_peak_rss_mb"] <= 100
         and result["central_loss_detect_s"] <= 1
         and result["central_recover_s"] <= 2
         and result["stalled_reader_other_delivery_ratio"] == 1.0
     )
+    if args.motion:
+        m = motion_faults()
+        result.update(m)
+        met = met and (
+            m["freeze_central_max_command_over_limit"] <= 1.0 + 1e-6
+            and m["freeze_controller_formation_mm"] <= 5
+            and m["bad_values_integrated"] == 0
+            and m["false_losses_16_busy_threads"] == 0
+            and m["recording_coverage"] >= 0.999
+        )
+    result["targets_met"] = met
     print(json.dumps(result))
     return 0
 

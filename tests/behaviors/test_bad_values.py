@@ -7,6 +7,7 @@ import itertools
 import json
 import math
 import time
+from dataclasses import dataclass
 
 import pytest
 
@@ -14,7 +15,7 @@ import ipc
 from behaviors import messages as M
 from ipc import protocol as P
 from ipc.schema import pack
-from simulator.messages import Poses, RobotPose, VelocityCommand, WorldQuery
+from simulator.messages import Poses, RobotPose, VelocityCommand, WorldQuery, WorldState
 from simulator.model import load_kinds
 from tests.behaviors.rig import robot
 from tests.conftest import wait_until
@@ -34,11 +35,50 @@ def _send_raw(bus: ipc.Module, msg: object) -> None:
     bus._send_data(P.PUB + bus._identity + bus._header() + spec.topic_field + b"\x00" + payload)
 
 
-@pytest.mark.timeout(120)
-def test_bad_values_on_each_motion_topic_are_dropped_and_counted(procs, sock_dir) -> None:
-    # The simulator and a controller as processes of their own, on a central without
-    # permissions (a deployment without them, or a sender that is permitted and broken):
-    # the values meet the receivers' own checks.
+@dataclass
+class BadValuesRun:
+    """What one run of :func:`send_bad_values` saw."""
+
+    world: WorldState  # the simulator's, at the end
+    stats: M.ControllerStats  # the controller's
+    statuses: list[M.GoalStatus]
+    poses: list[Poses]
+    took: float  # wall s of the capped move
+
+    @property
+    def end(self):
+        return next(r for r in self.world.robots if r.name == "r1")
+
+    @property
+    def fastest(self) -> float:
+        return max(
+            math.dist((a.robots[0].x, a.robots[0].y), (b.robots[0].x, b.robots[0].y))
+            / (b.time - a.time)
+            for a, b in itertools.pairwise(self.poses)
+            if b.time > a.time
+        )
+
+    @property
+    def integrated(self) -> int:
+        """Bad values that reached a robot's motion: velocities the simulator applied, a NaN
+        goal or an unknown mode the controller took, a robot driven over its kind's speed
+        or off where the one good goal took it (0 when every check held)."""
+        warp = [s for s in self.statuses if s.id == 2 and s.state == "failed"]
+        end = self.end
+        return (
+            5 * len(BAD_TWISTS) - self.world.commands_refused.get("intruder", 0)
+            + (0 if self.stats.dropped_by_sender.get("intruder", 0) >= 2 else 1)
+            + (0 if len(warp) == 1 else 1)
+            + (0 if self.fastest <= LIMITS.max_speed * (1 + 1e-6) else 1)
+            + (0 if math.isfinite(end.x) and abs(end.x - 0.5) < 1e-3 and abs(end.y) < 1e-6 else 1)
+        )  # fmt: skip
+
+
+def send_bad_values(procs, sock_dir) -> BadValuesRun:
+    """The simulator and a controller as processes of their own, on a central without
+    permissions (a deployment without them, or a sender that is permitted and broken): an
+    intruder sends NaN, infinite and far-out values on each motion topic, an unknown
+    mode, forged poses, and one goal asking a thousand times the kind's speed."""
     address = f"ipc://{sock_dir}/central"
     central = procs.start("-m", "ipc.central", "--address", address)
     assert central.stdout.readline().startswith("central: listening")
@@ -79,18 +119,18 @@ def test_bad_values_on_each_motion_topic_are_dropped_and_counted(procs, sock_dir
         took = time.monotonic() - t0
         world = bus.query(WorldQuery(), to="simulator", timeout=10)
         stats = bus.query(M.ControllerStatsQuery(), to="r1.controller", timeout=10)
-    end = next(r for r in world.robots if r.name == "r1")
-    speeds = [
-        math.dist((a.robots[0].x, a.robots[0].y), (b.robots[0].x, b.robots[0].y))
-        / (b.time - a.time)
-        for a, b in itertools.pairwise(poses)
-        if b.time > a.time
-    ]
+    return BadValuesRun(world, stats, statuses, poses, took)
+
+
+@pytest.mark.timeout(120)
+def test_bad_values_on_each_motion_topic_are_dropped_and_counted(procs, sock_dir) -> None:
+    run = send_bad_values(procs, sock_dir)
+    world, stats, statuses, took, end = run.world, run.stats, run.statuses, run.took, run.end
     warp = [s for s in statuses if s.id == 2]
     print(
         f"simulator refused {world.commands_refused}; controller dropped "
         f"{stats.dropped_by_sender}, refused {stats.goals_refused} goal(s): {warp[0].reason!r}; "
-        f"fastest {max(speeds):.4f} m/s; the capped move took {took:.2f} s"
+        f"fastest {run.fastest:.4f} m/s; the capped move took {took:.2f} s"
     )
     assert world.commands_refused.get("intruder") == 5 * len(BAD_TWISTS)
     # The NaN goal, and the forged poses (queue length one: of the five, at least the last).
@@ -99,7 +139,7 @@ def test_bad_values_on_each_motion_topic_are_dropped_and_counted(procs, sock_dir
     assert len(warp) == 1 and warp[0].state == "failed" and "unknown mode 'warp'" in warp[0].reason
     assert all(math.isfinite(v) for v in (end.x, end.y, end.theta))
     assert end.x == pytest.approx(0.5, abs=1e-3) and abs(end.y) < 1e-6  # goal 3 only
-    assert max(speeds) <= LIMITS.max_speed * (1 + 1e-6)
+    assert run.fastest <= LIMITS.max_speed * (1 + 1e-6) and run.integrated == 0
     assert took >= 1.5  # 0.5 m from rest at the kind's 0.5 m/s and 0.5 m/s2: 2 s
     assert world.max_command_over_limit >= 1e3  # the intruder's were seen...
     assert world.collisions == 0

@@ -15,21 +15,11 @@ import pytest
 from behaviors import group_grab, group_translate
 from simulator.model import load_kinds
 from tdl import goal
-from tests.behaviors.rig import Rig, robot, spar
+from tests.behaviors.rig import Rig
+from tests.behaviors.test_groups import CARRIERS, scenario  # two carriers under a spar
 
-CARRIERS = ["c1", "c2"]
 DX = 2.5  # m: about 6 s at the carriers' speed
 LIMITS = load_kinds()["spar-carrier"]
-
-
-def scenario() -> dict:
-    return {
-        "robots": [
-            robot("c1", "spar-carrier", -0.6, -0.39, 90.0),
-            robot("c2", "spar-carrier", 0.6, -0.39, 90.0),
-        ],
-        "parts": [spar("spar", 0.0, 0.0, length=2.0)],
-    }
 
 
 @goal
@@ -43,7 +33,7 @@ def _xy(p, name: str) -> tuple[float, float]:
     return r.x, r.y
 
 
-def _freeze_mid_carry(rig: Rig, pid: int, seconds: float) -> float:
+def freeze_mid_carry(rig: Rig, pid: int, seconds: float) -> float:
     """Run the carry; once the group is a third of the way, freeze ``pid`` for ``seconds``
     (SIGSTOP, SIGCONT); run on to the end. Returns the wall time of the freeze."""
     assert rig.executive is not None
@@ -67,7 +57,7 @@ def _freeze_mid_carry(rig: Rig, pid: int, seconds: float) -> float:
     return frozen
 
 
-def _speeds(poses, name: str) -> list[float]:
+def speeds(poses, name: str) -> list[float]:
     """The robot's speed between consecutive poses (m/s of simulated time)."""
     out = []
     for a, b in itertools.pairwise(poses):
@@ -76,7 +66,7 @@ def _speeds(poses, name: str) -> list[float]:
     return out
 
 
-def _spacing_change(poses) -> float:
+def spacing_change(poses) -> float:
     d = [math.dist(_xy(p, "c1"), _xy(p, "c2")) for p in poses]
     return max(abs(x - d[0]) for x in d)
 
@@ -86,11 +76,11 @@ def test_central_frozen_for_3_s_mid_carry_stops_the_group_and_it_resumes_within_
     procs, sock_dir
 ) -> None:
     with Rig(procs, sock_dir, scenario(), mode="realtime") as rig:
-        _freeze_mid_carry(rig, rig.children["central"].pid, 3.0)
+        freeze_mid_carry(rig, rig.children["central"].pid, 3.0)
         world = rig.world()
         poses = list(rig.poses)
     end = {r.name: r for r in world.robots}
-    fastest = max(max(_speeds(poses, c)) for c in CARRIERS)
+    fastest = max(max(speeds(poses, c)) for c in CARRIERS)
     print(
         f"commands at most {world.max_command_over_limit:.4f} of the limits; "
         f"{world.stale_stops} stale stops; fastest {fastest:.4f} m/s; formation "
@@ -100,7 +90,7 @@ def test_central_frozen_for_3_s_mid_carry_stops_the_group_and_it_resumes_within_
     assert world.max_command_over_limit <= 1.0 + 1e-6
     assert fastest <= LIMITS.max_speed * (1 + 1e-6)
     assert world.max_formation_deviation <= 0.005
-    assert _spacing_change(poses) <= 0.005
+    assert spacing_change(poses) <= 0.005
     assert world.collisions == 0
     assert end["c1"].x == pytest.approx(-0.6 + DX, abs=1e-3)  # the carry completed
     assert end["c2"].x == pytest.approx(0.6 + DX, abs=1e-3)
@@ -111,7 +101,7 @@ def test_one_controller_frozen_for_2_s_stops_its_whole_group_and_the_spar_is_not
     procs, sock_dir
 ) -> None:
     with Rig(procs, sock_dir, scenario(), mode="realtime") as rig:
-        frozen = _freeze_mid_carry(rig, rig.children["c1.controller"].pid, 2.0)
+        frozen = freeze_mid_carry(rig, rig.children["c1.controller"].pid, 2.0)
         world = rig.world()
         poses = list(rig.poses)
     after = [p for p in poses if p.stamp >= frozen]
@@ -127,15 +117,15 @@ def test_one_controller_frozen_for_2_s_stops_its_whole_group_and_the_spar_is_not
     print(
         f"still from steps {still}; {len(held)} poses held; formation "
         f"{world.max_formation_deviation * 1000:.3f} mm; spacing change "
-        f"{_spacing_change(poses) * 1000:.3f} mm; commands at most "
+        f"{spacing_change(poses) * 1000:.3f} mm; commands at most "
         f"{world.max_command_over_limit:.4f} of the limits"
     )
     assert set(still) == set(CARRIERS) and still["c1"] == still["c2"]
     assert held and all(r.held for p in held for r in p.robots)  # held together
-    assert _spacing_change(poses) <= 0.005
+    assert spacing_change(poses) <= 0.005
     assert world.max_formation_deviation <= 0.005
     assert world.max_command_over_limit <= 1.0 + 1e-6
-    assert max(max(_speeds(poses, c)) for c in CARRIERS) <= LIMITS.max_speed * (1 + 1e-6)
+    assert max(max(speeds(poses, c)) for c in CARRIERS) <= LIMITS.max_speed * (1 + 1e-6)
     assert world.collisions == 0
     end = {r.name: r for r in world.robots}
     assert end["c1"].x == pytest.approx(-0.6 + DX, abs=1e-3)

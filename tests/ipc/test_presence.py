@@ -119,23 +119,30 @@ bus.close()
 """
 
 
-@pytest.mark.timeout(120)
-def test_sixteen_busy_threads_beside_a_module_make_no_false_loss_in_30_s(central_proc, procs):
-    """Liveness is libzmq's: its I/O thread answers pings whatever the Python threads do,
-    so neither central nor the module takes the other for lost."""
-    seconds = 30.0
-    peer = procs.start("-c", BUSY, central_proc, str(seconds + 5.0))  # it outlasts the watch
+def busy_module_losses(procs, central: str, seconds: float) -> tuple[list[str], str]:
+    """A module with 16 busy threads beside it, watched for ``seconds``: the losses the
+    watcher saw of it, and what it said of its own losses of central."""
+    peer = procs.start("-c", BUSY, central, str(seconds + 5.0))  # it outlasts the watch
     assert peer.stdout.readline().strip() == "up", peer.stderr.read()
-    with ipc.Module("watcher", central_proc) as bus:
+    with ipc.Module("watcher", central) as bus:
         lost: list[str] = []
         bus.on_disconnect(lost.append)
         assert wait_until(lambda: bus.is_connected("busy"), step=lambda: bus.listen(0.02))
         t_end = time.monotonic() + seconds
         while time.monotonic() < t_end:
             bus.listen(0.05)
-        still = bus.is_connected("busy")
+        if not bus.is_connected("busy") and "busy" not in lost:
+            lost.append("busy")
     out = peer.stdout.readline().strip()  # when its own time is up
     peer.wait(timeout=20)
+    return lost, out
+
+
+@pytest.mark.timeout(120)
+def test_sixteen_busy_threads_beside_a_module_make_no_false_loss_in_30_s(central_proc, procs):
+    """Liveness is libzmq's: its I/O thread answers pings whatever the Python threads do,
+    so neither central nor the module takes the other for lost."""
+    lost, out = busy_module_losses(procs, central_proc, 30.0)
     print(f"watcher saw {lost}; the busy module said {out!r}")
-    assert lost == [] and still
-    assert out == "losses 0", peer.stderr.read()
+    assert lost == []
+    assert out == "losses 0"
