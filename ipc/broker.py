@@ -24,6 +24,7 @@ import struct
 import threading
 import time
 from collections import Counter, deque
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ from ipc.address import central_address
 from ipc.auth import may_take, server_keys
 from ipc.backlog import Backlogs
 from ipc.direct import check_endpoint
+from ipc.memory import give_back
 from ipc.permissions import Permissions, Subject
 from ipc.record import open_recorder
 from ipc.zap import KeyAuthenticator
@@ -80,6 +82,7 @@ MAX_WAITERS = 1024  # quiescence waiters at once (a module's newer one replaces 
 MAX_TOPICS_PER_MODULE = 4096
 RECORDING_CLOSE_S = 90.0  # how long stop() waits for a recording to be written and closed
 MAX_SUBJECT_RIGHTS = 100_000  # (sender, topic, subject) answers kept (then asked again)
+TRIM_AFTER_CLOSES = 64  # connections closed before the memory they held is given back
 MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
@@ -170,6 +173,12 @@ class Central:
         # peer answers nothing closed; the sweep finds a module whose connection is gone
         # (a send to it is then unroutable: ROUTER_MANDATORY).
         wire.zmtp_heartbeats(sock, liveness)
+        # Connections closed, from libzmq's events: after a burst, the memory their buffers
+        # held is given back (ipc/memory.py), or central stays at its peak for good.
+        self._closes = sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
+        self.connections_closed = 0
+        self._closed_at_trim = 0
+        self._trimmed_at = 0.0
         self.address = self._bind(address)
         self.also_at = tuple(self._bind(at) for at in also_at)
         self.liveness = liveness
@@ -205,6 +214,11 @@ class Central:
         # (asker's name, query id) -> the one module asked: only it may answer.
         self._asked: dict[tuple[bytes, int], bytes] = {}
         self._welcomed_at: dict[bytes, float] = {}  # ident -> when it (re)joined this central
+        # Who is told of connects and disconnects: those that asked (telling everyone of
+        # everyone made a fleet's joining cost the square of its size); and who asked
+        # direct routes to whom, to be told when that one goes.
+        self._watchers: set[bytes] = set()
+        self._routed: dict[bytes, set[bytes]] = {}  # responder -> askers given its route
         # Per receiver (routing id), what its full socket could not take yet, in order;
         # each entry: the frame and whether it was counted as delivered (a data message).
         self._backlog = Backlogs(backlog, backlog_bytes)
@@ -255,6 +269,7 @@ class Central:
             P.DIRECT: self._on_direct,
             P.ROUTE: self._on_route,
             P.COPY: self._on_copy,
+            P.PRESENCE: self._on_presence,
         }
 
     def _bind(self, address: str) -> str:
@@ -265,7 +280,7 @@ class Central:
                 return f"tcp://{host}:{port}"
             self._sock.bind(address)
         except zmq.ZMQError:
-            self._sock.close(0)
+            self._close_sockets()
             raise
         return address
 
@@ -359,12 +374,17 @@ class Central:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def _close_sockets(self) -> None:
+        self._sock.disable_monitor()
+        self._closes.close(0)
+        self._sock.close(0)
+
     def _close(self) -> None:
         if self._out:
             self._flush_out()
         if self._unrecorded:
             self._write_records(all_of_them=True)
-        self._sock.close(0)
+        self._close_sockets()
         if self._auth is not None:
             self._auth.stop()
             self._ctx.term()
@@ -414,11 +434,11 @@ class Central:
                         self._beat_rids[ident] = rid
                 return
             if kind == P.HELLO:
-                if rid == ident:  # on its own socket: that connection is there to probe
-                    self._main_seen.add(ident)
-                else:
-                    self._beat_rids[ident] = rid
-                self._on_hello(ident, frame[P.PREFIX :])
+                if self._on_hello(ident, frame[P.PREFIX :]):  # welcomed, not refused
+                    if rid == ident:  # on its own socket: that connection is there to probe
+                        self._main_seen.add(ident)
+                    else:
+                        self._beat_rids[ident] = rid
                 return
             if ident not in self._names:
                 raise ValueError("frame from a module that has not said hello")
@@ -539,12 +559,18 @@ class Central:
         self._delivered[ident] += 1
         self._dirty.add(ident)
 
-    def _broadcast(self, kind: bytes, body: bytes) -> None:
+    def _broadcast(self, kind: bytes, body: bytes, to: Iterable[bytes] | None = None) -> None:
+        """Send ``kind + body`` to every module (or those ``to``)."""
         frame = P.BROADCAST + kind + body
-        for ident in self._names:
+        for ident in self._names if to is None else to:
             self._send(frame, ident)
 
-    def _on_hello(self, ident: bytes, body: bytes) -> None:
+    def _on_presence(self, ident: bytes, frame: bytes) -> None:
+        self._watchers.add(ident)
+        self._send(ident + P.PRESENCE + msgpack.packb([n.decode() for n in self._ids]))
+
+    def _on_hello(self, ident: bytes, body: bytes) -> bool:
+        """Register (or welcome back) the module ``ident``; False: refused."""
         name, _info = msgpack.unpackb(body)
         if not isinstance(name, str) or not name:
             raise ValueError(f"bad module name {name!r}")
@@ -556,12 +582,13 @@ class Central:
                 + P.REFUSE
                 + f"the key {self._key_name!r} may not take the name {name!r}".encode()
             )
-            return
+            return False
         holder = self._ids.get(name_b)
         if holder is not None and holder != ident:
             self._send(ident + P.REFUSE + b"module name '%s' is already in use" % name_b)
-            return
-        if holder is not None and isinstance(_info, dict) and _info.get("fresh"):
+            return False
+        info = _info if isinstance(_info, dict) else {}
+        if holder is not None and info.get("fresh"):
             # It took us for lost (its connection to us closed: we stalled) and rejoins: it
             # counts afresh from this hello, and re-claims the queries it is answering, as
             # a module we had forgotten would.
@@ -570,16 +597,20 @@ class Central:
             self._reported.pop(ident, None)
             self._welcomed_at[ident] = time.monotonic()
         if holder is None:
-            self._broadcast(P.CONNECT, name_b)
+            self._broadcast(P.CONNECT, name_b, self._watchers)
             self._names[ident], self._ids[name_b] = name_b, ident
             self._peer_fields[ident] = peer
             self._welcomed_at[ident] = time.monotonic()
             self._record("connect", name_b, b"", [])
             log.info("central: %s connected", name)
         self._last_seen[ident] = time.monotonic()
-        self._send(ident + P.WELCOME + msgpack.packb([n.decode() for n in self._ids]))
+        if info.get("presence"):
+            self._watchers.add(ident)
+        names = [n.decode() for n in self._ids] if ident in self._watchers else []
+        self._send(ident + P.WELCOME + msgpack.packb(names))
         if self._reports:
             self._send(ident + P.REPORTS + b"\x01")
+        return True
 
     def _on_bye(self, ident: bytes, frame: bytes) -> None:
         # The goodbye is last on its connection: all the module sent is here. Say so; its
@@ -614,11 +645,15 @@ class Central:
             self._subject_rights = {k: v for k, v in self._subject_rights.items() if k[0] != ident}
         self._welcomed_at.pop(ident, None)
         self._direct.pop(ident, None)
+        self._watchers.discard(ident)
+        told = self._watchers | self._routed.pop(ident, set())
+        for askers in self._routed.values():
+            askers.discard(ident)
         for key in [k for k in self._refusals_logged if k[0] == name.decode()]:
             del self._refusals_logged[key]
         if why != "left":  # it may be alive and only slow: tell it, so that it rejoins
             self._send(ident + P.GONE + why.encode())
-        self._broadcast(P.DISCONNECT, name)
+        self._broadcast(P.DISCONNECT, name, told)
         self._record("disconnect", name, b"", [])
         log.info("central: %s disconnected (%s)", name.decode(), why)
 
@@ -648,6 +683,7 @@ class Central:
                         closed.append(ident)
             for ident in closed:
                 self._remove(ident, f"its connection closed (no answer for {self.liveness} s)")
+        self._give_back_after_closes(now)
         if self._reports and now > self._reports_until and not self._quiet_waiters:
             self._reports = False  # nobody waits on them: modules stop sending them
             self._broadcast(P.REPORTS, b"\x00")
@@ -656,6 +692,21 @@ class Central:
         for ident, seen in list(self._last_seen.items()):
             if now - seen > P.SILENT_S:
                 self._remove(ident, f"silent for {P.SILENT_S:g} s")
+
+    def _give_back_after_closes(self, now: float) -> None:
+        """Count the connections libzmq closed since the last sweep; once
+        :data:`TRIM_AFTER_CLOSES` have closed, give the freed memory back (at most once a
+        second: a trim of a large heap takes milliseconds)."""
+        while True:
+            try:
+                self._closes.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            self.connections_closed += 1
+        closed = self.connections_closed - self._closed_at_trim
+        if closed >= TRIM_AFTER_CLOSES and now - self._trimmed_at >= 1.0:
+            self._closed_at_trim, self._trimmed_at = self.connections_closed, now
+            give_back()
 
     def _on_sub(self, ident: bytes, frame: bytes) -> None:
         topic = frame[P.PREFIX :]
@@ -859,6 +910,8 @@ class Central:
             if dest is not None:
                 name = self._names[dest].decode()
                 endpoint = self._direct.get(dest, b"").decode()
+                if endpoint:  # told when it goes: its route is then forgotten
+                    self._routed.setdefault(dest, set()).add(ident)
         recording = self._recorder is not None
         self._send(
             ident + P.ROUTE + msgpack.packb([topic, target, name, endpoint, recording, error])

@@ -145,7 +145,7 @@ class _Heartbeat(threading.Thread):
         address: str,
         identity: bytes,
         name: str,
-        hellos: tuple[bytes, bytes],
+        hello: Callable[[bool], bytes],
         keys: tuple[bytes, bytes, bytes] | None = None,
     ) -> None:
         super().__init__(name=f"ipc-heartbeat-{identity.hex()[:8]}", daemon=True)
@@ -154,7 +154,8 @@ class _Heartbeat(threading.Thread):
         self._frame = P.BEAT + identity
         # Its hello while central is lost: the plain one, or after its connection closed
         # (central stalled, and will count us afresh) the fresh one.
-        self._name, self._hello, self._fresh_hello = name, hellos[0], hellos[1]
+        # (Made when sent: it says whether we watch presence, which may change.)
+        self._name, self._make_hello, self._fresh = name, hello, False
         self._stop_event = threading.Event()
         # stop() writes to this pipe to wake the thread from its wait for central's beats:
         # a module's close took up to a heartbeat period (0.2 s) without it.
@@ -202,7 +203,7 @@ class _Heartbeat(threading.Thread):
                         if self.state == "lost":
                             # A central that comes back does not know us, and beats only
                             # to modules it knows: our hello is how it learns of us.
-                            sock.send(self._hello, zmq.NOBLOCK)
+                            sock.send(self._make_hello(self._fresh), zmq.NOBLOCK)
                     next_beat = now + P.HEARTBEAT_PERIOD_S
                 ready = dict(poller.poll(max(1, int((next_beat - now) * 1000))))
                 if self._wake_r in ready:
@@ -247,7 +248,7 @@ class _Heartbeat(threading.Thread):
         self.changes += 1
         if why.startswith("its connection closed"):
             self.closed += 1
-            self._hello = self._fresh_hello
+            self._fresh = True
         log.warning("%s: central lost (%s); holding what is sent until it is back", self._name, why)
 
     def _heard(self, instance: bytes) -> None:
@@ -305,6 +306,7 @@ class Module(DirectQueries):
         connect_timeout: float = 5.0,
         strict: bool = False,
         keys: str | Path | None = None,
+        presence: bool = False,
     ) -> None:
         if not name or not isinstance(name, str):
             raise ValueError(f"module name must be a non-empty string, got {name!r}")
@@ -348,6 +350,11 @@ class Module(DirectQueries):
         self._connect_handlers: list[Callable[[str], None]] = []
         self._disconnect_handlers: list[Callable[[str], None]] = []
         self._peers: set[str] = set()
+        # Presence notices come only to a module that asked (presence=True, or the first
+        # on_connect/on_disconnect/is_connected/peers): with every module told of every
+        # other, joining costs central the square of the fleet.
+        self._presence = presence
+        self._presence_known = False  # the names of those connected have come
         self._init_direct()
 
         self._seq = 0
@@ -396,7 +403,7 @@ class Module(DirectQueries):
             self.address,
             self._identity,
             name,
-            (self._hello_frame(), self._hello_frame(fresh=True)),
+            self._hello_frame,
             self._keys,
         )
         self._heartbeat.start()
@@ -410,6 +417,8 @@ class Module(DirectQueries):
         info: dict[str, Any] = {"pid": os.getpid(), "host": socket.gethostname()}
         if fresh:  # our connection closed: count us afresh (central may not know yet)
             info["fresh"] = True
+        if self._presence:
+            info["presence"] = True
         return P.HELLO + self._identity + msgpack.packb([self.name, info])
 
     def _register(self, timeout: float) -> None:
@@ -437,6 +446,7 @@ class Module(DirectQueries):
                     kind = frame[P.IDENT_LEN : P.PREFIX]
                     if kind == P.WELCOME:
                         self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
+                        self._presence_known = self._presence
                         for later in frames[i + 1 :]:  # what came with the welcome, in order
                             self._on_frame(later)
                         return
@@ -1265,6 +1275,10 @@ class Module(DirectQueries):
                     frame[P.PREFIX :].decode(errors="replace"),
                 )
                 self._central_state = "lost"
+            elif kind == P.PRESENCE:  # the names connected when we asked; notices follow
+                self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
+                self._presence_known = True
+                self._replies[kind] = b""
             elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET, P.ROUTE):
                 self._replies[kind] = frame[P.PREFIX :]
             else:
@@ -1442,21 +1456,57 @@ class Module(DirectQueries):
     # -------------------------------------------------------------- presence
 
     def on_connect(self, handler: Callable[[str], None]) -> None:
-        """Call ``handler(name)`` whenever another module connects."""
+        """Call ``handler(name)`` whenever another module connects (from now on: this
+        module watches presence, see :meth:`watch_presence`)."""
         self._connect_handlers.append(handler)
+        self.watch_presence(wait=False)
 
     def on_disconnect(self, handler: Callable[[str], None]) -> None:
-        """Call ``handler(name)`` whenever another module leaves or dies (within a second)."""
+        """Call ``handler(name)`` whenever another module leaves or dies (its connection
+        closed, or unanswered for central's liveness period)."""
         self._disconnect_handlers.append(handler)
+        self.watch_presence(wait=False)
 
     def is_connected(self, name: str) -> bool:
-        """Whether a module of that name is on the bus (as far as this module has heard)."""
-        return name == self.name or name in self._peers
+        """Whether a module of that name is on the bus (as far as this module has heard).
+        The first call may wait for central's list of names (:meth:`watch_presence`)."""
+        if name == self.name:
+            return True
+        self.watch_presence()
+        return name in self._peers
 
     @property
     def peers(self) -> frozenset[str]:
-        """The other modules on the bus."""
+        """The other modules on the bus (the first use may wait, as :meth:`is_connected`)."""
+        self.watch_presence()
         return frozenset(self._peers)
+
+    def watch_presence(self, wait: bool = True, timeout: float = 2.0) -> None:
+        """Have central tell this module who connects and who leaves, from now on (and
+        after any rejoin): only modules that watch are told, so that a fleet's joining
+        does not cost the square of its size. ``Module(..., presence=True)`` watches from
+        the start at no cost; the presence calls above start it themselves.
+
+        Args:
+            wait: wait (servicing this module) for the names connected now; otherwise
+                they arrive with this module's next receive.
+            timeout: wall seconds to wait for them.
+
+        Raises:
+            IpcError: ``wait`` and central did not answer within ``timeout``.
+        """
+        if self._presence_known:
+            return
+        asked = self._presence
+        self._presence = True
+        if self._central_state != "up":
+            return  # the rejoin's hello asks for it
+        if not wait:
+            if not asked:
+                self._control(P.PRESENCE, b"")
+            return
+        if self._ask_central(P.PRESENCE, b"", timeout) is None:
+            raise IpcError(f"central at {self.address} did not answer a presence request")
 
     # ---------------------------------------------------------------- counts
 

@@ -40,12 +40,18 @@ kind              body                                        meaning
 ``ROUTE``         msgpack [topic, target]                     where to ask a query directly
 ``COPY``          msgpack [query, reply]                      a direct query and its reply,
                                                               for central's recording
+``PRESENCE``      -                                           tell me who connects and
+                                                              leaves (or hello's info
+                                                              ``presence``)
 ================  ==========================================  ============================
 
 central -> module: ``WELCOME`` (msgpack list of connected names), ``REFUSE``
 (reason), ``PUB``/``QUERY``/``RESP`` (data body, peer = sender, asker,
 responder), ``ERROR`` (query id as 8 bytes, then text), ``CONNECT`` /
-``DISCONNECT`` (name; to each module, with :data:`BROADCAST` for the identity),
+``DISCONNECT`` (name, with :data:`BROADCAST` for the identity: to each module that
+watches presence, and a disconnect to those it routed direct queries to it),
+``PRESENCE`` (msgpack list of connected names: the answer to ``PRESENCE``; the
+``WELCOME``'s list is empty for a module that does not watch),
 ``GONE`` (to a module central removed without its goodbye: the reason; it
 says hello again), ``BATCH`` (a msgpack list of frames for this module, in order:
 what central had for it after one pass over what had arrived, see below),
@@ -119,6 +125,7 @@ REPORTS = b"V"  # central -> module: whether idle reports are wanted now (b"\x01
 DIRECT = b"J"  # module -> central: the endpoint it answers queries at directly
 ROUTE = b"T"  # where to ask a query directly (module -> central, and the answer)
 COPY = b"Y"  # module -> central: a direct query and its reply, to be recorded
+PRESENCE = b"N"  # module -> central: tell me of connects and disconnects (answer: names)
 
 IDENT_LEN = 16
 BROADCAST = b"\xff" * IDENT_LEN

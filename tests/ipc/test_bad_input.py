@@ -113,7 +113,7 @@ def test_random_frames_straight_at_a_module(sock_dir, frames: list[bytes]) -> No
 
     th = threading.Thread(target=fake_central)
     th.start()
-    victim = ipc.Module("victim", address)
+    victim = ipc.Module("victim", address, presence=True)  # told of "friend" below
     th.join()
     assert wait_until(lambda: victim.is_connected("friend"), step=lambda: victim.listen(0.02))
     victim.close(wait=0)  # the stand-in is gone: no goodbye to wait for
