@@ -18,6 +18,10 @@ and restarted, and a stalled reader; every figure from separate processes, in on
    reached a robot's motion), a module with 16 busy threads beside it for 30 s (false
    losses, both ways), and a one-process run recorded (its recorded span over its
    simulated span).
+5. Connections without a key: 3,000 named connections from six processes, opened and
+   closed beside one module that watches presence; central's resident memory before,
+   while open and once closed, and the connect and disconnect notices sent to the
+   connections (none of which watch) and to the watcher.
 
 The last line of output is a JSON object. Run: ``python benchmarks/faults.py [--seconds S]``.
 """
@@ -67,9 +71,10 @@ def start_central(address: str) -> subprocess.Popen:
     return proc
 
 
-def rss_peak_mb(pid: int) -> float:
+def rss_peak_mb(pid: int, field: str = "VmHWM") -> float:
+    """A process's peak resident memory in MB (``field="VmRSS"``: its present one)."""
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
+        if line.startswith(field + ":"):
             return int(line.split()[1]) / 1024
     return 0.0
 
@@ -336,6 +341,57 @@ def motion_faults() -> dict:
     return out
 
 
+def connections(openers: int = 6, each: int = 500) -> dict:
+    """Phase 5: what 3,000 connections cost central, and whom their comings are told to."""
+    from tests.conftest import Processes
+
+    procs = Processes()
+    folder = Path(tempfile.mkdtemp(prefix="syn-conns-"))
+    address = f"ipc://{folder}/central"
+    try:
+        central = procs.start("-m", "ipc.central", "--address", address)
+        assert central.stdout is not None and central.stdout.readline().startswith("central:")
+        watcher = ipc.Module("watcher", address, presence=True)
+        told: list[str] = []
+        watcher.on_connect(told.append)
+        watcher.on_disconnect(told.append)
+        time.sleep(1.0)
+        before = rss_peak_mb(central.pid, "VmRSS")
+        started = [
+            procs.start("-m", "tests.ipc.many_connections", address, str(each), "--names", f"n{k}")
+            for k in range(openers)
+        ]
+        for o in started:
+            line = o.stdout.readline()
+            assert line.startswith(f"open {each} welcomed {each}"), line
+        watcher.listen(0.5)
+        during = rss_peak_mb(central.pid, "VmRSS")
+        notices = 0
+        for o in started:
+            o.stdin.write("\n")
+            o.stdin.flush()
+        for o in started:
+            notices += int(o.stdout.readline().split()[-1])
+        deadline = time.monotonic() + 20
+        after = rss_peak_mb(central.pid, "VmRSS")
+        while time.monotonic() < deadline and len(told) < 2 * openers * each:
+            watcher.listen(0.2)
+        while time.monotonic() < deadline and after > before + 5:
+            time.sleep(0.5)
+            after = rss_peak_mb(central.pid, "VmRSS")
+        watcher.close()
+        return {
+            "central_rss_mb_before_connections": round(before, 1),
+            "central_rss_mb_with_3000_connections": round(during, 1),
+            "central_rss_mb_after_3000_connections": round(after, 1),
+            "connect_notices_to_3000_not_watching": notices,
+            "connect_notices_to_the_watcher": len(told),
+        }
+    finally:
+        procs.stop_all()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="each stream phase")
@@ -381,6 +437,10 @@ def main() -> int:
         and result["central_recover_s"] <= 2
         and result["stalled_reader_other_delivery_ratio"] == 1.0
     )
+    c = connections()
+    print(f"connections: {c}", flush=True)
+    result.update(c)
+    met = met and c["central_rss_mb_after_3000_connections"] <= 60
     if args.motion:
         m = motion_faults()
         result.update(m)

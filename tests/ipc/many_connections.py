@@ -3,7 +3,8 @@ they cost it: ``python -m tests.ipc.many_connections ADDRESS COUNT [--names PREF
 
 Opens ``COUNT`` connections (each saying hello as ``PREFIX-i`` with ``--names``), prints
 ``open N`` once central has welcomed every named one (or at once, unnamed), then waits
-for a line on stdin, closes them all and prints ``closed``.
+for a line on stdin, counts the connect and disconnect notices its connections were
+sent, closes them all and prints ``closed notices K``.
 """
 
 from __future__ import annotations
@@ -52,10 +53,16 @@ def main() -> int:
         time.sleep(0.05)
     print(f"open {len(socks)} welcomed {welcomed}", flush=True)
     sys.stdin.readline()
+    notices = 0
     for sock in socks:
+        while sock.poll(0):
+            frames = [sock.recv()]
+            if frames[0][P.IDENT_LEN : P.PREFIX] == P.BATCH:
+                frames = P.batched_frames(frames[0][P.PREFIX :])
+            notices += sum(f[P.IDENT_LEN : P.PREFIX] in (P.CONNECT, P.DISCONNECT) for f in frames)
         sock.close(0)
     ctx.term()
-    print("closed", flush=True)
+    print(f"closed notices {notices}", flush=True)
     return 0
 
 

@@ -122,7 +122,7 @@ def test_central_gives_back_the_memory_of_connections_once_they_close(procs: Pro
         o.stdin.write("\n")
         o.stdin.flush()
     for o in openers:
-        assert o.stdout.readline().strip() == "closed"
+        assert o.stdout.readline().strip() == "closed notices 0"  # none of them watched
     # Central forgets them (their connections closed) and gives the memory back.
     assert wait_until(lambda: _rss_mb(central.pid) < before + 8, timeout=20), (
         before,
