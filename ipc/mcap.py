@@ -162,6 +162,9 @@ def from_json(cls: type, data: dict[str, Any]) -> Any:
     return obj
 
 
+RECORDING_METADATA = "syndicate.recording"  # the metadata record a closed recording holds
+
+
 @dataclass(frozen=True, slots=True)
 class Extra:
     """A message an annotator adds to the recording: on ``topic``, with ``schema`` (a JSON
@@ -208,6 +211,7 @@ class McapRecorder:
         self._writer.start(profile="", library="syndicate-ipc")
         self._channels: dict[str, int] = {}
         self.count = 0
+        self.dropped = 0  # what its owner handed it and it did not write (a clean run: 0)
 
     def _channel(self, topic: str, cls: type | None) -> int:
         cid = self._channels.get(topic)
@@ -297,7 +301,13 @@ class McapRecorder:
         return cid if cid is not None else self._register(extra.topic, extra.schema)
 
     def close(self) -> None:
+        """Write the file's summary and footer, after a metadata record named
+        ``RECORDING_METADATA`` that says what the file holds (``messages``, and ``dropped``:
+        what was handed to this recorder and not written, which a clean close leaves 0)."""
         if not self._file.closed:
+            self._writer.add_metadata(
+                RECORDING_METADATA, {"messages": str(self.count), "dropped": str(self.dropped)}
+            )
             self._writer.finish()
             self._file.close()
 
@@ -409,6 +419,7 @@ class McapSummary:
     end_s: float
     complete: bool
     why: str = ""
+    dropped: int | None = None  # what its metadata says was dropped (None: it says nothing)
 
     @property
     def span_s(self) -> float:
@@ -424,15 +435,24 @@ def summarize(path: str | Path) -> McapSummary:
         ValueError: not an MCAP recording at all.
     """
     path = Path(path)
+    dropped = None
     with path.open("rb") as f:
         try:
-            summary = make_reader(f).get_summary()
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            for meta in reader.iter_metadata() if summary is not None else ():
+                if meta.name == RECORDING_METADATA:
+                    dropped = int(meta.metadata.get("dropped", 0))
         except Exception:  # the mcap library raises its own error types: cut short
             summary = None
     if summary is not None and summary.statistics is not None:
         st = summary.statistics
         return McapSummary(
-            st.message_count, st.message_start_time / 1e9, st.message_end_time / 1e9, True
+            st.message_count,
+            st.message_start_time / 1e9,
+            st.message_end_time / 1e9,
+            True,
+            dropped=dropped,
         )
     cut: list[str] = []
     records = list(read_mcap(path, on_truncated=lambda n, why: cut.append(why)))

@@ -800,6 +800,7 @@ def recording_outcome(path: str, central_log: str) -> dict[str, Any]:
         if path.endswith(".mcap"):
             summary = summarize(path)
             messages, complete, span = summary.messages, summary.complete, summary.span_s
+            lost = max(lost, summary.dropped or 0)  # what the file's own metadata says
             failed = failed or ("" if complete else summary.why)
         else:
             messages, complete, span = sum(1 for _ in ipc.read_recording(path)), True, 0.0

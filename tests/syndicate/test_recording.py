@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from ipc.mcap import read_mcap
+from ipc.mcap import RECORDING_METADATA, read_mcap
 from tests.syndicate.test_run import TREE, run
 
 
@@ -26,7 +26,9 @@ def test_a_one_process_run_recorded_is_complete_when_the_command_returns(tmp_pat
     )
     # At once, before anything else could finish it: the summary and footer are written.
     with record.open("rb") as f:
-        summary = make_reader(f).get_summary()
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        said = {m.name: m.metadata for m in reader.iter_metadata()}
     assert code == 0
     assert summary is not None and summary.statistics is not None
     data = json.loads(report.read_text())
@@ -38,6 +40,8 @@ def test_a_one_process_run_recorded_is_complete_when_the_command_returns(tmp_pat
     # Its log times are the simulated time (lockstep): first to last message, the whole run.
     assert (st.message_end_time - st.message_start_time) / 1e9 >= 0.999 * data["sim_seconds"]
     assert rec["coverage"] >= 0.999
+    # The file itself says what it holds, and that nothing was dropped.
+    assert said[RECORDING_METADATA] == {"messages": str(st.message_count), "dropped": "0"}
     assert f"recorded {rec['messages']} messages in {record}" in out
 
 
