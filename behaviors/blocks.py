@@ -36,6 +36,22 @@ _MOTIONS = (
 )
 
 
+# A motion's timeout, when the request leaves it to the motion (``timeout`` 0): until the
+# controller says when its plan ends, START_ALLOWANCE_S to begin (a group's start a
+# little ahead, a first pose); then the plan's end, plus SLACK of its remaining duration,
+# plus MARGIN_S to settle on the goal. It follows the plan through holds and stalls, by
+# HOLDS_S at most in all: a motion held for longer (a partner that never comes back) fails.
+START_ALLOWANCE_S = 30.0
+SLACK = 0.5
+MARGIN_S = 10.0
+HOLDS_S = 60.0
+
+
+def scaled_deadline(now: float, ends_at: float) -> float:
+    """When a motion whose plan ends at ``ends_at`` (bus clock) times out, seen at ``now``."""
+    return ends_at + SLACK * max(0.0, ends_at - now) + MARGIN_S
+
+
 class _Running:
     """The block in progress: its request, how to answer, and its steps."""
 
@@ -44,6 +60,7 @@ class _Running:
         self.goals: list[M.Goal] = []  # still to send, in order (move_to has two)
         self.goal_id = -1
         self.timer: ipc.Timer | None = None
+        self.cap: float | None = None  # a scaled timeout's latest deadline (bus clock)
         self.done = False
 
 
@@ -76,11 +93,20 @@ class Behaviors:
         if self.running is not None:
             self._finish(False, f"preempted by {req.behavior}")
         run = self.running = _Running(req, env, self.bus.clock.now())
-        run.timer = self.bus.call_later(req.timeout, lambda t, now: self._timeout(run))
+        if req.timeout <= 0 and req.behavior not in _MOTIONS:
+            self._finish(False, f"bad request: timeout {req.timeout} (only a motion's scales)")
+            return
+        self._arm(run, req.timeout if req.timeout > 0 else START_ALLOWANCE_S)
         try:
             self._start(run)
         except (KeyError, ValueError) as exc:
             self._finish(False, f"bad request: {exc}")
+
+    def _arm(self, run: _Running, after: float) -> None:
+        """(Re)set the block's timeout to ``after`` s from now on the bus clock."""
+        if run.timer is not None:
+            run.timer.cancel()
+        run.timer = self.bus.call_later(after, lambda t, now: self._timeout(run))
 
     def _start(self, run: _Running) -> None:
         req, a = run.req, run.req.args
@@ -198,6 +224,12 @@ class Behaviors:
         if run is None or st.robot != self.robot or st.id != run.goal_id:
             return
         if st.state == "active":
+            if run.req.timeout <= 0 and st.ends_at >= 0:  # scaled to the plan, as it is now
+                now = self.bus.clock.now()
+                deadline = scaled_deadline(now, st.ends_at)
+                if run.cap is None:
+                    run.cap = deadline + HOLDS_S
+                self._arm(run, min(deadline, run.cap) - now)
             return
         if st.state != "succeeded":
             self._finish(False, st.reason or f"the controller reports {st.state}")
@@ -251,7 +283,9 @@ class Behaviors:
         if self.running is run:
             if run.req.behavior in _MOTIONS:
                 self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
-            self._finish(False, f"timed out after {run.req.timeout} s", timeout=True)
+            took = self.bus.clock.now() - run.started
+            why = "set by the request" if run.req.timeout > 0 else "scaled to the motion"
+            self._finish(False, f"timed out after {took:.1f} s ({why})", timeout=True)
 
     # -------------------------------------------------------------- ending
 

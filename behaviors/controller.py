@@ -50,6 +50,15 @@ PREDICT_MAX_S = 0.1
 # or the bus stood still): the plan is re-timed from where the robot is, from rest, rather
 # than chased. The simulator's and a driver's watchdogs stop a robot after as long.
 STALL_PERIODS = 3
+# A plan's end is said again once it moves by more than this (s): often enough for a
+# timeout scaled to the motion, rarely enough to cost nothing while a hold lasts.
+ANNOUNCE_S = 1.0
+# A member keeping pace with a real one moves its plan time toward the real one's
+# reported progress by this fraction of the gap each control period (a first-order filter,
+# 0.4 s at 50 Hz): the progress, measured from a real pose, jitters, and chasing each
+# jitter at once asks for speed-ups the kind's accelerations cut short while its slow-downs
+# are not, so the member fell ever behind (25 mm of bend in the hybrid demo; 3.4 mm so).
+PACE_GAIN = 0.05
 MODES = ("line", "rotate", "rotate_about", "pose", "stop")
 TRACKS = ("plan", "velocity")
 # The goal's fields that are numbers: each must be finite, the limits not negative.
@@ -79,6 +88,7 @@ class Controller:
         self.start: Pose | None = None
         self.here: Pose | None = None  # the robot's latest pose (for a goal's end status)
         self.start_time = 0.0
+        self.announced_end = -1.0  # the plan's end as last said in an "active" status
         self.finalizing = False
         self.jumped = False
         self.prev_togo: float | None = None
@@ -106,6 +116,7 @@ class Controller:
         # A group motion: the slowest member's progress, as last reported (plan s, time).
         self.group_key = ""
         self.slowest: dict[str, tuple[float, float]] = {}
+        self.paced: float | None = None  # the plan time a member keeping pace aims for
         bus.subscribe(M.Goal, self._on_goal)
         bus.subscribe(Switched, self._on_switched)
         bus.subscribe(M.GroupProgress, self._on_group_progress)
@@ -168,6 +179,7 @@ class Controller:
         self.waiting, self.last_tick = False, None
         self.group_key = f"{goal.start_time:.6f}:{goal.group}" if goal.group else ""
         self.slowest = {}
+        self.paced: float | None = None
         self.finalizing, self.jumped, self.prev_togo = goal.mode == "pose", False, None
         if goal.mode == "stop":
             self._status("succeeded")
@@ -202,12 +214,17 @@ class Controller:
         """The plan time to aim for at ``t_next``: where the slowest member driving a real
         robot had got to, moved on by the time since it said so (behind or ahead of the
         clock: the group keeps its shape around the member it cannot command exactly);
-        its own when no such member has reported."""
+        its own when no such member has reported. Filtered (:data:`PACE_GAIN`)."""
         if not self.slowest:
             return tau
         assert self.plan is not None
         p = min(p + max(0.0, t_next - t) for p, t in self.slowest.values())
-        return min(max(p, 0.0), self.plan.profile.duration)
+        aim = min(max(p, 0.0), self.plan.profile.duration)
+        prev = self.paced
+        self.paced = (
+            aim if prev is None else prev + self.step + PACE_GAIN * (aim - prev - self.step)
+        )
+        return min(max(self.paced, 0.0), self.plan.profile.duration)
 
     def _progress(self, pose: Pose, tau: float) -> float:
         """How far along its plan it really is (plan time whose pose is nearest)."""
@@ -268,8 +285,25 @@ class Controller:
         assert self.plan is not None
         return self.plan.pose(self.start, self.plan.profile.duration)
 
+    def _announce_end(self, behind: float = 0.0) -> None:
+        """Say (as an "active" status) when the plan is now due to end, ``behind`` s late
+        (keeping pace with a real member), if that moved by more than :data:`ANNOUNCE_S`
+        since it was last said: a timeout scaled to the motion follows it through holds,
+        stalls and a group's pace."""
+        if self.plan is None:
+            return
+        ends_at = self.start_time + self.plan.profile.duration + max(0.0, behind)
+        if abs(ends_at - self.announced_end) > ANNOUNCE_S:
+            self.announced_end = ends_at
+            self._status("active", ends_at=ends_at)
+
     def _status(
-        self, state: str, error_m: float = 0.0, error_rad: float = 0.0, reason: str = ""
+        self,
+        state: str,
+        error_m: float = 0.0,
+        error_rad: float = 0.0,
+        reason: str = "",
+        ends_at: float = -1.0,
     ) -> None:
         g = self.goal
         if g is not None:
@@ -283,7 +317,8 @@ class Controller:
                     self.jumped,
                     reason,
                     self.bus.clock.now(),
-                    *((h.x, h.y, h.theta) if (h := self.here) is not None else ()),
+                    *((h.x, h.y, h.theta) if (h := self.here) is not None else (0.0,) * 3),
+                    ends_at,
                 )
             )
 
@@ -321,12 +356,16 @@ class Controller:
             self.start = pose
             self.start_time = g.start_time if g.start_time >= 0 else now
             self.plan = self._make_plan(g)
-            self._status("active")
+            self.announced_end = -1.0
+            if self.plan is None:
+                self._status("active")
+            self._announce_end()
         if self.plan is not None and not self.finalizing and g.track == "plan":
             if me.held or self._stood_still(pose, gap_from, now):
                 # Stopped (or it stood still here): the rest of the plan from where the
                 # robot is, from rest, never a dash to where the plan's clock has got to.
                 self._retime(pose, now)
+                self._announce_end()
                 if me.held:
                     self.waiting = True
                     self._send(0.0, 0.0, 0.0, poses.step, force=True)
@@ -336,6 +375,7 @@ class Controller:
                 # for every member of its group, however late this pose came.
                 self.waiting = False
                 self.start_time = me.released if 0 <= me.released <= now else now
+                self._announce_end()
         goal_pose = self._goal_pose()
         err, err_rad = pose.distance(goal_pose), abs(pose.angle_to(goal_pose))
         # A plan is done when its time is up (it lands on the goal then), not when the
@@ -367,6 +407,8 @@ class Controller:
                 )
             elif self.group_key:
                 tau = self._plan_time(tau, t_next)
+                if self.slowest:
+                    self._announce_end(t_next - self.start_time - tau)
             target = self.plan.pose(self.start, tau)
             if self.real:
                 # The feedforward looks ahead by the robot's lag: what it commands now is

@@ -72,6 +72,9 @@ class GoalStatus:
     x: float = 0.0  # where the robot was when the goal ended (m, rad; world frame)
     y: float = 0.0
     theta: float = 0.0
+    # "active": when its plan is due to end (bus clock, s; -1: it has no plan). Sent again
+    # when the plan is re-timed (after a hold or a stall), for timeouts scaled to it.
+    ends_at: float = -1.0
 
 
 @ipc.message("ctl.GroupProgress")
@@ -129,7 +132,8 @@ class BehaviorRequest:
     args: dict[str, float]
     part: str = ""
     text: dict[str, str] | None = None
-    timeout: float = 60.0  # s on the bus clock
+    # s on the bus clock; 0 for a motion: scaled to it (behaviors.blocks.scaled_deadline)
+    timeout: float = 0.0
 
 
 @ipc.message("beh.Result")

@@ -10,6 +10,11 @@ completes when the behavior ends; a failure raises :class:`BehaviorFailed`
 (a task exception, for handlers) with the behavior's reason. The executive
 must run on a bus module.
 
+A motion's ``timeout`` (s on the bus clock) is 0 by default: scaled to the motion, its
+planned duration (after any hold or stall) plus half that plus 10 s, so a long carry on a
+large floor does not time out and a stuck one does not wait long. Pass a positive one to
+bound it yourself.
+
 Group primitives compute one motion profile for all members from every
 member's limits (for a rotation about p: omega at most each member's max turn
 rate and with V_max >= omega * r), pick one start time a little ahead on the
@@ -30,6 +35,9 @@ from simulator.model import RobotKind, load_kinds
 from tdl import TaskException, command, goal
 
 GROUP_LEAD_S = 0.1  # the group starts this long after its plan is made (bus clock)
+# A motion's timeout is its block's, scaled to the motion; the bus query's wall-clock net
+# under it only catches a behavioral process that never answers.
+SCALED_NET_S = 3600.0
 _KINDS: dict[str, RobotKind] = {}
 
 
@@ -62,17 +70,18 @@ def _behave(
     args: dict[str, float] | None = None,
     part: str = "",
     text: dict[str, str] | None = None,
-    timeout: float = 60.0,
+    timeout: float = 0.0,
 ):
-    """Run one behavior block and return its result (a generator: ``yield from``)."""
+    """Run one behavior block and return its result (a generator: ``yield from``);
+    ``timeout`` in s on the bus clock, 0 for a motion: scaled to it (its plan's duration,
+    plus slack and a margin: :func:`behaviors.blocks.scaled_deadline`)."""
     req = BehaviorRequest(
         robot, behavior, {k: float(v) for k, v in (args or {}).items()}, part, text, timeout
     )
     # The bus query's own timeout is wall time and only a safety net: the block
     # times out on the bus clock, which may run faster or slower than the wall.
-    reply: BehaviorResult = yield ctx.query(
-        req, to=f"{robot}.behaviors", timeout=max(120.0, 4 * timeout)
-    )
+    net = max(120.0, 4 * timeout) if timeout > 0 else SCALED_NET_S
+    reply: BehaviorResult = yield ctx.query(req, to=f"{robot}.behaviors", timeout=net)
     if not reply.ok:
         if reply.reason.startswith(REAL_LOST):
             real = reply.reason[len(REAL_LOST) :].split(":")[0].strip()
@@ -112,7 +121,7 @@ def heading(theta: float, name: str = "theta") -> float:
 
 
 @command
-def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 60.0):
+def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 0.0):
     """Straight to (x, y) m with the heading held, then turn in place to the heading
     ``theta`` (rad, world frame); returns the :class:`~behaviors.messages.Motion`: where the
     robot ended. Raises ValueError for a heading beyond a full turn (degrees, by mistake)."""
@@ -121,7 +130,7 @@ def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 
 
 
 @command
-def translate(ctx, robot: str, dx: float, dy: float, timeout: float = 60.0):
+def translate(ctx, robot: str, dx: float, dy: float, timeout: float = 0.0):
     """A straight line by (dx, dy) m in the world frame, heading held; returns the
     :class:`~behaviors.messages.Motion`."""
     reply = yield from _behave(ctx, robot, "translate", {"dx": dx, "dy": dy}, timeout=timeout)
@@ -129,7 +138,7 @@ def translate(ctx, robot: str, dx: float, dy: float, timeout: float = 60.0):
 
 
 @command
-def rotate(ctx, robot: str, angle: float, timeout: float = 60.0):
+def rotate(ctx, robot: str, angle: float, timeout: float = 0.0):
     """Rotation in place by ``angle`` rad (counter-clockwise positive; more than a turn is
     allowed); returns the :class:`~behaviors.messages.Motion`."""
     return _motion((yield from _behave(ctx, robot, "rotate", {"angle": angle}, timeout=timeout)))
@@ -137,7 +146,7 @@ def rotate(ctx, robot: str, angle: float, timeout: float = 60.0):
 
 @command
 def rotate_about(
-    ctx, robot: str, px: float, py: float, angle: float, track: str = "plan", timeout: float = 60.0
+    ctx, robot: str, px: float, py: float, angle: float, track: str = "plan", timeout: float = 0.0
 ):
     """Rotation about the point (px, py) m by ``angle`` rad (``track="velocity"``: the
     paper's constant-rate mode with jump detection); returns the
@@ -162,7 +171,7 @@ def move_until_contact(
     part: str = "",
     sensor: str = "",
     speed: float = 0.0,
-    timeout: float = 60.0,
+    timeout: float = 0.0,
 ):
     """Move by at most (dx, dy) m until ``sensor``'s contact sensor (default: the robot's)
     touches ``part`` (default: any); returns the :class:`~behaviors.messages.Contact`:
@@ -223,7 +232,7 @@ def follow(
     robot: str,
     mode: str,
     args: dict[str, float],
-    timeout: float = 120.0,
+    timeout: float = 0.0,
     group: list[str] | None = None,
 ):
     """A group member's share of a group primitive (a shared profile and start time;
@@ -247,7 +256,7 @@ def _members(state: WorldState, robots: list[str]) -> list[tuple[Pose, RobotKind
 
 
 @goal
-def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float = 120.0):
+def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float = 0.0):
     """Every member moves by (dx, dy) with the same velocity profile, starting together."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     members = _members(state, robots)
@@ -267,9 +276,7 @@ def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float
 
 
 @goal
-def group_rotate(
-    ctx, robots: list[str], px: float, py: float, angle: float, timeout: float = 120.0
-):
+def group_rotate(ctx, robots: list[str], px: float, py: float, angle: float, timeout: float = 0.0):
     """Every member rotates about (px, py) by ``angle`` with one angular profile: omega is at
     most every member's max turn rate and V_max >= omega * r for each; likewise the
     acceleration."""
@@ -308,7 +315,7 @@ def group_move(
     initial: tuple[float, float, float],
     final: tuple[float, float, float],
     method: str = "pole",
-    timeout: float = 120.0,
+    timeout: float = 0.0,
 ):
     """Move the group rigidly so that the frame ``initial`` (x, y, theta) goes to ``final``.
 

@@ -1276,7 +1276,10 @@ class Module(DirectQueries):
                 )
                 self._central_state = "lost"
             elif kind == P.PRESENCE:  # the names connected when we asked; notices follow
-                self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
+                names = msgpack.unpackb(frame[P.PREFIX :])
+                if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+                    raise ValueError("a presence answer that is not a list of names")
+                self._peers = set(names) - {self.name}
                 self._presence_known = True
                 self._replies[kind] = b""
             elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET, P.ROUTE):

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -162,13 +162,22 @@ class CommandGuard:
         robot.twist = STILL
 
     def apply(
-        self, robots: Mapping[str, Guarded], groups: Iterable[set[str]], now: float, dt: float
+        self,
+        robots: Mapping[str, Guarded],
+        groups: Iterable[set[str]],
+        now: float,
+        dt: float,
+        external: Collection[str] = (),
     ) -> None:
         """Set each robot's twist in force for the step from ``now`` to ``now + dt``.
 
         Args:
             robots: every robot, by name.
             groups: sets of robots that move as one (holding one part), disjoint.
+            external: robots whose motion is not integrated here (a real robot's twin):
+                their commands drive their own base, whose driver bounds them, so their
+                speed-ups do not slow the rest of their group (the group keeps pace with
+                them through its plan instead).
         """
         for c in self._commands.values():
             if not c.stale and c.twist != STILL and now - c.at > self.deadline + 1e-9:
@@ -192,7 +201,7 @@ class CommandGuard:
             scales[name] = speed_up_scale(r.twist, want, r.kind, dt) if want != STILL else 1.0
         for name, r in robots.items():
             want, g = wants[name], grouped.get(name)
-            s = min(scales[m] for m in g) if g else scales[name]
+            s = min((scales[m] for m in g if m not in external), default=1.0) if g else scales[name]
             if s < 1.0:
                 self.counts.slowed += 1
                 want = (want[0] * s, want[1] * s, want[2] * s)

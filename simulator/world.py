@@ -389,7 +389,10 @@ class World:
     def advance(self, dt: float) -> tuple[list[Collision], list[Contact]]:
         """Move everything ``dt`` seconds on; return the new collisions and sensor contacts."""
         if self.guard is not None:
-            self.guard.apply(self.robots, self.groups(), self.time, dt)
+            external = {
+                n for n, r in self.robots.items() if not isinstance(r.source, CommandedVelocity)
+            }
+            self.guard.apply(self.robots, self.groups(), self.time, dt, external)
         for r in self.robots.values():
             r.pose = r.source.advance(r, dt)
             self._place(r.body, r.pose)

@@ -332,7 +332,10 @@ class Stack:
                 ipc.spec_of(S.VelocityCommand).name: ("*.controller",),
                 ipc.spec_of(S.StopRequest).name: ("leader", self.client),
                 ipc.spec_of(S.Poses).name: ("simulator",),
-                ipc.spec_of(S.RealTwist).name: ("simulator",),
+                # A real robot's twists: from its twin in the simulator while it tracks,
+                # and from the task that brings it to its start (the leader's, or this
+                # stack's own client's: syndicate.hybrid.bring_real_to).
+                ipc.spec_of(S.RealTwist).name: ("simulator", "leader", self.client),
             },
             clock="simulator",
             # A command is for one robot: only that robot's own part may send it.

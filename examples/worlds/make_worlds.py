@@ -213,6 +213,21 @@ def two_intersections() -> dict:
     return doc
 
 
+def far_station(further: float = 15.0) -> dict:
+    """The station ``further`` m further east than the default's, behind a link corridor of
+    19 m: every trip to it is long (a carry takes minutes), and the corridor from the
+    parking lot runs on beside it."""
+    doc = factory(5)
+    regions = doc["regions"]
+    x0 = 12.0 + further
+    regions["Station1"]["polygon_m"] = [[x0, 0], [x0 + 8, 0], [x0 + 8, 6], [x0, 6]]
+    regions["Corridor1"]["polygon_m"] = [[8.1, 0.9], [x0 - 0.1, 0.9], [x0 - 0.1, 5.9], [8.1, 5.9]]
+    regions["Corridor3"]["polygon_m"] = [[12, -1.7], [x0 + 8, -1.7], [x0 + 8, -0.1], [12, -0.1]]
+    doc["station"]["cad_origin"]["x_m"] = 14.0 + further
+    doc["description"] = f"The station {further:g} m further from the depot than the default's."
+    return doc
+
+
 def main() -> None:
     write("three-ribs", wing_ladder=ladder(3), factory=factory(3))
     write("seven-ribs", wing_ladder=ladder(7), factory=factory(7))
@@ -225,6 +240,7 @@ def main() -> None:
     write("more-carriers", roster=roster(7, 2), factory=factory(5))
     write("mirrored", factory=mirrored_factory())
     write("two-intersections", factory=two_intersections())
+    write("far-station", factory=far_station())
 
 
 if __name__ == "__main__":

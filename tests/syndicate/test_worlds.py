@@ -68,6 +68,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     more = load_world(directory=WORLDS / "more-carriers")
     mirrored = load_world(directory=WORLDS / "mirrored")
     two = load_world(directory=WORLDS / "two-intersections")
+    far = load_world(directory=WORLDS / "far-station")
     assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
     assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
     carriers = [m for m in more.roster if m.kind == "spar-carrier"]
@@ -78,8 +79,11 @@ def test_the_example_worlds_are_what_they_say() -> None:
         "Intersection1",
         "Intersection2",
     ]
+    # far-station's link corridor is over 15 m longer than the default's.
+    link = far.factory.regions["Corridor1"].polygon.bounds
+    assert link[2] - link[0] > 3.8 + 15
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two):
+    for w in (three, seven, long, more, mirrored, two, far):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -107,6 +111,7 @@ EXAMPLES = [
     "more-carriers",
     "mirrored",
     "two-intersections",
+    "far-station",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -114,6 +119,7 @@ EXAMPLES = [
 # processes (tests/syndicate/test_run.py), in a fraction of the time.
 PLANNED = {"more-carriers"}
 EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
+    "far-station": 110,
     "long-spars": 58,
     "two-intersections": 53,
     "more-carriers": 53,
