@@ -34,7 +34,16 @@ from shapely.ops import unary_union
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
-from syndicate.insertion import catcher_sweep, in_the_way, part_outline, rear_spar_of, rib_plan
+from syndicate.insertion import (
+    alternative_hold,
+    catcher_sweep,
+    grip_pose,
+    in_the_way,
+    part_outline,
+    posts_side,
+    rear_spar_of,
+    rib_plan,
+)
 from syndicate.layout import (
     Layout,
     LayoutError,
@@ -120,32 +129,62 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
 def _check_spare(
     world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
 ) -> None:
-    """A shuffle needs a spare spar-carrier: the first rib whose post attachment finds a
-    carrier in the catcher's way, with none spare in the roster, cannot be installed."""
+    """The carrier shuffles the run will make, rib by rib, as the leader makes them
+    (:func:`syndicate.ribs.shuffle_carriers`): each carrier in the catcher's way is replaced
+    by a spare one at an alternative hold, chosen here as it will be then. A shuffle with
+    no spare spar-carrier in the roster, or with no hold on the spar clear of the catcher
+    and the other carriers, cannot be made: the world is refused before the run, rather
+    than failing at that rib."""
     f, lad = world.factory, world.ladder
     sc, cc = kinds["spar-carrier"], kinds["rib-catcher"]
     needed = sum(len(holds(s.length)) for s in lad.spars)
     spare = sum(1 for m in world.roster if m.kind == "spar-carrier") - needed
-    if spare > 0:
-        return
     rear = rear_spar_of(lad)
-    holders = {f"hold {i}": g for i, g in enumerate(spar_team(rear, f.assembled(rear), sc))}
-    for rib in sorted(lad.ribs, key=lambda r: r.station):
-        plan = rib_plan(rib, lad, f, cc, lay.lanes)
-        offenders = in_the_way(catcher_sweep(plan, cc, lay.lanes["catcher_row_y"]), holders, sc)
-        if offenders:
-            g = holders[offenders[0]]
-            problems.append(
-                Problem(
-                    "roster",
-                    f"no spare spar-carrier: at {rib.name} the catcher's way meets the "
-                    f"carrier at {rear.name}'s {offenders[0]}, and a shuffle needs one "
-                    f"({needed} spar-carriers hold the spars, the roster has {needed + spare})",
-                    g.x,
-                    g.y,
+    at = f.assembled(rear)
+    team = spar_team(rear, at, sc)
+    holders = {f"hold {i}": g for i, g in enumerate(team)}
+    offsets = dict(zip(holders, holds(rear.length), strict=True))
+    row = lay.lanes["catcher_row_y"]
+    ribs = sorted(lad.ribs, key=lambda r: r.station)
+    sweeps = [catcher_sweep(rib_plan(rib, lad, f, cc, lay.lanes), cc, row) for rib in ribs]
+    for k, (rib, sweep) in enumerate(zip(ribs, sweeps, strict=True)):
+        for offender in in_the_way(sweep, holders, sc):
+            g = holders[offender]
+            if spare <= 0:
+                problems.append(
+                    Problem(
+                        "roster",
+                        f"no spare spar-carrier: at {rib.name} the catcher's way meets the "
+                        f"carrier at {rear.name}'s {offender}, and a shuffle needs one "
+                        f"({needed} spar-carriers hold the spars, the roster has "
+                        f"{needed + spare})",
+                        g.x,
+                        g.y,
+                    )
                 )
-            )
-            return
+                return
+            try:
+                off = alternative_hold(
+                    rear, at, sweep, sweeps[k + 1 :], list(holders.values()), offsets[offender], sc
+                )
+            except ValueError:
+                problems.append(
+                    Problem(
+                        "ladder",
+                        f"no hold on {rear.name} ({rear.length:.2f} m) is clear of the "
+                        f"rib-catcher's way at {rib.name} and of the carriers holding it, "
+                        f"for the carrier at {offender} to move to: a longer spar, the "
+                        "spars further apart or nearer, or ribs spaced otherwise",
+                        g.x,
+                        g.y,
+                    )
+                )
+                return
+            # The spare one takes the new hold; the one in the way parks (spare again).
+            name = f"{offender}'"
+            del holders[offender]
+            holders[name] = grip_pose(at, off, posts_side(rear), rear.width)
+            offsets[name] = off
 
 
 def _check_plan(world: World, problems: list[Problem]) -> None:

@@ -32,9 +32,15 @@ WIDTH, POST_R, RIB_END, POST_GAP = 0.08, 0.02, 0.008, 0.0005
 T_FRONT, T_REAR = 0.034, 0.026
 
 
-def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2) -> dict:
+def ladder(
+    ribs: int, spar_length: float = 3.3, overhang: float = 0.2, apart: float = 0.92
+) -> dict:
     """A wing ladder of ``ribs`` ribs on spars of ``spar_length`` m (the CAD origin at the
-    centre of the first rib, ``overhang`` m of spar beyond each end rib... but the last)."""
+    centre of the first rib, ``overhang`` m of spar beyond each end rib... but the last),
+    the spars' centres ``apart`` m from each other (the default's 0.92)."""
+    shift = (apart - (REAR["y_m"] - FRONT["y_m"])) / 2
+    front = {**FRONT, "y_m": round(FRONT["y_m"] - shift, 4)}
+    rear = {**REAR, "y_m": round(REAR["y_m"] + shift, 4)}
     span = spar_length - 2 * overhang - 0.03  # the first rib to the last
     xs = [round(span * i / (ribs - 1), 4) for i in range(ribs)]
     centre = spar_length / 2 - overhang
@@ -48,8 +54,8 @@ def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2) -> dict:
     for i, x in enumerate(xs):
         flipped = i == 0
         side = 1.0 if flipped else -1.0  # the posts' side of the rib
-        y_front = face(FRONT, x, +1) + POST_R
-        y_rear = face(REAR, x, -1) - POST_R
+        y_front = face(front, x, +1) + POST_R
+        y_rear = face(rear, x, -1) - POST_R
         front_posts.append(
             {
                 "name": f"post-f{i + 1}",
@@ -92,8 +98,8 @@ def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2) -> dict:
             "posts_cad": posts,
         }
         for name, pose, posts in (
-            ("front-spar", FRONT, front_posts),
-            ("rear-spar", REAR, rear_posts),
+            ("front-spar", front, front_posts),
+            ("rear-spar", rear, rear_posts),
         )
     ]
     return {

@@ -10,6 +10,7 @@ exits non-zero.
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
 import shutil
@@ -275,6 +276,38 @@ def test_a_corridor_too_narrow_for_a_carried_spar_is_refused_naming_it(tmp_path)
     assert code == 2 and "assembling" not in out
     assert "Corridor1 is 0.60 m wide; rear-spar carried through it needs 0.71 m" in err
     assert "Corridor1: too narrow for the rib-carrier's road" in err
+
+
+def _make_worlds():
+    """examples/worlds/make_worlds.py, as a user would run its functions."""
+    spec = importlib.util.spec_from_file_location("make_worlds", WORLDS / "make_worlds.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.timeout(600)
+def test_a_shuffle_with_no_hold_clear_of_the_catcher_is_refused_before_the_run(tmp_path) -> None:
+    """A short ladder (2 m spars, 0.7 m apart, 3 ribs): at rib-1 the catcher's way meets
+    the carrier at the rear spar's first hold, and no other hold on the spar is clear of it
+    and of the other carriers. The check says so before any process starts; unchecked,
+    the run fails at that very shuffle, as the check said."""
+    make = _make_worlds()
+    folder = tmp_path / "short-close"
+    folder.mkdir()
+    (folder / "wing_ladder.json").write_text(json.dumps(make.ladder(3, 2.0, apart=0.7)))
+    (folder / "factory.json").write_text(json.dumps(make.factory(3, 2.0)))
+    code, out, err = demo("--world", str(folder))
+    assert code == 2 and "assembling" not in out
+    assert (
+        "ladder: no hold on rear-spar (2.00 m) is clear of the rib-catcher's way at rib-1 "
+        "and of the carriers holding it, for the carrier at hold 0 to move to"
+    ) in err
+    code, data = run_world(folder, tmp_path, "--no-check")
+    assert code == 1 and not data["ok"]
+    assert "no hold on rear-spar is clear of the rib-catcher and the carriers" in data["error"]
+    assert data["ribs_installed"] == 0
 
 
 def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> None:
