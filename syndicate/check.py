@@ -35,6 +35,7 @@ from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
 from syndicate.insertion import (
+    CLEARANCE,
     alternative_hold,
     catcher_sweep,
     grip_pose,
@@ -123,7 +124,35 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
     _check_approaches(world, kinds, lay, problems)
     _check_ways(world, kinds, lay, problems)
     _check_spare(world, kinds, lay, problems)
+    _check_road(world, kinds, lay, problems)
     return lay, problems
+
+
+def _check_road(
+    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+) -> None:
+    """The rib road, from the depot lane to the farther mouth, against the rib-catcher's way
+    for each rib (down from its row, the turn about the rib's target, back up: where it
+    holds a rib while the rib-carrier brings the next along the road), so the two never
+    meet (they did, with the road derived on the parking lot's side and the lot beyond the
+    rear spar: FloorBlocked mid-run)."""
+    f, lad, lanes = world.factory, world.ladder, lay.lanes
+    rc, cc = kinds["rib-carrier"], kinds["rib-catcher"]
+    xs = (lanes["depot_lane_x"], lanes["west_mouth_x"], lanes["east_mouth_x"])
+    road_y, row_y = lanes["rib_road_y"], lanes["catcher_row_y"]
+    road = swept(rc, Pose(min(xs), road_y, 0.0), Pose(max(xs), road_y, 0.0)).buffer(CLEARANCE)
+    for rib in sorted(lad.ribs, key=lambda r: r.station):
+        hit = _overlap(road, catcher_sweep(rib_plan(rib, lad, f, cc, lanes), cc, row_y))
+        if hit is not None:
+            problems.append(
+                Problem(
+                    "lanes",
+                    f"the rib road at y = {road_y:.2f} m meets the rib-catcher's way at "
+                    f"{rib.name} (its row at y = {row_y:.2f} m)",
+                    *hit,
+                )
+            )
+            return
 
 
 def _check_spare(

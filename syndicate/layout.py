@@ -11,8 +11,9 @@ lane           derived as
 corridor_y     the middle of the corridor between the parking lot and the station
 depot_lane_x   beside the rib racks, on the station's side, clear of the raised
                fingers by :data:`MARGIN`
-rib_road_y     the link corridor's (depot to station) edge nearer the parking lot,
-               plus the rib-carrier's radius
+rib_road_y     the link corridor's (depot to station) edge on the front spar's side
+               (away from the rows behind the rear spar), in by the rib-carrier's
+               radius
 west_mouth_x,  beyond each end of the spars at the station by the rib-carrier's
 east_mouth_x   radius and :data:`MOUTH_GAP`
 outer_column_x the station's side away from the depot, in by a carrier's radius
@@ -192,12 +193,15 @@ def derive_lanes(world: World, kinds: dict[str, RobotKind]) -> dict[str, float]:
         ends.append(max(xs) if east > 0 else min(xs))
     rack_edge = max(ends) if east > 0 else min(ends)
     lanes["depot_lane_x"] = round(rack_edge + east * (fingers + MARGIN), 4)
-    # The rib road: along the link corridor's edge nearer the parking lot.
+    # The rib road: along the link corridor's edge on the front spar's side, away from
+    # the rows behind the rear spar's carriers (the carriers' and the catcher's): the
+    # road runs on into the station, and must not cross those rows.
     r_rib = radius(rc)
     lot_y = f.regions[next(iter(f.parking))].polygon.centroid.y
-    lanes["rib_road_y"] = round(
-        link[1] + r_rib + 0.01 if lot_y < link[1] else link[3] - r_rib - 0.01, 4
-    )
+    rear = rear_spar_of(lad)
+    front = next(s for s in lad.spars if s is not rear)
+    out = 1.0 if f.assembled(rear).y >= f.assembled(front).y else -1.0
+    lanes["rib_road_y"] = round(link[1] + r_rib + 0.01 if out > 0 else link[3] - r_rib - 0.01, 4)
     # The mouths: beyond the spars' ends at the station.
     spar_x = [
         x for s in lad.spars for x, _ in group_shape(s, f.assembled(s), sc)[0].exterior.coords
@@ -208,9 +212,6 @@ def derive_lanes(world: World, kinds: dict[str, RobotKind]) -> dict[str, float]:
     far = station[2] if east > 0 else station[0]
     lanes["outer_column_x"] = round(far - east * (r_sc + OUTER_GAP), 4)
     # Rows behind the rear spar's carriers (on its outer side).
-    rear = rear_spar_of(lad)
-    front = next(s for s in lad.spars if s is not rear)
-    out = 1.0 if f.assembled(rear).y >= f.assembled(front).y else -1.0
     _, bases = group_shape(rear, f.assembled(rear), sc)
     lo, hi = _bounds(bases, 1)
     edge = hi if out > 0 else lo

@@ -175,6 +175,29 @@ def mirrored_factory() -> dict:
     return copy.deepcopy(doc)
 
 
+def lot_far_side() -> dict:
+    """The parking lot on the far side of the depot and the station: the default floor
+    mirrored in y, the ladder kept as it is, so that its rear spar faces the lot."""
+    doc = factory(5)
+    top = 6.0
+
+    def my(y: float) -> float:
+        return round(top - y, 4)
+
+    for region in doc["regions"].values():
+        region["polygon_m"] = [[x, my(y)] for x, y in reversed(region["polygon_m"])]
+    for lot in doc["parking_lots"].values():
+        lot["first_m"] = [lot["first_m"][0], my(lot["first_m"][1])]
+        lot["direction_m"] = [lot["direction_m"][0], -lot["direction_m"][1]]
+        lot["theta_deg"] = round(-lot["theta_deg"], 4)
+    for slot in doc["depot"]["slots"].values():
+        slot["y_m"] = my(slot["y_m"])
+        slot["theta_deg"] = round(-slot["theta_deg"], 4)
+    doc["station"]["cad_origin"]["y_m"] = my(doc["station"]["cad_origin"]["y_m"])
+    doc["description"] = "The default floor with the parking lot on the far side."
+    return doc
+
+
 def two_intersections() -> dict:
     """The station 4 m further east, behind a longer link corridor, and a second
     intersection on the corridor from the parking lot: where a corridor down to a second
@@ -247,6 +270,7 @@ def main() -> None:
     write("mirrored", factory=mirrored_factory())
     write("two-intersections", factory=two_intersections())
     write("far-station", factory=far_station())
+    write("lot-far-side", factory=lot_far_side())
 
 
 if __name__ == "__main__":

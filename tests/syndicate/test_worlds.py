@@ -70,6 +70,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     mirrored = load_world(directory=WORLDS / "mirrored")
     two = load_world(directory=WORLDS / "two-intersections")
     far = load_world(directory=WORLDS / "far-station")
+    lot = load_world(directory=WORLDS / "lot-far-side")
     assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
     assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
     carriers = [m for m in more.roster if m.kind == "spar-carrier"]
@@ -80,11 +81,16 @@ def test_the_example_worlds_are_what_they_say() -> None:
         "Intersection1",
         "Intersection2",
     ]
-    # far-station's link corridor is over 15 m longer than the default's.
+    # far-station's link corridor is 15 m longer than the default's.
     link = far.factory.regions["Corridor1"].polygon.bounds
-    assert link[2] - link[0] > 3.8 + 15
+    assert link[2] - link[0] == pytest.approx(3.8 + 15)
+    # lot-far-side's parking lot lies beyond the rear spar, the station's far side.
+    g = lot.factory
+    rear = lot.factory.assembled(next(s for s in lot.ladder.spars if s.name == "rear-spar"))
+    parking = g.regions["Parking1"].polygon.centroid.y
+    assert parking > rear.y > g.regions[g.station].polygon.centroid.y
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two, far):
+    for w in (three, seven, long, more, mirrored, two, far, lot):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -113,6 +119,7 @@ EXAMPLES = [
     "mirrored",
     "two-intersections",
     "far-station",
+    "lot-far-side",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -121,6 +128,7 @@ EXAMPLES = [
 PLANNED = {"more-carriers"}
 EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "far-station": 110,
+    "lot-far-side": 50,
     "long-spars": 58,
     "two-intersections": 53,
     "more-carriers": 53,
@@ -308,6 +316,18 @@ def test_a_shuffle_with_no_hold_clear_of_the_catcher_is_refused_before_the_run(t
     assert code == 1 and not data["ok"]
     assert "no hold on rear-spar is clear of the rib-catcher and the carriers" in data["error"]
     assert data["ribs_installed"] == 0
+
+
+def test_a_rib_road_across_the_catchers_way_is_refused_before_the_run(tmp_path) -> None:
+    """lot-far-side with the rib road set by hand where it used to be derived, on the
+    parking lot's side: across the catcher's way behind the rear spar. The run met the
+    catcher there mid-run (FloorBlocked{rib-carrier-1, holders: rib-catcher-1} at 478 s);
+    the check now says so first."""
+    folder = world_copy(tmp_path, "lot-far-side")
+    edit(folder / "factory.json", lambda d: d.update(lanes={"rib_road_y_m": 4.6995}))
+    code, out, err = demo("--world", str(folder))
+    assert code == 2 and "assembling" not in out
+    assert "lanes: the rib road at y = 4.70 m meets the rib-catcher's way at rib-1" in err
 
 
 def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> None:
