@@ -19,6 +19,7 @@ import contextlib
 import inspect
 import ipaddress
 import logging
+import math
 import os
 import struct
 import threading
@@ -83,6 +84,7 @@ MAX_TOPICS_PER_MODULE = 4096
 RECORDING_CLOSE_S = 90.0  # how long stop() waits for a recording to be written and closed
 MAX_SUBJECT_RIGHTS = 100_000  # (sender, topic, subject) answers kept (then asked again)
 TRIM_AFTER_CLOSES = 64  # connections closed before the memory they held is given back
+TRIM_AGAIN_S = 2.0  # and once more this long after, for what libzmq freed meanwhile
 MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
@@ -177,8 +179,12 @@ class Central:
         # held is given back (ipc/memory.py), or central stays at its peak for good.
         self._closes = sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         self.connections_closed = 0
-        self._closed_at_trim = 0
+        self._forgotten = 0  # modules removed (their state freed)
+        self._gone = 0  # closes and removals seen, and when the count last grew
+        self._gone_at = 0.0
+        self._gone_at_trim = 0
         self._trimmed_at = 0.0
+        self._trim_again_at = math.inf
         self.address = self._bind(address)
         self.also_at = tuple(self._bind(at) for at in also_at)
         self.liveness = liveness
@@ -622,6 +628,7 @@ class Central:
         name = self._names.pop(ident, None)
         if name is None:
             return
+        self._forgotten += 1
         self._ids.pop(name, None)
         self._peer_fields.pop(ident, None)
         self._last_seen.pop(ident, None)
@@ -694,18 +701,31 @@ class Central:
                 self._remove(ident, f"silent for {P.SILENT_S:g} s")
 
     def _give_back_after_closes(self, now: float) -> None:
-        """Count the connections libzmq closed since the last sweep; once
-        :data:`TRIM_AFTER_CLOSES` have closed, give the freed memory back (at most once a
-        second: a trim of a large heap takes milliseconds)."""
+        """Count the connections libzmq closed and the modules forgotten since the last
+        sweep; once :data:`TRIM_AFTER_CLOSES` of them have come and the burst has settled
+        (nothing more for half a second, or 5 s since the last trim in a steady stream),
+        give the freed memory back. A module's state is freed when it is forgotten, which
+        may be a sweep after its connection closed: a trim at the close alone came too
+        early. At most once a second: a trim of a large heap takes milliseconds."""
         while True:
             try:
                 self._closes.recv_multipart(zmq.NOBLOCK)
             except zmq.Again:
                 break
             self.connections_closed += 1
-        closed = self.connections_closed - self._closed_at_trim
-        if closed >= TRIM_AFTER_CLOSES and now - self._trimmed_at >= 1.0:
-            self._closed_at_trim, self._trimmed_at = self.connections_closed, now
+        gone = self.connections_closed + self._forgotten
+        if gone != self._gone:
+            self._gone, self._gone_at = gone, now
+        since = now - self._trimmed_at
+        settled = now - self._gone_at >= 0.5 or since >= 5.0
+        if gone - self._gone_at_trim >= TRIM_AFTER_CLOSES and since >= 1.0 and settled:
+            self._gone_at_trim, self._trimmed_at = gone, now
+            self._trim_again_at = now + TRIM_AGAIN_S
+            give_back()
+        elif now >= self._trim_again_at:
+            # libzmq's I/O thread frees a closed connection's pipes on its own time, after
+            # it said the connection closed: once more, when that is surely done.
+            self._trim_again_at = math.inf
             give_back()
 
     def _on_sub(self, ident: bytes, frame: bytes) -> None:

@@ -33,7 +33,7 @@ def test_the_api_reference_builds_a_page_per_module_with_real_signatures(tmp_pat
     page = text_of((tmp_path / "behaviors.html").read_text())
     squashed = page.replace(" ", "")
     assert (
-        "defmove_to(robot:str,x:float,y:float,theta:float,timeout:float=60.0)->tdl.TaskCall:"
+        "defmove_to(robot:str,x:float,y:float,theta:float,timeout:float=0.0)->tdl.TaskCall:"
         in squashed
     )
     assert "Straight to (x, y) m with the heading held" in page
