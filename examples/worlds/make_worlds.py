@@ -32,9 +32,7 @@ WIDTH, POST_R, RIB_END, POST_GAP = 0.08, 0.02, 0.008, 0.0005
 T_FRONT, T_REAR = 0.034, 0.026
 
 
-def ladder(
-    ribs: int, spar_length: float = 3.3, overhang: float = 0.2, apart: float = 0.92
-) -> dict:
+def ladder(ribs: int, spar_length: float = 3.3, overhang: float = 0.2, apart: float = 0.92) -> dict:
     """A wing ladder of ``ribs`` ribs on spars of ``spar_length`` m (the CAD origin at the
     centre of the first rib, ``overhang`` m of spar beyond each end rib... but the last),
     the spars' centres ``apart`` m from each other (the default's 0.92)."""
