@@ -16,15 +16,22 @@ from tests.conftest import wait_until
 from tests.ipc.msgs import Ping
 
 
+def say_hello(address: str, name: str, info: dict | None = None) -> tuple[zmq.Socket, bytes]:
+    """A connection of our own to central that has said hello as ``name`` (``info``: the
+    hello's options), its answer not yet read: the socket and its identity."""
+    ident = P.new_identity()
+    sock = zmq.Context.instance().socket(zmq.DEALER)
+    sock.setsockopt(zmq.ROUTING_ID, ident)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.connect(address)
+    sock.send(P.HELLO + ident + msgpack.packb([name, info or {}]))
+    return sock, ident
+
+
 def raw_peer(address: str) -> tuple[zmq.Socket, bytes]:
     """A connection of our own to central, welcomed as module "raw": the socket and its
     identity."""
-    ident = P.new_identity()
-    raw = zmq.Context.instance().socket(zmq.DEALER)
-    raw.setsockopt(zmq.ROUTING_ID, ident)
-    raw.setsockopt(zmq.LINGER, 0)
-    raw.connect(address)
-    raw.send(P.HELLO + ident + msgpack.packb(["raw", {}]))
+    raw, ident = say_hello(address, "raw")
     if not (raw.poll(2000) and raw.recv()[P.IDENT_LEN : P.PREFIX] == P.WELCOME):
         raw.close(0)
         raise AssertionError("central did not welcome the raw peer")

@@ -14,18 +14,14 @@ import zmq
 import ipc
 from ipc import protocol as P
 from tests.conftest import Processes, wait_until
+from tests.ipc.peers import say_hello
 
 pytestmark = pytest.mark.timeout(120)
 
 
 def _hello(address: str, name: str, presence: bool) -> tuple[zmq.Socket, list[str]]:
     """A raw connection welcomed as ``name``: the socket and the names its welcome gave."""
-    ident = P.new_identity()
-    sock = zmq.Context.instance().socket(zmq.DEALER)
-    sock.setsockopt(zmq.ROUTING_ID, ident)
-    sock.setsockopt(zmq.LINGER, 0)
-    sock.connect(address)
-    sock.send(P.HELLO + ident + msgpack.packb([name, {"presence": presence}]))
+    sock, _ = say_hello(address, name, {"presence": presence})
     while sock.poll(2000):
         frame = sock.recv()
         if frame[P.IDENT_LEN : P.PREFIX] == P.WELCOME:
@@ -83,12 +79,7 @@ def test_refused_hellos_leave_nothing_behind(central_thread):
     central, address = central_thread
     holder = ipc.Module("holder", address)
     for _ in range(200):
-        ident = P.new_identity()
-        sock = zmq.Context.instance().socket(zmq.DEALER)
-        sock.setsockopt(zmq.ROUTING_ID, ident)
-        sock.setsockopt(zmq.LINGER, 0)
-        sock.connect(address)
-        sock.send(P.HELLO + ident + msgpack.packb(["holder", {}]))
+        sock, _ = say_hello(address, "holder")
         assert sock.poll(2000) and sock.recv()[P.IDENT_LEN : P.PREFIX] == P.REFUSE
         sock.close(0)
     # What central keeps per connection is kept only for the one it welcomed.
