@@ -37,6 +37,16 @@ GAIN = 1.5  # 1/s: the approach's proportional gain
 V_MAX, W_MAX = 0.2, 0.4  # m/s, rad/s: how fast it approaches
 TOL_M, TOL_RAD = 0.0003, math.radians(0.02)
 PERIOD = 0.02  # s between commands
+# An approach's timeout, scaled to it: its way at V_MAX (and its turn at W_MAX), twice
+# over for the slow final metres of the proportional approach, plus APPROACH_MARGIN_S;
+# APPROACH_START_S for the robot to be heard at all.
+APPROACH_MARGIN_S = 20.0
+APPROACH_START_S = 10.0
+
+
+def approach_allowance(distance: float, turn: float) -> float:
+    """How long (s) an approach of ``distance`` m and ``turn`` rad may take."""
+    return 2.0 * max(distance / V_MAX, abs(wrap(turn)) / W_MAX) + APPROACH_MARGIN_S
 
 
 class SwitchRefused(TaskException):
@@ -92,16 +102,18 @@ def bring_real_to(
     y: float,
     theta: float,
     transform: Pose | tuple[float, float, float] = (0.0, 0.0, 0.0),
-    timeout: float = 60.0,
+    timeout: float = 0.0,
 ):
     """Drive the real robot ``real`` to (x, y, theta) of the simulation's frame, seen
     through ``transform`` (its frame in the simulation's), on its own odometry. Returns
-    the remaining error (m)."""
+    the remaining error (m). ``timeout`` (s on the bus clock; 0: scaled to the way, once
+    the robot is first heard: :func:`approach_allowance`)."""
     bus = ctx.executive.bus
     seen = _latest(bus)
     t = as_pose(transform)
     goal_pose = Pose(x, y, theta)
-    deadline = ctx.now() + timeout
+    deadline = ctx.now() + (timeout if timeout > 0 else APPROACH_START_S)
+    scaled = timeout <= 0
     settled = 0
     err = math.inf
     started = ctx.now()
@@ -113,6 +125,8 @@ def bring_real_to(
             here = t.compose(Pose(o.x, o.y, o.theta))
             d = here.relative(goal_pose)  # the goal in its body frame
             err = math.hypot(d.x, d.y)
+            if scaled:  # the way is known now: the time it needs, and a margin
+                deadline, scaled = ctx.now() + approach_allowance(err, d.theta), False
             if err < TOL_M and abs(d.theta) < TOL_RAD:
                 settled += 1
                 if settled >= 5:  # still there after the lag has played out
