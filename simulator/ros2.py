@@ -36,6 +36,7 @@ import cyclonedds.idl.annotations as annotate
 import cyclonedds.idl.types as types
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
@@ -217,6 +218,18 @@ class RosBase:
             self.odometry = DataReader(self.dp, odom, qos=SENSOR_QOS)
 
 
+def valid_samples(reader: DataReader, n: int, invalid: list[int]) -> list:
+    """What ``reader`` has (up to ``n``), without its invalid samples, counted in
+    ``invalid[0]``: DDS hands one (no data, only the instance's state) when the peer's
+    writer goes away (a restart, a lease that ran out) or disposes the instance. Read as
+    data, it raised and killed the process; the peer's going shows instead as the data
+    stopping (the loss path), and its return as the data coming again."""
+    samples = reader.take(N=n)
+    valid = [s for s in samples if not isinstance(s, InvalidSample)]
+    invalid[0] += len(samples) - len(valid)
+    return valid
+
+
 # --------------------------------------------------------- the stand-in, over DDS
 
 
@@ -239,12 +252,13 @@ def serve_dds(
     t0 = last = time.monotonic()
     next_odom = t0
     pending: list[tuple[float, Odometry]] = []
+    invalid = [0]  # samples without data: a driver that went away
     try:
         while time.monotonic() - t0 < seconds:
             now = time.monotonic()
             bot.step(now - last)
             last = now
-            for cmd in base.commands.take(N=20):
+            for cmd in valid_samples(base.commands, 20, invalid):
                 bot.command(cmd.linear.x, cmd.linear.y, cmd.angular.z)
             if now >= next_odom:
                 next_odom += 1.0 / rate_hz
@@ -311,8 +325,10 @@ def bridge(
 
     bus.add_timer(deadline_s / 3, watchdog)
 
+    invalid = [0]  # samples without data: a base that went away
+
     def poll(timer, now) -> None:
-        for o in base.odometry.take(N=50):
+        for o in valid_samples(base.odometry, 50, invalid):
             p, t = o.pose.pose, o.twist.twist
             stamp = from_time(o.header.stamp)
             last_stamp[0] = stamp

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import random
+import signal
 import time
 
 import pytest
@@ -93,5 +94,63 @@ def test_a_twist_in_and_odometry_out_over_dds_across_processes(procs, central_pr
         turned = odoms[-1].theta - moved_at
         assert 0.09 < turned < 0.15, turned
         assert (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0), abs=1e-6)
+    finally:
+        bus.close()
+
+
+def _standin(procs, domain: str, start: str):
+    bot = procs.start(
+        "-m", "simulator.realbot", "--name", "realbot-1", "--transport", "dds",
+        "--domain", domain, "--start", start, "--noise", "0,0,0",
+    )  # fmt: skip
+    assert "up (realtime, dds rt/odom)" in bot.stdout.readline()
+    return bot
+
+
+def _bridge(procs, domain: str, central: str):
+    br = procs.start(
+        "-m", "simulator.ros2", "--robot", "realbot-1", "--domain", domain, "--central", central
+    )  # fmt: skip
+    assert "bridging realbot-1" in br.stdout.readline()
+    return br
+
+
+@pytest.mark.timeout(120)
+def test_the_bridge_and_the_base_each_outlive_the_others_restart(procs, central_proc) -> None:
+    """The base restarts under the bridge, then the bridge under the base: DDS hands each
+    survivor an invalid sample (no data) when its peer's writer goes away. Each lives on,
+    the odometry stops while the base is away (its heartbeats with it: the loss path), and
+    comes again, through the same bridge, from the base started anew."""
+    domain = str(random.randint(100, 200))
+    bot = _standin(procs, domain, "1,2,0")
+    br = _bridge(procs, domain, central_proc)
+    bus = ipc.Module("tester", central_proc)
+    odoms: list[M.RealOdometry] = []
+    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+    try:
+        assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
+        assert (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0))
+        bot.send_signal(signal.SIGINT)  # a clean exit: its writer deleted, the instance disposed
+        bot.wait(10)
+        heard = len(odoms)
+        bus.listen(1.5)
+        assert br.poll() is None, "the bridge died with its base"
+        stopped = len(odoms)
+        bus.listen(0.5)
+        assert len(odoms) == stopped >= heard  # nothing while the base is away
+        bot = _standin(procs, domain, "3,4,0")  # the base again, elsewhere
+        assert wait_until(
+            lambda: odoms and odoms[-1].x == pytest.approx(3.0), 15.0, lambda: bus.listen(0.02)
+        ), "no odometry from the base started anew"
+        assert br.poll() is None
+        # Now the bridge restarts under the base.
+        br.send_signal(signal.SIGINT)
+        br.wait(10)
+        time.sleep(1.5)
+        assert bot.poll() is None, "the base died with its driver"
+        odoms.clear()
+        br = _bridge(procs, domain, central_proc)
+        assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02))
+        assert (odoms[-1].x, odoms[-1].y) == pytest.approx((3.0, 4.0))
     finally:
         bus.close()
