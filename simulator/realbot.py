@@ -33,6 +33,7 @@ import ipc
 from simulator import messages as M
 from simulator.geometry import Pose
 from simulator.model import load_kinds
+from simulator.ros2_topics import RosTopics
 from simulator.standin import StandIn, StandInParams
 
 HEARTBEAT_HZ = 10.0
@@ -222,8 +223,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--publish-truth", action="store_true", help="also publish real.Truth (measurements)"
     )
-    ap.add_argument("--namespace", default="", help="dds: its ROS 2 namespace")
     ap.add_argument("--domain", type=int, default=None, help="dds: the domain ($ROS_DOMAIN_ID)")
+    RosTopics.add_arguments(ap, "dds: ")
     ap.add_argument("--central", default=None)
     return ap
 
@@ -251,6 +252,7 @@ def main(argv: list[str] | None = None) -> int:
             delay_s=args.delay,
             namespace=args.namespace,
             domain=args.domain,
+            topics=RosTopics.from_args(args),
         )
     lock = args.mode == "lockstep"
     bus = ipc.Module(args.name, args.central, clock=ipc.lockstep_clock(lock))

@@ -42,6 +42,8 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from simulator.ros2_topics import RosTopics
+
 # ------------------------------------------------------------------ the types
 
 
@@ -96,6 +98,15 @@ class Pose(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Pose_"):
 class Twist(idl.IdlStruct, typename="geometry_msgs.msg.dds_.Twist_"):
     linear: Vector3 = field(default_factory=Vector3)
     angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+@annotate.final
+class TwistStamped(idl.IdlStruct, typename="geometry_msgs.msg.dds_.TwistStamped_"):
+    """What ros2_control's diff_drive_controller takes on ``~/cmd_vel`` from Jazzy on."""
+
+    header: Header = field(default_factory=Header)
+    twist: Twist = field(default_factory=Twist)
 
 
 @dataclass
@@ -204,18 +215,35 @@ class RosBase:
         namespace: str = "",
         domain: int | None = None,
         interface: str | None = None,
+        topics: RosTopics | None = None,
     ) -> None:
         if side not in ("robot", "driver"):
             raise ValueError(f"side: 'robot' or 'driver', got {side!r}")
+        self.topics = t = topics or RosTopics(namespace)
         self.dp = participant(domain, interface)
-        cmd = Topic(self.dp, topic_name("cmd_vel", namespace), Twist, qos=COMMAND_QOS)
-        odom = Topic(self.dp, topic_name("odom", namespace), Odometry, qos=SENSOR_QOS)
+        kind = TwistStamped if t.stamped else Twist
+        cmd = Topic(self.dp, topic_name(t.cmd_vel, t.namespace), kind, qos=COMMAND_QOS)
+        odom = Topic(self.dp, topic_name(t.odom, t.namespace), Odometry, qos=SENSOR_QOS)
         if side == "robot":
             self.commands = DataReader(self.dp, cmd, qos=COMMAND_QOS)
             self.odometry = DataWriter(self.dp, odom, qos=SENSOR_QOS)
         else:
             self.commands = DataWriter(self.dp, cmd, qos=COMMAND_QOS)
             self.odometry = DataReader(self.dp, odom, qos=SENSOR_QOS)
+
+    def command(self, vx: float, vy: float, omega: float, stamp: float) -> None:
+        """Send a body twist (``stamp``: its time, s, for a TwistStamped)."""
+        twist = Twist(Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, omega))
+        if self.topics.stamped:
+            self.commands.write(TwistStamped(Header(to_time(stamp), self.topics.frame_id), twist))
+        else:
+            self.commands.write(twist)
+
+    @staticmethod
+    def twist_of(sample: Twist | TwistStamped) -> tuple[float, float, float]:
+        """A command's body twist (vx, vy, omega), whichever its type."""
+        t = sample.twist if isinstance(sample, TwistStamped) else sample
+        return t.linear.x, t.linear.y, t.angular.z
 
 
 def valid_samples(reader: DataReader, n: int, invalid: list[int]) -> list:
@@ -241,13 +269,17 @@ def serve_dds(
     namespace: str = "",
     domain: int | None = None,
     seconds: float = math.inf,
+    topics: RosTopics | None = None,
 ) -> int:
     """Serve a :class:`simulator.standin.StandIn` as a ROS 2 base (realtime): commands from
     ``cmd_vel``, odometry (its own frame and clock) on ``odom`` at ``rate_hz`` after
-    ``delay_s``. Returns 0 when interrupted or after ``seconds``."""
-    base = RosBase("robot", namespace, domain)
+    ``delay_s`` (``topics``: as remapped, and the command's type). Returns 0 when
+    interrupted or after ``seconds``."""
+    base = RosBase("robot", namespace, domain, topics=topics)
+    t = base.topics
     print(
-        f"simulator.realbot: {name} up (realtime, dds {topic_name('odom', namespace)})", flush=True
+        f"simulator.realbot: {name} up (realtime, dds {topic_name(t.odom, t.namespace)})",
+        flush=True,
     )
     t0 = last = time.monotonic()
     next_odom = t0
@@ -259,7 +291,7 @@ def serve_dds(
             bot.step(now - last)
             last = now
             for cmd in valid_samples(base.commands, 20, invalid):
-                bot.command(cmd.linear.x, cmd.linear.y, cmd.angular.z)
+                bot.command(*base.twist_of(cmd))
             if now >= next_odom:
                 next_odom += 1.0 / rate_hz
                 p, (vx, vy, w) = bot.odometry(), bot.velocity
@@ -290,6 +322,7 @@ def bridge(
     central=None,
     limits=None,
     deadline_s: float = BRIDGE_DEADLINE_S,
+    topics: RosTopics | None = None,
 ) -> int:
     """The bus side of a ROS 2 base: ``real.Twist`` to ``cmd_vel``, ``odom`` to
     ``real.Odometry``, a heartbeat while odometry flows (realtime).
@@ -301,13 +334,13 @@ def bridge(
     from simulator import messages as M
     from simulator.guard import bound
 
-    base = RosBase("driver", namespace, domain)
+    base = RosBase("driver", namespace, domain, topics=topics)
     bus = ipc.Module(robot, central)
     last_stamp = [math.nan]
     moving_since = [math.nan]  # when the last moving twist was sent (monotonic s)
 
     def send(vx: float, vy: float, omega: float) -> None:
-        base.commands.write(Twist(Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, omega)))
+        base.command(vx, vy, omega, time.time())
         moving_since[0] = time.monotonic() if (vx or vy or omega) else math.nan
 
     def twist(m: M.RealTwist, env: ipc.Envelope) -> None:
@@ -354,14 +387,15 @@ def bridge(
     bus.add_timer(0.002, poll)
     bus.add_timer(0.1, heartbeat)
     M.answer_ready(bus)
-    print(f"simulator.ros2: bridging {robot} to {topic_name('odom', namespace)}", flush=True)
+    t = base.topics
+    print(f"simulator.ros2: bridging {robot} to {topic_name(t.odom, t.namespace)}", flush=True)
     return ipc.run(bus)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="simulator.ros2", description="A ROS 2 base on the bus.")
     ap.add_argument("--robot", required=True, help="the real robot's name on the bus")
-    ap.add_argument("--namespace", default="", help="its ROS 2 namespace (topics under it)")
+    RosTopics.add_arguments(ap)
     ap.add_argument("--domain", type=int, default=None, help="DDS domain ($ROS_DOMAIN_ID)")
     ap.add_argument("--interface", default=None, help="widen discovery to this address")
     ap.add_argument("--kind", default="", help="its robot kind: twists bounded by its limits")
@@ -378,7 +412,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"simulator.ros2: --kind: no robot kind {args.kind!r}", file=sys.stderr)
             return 2
         limits = kinds[args.kind]
-    return bridge(args.robot, args.namespace, args.domain, args.central, limits)
+    topics = RosTopics.from_args(args)
+    return bridge(args.robot, args.namespace, args.domain, args.central, limits, topics=topics)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,13 @@ def test_the_types_and_topics_carry_ros2_names() -> None:
     assert base.commands.topic.name == "rt/realbot_1/cmd_vel"
     assert base.commands.topic.typename == "geometry_msgs::msg::dds_::Twist_"
     assert base.odometry.topic.typename == "nav_msgs::msg::dds_::Odometry_"
+    stamped = ros2.RosBase(
+        "driver",
+        domain=random.randint(100, 200),
+        topics=ros2.RosTopics("robot1", "diff_drive_controller/cmd_vel", stamped=True),
+    )
+    assert stamped.commands.topic.name == "rt/robot1/diff_drive_controller/cmd_vel"
+    assert stamped.commands.topic.typename == "geometry_msgs::msg::dds_::TwistStamped_"
     assert ros2.topic_name("odom") == "rt/odom"
     q = ros2.yaw_quaternion(math.radians(120))
     assert ros2.quaternion_yaw(q) == pytest.approx(math.radians(120))
@@ -98,21 +105,54 @@ def test_a_twist_in_and_odometry_out_over_dds_across_processes(procs, central_pr
         bus.close()
 
 
-def _standin(procs, domain: str, start: str):
+def _standin(procs, domain: str, start: str, *topics: str, odom: str = "rt/odom"):
     bot = procs.start(
         "-m", "simulator.realbot", "--name", "realbot-1", "--transport", "dds",
-        "--domain", domain, "--start", start, "--noise", "0,0,0",
+        "--domain", domain, "--start", start, "--noise", "0,0,0", *topics,
     )  # fmt: skip
-    assert "up (realtime, dds rt/odom)" in bot.stdout.readline()
+    assert f"up (realtime, dds {odom})" in bot.stdout.readline()
     return bot
 
 
-def _bridge(procs, domain: str, central: str):
+def _bridge(procs, domain: str, central: str, *topics: str):
     br = procs.start(
-        "-m", "simulator.ros2", "--robot", "realbot-1", "--domain", domain, "--central", central
+        "-m", "simulator.ros2", "--robot", "realbot-1", "--domain", domain, "--central", central,
+        *topics,
     )  # fmt: skip
     assert "bridging realbot-1" in br.stdout.readline()
     return br
+
+
+JAZZY = (
+    "--namespace", "robot1", "--cmd-vel", "diff_drive_controller/cmd_vel",
+    "--odom", "diff_drive_controller/odom", "--stamped", "--frame-id", "base_footprint",
+)  # fmt: skip
+
+
+@pytest.mark.timeout(60)
+def test_a_namespaced_remapped_base_taking_twist_stamped_receives_our_commands(
+    procs, central_proc
+) -> None:
+    """As a Jazzy diff_drive_controller is configured: TwistStamped on
+    /robot1/diff_drive_controller/cmd_vel, odometry on /robot1/diff_drive_controller/odom."""
+    domain = str(random.randint(100, 200))
+    odom = "rt/robot1/diff_drive_controller/odom"
+    bot = _standin(procs, domain, "1,2,0", *JAZZY, odom=odom)
+    br = _bridge(procs, domain, central_proc, *JAZZY)
+    bus = ipc.Module("tester", central_proc)
+    odoms: list[M.RealOdometry] = []
+    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+
+    def turn() -> None:
+        bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.2), to="realbot-1")
+        bus.listen(0.02)
+
+    try:
+        assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
+        assert wait_until(lambda: odoms[-1].theta > 0.01, 15.0, turn), "no TwistStamped reached it"
+        assert bot.poll() is None and br.poll() is None
+    finally:
+        bus.close()
 
 
 @pytest.mark.timeout(120)
