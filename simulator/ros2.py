@@ -42,7 +42,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from simulator.ros2_topics import RosTopics
+from simulator.ros2_topics import RosTopics, parse_qos
 
 # ------------------------------------------------------------------ the types
 
@@ -161,14 +161,25 @@ def quaternion_yaw(q: Quaternion) -> float:
 
 # ---------------------------------------------------------- discovery and QoS
 
-COMMAND_QOS = Qos(
-    Policy.Reliability.Reliable(duration(milliseconds=100)),
-    Policy.History.KeepLast(10),
-    Policy.Durability.Volatile,
-)
-SENSOR_QOS = Qos(
-    Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile
-)
+
+def dds_qos(text: str) -> Qos:
+    """Cyclone DDS's QoS for ``"reliability,durability,depth"`` (see
+    :func:`simulator.ros2_topics.parse_qos`); the defaults: ROS 2's default profile for
+    commands (reliable, volatile, 10), its sensor-data one for odometry (best effort, 5)."""
+    rel, dur, depth = parse_qos(text)
+    reliability = (
+        Policy.Reliability.Reliable(duration(milliseconds=100))
+        if rel == "reliable"
+        else Policy.Reliability.BestEffort
+    )
+    durability = (
+        Policy.Durability.TransientLocal if dur == "transient_local" else Policy.Durability.Volatile
+    )
+    return Qos(reliability, Policy.History.KeepLast(depth), durability)
+
+
+COMMAND_QOS = dds_qos(RosTopics().cmd_qos)  # ROS 2's default profile
+SENSOR_QOS = dds_qos(RosTopics().odom_qos)  # its sensor-data profile
 
 
 def dds_config(interface: str | None = None) -> str:
@@ -222,14 +233,15 @@ class RosBase:
         self.topics = t = topics or RosTopics(namespace)
         self.dp = participant(domain, interface)
         kind = TwistStamped if t.stamped else Twist
-        cmd = Topic(self.dp, topic_name(t.cmd_vel, t.namespace), kind, qos=COMMAND_QOS)
-        odom = Topic(self.dp, topic_name(t.odom, t.namespace), Odometry, qos=SENSOR_QOS)
+        cq, oq = dds_qos(t.cmd_qos), dds_qos(t.odom_qos)
+        cmd = Topic(self.dp, topic_name(t.cmd_vel, t.namespace), kind, qos=cq)
+        odom = Topic(self.dp, topic_name(t.odom, t.namespace), Odometry, qos=oq)
         if side == "robot":
-            self.commands = DataReader(self.dp, cmd, qos=COMMAND_QOS)
-            self.odometry = DataWriter(self.dp, odom, qos=SENSOR_QOS)
+            self.commands = DataReader(self.dp, cmd, qos=cq)
+            self.odometry = DataWriter(self.dp, odom, qos=oq)
         else:
-            self.commands = DataWriter(self.dp, cmd, qos=COMMAND_QOS)
-            self.odometry = DataReader(self.dp, odom, qos=SENSOR_QOS)
+            self.commands = DataWriter(self.dp, cmd, qos=cq)
+            self.odometry = DataReader(self.dp, odom, qos=oq)
 
     def command(self, vx: float, vy: float, omega: float, stamp: float) -> None:
         """Send a body twist (``stamp``: its time, s, for a TwistStamped)."""

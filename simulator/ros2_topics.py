@@ -19,6 +19,14 @@ class RosTopics:
     odom: str = "odom"
     stamped: bool = False
     frame_id: str = "base_link"
+    # Each topic's QoS as "reliability,durability,depth": ROS 2's default profile for the
+    # commands, its sensor-data profile for the odometry (what a base publishes it with).
+    cmd_qos: str = "reliable,volatile,10"
+    odom_qos: str = "best_effort,volatile,5"
+
+    def __post_init__(self) -> None:
+        for name in ("cmd_qos", "odom_qos"):
+            parse_qos(getattr(self, name), name)
 
     @staticmethod
     def add_arguments(ap: argparse.ArgumentParser, prefix: str = "") -> None:
@@ -28,7 +36,46 @@ class RosTopics:
         ap.add_argument("--odom", default="odom", help=f"{prefix}the odometry topic")
         ap.add_argument("--stamped", action="store_true", help=f"{prefix}commands as TwistStamped")
         ap.add_argument("--frame-id", default="base_link", help=f"{prefix}a TwistStamped's frame")
+        for topic, default in (("cmd", "reliable,volatile,10"), ("odom", "best_effort,volatile,5")):
+            ap.add_argument(
+                f"--{topic}-qos",
+                default=default,
+                help=f"{prefix}the {topic} topic's QoS: RELIABILITY,DURABILITY,DEPTH",
+            )
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RosTopics:
-        return cls(args.namespace, args.cmd_vel, args.odom, args.stamped, args.frame_id)
+        """From the options of :meth:`add_arguments` (ValueError: a QoS that is not one)."""
+        return cls(
+            args.namespace,
+            args.cmd_vel,
+            args.odom,
+            args.stamped,
+            args.frame_id,
+            args.cmd_qos,
+            args.odom_qos,
+        )
+
+
+RELIABILITY = ("reliable", "best_effort")
+DURABILITY = ("volatile", "transient_local")
+
+
+def parse_qos(text: str, what: str = "qos") -> tuple[str, str, int]:
+    """``"reliable,volatile,10"`` as (reliability, durability, depth).
+
+    Raises:
+        ValueError: not three fields, an unknown reliability or durability, or a depth
+            that is not a whole number from 1 to 10,000 (naming ``what`` and the choices).
+    """
+    parts = [p.strip().lower() for p in text.split(",")]
+    if len(parts) != 3:
+        raise ValueError(f"{what}: expected RELIABILITY,DURABILITY,DEPTH, got {text!r}")
+    rel, dur, depth = parts
+    if rel not in RELIABILITY:
+        raise ValueError(f"{what}: reliability {rel!r} (known: {', '.join(RELIABILITY)})")
+    if dur not in DURABILITY:
+        raise ValueError(f"{what}: durability {dur!r} (known: {', '.join(DURABILITY)})")
+    if not depth.isdigit() or not 1 <= int(depth) <= 10_000:
+        raise ValueError(f"{what}: depth {depth!r} (a whole number from 1 to 10,000)")
+    return rel, dur, int(depth)

@@ -194,3 +194,21 @@ def test_the_bridge_and_the_base_each_outlive_the_others_restart(procs, central_
         assert (odoms[-1].x, odoms[-1].y) == pytest.approx((3.0, 4.0))
     finally:
         bus.close()
+
+
+def test_each_topics_qos_is_set_as_ros2_users_write_it_and_a_bad_one_is_named() -> None:
+    topics = ros2.RosTopics(
+        cmd_qos="reliable,transient_local,1", odom_qos="best_effort,volatile,20"
+    )
+    base = ros2.RosBase("driver", domain=random.randint(100, 200), topics=topics)
+    cmd, odom = base.commands.get_qos(), base.odometry.get_qos()
+    assert cmd[ros2.Policy.Durability] == ros2.Policy.Durability.TransientLocal
+    assert cmd[ros2.Policy.History] == ros2.Policy.History.KeepLast(1)
+    assert odom[ros2.Policy.Reliability] == ros2.Policy.Reliability.BestEffort
+    assert odom[ros2.Policy.History] == ros2.Policy.History.KeepLast(20)
+    with pytest.raises(
+        ValueError, match=r"cmd_qos: reliability 'sure' \(known: reliable, best_effort\)"
+    ):
+        ros2.RosTopics(cmd_qos="sure,volatile,10")
+    with pytest.raises(ValueError, match=r"odom_qos: depth '0'"):
+        ros2.RosTopics(odom_qos="best_effort,volatile,0")
