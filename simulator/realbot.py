@@ -245,6 +245,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         from simulator.ros2 import serve_dds
 
+        try:
+            topics = RosTopics.from_args(args)
+        except ValueError as exc:
+            print(f"simulator.realbot: {exc}", file=sys.stderr)
+            return 2
         return serve_dds(
             args.name,
             bot,
@@ -252,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
             delay_s=args.delay,
             namespace=args.namespace,
             domain=args.domain,
-            topics=RosTopics.from_args(args),
+            topics=topics,
         )
     lock = args.mode == "lockstep"
     bus = ipc.Module(args.name, args.central, clock=ipc.lockstep_clock(lock))

@@ -424,7 +424,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"simulator.ros2: --kind: no robot kind {args.kind!r}", file=sys.stderr)
             return 2
         limits = kinds[args.kind]
-    topics = RosTopics.from_args(args)
+    try:
+        topics = RosTopics.from_args(args)
+    except ValueError as exc:
+        print(f"simulator.ros2: {exc}", file=sys.stderr)
+        return 2
     return bridge(args.robot, args.namespace, args.domain, args.central, limits, topics=topics)
 
 
