@@ -191,6 +191,7 @@ class Behaviors:
     def _next_goal(self, run: _Running) -> None:
         g = run.goals.pop(0)
         g.id = next(self._ids)
+        run.cap = None  # each leg (move_to has two) followed through its own holds
         if g.mode in ("pose_line", "pose_rotate"):
             # Relative to where the robot is when this leg starts: ask the world.
             self.bus.query_notify(
