@@ -71,27 +71,46 @@ def _follow_line_with_old_poses(procs, sock_dir, ages: tuple[float, ...]) -> lis
         assert wait_until(
             lambda: plant.who_handles(name) is not None, 30, lambda: plant.listen(0.01)
         )
-        plant.publish(M.Goal(1, "r1", "line", dx=0.8, vmax=0.3))
         pose, last, k = Pose(0.0, 0.0, 0.0), time.monotonic(), 0
         next_pose, held = last, deque()
         track: list[tuple[float, Pose]] = []
-        deadline = last + 20.0
-        while not any(s.state == "succeeded" for s in states) and time.monotonic() < deadline:
-            now = time.monotonic()
-            pose, last = integrate(pose, *twist[0], now - last), now
-            track.append((now, pose))
-            if now >= next_pose:
-                taken = Poses(0.0, k, [RobotPose("r1", pose.x, pose.y, pose.theta)], time.time())
-                held.append((now + ages[k % len(ages)], taken))
-                k, next_pose = k + 1, next_pose + 0.02
-            while held and held[0][0] <= now:
-                plant.publish(held.popleft()[1])
-            plant.listen(0.0005)
-    assert [s.state for s in states] == ["active", "succeeded"], states
-    # The controller's plan, as it made it: from where the robot was (the origin) when the
-    # goal became active, on the wall clock both processes read (monotonic).
-    plan, t0 = LinePlan(0.8, 0.0, Profile(0.8, 0.3, kind.max_accel)), states[0].time
-    start, end = Pose(0.0, 0.0, 0.0), plan.profile.duration
+
+        def drive(goal: M.Goal) -> None:
+            nonlocal pose, last, k, next_pose
+            plant.publish(goal)
+            deadline = time.monotonic() + 20.0
+            while time.monotonic() < deadline and not any(
+                s.id == goal.id and s.state == "succeeded" for s in states
+            ):
+                now = time.monotonic()
+                pose, last = integrate(pose, *twist[0], now - last), now
+                track.append((now, pose))
+                if now >= next_pose:
+                    taken = Poses(
+                        0.0, k, [RobotPose("r1", pose.x, pose.y, pose.theta)], time.time()
+                    )
+                    held.append((now + ages[k % len(ages)], taken))
+                    k, next_pose = k + 1, next_pose + 0.02
+                while held and held[0][0] <= now:
+                    plant.publish(held.popleft()[1])
+                # Until the next pose is due (at most 2 ms): a command that comes meanwhile
+                # ends the wait at once, and the plant leaves the CPU to the controller.
+                due = min(next_pose, held[0][0]) if held else next_pose
+                plant.listen(min(0.002, max(0.0, due - time.monotonic())))
+
+        # A short move first, unmeasured: the controller's process has then loaded and run
+        # all it needs (a fresh clone compiles each module the first time it is imported,
+        # which took it off the CPU mid-move, p90 1.2 to 2.6 mm), as in a run it has.
+        drive(M.Goal(1, "r1", "line", dx=0.05, vmax=0.3))
+        track.clear()
+        drive(M.Goal(2, "r1", "line", dx=0.8, vmax=0.3))
+    measured = [s for s in states if s.id == 2]
+    assert [s.state for s in measured] == ["active", "succeeded"], states
+    # The controller's plan, as it made it: from where the robot stood (still, after the
+    # first move) when the goal became active, on the wall clock both processes read.
+    begun = measured[0]
+    plan, t0 = LinePlan(0.8, 0.0, Profile(0.8, 0.3, kind.max_accel)), begun.time
+    start, end = Pose(begun.x, begun.y, begun.theta), plan.profile.duration
     return [p.distance(plan.pose(start, min(t - t0, end))) * 1000 for t, p in track if t >= t0]
 
 
