@@ -123,26 +123,39 @@ def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | Non
     _check_lanes(world, kinds, lay, problems)
     _check_approaches(world, kinds, lay, problems)
     _check_ways(world, kinds, lay, problems)
-    _check_spare(world, kinds, lay, problems)
-    _check_road(world, kinds, lay, problems)
+    sweeps = catcher_sweeps(world, kinds, lay)
+    _check_spare(world, kinds, lay, sweeps, problems)
+    _check_road(world, kinds, lay, sweeps, problems)
     return lay, problems
 
 
+def catcher_sweeps(world: World, kinds: dict[str, RobotKind], lay: Layout) -> list[tuple]:
+    """Each rib, in the order the run installs them, with the floor the rib-catcher's base
+    covers for it (:func:`syndicate.insertion.catcher_sweep`), made once for the checks."""
+    f, lad, cc = world.factory, world.ladder, kinds["rib-catcher"]
+    row = lay.lanes["catcher_row_y"]
+    ribs = sorted(lad.ribs, key=lambda r: r.station)
+    return [(rib, catcher_sweep(rib_plan(rib, lad, f, cc, lay.lanes), cc, row)) for rib in ribs]
+
+
 def _check_road(
-    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+    world: World,
+    kinds: dict[str, RobotKind],
+    lay: Layout,
+    sweeps: list[tuple],
+    problems: list[Problem],
 ) -> None:
     """The rib road, from the depot lane to the farther mouth, against the rib-catcher's way
     for each rib (down from its row, the turn about the rib's target, back up: where it
     holds a rib while the rib-carrier brings the next along the road), so the two never
     meet (they did, with the road derived on the parking lot's side and the lot beyond the
     rear spar: FloorBlocked mid-run)."""
-    f, lad, lanes = world.factory, world.ladder, lay.lanes
-    rc, cc = kinds["rib-carrier"], kinds["rib-catcher"]
+    lanes, rc = lay.lanes, kinds["rib-carrier"]
     xs = (lanes["depot_lane_x"], lanes["west_mouth_x"], lanes["east_mouth_x"])
     road_y, row_y = lanes["rib_road_y"], lanes["catcher_row_y"]
     road = swept(rc, Pose(min(xs), road_y, 0.0), Pose(max(xs), road_y, 0.0)).buffer(CLEARANCE)
-    for rib in sorted(lad.ribs, key=lambda r: r.station):
-        hit = _overlap(road, catcher_sweep(rib_plan(rib, lad, f, cc, lanes), cc, row_y))
+    for rib, sweep in sweeps:
+        hit = _overlap(road, sweep)
         if hit is not None:
             problems.append(
                 Problem(
@@ -156,7 +169,11 @@ def _check_road(
 
 
 def _check_spare(
-    world: World, kinds: dict[str, RobotKind], lay: Layout, problems: list[Problem]
+    world: World,
+    kinds: dict[str, RobotKind],
+    lay: Layout,
+    sweeps: list[tuple],
+    problems: list[Problem],
 ) -> None:
     """The carrier shuffles the run will make, rib by rib, as the leader makes them
     (:func:`syndicate.ribs.shuffle_carriers`): each carrier in the catcher's way is replaced
@@ -165,7 +182,7 @@ def _check_spare(
     and the other carriers, cannot be made: the world is refused before the run, rather
     than failing at that rib."""
     f, lad = world.factory, world.ladder
-    sc, cc = kinds["spar-carrier"], kinds["rib-catcher"]
+    sc = kinds["spar-carrier"]
     needed = sum(len(holds(s.length)) for s in lad.spars)
     spare = sum(1 for m in world.roster if m.kind == "spar-carrier") - needed
     rear = rear_spar_of(lad)
@@ -173,10 +190,8 @@ def _check_spare(
     team = spar_team(rear, at, sc)
     holders = {f"hold {i}": g for i, g in enumerate(team)}
     offsets = dict(zip(holders, holds(rear.length), strict=True))
-    row = lay.lanes["catcher_row_y"]
-    ribs = sorted(lad.ribs, key=lambda r: r.station)
-    sweeps = [catcher_sweep(rib_plan(rib, lad, f, cc, lay.lanes), cc, row) for rib in ribs]
-    for k, (rib, sweep) in enumerate(zip(ribs, sweeps, strict=True)):
+    later = [sweep for _, sweep in sweeps]
+    for k, (rib, sweep) in enumerate(sweeps):
         for offender in in_the_way(sweep, holders, sc):
             g = holders[offender]
             if spare <= 0:
@@ -194,7 +209,7 @@ def _check_spare(
                 return
             try:
                 off = alternative_hold(
-                    rear, at, sweep, sweeps[k + 1 :], list(holders.values()), offsets[offender], sc
+                    rear, at, sweep, later[k + 1 :], list(holders.values()), offsets[offender], sc
                 )
             except ValueError:
                 problems.append(
