@@ -7,6 +7,7 @@ page, written as HTML by pdoc into OUT (default ``docs/api``; open ``index.html`
 
 from __future__ import annotations
 
+import contextlib
 import pkgutil
 import sys
 import warnings
@@ -35,6 +36,11 @@ def build(out: str | Path = "docs/api") -> list[str]:
     import pdoc.render
 
     pdoc.render.configure(docformat="restructuredtext")  # our docstrings' :class: roles
+    # matplotlib (the planner's Gantt chart) builds its font cache with fc-list the
+    # first time it is imported; pdoc forbids subprocesses during its imports and says
+    # so. Import it here first, so a fresh machine's first build is as quiet as later.
+    with contextlib.suppress(ImportError):
+        import matplotlib.font_manager  # noqa: F401
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         pdoc.pdoc(*modules(), output_directory=Path(out))

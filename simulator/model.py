@@ -87,12 +87,22 @@ class PartSpec:
     placed: bool = False  # at height (on a rack, in the ladder): bases pass under it
 
 
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A pillar, rack or wall: a polygon of the floor (m, world frame) that bases, carried
+    parts and tooling collide with."""
+
+    name: str
+    vertices: tuple[tuple[float, float], ...]
+
+
 @dataclass
 class Scenario:
-    """A world to simulate: robots, parts, and the run's settings."""
+    """A world to simulate: robots, parts, obstacles, and the run's settings."""
 
     robots: list[RobotSpec]
     parts: list[PartSpec] = field(default_factory=list)
+    obstacles: list[ObstacleSpec] = field(default_factory=list)
     step: float = 0.02  # s: the control period, one lockstep step
     pose_rate: float = 50.0  # Hz: how often poses are published in realtime mode
     source: str = "<memory>"
@@ -319,7 +329,7 @@ def parse_scenario(
     """A scenario from a JSON document (already parsed): see :func:`load_scenario`."""
     kinds = kinds if kinds is not None else load_kinds()
     r = Reader(source)
-    r.keys(doc, "document", ("description", "units", "robots", "parts", "settings"))
+    r.keys(doc, "document", ("description", "units", "robots", "parts", "obstacles", "settings"))
     robots_doc = r.get(doc, "robots", "document")
     if not isinstance(robots_doc, list) or not robots_doc:
         raise r.fail("robots", "a non-empty list", robots_doc)
@@ -352,11 +362,27 @@ def parse_scenario(
                 r.flag(pd, "placed", w),
             )
         )
+    obstacles = []
+    for i, od in enumerate(r.items(doc, "obstacles", "document", default=[])):
+        w = f"obstacles[{i}]"
+        r.keys(od, w, ("name", "polygon_m"))
+        name = r.text(od, "name", w)
+        if name in names:
+            raise r.fail(f"{w}.name", "a name not used before", name)
+        names.add(name)
+        pts = tuple(
+            r.pair({"p": p}, "p", f"{w}.polygon_m[{j}]")
+            for j, p in enumerate(r.items(od, "polygon_m", w))
+        )
+        if len(pts) < 3:
+            raise r.fail(f"{w}.polygon_m", "3 or more points", pts)
+        obstacles.append(ObstacleSpec(name, pts))
     settings = r.get(doc, "settings", "document", {})
     r.keys(settings, "settings", ("step_s", "pose_rate_hz"))
     return Scenario(
         robots,
         parts,
+        obstacles,
         step=r.number(settings, "step_s", "settings", positive=True, default=0.02),
         pose_rate=r.number(settings, "pose_rate_hz", "settings", positive=True, default=50.0),
         source=source,
@@ -365,7 +391,7 @@ def parse_scenario(
 
 def load_scenario(path: str | Path, kinds: dict[str, RobotKind] | None = None) -> Scenario:
     """A scenario file: ``robots`` (name, kind, pose), ``parts`` (name, kind, shapes, pose,
-    optional ``placed``: at height, on a rack),
+    optional ``placed``: at height, on a rack), optional ``obstacles`` (name, ``polygon_m``),
     ``settings`` (``step_s``, ``pose_rate_hz``).
 
     Raises:

@@ -34,20 +34,22 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import pymunk
+from pymunk.autogeometry import convex_decomposition
 from shapely.geometry import Polygon
 
 from simulator.geometry import Pose, integrate
 from simulator.guard import CommandGuard
-from simulator.model import PartSpec, RobotKind, RobotSpec, Scenario, Shape
+from simulator.model import ObstacleSpec, PartSpec, RobotKind, RobotSpec, Scenario, Shape
 
-BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR, PLACED = 1, 2, 4, 8, 16, 32
-_MASKS = {
-    BASE: BASE | FLOOR_PART,
+BASE, FLOOR_PART, HELD_PART, TOOLING, SENSOR, PLACED, OBSTACLE = 1, 2, 4, 8, 16, 32, 64
+_MASKS = {  # an obstacle stands floor to ceiling: bases, carried parts and tooling hit it
+    BASE: BASE | FLOOR_PART | OBSTACLE,
     FLOOR_PART: BASE | HELD_PART | SENSOR,
-    HELD_PART: FLOOR_PART | HELD_PART | TOOLING | SENSOR,
-    TOOLING: HELD_PART | PLACED,
+    HELD_PART: FLOOR_PART | HELD_PART | TOOLING | SENSOR | OBSTACLE,
+    TOOLING: HELD_PART | PLACED | OBSTACLE,
     SENSOR: FLOOR_PART | HELD_PART | PLACED,
     PLACED: TOOLING | SENSOR,
+    OBSTACLE: BASE | HELD_PART | TOOLING,
 }
 _LOWERED = pymunk.ShapeFilter(categories=0, mask=0)
 
@@ -151,6 +153,8 @@ class World:
             self._add_robot(r)
         for p in scenario.parts:
             self._add_part(p)
+        for o in scenario.obstacles:
+            self._add_obstacle(o)
         self._touching = self._overlaps()[0]  # what overlaps at the start is not news
 
     # ----------------------------------------------------------- building
@@ -200,6 +204,18 @@ class World:
             self._owner[s] = spec.name
         self.parts[spec.name] = SimPart(spec.name, spec.kind, spec, spec.pose, body, shapes)
         self._place(body, spec.pose)
+
+    def _add_obstacle(self, spec: ObstacleSpec) -> None:
+        """A static body of convex pieces (pymunk's polygons are convex; a wall that turns
+        a corner is split)."""
+        body = self.space.static_body
+        ring = Polygon(spec.vertices).exterior
+        pts = list(ring.coords if ring.is_ccw else reversed(ring.coords))  # closed, CCW
+        for piece in convex_decomposition(pts, 0.0):
+            shape = pymunk.Poly(body, [tuple(v) for v in piece[:-1]])
+            self.space.add(shape)
+            self._layer(shape, _filter(OBSTACLE))
+            self._owner[shape] = spec.name
 
     def _set_tooling_layer(self, robot: SimRobot) -> None:
         if robot.kind.tooling == "target":

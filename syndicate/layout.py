@@ -39,7 +39,6 @@ import itertools
 import math
 from dataclasses import dataclass, field
 
-import shapely
 from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
@@ -47,6 +46,14 @@ from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
 from syndicate.insertion import grip_pose, posts_side, rear_spar_of, rib_outline, spar_box
+from syndicate.paths import (
+    CarryStep,
+    GroupBody,
+    narrowest_gap,
+    passable,
+    plan_carry,
+    prepare,
+)
 from syndicate.traffic import footprint, swept
 from syndicate.world import LANES, Factory, Ladder, Spar, World
 
@@ -70,6 +77,8 @@ class Layout:
     routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
     derived: tuple[str, ...] = field(default=())  # which of them were computed here
     carry_order: tuple[str, ...] = field(default=())  # the spars, in the order carried
+    # spar -> how its group is carried: its route's steps, or a path planned over the floor
+    carries: dict[str, tuple[CarryStep, ...]] = field(default_factory=dict)
 
 
 def radius(kind: RobotKind) -> float:
@@ -247,19 +256,24 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
     order = carry_order(world.ladder)
     derived = list(needed)
     placed: list[tuple[Polygon, Polygon | MultiPolygon]] = []
+    carries: dict[str, tuple[CarryStep, ...]] = {}
     for i, name in enumerate(order):
         spar = world.ladder.part(name)
         assert isinstance(spar, Spar)
-        if name not in routes:
+        if name in routes:
+            carries[name] = route_steps(spar, f, routes[name])
+        else:
             others = [world.ladder.part(n) for n in order[i + 1 :]]
-            routes[name] = spar_route(world, kinds, spar, lanes, others, placed)
-            derived.append(f"routes.{name}")
+            route, carries[name] = spar_carry(world, kinds, spar, lanes, others, placed)
+            if route is not None:
+                routes[name] = route
+            derived.append(f"routes.{name}" if route is not None else f"paths.{name}")
         placed.append(group_shape(spar, f.assembled(spar), kinds["spar-carrier"]))
     back = return_row(world, kinds, lanes)
     if back is not None:
         lanes["return_row_y"] = back
         derived.append("return_row_y")
-    return Layout(lanes, routes, tuple(derived), order)
+    return Layout(lanes, routes, tuple(derived), order, carries)
 
 
 def return_row(world: World, kinds: dict[str, RobotKind], lanes: dict[str, float]) -> float | None:
@@ -284,8 +298,12 @@ def return_row(world: World, kinds: dict[str, RobotKind], lanes: dict[str, float
 
 
 def floor(factory: Factory) -> Polygon | MultiPolygon:
-    """Where robots may be: every region, with the gaps between touching ones closed."""
-    return unary_union([r.polygon.buffer(0.06) for r in factory.regions.values()]).buffer(-0.05)
+    """Where robots may be (the free floor): every region, with the gaps between touching
+    ones closed, less the obstacles."""
+    room = unary_union([r.polygon.buffer(0.06) for r in factory.regions.values()]).buffer(-0.05)
+    if factory.obstacles:
+        room = room.difference(unary_union(list(factory.obstacles.values())))
+    return room
 
 
 def spar_route(
@@ -300,56 +318,18 @@ def spar_route(
     station: rotate about the pivot into the assembled heading, move across to the row,
     along it through the link corridor, and across into place.
 
-    Feasible: the group's swept floor stays on the factory floor, the spar clear of the
-    spars still in the depot (``later``) and of the rib racks, the carriers clear of those
-    spars, of the groups already placed (``placed``), of the rib-carrier's lane and road.
-    Best: the shortest carry.
+    Feasible: the group's swept floor is clear by :func:`carry_clearance`. Best: the
+    shortest carry.
 
     Raises:
         LayoutError: no pivot and row work (the message says where it was looked for).
     """
     f = world.factory
-    sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
+    sc = kinds["spar-carrier"]
     slot, final = f.slots[spar.name], f.assembled(spar)
     turn = wrap(final.theta - slot.theta)
-    room = floor(f)
     link = f.regions[link_corridor(f)].polygon.bounds
-    r_rib = radius(rc)
-    # What the group must keep clear of.
-    parts_on_floor = unary_union(
-        [group_shape(s, f.slots[s.name], sc)[0] for s in later]
-        + [rib_outline(r, f.slots[r.name]) for r in world.ladder.ribs]
-    )
-    # Where the later spars' carriers will drive: the staging row and up beside their spar.
-    approaches = []
-    for s in later:
-        for g in spar_team(s, f.slots[s.name], sc):
-            legs = approach_legs(Pose(g.x, lanes["staging_y"], g.theta), g, lanes["staging_y"])
-            approaches += [swept(sc, a, b) for a, b in itertools.pairwise(legs)]
-    depot = f.regions[f.depot].polygon.bounds
-    half = _half(sc, 0.0, 1) + MARGIN
-    staging = box(depot[0], lanes["staging_y"] - half, depot[2], lanes["staging_y"] + half)
-    keep = [*approaches, *[b.buffer(MARGIN) for _, b in placed]]
-    road = box(
-        min(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) - 1,
-        lanes["rib_road_y"] - r_rib - MARGIN,
-        max(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) + 1,
-        lanes["rib_road_y"] + r_rib + MARGIN,
-    )
-    blocked_bases = unary_union([road, staging, *keep])
-    parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
-
-    for fixed in (room, parts_on_floor, blocked_bases):
-        shapely.prepare(fixed)  # asked thousands of times in the search
-
-    def ok(body, bases) -> bool:
-        return (
-            room.contains(bases)
-            and room.contains(body)
-            and not body.intersects(parts_on_floor)
-            and not bases.intersects(blocked_bases)
-        )
-
+    ok = carry_clearance(world, kinds, spar, lanes, later, placed)
     # The group carried level must fit across the link corridor at all.
     level = Pose(0.0, 0.0, final.theta)
     parts = group_parts(spar, level, sc)
@@ -382,6 +362,130 @@ def spar_route(
         f"slot and every row through {link_corridor(f)} leaves the floor or meets a part, "
         "a placed spar, or the rib-carrier's road"
     )
+
+
+def carry_clearance(
+    world: World,
+    kinds: dict[str, RobotKind],
+    spar: Spar,
+    lanes: dict[str, float],
+    later: list,
+    placed: list[tuple[Polygon, Polygon | MultiPolygon]],
+) -> Clearance:
+    """Whether a sweep of ``spar``'s group (the spar's, its carriers' bases') is clear: on
+    the free floor, the spar clear of the spars still in the depot (``later``) and of the
+    rib racks, the carriers clear of those spars, of the groups already placed
+    (``placed``), of the rib-carrier's lane and road and of the depot's staging row."""
+    f = world.factory
+    sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
+    room = floor(f)
+    r_rib = radius(rc)
+    parts_on_floor = unary_union(
+        [group_shape(s, f.slots[s.name], sc)[0] for s in later]
+        + [rib_outline(r, f.slots[r.name]) for r in world.ladder.ribs]
+    )
+    # Where the later spars' carriers will drive: the staging row and up beside their spar.
+    approaches = []
+    for s in later:
+        for g in spar_team(s, f.slots[s.name], sc):
+            legs = approach_legs(Pose(g.x, lanes["staging_y"], g.theta), g, lanes["staging_y"])
+            approaches += [swept(sc, a, b) for a, b in itertools.pairwise(legs)]
+    depot = f.regions[f.depot].polygon.bounds
+    half = _half(sc, 0.0, 1) + MARGIN
+    staging = box(depot[0], lanes["staging_y"] - half, depot[2], lanes["staging_y"] + half)
+    keep = [*approaches, *[b.buffer(MARGIN) for _, b in placed]]
+    road = box(
+        min(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) - 1,
+        lanes["rib_road_y"] - r_rib - MARGIN,
+        max(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) + 1,
+        lanes["rib_road_y"] + r_rib + MARGIN,
+    )
+    blocked_bases = unary_union([road, staging, *keep])
+    parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
+    return Clearance(room, parts_on_floor, blocked_bases)
+
+
+@dataclass
+class Clearance:
+    """What a carried group's sweep must keep to (see :func:`carry_clearance`): called with
+    the spar's sweep and its carriers' bases' sweep, says whether they are clear."""
+
+    room: Polygon | MultiPolygon  # the free floor
+    parts: Polygon | MultiPolygon  # what the spar must not meet
+    keep_out: Polygon | MultiPolygon  # what the carriers' bases must not meet
+
+    def __post_init__(self) -> None:
+        prepare(self.room, self.parts, self.keep_out)  # asked thousands of times
+
+    def __call__(self, body, bases) -> bool:
+        return (
+            self.room.contains(bases)
+            and self.room.contains(body)
+            and not body.intersects(self.parts)
+            and not bases.intersects(self.keep_out)
+        )
+
+    def free(self) -> Polygon | MultiPolygon:
+        """The floor a group may cross: the free floor less the parts on it."""
+        return self.room.difference(self.parts)
+
+
+def route_steps(spar: Spar, factory: Factory, route: tuple[tuple[float, float], float]):
+    """A structured route's carry: about the pivot into the assembled heading, across to
+    the transit row, along it, across into place."""
+    (px, py), row = route
+    final = factory.assembled(spar)
+    return (
+        CarryStep("about", px, py, final.theta),
+        CarryStep("line", None, row),
+        CarryStep("line", final.x, None),
+        CarryStep("line", final.x, final.y),
+    )
+
+
+def spar_carry(
+    world: World,
+    kinds: dict[str, RobotKind],
+    spar: Spar,
+    lanes: dict[str, float],
+    later: list,
+    placed: list[tuple[Polygon, Polygon | MultiPolygon]],
+) -> tuple[tuple[tuple[float, float], float] | None, tuple[CarryStep, ...]]:
+    """How ``spar``'s group is carried: the structured route where one exists (the fewest
+    motions), else a path planned over the free floor (:func:`syndicate.paths.plan_carry`).
+    Returns the route (None: planned) and the steps.
+
+    Raises:
+        LayoutError: no way exists; names the narrowest gap on the way and the group's width.
+    """
+    f = world.factory
+    try:
+        route = spar_route(world, kinds, spar, lanes, later, placed)
+        return route, route_steps(spar, f, route)
+    except LayoutError as exc:
+        structured = exc
+    sc = kinds["spar-carrier"]
+    ok = carry_clearance(world, kinds, spar, lanes, later, placed)
+    body = GroupBody(group_parts(spar, Pose(0.0, 0.0, 0.0), sc))
+    slot, final = f.slots[spar.name], f.assembled(spar)
+    need = body.width()
+    free = ok.free()
+    # The free floor narrowed by half the group's width must still join the two ends, or
+    # no planner will find a way; where it does, the planner searches.
+    steps = None
+    if passable(free, need, (slot.x, slot.y), (final.x, final.y)):
+        steps = plan_carry(body, slot, final, ok, floor(f).bounds)
+    if steps is None:
+        # Where the bases may go too: the narrowest place on the ways the group may take.
+        gap, (gx, gy) = narrowest_gap(
+            free.difference(ok.keep_out), (slot.x, slot.y), (final.x, final.y)
+        )
+        raise LayoutError(
+            f"no path for {spar.name}'s group from {f.depot} to {f.station}: the narrowest "
+            f"gap is {gap:.2f} m at ({gx:.1f}, {gy:.1f}); the group needs {need:.2f} m "
+            f"(the structured route: {structured})"
+        )
+    return None, tuple(steps)
 
 
 def _rows(link: tuple[float, float, float, float]) -> list[float]:

@@ -33,14 +33,17 @@ from syndicate.taskevents import task_events
 from tdl import Executive, UnhandledFailure
 
 
-def floor(regions: Any) -> Floor:
-    """The floor's regions as a message (outlines counter-clockwise, m)."""
+def floor(regions: Any, obstacles: dict[str, Any] | None = None) -> Floor:
+    """The floor's regions, then its obstacles (kind ``obstacle``), as a message (outlines
+    counter-clockwise, m)."""
     from shapely.geometry.polygon import orient
 
+    shapes = [(r.name, r.kind, r.polygon) for r in regions]
+    shapes += [(n, "obstacle", g) for n, g in (obstacles or {}).items()]
     return Floor(
         [
-            RegionShape(r.name, r.kind, [(x, y) for x, y in orient(r.polygon).exterior.coords[:-1]])
-            for r in regions
+            RegionShape(n, k, [(x, y) for x, y in orient(g).exterior.coords[:-1]])
+            for n, k, g in shapes
         ]
     )
 
@@ -127,7 +130,7 @@ class Leader:
             origin = self.bus.clock.now() if not self.bus.clock.simulated else 0.0
             for st in self.states:
                 st.origin = origin
-            self.bus.publish(floor(self.site.regions.values()))
+            self.bus.publish(floor(self.site.regions.values(), self.site.obstacles))
             if self.root_call is not None:
                 self.root = self.executive.spawn(self.root_call)
             # From now on the leader takes simulated time from what it receives (and

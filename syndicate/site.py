@@ -66,6 +66,11 @@ class Site:
         out.update({g.name: g for g in self.links})
         return out
 
+    @cached_property
+    def obstacles(self) -> dict[str, Any]:
+        """Every cell's obstacles (pillars, racks, walls) by name: shapely polygons."""
+        return {n: g for c in self.cells for n, g in c.factory.obstacles.items()}
+
     def cell(self, station: str) -> World:
         """The cell whose station this is."""
         for c in self.cells:
@@ -105,11 +110,11 @@ class Site:
         cell's parts lie off their slots by a noise of their own (its seed plus the cell's
         index)."""
         seed = kwargs.pop("seed", None)
-        out: dict[str, Any] = {"robots": [], "parts": []}
+        out: dict[str, Any] = {"robots": [], "parts": [], "obstacles": []}
         for i, c in enumerate(self.cells):
             doc = c.scenario(**kwargs, seed=None if seed is None else seed + i)
-            out["robots"] += doc["robots"]
-            out["parts"] += doc["parts"]
+            for key in ("robots", "parts", "obstacles"):
+                out[key] += doc[key]
             out["settings"] = doc["settings"]
         return out
 
@@ -152,6 +157,7 @@ def _place(
         _shift_pose(f.cad_origin, dx, dy),
         {pn[k]: ((pv[0] + dx, pv[1] + dy), row + dy) for k, (pv, row) in f.routes.items()},
         lanes,
+        {f"{prefix}{n}": affinity.translate(g, dx, dy) for n, g in f.obstacles.items()},
     )
     roster = []
     for m in world.roster:

@@ -19,7 +19,7 @@ from __future__ import annotations
 from shapely.ops import unary_union
 
 from behaviors.tasks import group_grab, group_rotate, group_translate
-from simulator.geometry import Pose, wrap
+from simulator.geometry import Pose
 from simulator.messages import WorldQuery, part_pose, robot_pose
 from syndicate.hybrid import switch_due
 from syndicate.insertion import grip_pose, posts_side
@@ -94,22 +94,21 @@ def group_motion(ctx, team: list[str], call, motion: tuple[float, ...]):
 
 @goal
 def carry_spar(ctx, spar: str, team: list[str]):
-    """Carry a spar in rigid formation from the depot to its assembled pose at the station:
-    rotate about the route's pivot, up to its transit row, along it, down into place."""
+    """Carry a spar in rigid formation from the depot to its assembled pose at the station,
+    step by step as the layout planned it (its route: about the pivot, up to the transit
+    row, along it, down into place; or a path over the free floor), each step a group
+    motion once the group holds the floor it sweeps."""
     lead = leader(spar)
-    factory = lead.world.factory
-    part = lead.world.ladder.part(spar)
-    final = factory.assembled(part)
-    slot = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
-    (px, py), row = lead.layout.routes[spar]
-    turn = wrap(final.theta - slot.theta)
+    at = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
     lead.progress("carrying in formation", spar, "started", ctx.now())
     if lead.real:
         yield switch_due(lead.real, "carrying in formation", team)
-    yield group_motion(team, group_rotate(team, px, py, turn), (px, py, turn))
-    turned = slot.rotated_about(px, py, turn)
-    for dx, dy in ((0.0, row - turned.y), (final.x - turned.x, 0.0), (0.0, final.y - row)):
-        yield group_motion(team, group_translate(team, dx, dy), (dx, dy))
+    for step in lead.layout.carries[spar]:
+        motion, at = step.motion(at)
+        if len(motion) == 3:
+            yield group_motion(team, group_rotate(team, *motion), motion)
+        elif any(abs(d) > 1e-9 for d in motion):
+            yield group_motion(team, group_translate(team, *motion), motion)
     state = yield ctx.query(WorldQuery(), to="simulator")
     lead.fleet.resample(state, team)  # positions re-sampled after the action
     lead.progress("carrying in formation", spar, "done", ctx.now())

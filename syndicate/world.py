@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -149,6 +149,8 @@ class Factory:
     # Given in the file (the rest derived, syndicate.layout):
     routes: dict[str, tuple[tuple[float, float], float]]  # spar -> (pivot, transit row y)
     lanes: dict[str, float]  # the lines robots drive along (LANES), m
+    # Pillars, racks, walls: floor no robot or carried part may cross, by name.
+    obstacles: dict[str, Polygon] = field(default_factory=dict)
 
     def region_of(self, x: float, y: float) -> str | None:
         """The region a point is in (None: nowhere named)."""
@@ -258,6 +260,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
             "station",
             "routes",
             "lanes",
+            "obstacles",
         ),
     )
     regions = {}
@@ -267,19 +270,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         kind = r.text(g, "kind", w)
         if kind not in REGION_KINDS:
             raise r.fail(f"{w}.kind", f"one of {', '.join(REGION_KINDS)}", kind)
-        pts = [
-            r.pair({"p": p}, "p", f"{w}.polygon_m[{j}]")
-            for j, p in enumerate(r.items(g, "polygon_m", w))
-        ]
-        for j, (x, y) in enumerate(pts):
-            if max(abs(x), abs(y)) > MAX_FLOOR_M:
-                raise r.fail(
-                    f"{w}.polygon_m[{j}]", f"coordinates within +-{MAX_FLOOR_M:g} m", [x, y]
-                )
-        poly = Polygon(pts)
-        if len(pts) < 3 or not poly.is_valid or poly.area <= 0:
-            raise r.fail(f"{w}.polygon_m", "a simple polygon of 3 or more points", pts)
-        regions[name] = Region(name, kind, poly)
+        regions[name] = Region(name, kind, _polygon(r, g, w))
     names = sorted(regions)
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
@@ -331,6 +322,7 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
             r.pair(route, "pivot_m", f"routes.{name}"),
             r.number(route, "transit_y_m", f"routes.{name}"),
         )
+    obstacles = _obstacles(r, doc, regions, path)
     lanes_doc = r.mapping(doc, "lanes", "document", {})
     known = {f"{k}_m" for k in (*LANES, "staging_y")} | {"comment"}
     for key in lanes_doc if isinstance(lanes_doc, dict) else ():
@@ -351,7 +343,44 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         r.pose(r.mapping(station, "cad_origin", "station"), "station.cad_origin", MAX_FLOOR_M),
         routes,
         lanes,
+        obstacles,
     )
+
+
+def _polygon(r: Reader, g: Any, w: str) -> Polygon:
+    """``g``'s ``polygon_m``: a simple polygon of 3 or more points on the floor's scale."""
+    pts = [
+        r.pair({"p": p}, "p", f"{w}.polygon_m[{j}]")
+        for j, p in enumerate(r.items(g, "polygon_m", w))
+    ]
+    for j, (x, y) in enumerate(pts):
+        if max(abs(x), abs(y)) > MAX_FLOOR_M:
+            raise r.fail(f"{w}.polygon_m[{j}]", f"coordinates within +-{MAX_FLOOR_M:g} m", [x, y])
+    poly = Polygon(pts) if len(pts) >= 3 else None
+    if poly is None or not poly.is_valid or poly.area <= 0:
+        raise r.fail(f"{w}.polygon_m", "a simple polygon of 3 or more points", pts)
+    return poly
+
+
+def _obstacles(r: Reader, doc: dict, regions: dict[str, Region], path: Path) -> dict[str, Polygon]:
+    """The optional ``obstacles``: a list of ``{name, polygon_m}`` (pillars, racks, walls),
+    each on the floor (it meets a region) and apart from the others; unnamed ones are
+    ``obstacle-1``, ``obstacle-2``..."""
+    out: dict[str, Polygon] = {}
+    for i, o in enumerate(r.items(doc, "obstacles", "document", default=[])):
+        w = f"obstacles[{i}]"
+        r.keys(o, w, ("name", "polygon_m", "comment"))
+        name = r.text(o, "name", w, default=f"obstacle-{i + 1}")
+        if name in out or name in regions:
+            raise r.fail(f"{w}.name", "a name no region or other obstacle has", name)
+        poly = _polygon(r, o, w)
+        if not any(g.polygon.intersects(poly) for g in regions.values()):
+            raise r.fail(f"{w}.polygon_m", "a polygon that meets a region of the floor", name)
+        for other, q in out.items():
+            if q.intersection(poly).area > 1e-9:
+                raise DataError(f"{path}: {w} ({name}) overlaps {other}; merge them into one")
+        out[name] = poly
+    return out
 
 
 @dataclass(frozen=True)
@@ -433,9 +462,14 @@ class World:
             for p in (*self.ladder.spars, *self.ladder.ribs)
         ]
         robots = [{"name": m.name, "kind": m.kind, "pose": pose(m.home)} for m in self.roster]
+        obstacles = [
+            {"name": n, "polygon_m": [list(p) for p in g.exterior.coords[:-1]]}
+            for n, g in self.factory.obstacles.items()
+        ]
         return {
             "robots": robots,
             "parts": parts,
+            "obstacles": obstacles,
             "settings": {"step_s": step, "pose_rate_hz": pose_rate},
         }
 

@@ -255,6 +255,25 @@ def far_station(further: float = 15.0) -> dict:
     return doc
 
 
+def pillars(further: float = 6.0) -> dict:
+    """Pillars in the link corridor (the station ``further`` m further east): one low, near
+    the depot, one rack against the corridor's far wall, one more by that wall. No straight
+    row passes them all: the spars' groups are carried on paths planned over the free floor,
+    above the first pillar, then across and below the rack. The rib-carrier's road runs
+    along the corridor's near edge, clear of them."""
+    doc = far_station(further)
+    doc["obstacles"] = [
+        {"name": "pillar-1", "polygon_m": [[10.0, 1.85], [10.4, 1.85], [10.4, 3.4], [10.0, 3.4]]},
+        {"name": "rack-1", "polygon_m": [[14.5, 3.9], [14.9, 3.9], [14.9, 5.9], [14.5, 5.9]]},
+        {"name": "pillar-2", "polygon_m": [[12.2, 5.3], [12.5, 5.3], [12.5, 5.6], [12.2, 5.6]]},
+    ]
+    doc["description"] = (
+        "Pillars and a rack in a long link corridor: no straight row passes them; the carries "
+        "are planned over the free floor."
+    )
+    return doc
+
+
 def main() -> None:
     write("three-ribs", wing_ladder=ladder(3), factory=factory(3))
     write("seven-ribs", wing_ladder=ladder(7), factory=factory(7))
@@ -269,6 +288,7 @@ def main() -> None:
     write("two-intersections", factory=two_intersections())
     write("far-station", factory=far_station())
     write("lot-far-side", factory=lot_far_side())
+    write("pillars", factory=pillars())
 
 
 if __name__ == "__main__":

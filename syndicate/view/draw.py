@@ -45,10 +45,9 @@ def regions_of(scene: Scene, factory: Factory | None) -> list[RegionView]:
         return list(scene.regions.values())
     if factory is None:
         return []
-    return [
-        RegionView(r.name, r.kind, [(x, y) for x, y in r.polygon.exterior.coords[:-1]])
-        for r in factory.regions.values()
-    ]
+    shapes = [(r.name, r.kind, r.polygon) for r in factory.regions.values()]
+    shapes += [(n, "obstacle", g) for n, g in factory.obstacles.items()]
+    return [RegionView(n, k, [(x, y) for x, y in g.exterior.coords[:-1]]) for n, k, g in shapes]
 
 
 def robot_outlines(
@@ -196,8 +195,12 @@ def draw(
 
 
 def draw_regions(ax: Axes, regions: list[RegionView]) -> None:
-    """The regions, light grey, each with its name at the top of its outline."""
+    """The regions, light grey, each with its name at the top of its outline; obstacles
+    (pillars, racks, walls) dark, unnamed."""
     for r in regions:
+        if r.kind == "obstacle":
+            ax.add_patch(Patch(r.outline, closed=True, fc="#555555", ec="#333333", lw=0.8))
+            continue
         ax.add_patch(Patch(r.outline, closed=True, fc="#f4f4f4", ec="#bbbbbb", lw=0.8))
         xs = [x for x, _ in r.outline]
         top = max(y for _, y in r.outline)

@@ -134,3 +134,27 @@ def test_overlaps_asked_only_near_what_moved_are_those_of_asking_everything() ->
         events += len(got[0]) + len(got[1])
     assert events >= 5  # the wandering did meet things
     assert any("idle" in (c.a, c.b) for c in cached.collisions)
+
+
+def test_an_obstacle_is_hit_by_bases_and_carried_parts() -> None:
+    """A pillar of the floor: a base driven into it, and a part carried into it, each a
+    collision naming the pillar."""
+    doc = {
+        "robots": [r("a", "spar-carrier", 0, 3), r("c1", "spar-carrier", -0.6, -0.39, 90.0)],
+        "parts": [box("spar", 0, 0, 2.0, 0.1)],
+        "obstacles": [
+            {"name": "pillar", "polygon_m": [[0.6, 2.9], [0.8, 2.9], [0.8, 3.1], [0.6, 3.1]]},
+            {"name": "rack", "polygon_m": [[1.5, -0.1], [1.5, 0.1], [1.7, 0.1], [1.7, -0.1]]},
+        ],
+    }
+    w = World(parse_scenario(doc))
+    assert w.collisions == []
+    assert w.grab("c1", "spar")[0]
+    w.command("a", 0.3, 0.0, 0.0)
+    w.command("c1", 0.0, -0.3, 0.0)  # body -y is world +x: carries the spar toward the rack
+    for _ in range(100):
+        w.advance(0.02)
+    pairs = [(c.a, c.b) for c in w.collisions]
+    assert ("a", "pillar") in pairs and ("rack", "spar") in pairs
+    hit = next(c for c in w.collisions if c.b == "pillar")
+    assert hit.x == pytest.approx(0.6, abs=0.01)

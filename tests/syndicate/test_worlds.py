@@ -71,6 +71,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     two = load_world(directory=WORLDS / "two-intersections")
     far = load_world(directory=WORLDS / "far-station")
     lot = load_world(directory=WORLDS / "lot-far-side")
+    pillars = load_world(directory=WORLDS / "pillars")
     assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
     assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
     carriers = [m for m in more.roster if m.kind == "spar-carrier"]
@@ -89,8 +90,12 @@ def test_the_example_worlds_are_what_they_say() -> None:
     rear = lot.factory.assembled(next(s for s in lot.ladder.spars if s.name == "rear-spar"))
     parking = g.regions["Parking1"].polygon.centroid.y
     assert parking > rear.y > g.regions[g.station].polygon.centroid.y
+    # pillars' obstacles stand in its link corridor, clear of the rib-carrier's road.
+    link = pillars.factory.regions["Corridor1"].polygon
+    assert len(pillars.factory.obstacles) == 3
+    assert all(link.contains(g) for g in pillars.factory.obstacles.values())
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two, far, lot):
+    for w in (three, seven, long, more, mirrored, two, far, lot, pillars):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -120,6 +125,7 @@ EXAMPLES = [
     "two-intersections",
     "far-station",
     "lot-far-side",
+    "pillars",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -128,6 +134,7 @@ EXAMPLES = [
 PLANNED = {"more-carriers"}
 EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "far-station": 110,
+    "pillars": 70,
     "lot-far-side": 50,
     "long-spars": 58,
     "two-intersections": 53,
