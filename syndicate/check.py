@@ -330,15 +330,26 @@ def _check_ways(
             if hit is not None:
                 problems.append(Problem(f"lane: {name}", f"meets {what}", *hit))
     station = f.regions[f.station].polygon.bounds
+    bands = {}
     for row, kind in (("carrier_row_y", sc), ("catcher_row_y", kinds["rib-catcher"])):
         r = radius(kind)
-        band = box(station[0], lanes[row] - r + 0.1, station[2], lanes[row] + r - 0.1)
+        bands[f"lane {row}"] = band = box(
+            station[0], lanes[row] - r + 0.1, station[2], lanes[row] + r - 0.1
+        )
         for s, g in placed.items():
             hit = _overlap(band, g)
             if hit is not None:
                 problems.append(
                     Problem(f"lane {row}", f"a robot on it meets the carriers holding {s}", *hit)
                 )
+    # The obstacles, against every way above: a pillar on the rib road would stop the
+    # rib-carrier mid-run (the carries have their own check, in the layout).
+    areas = {f"lane: {name}": area for name, (area, _) in ways.items()} | bands
+    for place, area in areas.items():
+        for name, obstacle in f.obstacles.items():
+            hit = _overlap(area, obstacle)
+            if hit is not None:
+                problems.append(Problem(place, f"meets the obstacle {name}", *hit))
 
 
 def _check_roster(world: World, kinds: dict[str, RobotKind], problems: list[Problem]) -> None:

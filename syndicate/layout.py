@@ -354,7 +354,10 @@ def spar_route(
                 cands.append((cost + 0.01 * abs(d), p, row))
     cands.sort(key=lambda c: c[0])
     turns: dict[tuple[float, float], bool] = {}
+    rows = _row_clear(spar, final, link, sc, ok)
     for _, p, row in cands:
+        if rows(row, slot.rotated_about(p[0], p[1], turn).x) is False:
+            continue
         if _carry_ok(spar, slot, final, p, turn, row, sc, ok, turns):
             return (round(p[0], 4), round(p[1], 4)), round(row, 4)
     raise LayoutError(
@@ -486,6 +489,26 @@ def spar_carry(
             f"(the structured route: {structured})"
         )
     return None, tuple(steps)
+
+
+def _row_clear(spar: Spar, final: Pose, link: tuple, kind: RobotKind, ok: Clearance):
+    """Whether the group passes the link corridor along a row, for the carries whose leg
+    along the row spans the whole corridor (it starts on one side and ends on the other):
+    a sweep that fails there fails every such carry, whatever the pivot. Called with the
+    row and where the leg starts; None: not known (the leg does not span the corridor)."""
+    known: dict[float, bool] = {}
+
+    def clear(row: float, start_x: float) -> bool | None:
+        lo, hi = sorted((start_x, final.x))
+        if not (lo <= link[0] and link[2] <= hi):
+            return None
+        if row not in known:
+            a = group_parts(spar, Pose(link[0], row, final.theta), kind)
+            b = group_parts(spar, Pose(link[2], row, final.theta), kind)
+            known[row] = ok(*_swept(a, b))
+        return known[row]
+
+    return clear
 
 
 def _rows(link: tuple[float, float, float, float]) -> list[float]:

@@ -137,3 +137,12 @@ def test_steps_are_one_entry_each_in_the_table() -> None:
     assert set(STEP_KINDS) == {"about", "spin", "line"}
     line = CarryStep("line", None, 2.0)
     assert line.motion(Pose(1.0, 1.0, 0.5)) == ((0.0, 1.0), Pose(1.0, 2.0, 0.5))
+
+
+def test_a_pillar_on_the_rib_road_is_refused_before_the_run(tmp_path) -> None:
+    # The rib road runs along the link corridor at y = 1.3 m; a post on it, in the corridor
+    # (where the carry's planner would pass it), would stop the rib-carrier mid-run.
+    post = {"name": "post-1", "polygon_m": [[13.0, 1.2], [13.2, 1.2], [13.2, 1.4], [13.0, 1.4]]}
+    problems = _refused(tmp_path, lambda d: d["obstacles"].append(post))
+    (msg,) = [p for p in problems if "post-1" in p]
+    assert msg.startswith("lane: the rib road: meets the obstacle post-1 at (13.")
