@@ -48,11 +48,11 @@ from syndicate.fleet import holds
 from syndicate.insertion import grip_pose, posts_side, rear_spar_of, rib_outline, spar_box
 from syndicate.paths import (
     CarryStep,
+    Clearance,
     GroupBody,
     narrowest_gap,
     passable,
     plan_carry,
-    prepare,
 )
 from syndicate.traffic import footprint, swept
 from syndicate.world import LANES, Factory, Ladder, Spar, World
@@ -406,31 +406,6 @@ def carry_clearance(
     blocked_bases = unary_union([road, staging, *keep])
     parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
     return Clearance(room, parts_on_floor, blocked_bases)
-
-
-@dataclass
-class Clearance:
-    """What a carried group's sweep must keep to (see :func:`carry_clearance`): called with
-    the spar's sweep and its carriers' bases' sweep, says whether they are clear."""
-
-    room: Polygon | MultiPolygon  # the free floor
-    parts: Polygon | MultiPolygon  # what the spar must not meet
-    keep_out: Polygon | MultiPolygon  # what the carriers' bases must not meet
-
-    def __post_init__(self) -> None:
-        prepare(self.room, self.parts, self.keep_out)  # asked thousands of times
-
-    def __call__(self, body, bases) -> bool:
-        return (
-            self.room.contains(bases)
-            and self.room.contains(body)
-            and not body.intersects(self.parts)
-            and not bases.intersects(self.keep_out)
-        )
-
-    def free(self) -> Polygon | MultiPolygon:
-        """The floor a group may cross: the free floor less the parts on it."""
-        return self.room.difference(self.parts)
 
 
 def route_steps(spar: Spar, factory: Factory, route: tuple[tuple[float, float], float]):

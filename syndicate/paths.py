@@ -31,7 +31,8 @@ from shapely.ops import nearest_points, unary_union
 from simulator.geometry import Pose, wrap
 
 SEED = 1  # the planner's generator: fixed, so that a lockstep run is repeatable
-RESOLUTION_M = 0.02  # between the states the planner tests along a motion
+RESOLUTION_M = 0.04  # how far any point of the group moves between the states tested
+RANGE_M = 2.0  # the longest motion RRT-Connect adds at once (in the weighted distance)
 TURN_PIECE_RAD = math.radians(3.0)  # a turn is swept in pieces of at most this
 SPLITS = 6  # how many times a piece of path may be halved to find a clear sweep
 
@@ -89,15 +90,26 @@ class GroupBody:
 
     def __init__(self, parts: list[Polygon]) -> None:
         self.parts = parts
+        # Every part's outline in one array, (part, vertex, xy), where all are simple
+        # polygons of as many vertices (boxes, as the kinds' footprints are): placed by one
+        # matrix product and made in one call. The planner asks this tens of thousands of
+        # times; an affine_transform a part was 6 times slower.
+        rings = [np.asarray(q.exterior.coords) for q in parts]
+        same = all(not q.interiors for q in parts) and len({len(r) for r in rings}) == 1
+        self._rings = np.stack(rings) if same else None
         self._array = np.array(parts, dtype=object)
 
     def at(self, pose: Pose) -> list[Polygon]:
-        # One vectorised transform of every part's coordinates (the planner asks this
-        # tens of thousands of times; one affine_transform a part was 4 times slower).
         c, s = math.cos(pose.theta), math.sin(pose.theta)
         rot = np.array([[c, s], [-s, c]])
         shift = np.array([pose.x, pose.y])
+        if self._rings is not None:
+            return list(shapely.polygons(self._rings @ rot + shift))
         return list(shapely.transform(self._array, lambda xy: xy @ rot + shift))
+
+    def reach(self) -> float:
+        """The farthest any point of the group is from the spar's centre (m)."""
+        return max(math.hypot(x, y) for q in self.parts for x, y in q.exterior.coords)
 
     def width(self) -> float:
         """The least width of the group across any heading (its hull's narrowest side)."""
@@ -108,6 +120,40 @@ class GroupBody:
 
 
 Clear = Callable[[Polygon, Polygon | MultiPolygon], bool]  # (spar's sweep, bases' sweep)
+
+
+@dataclass
+class Clearance:
+    """What a carried group's sweep must keep to (made by
+    :func:`syndicate.layout.carry_clearance`): called with the spar's sweep and its
+    carriers' bases' sweep, says whether they are clear."""
+
+    room: Polygon | MultiPolygon  # the free floor
+    parts: Polygon | MultiPolygon  # what the spar must not meet
+    keep_out: Polygon | MultiPolygon  # what the carriers' bases must not meet
+
+    def __post_init__(self) -> None:
+        prepare(self.room, self.parts, self.keep_out)  # asked thousands of times
+
+    def __call__(self, body, bases) -> bool:
+        return (
+            self.room.contains(bases)
+            and self.room.contains(body)
+            and not body.intersects(self.parts)
+            and not bases.intersects(self.keep_out)
+        )
+
+    def each(self, body: Polygon, bases: list[Polygon]) -> bool:
+        """As a call, with the bases one by one: no union to make (the planner's check)."""
+        return (
+            self.room.contains(body)
+            and not body.intersects(self.parts)
+            and all(self.room.contains(b) and not b.intersects(self.keep_out) for b in bases)
+        )
+
+    def free(self) -> Polygon | MultiPolygon:
+        """The floor a group may cross: the free floor less the parts on it."""
+        return self.room.difference(self.parts)
 
 
 def _split(parts: list[Polygon]) -> tuple[Polygon, Polygon | MultiPolygon]:
@@ -263,7 +309,7 @@ def plan_carry(
     body: GroupBody,
     start: Pose,
     goal: Pose,
-    ok: Clear,
+    ok: Clearance,
     bounds: tuple[float, float, float, float],
     seed: int = SEED,
     budget_s: float = 10.0,
@@ -288,7 +334,7 @@ def _plan_path(
     body: GroupBody,
     start: Pose,
     goal: Pose,
-    ok: Clear,
+    ok: Clearance,
     bounds: tuple[float, float, float, float],
     seed: int,
     budget_s: float,
@@ -307,11 +353,15 @@ def _plan_path(
     box.setLow(1, bounds[1])
     box.setHigh(1, bounds[3])
     space.setBounds(box)
+    # A turn weighed by the group's reach (its farthest point from the spar's centre): a
+    # distance in this space is then at least how far any point of the group moves, so
+    # the motion checks, every RESOLUTION_M of it, are that far apart on the floor.
+    space.setSubspaceWeight(1, body.reach())
     setup = og.SimpleSetup(space)
 
     def valid(state) -> bool:
         spar, *bases = body.at(Pose(state.getX(), state.getY(), state.getYaw()))
-        return all(ok(spar, b) for b in bases)  # base by base: no union to make
+        return ok.each(spar, bases)
 
     setup.setStateValidityChecker(valid)
     ends = []
@@ -323,7 +373,9 @@ def _plan_path(
         ends.append(s)
     setup.setStartAndGoalStates(ends[0], ends[1])
     info = setup.getSpaceInformation()
-    setup.setPlanner(og.RRTConnect(info))
+    planner = og.RRTConnect(info)
+    planner.setRange(RANGE_M)
+    setup.setPlanner(planner)
     setup.setup()  # before the resolution is set: setting up would reset it
     info.setStateValidityCheckingResolution(RESOLUTION_M / space.getMaximumExtent())
     solved = setup.solve(budget_s)

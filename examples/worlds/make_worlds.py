@@ -274,6 +274,28 @@ def pillars(further: float = 6.0) -> dict:
     return doc
 
 
+def ten_pillars() -> dict:
+    """The pillars world with seven more (ten obstacles): posts in the link corridor, one
+    in a corner of the depot. The layout benchmark's cluttered floor; not an example run."""
+    doc = pillars()
+
+    def post(n: int, x: float, y: float, side: float) -> dict:
+        corners = [[x, y], [x + side, y], [x + side, y + side], [x, y + side]]
+        return {"name": f"pillar-{n}", "polygon_m": corners}
+
+    doc["obstacles"] += [
+        post(3, 16.6, 2.4, 0.3),
+        post(4, 8.6, 5.3, 0.3),
+        post(5, 16.9, 5.3, 0.3),
+        post(6, 11.6, 3.0, 0.25),
+        post(7, 13.5, 2.2, 0.25),
+        post(8, 0.3, 5.4, 0.3),
+        post(9, 15.8, 1.9, 0.25),
+    ]
+    doc["description"] = "Ten pillars and racks on the floor: the layout benchmark's clutter."
+    return doc
+
+
 def main() -> None:
     write("three-ribs", wing_ladder=ladder(3), factory=factory(3))
     write("seven-ribs", wing_ladder=ladder(7), factory=factory(7))
