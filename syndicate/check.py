@@ -24,6 +24,7 @@ Each problem names the place (a region, a part, a robot, a lane) and where
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from shapely.ops import unary_union
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
+from syndicate.frame import to_file
 from syndicate.insertion import (
     CLEARANCE,
     alternative_hold,
@@ -95,7 +97,20 @@ def _overlap(a, b) -> tuple[float, float] | None:
 
 
 def check_world(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | None, list[Problem]]:
-    """The world's layout and every problem found with it (an empty list: it can work)."""
+    """The world's layout and every problem found with it (an empty list: it can work).
+    The layout is in the run's frame; the problems' places are ``factory.json``'s
+    (:mod:`syndicate.frame`)."""
+    lay, problems = _check(world, kinds)
+    f = world.factory
+    return lay, [
+        p
+        if p.x is None or p.y is None
+        else dataclasses.replace(p, **dict(zip("xy", to_file(f, p.x, p.y), strict=True)))
+        for p in problems
+    ]
+
+
+def _check(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | None, list[Problem]]:
     problems: list[Problem] = []
     for kind in ("spar-carrier", "rib-carrier", "rib-catcher"):
         if kind not in kinds:

@@ -21,6 +21,7 @@ from typing import Any
 import ipc
 from simulator.geometry import wrap
 from simulator.messages import TrackingQuery, WorldQuery
+from syndicate.frame import describe, to_file
 from syndicate.state import LeaderState
 
 WALL_FIELDS = ("wall_seconds", "pose_age_ms", "processes", "cpu")
@@ -108,10 +109,13 @@ def report(
     spar_mm, spar_deg = _errors(lead, state, "spar")
     rib_mm, rib_deg = _errors(lead, state, "rib")
     installed = set(lead.installed)
-    pairs = [
-        {"a": c.a, "b": c.b, "x_m": round(c.x, 4), "y_m": round(c.y, 4), "sim_time_s": c.time}
-        for c in lead.collisions
-    ]
+    f = lead.world.factory
+    pairs = []
+    for c in lead.collisions:
+        x, y = to_file(f, c.x, c.y)  # where the user's factory.json has it
+        pairs.append(
+            {"a": c.a, "b": c.b, "x_m": round(x, 4), "y_m": round(y, 4), "sim_time_s": c.time}
+        )
     if state.collisions and ok:
         # A run that collides is a failed run, whatever its tasks say.
         ok = False
@@ -148,6 +152,7 @@ def report(
         "intersections": lead.traffic.stats() if lead.traffic else {},
         "floor_waits": lead.traffic.floor_waits if lead.traffic else 0,
         **({"real": _real(lead, bus)} if lead.real else {}),
+        **({"frame": frame} if (frame := describe(f)) else {}),
         "pose_age_ms": _pose_ages(controller_stats or []),
         "per_step": lead.steps,
         "robots": lead.fleet.table(),

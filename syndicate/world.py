@@ -45,6 +45,7 @@ LANES = (
 # Plausibility bounds (m): a part longer than this, or placed farther than this from its
 # reference, is a typo (a 3,300 m spar), not a design.
 MAX_PART_M = 50.0
+IDENTITY = Pose(0.0, 0.0, 0.0)  # a frame that is the file's own
 MAX_FLOOR_M = 1000.0
 
 
@@ -151,6 +152,9 @@ class Factory:
     lanes: dict[str, float]  # the lines robots drive along (LANES), m
     # Pillars, racks, walls: floor no robot or carried part may cross, by name.
     obstacles: dict[str, Polygon] = field(default_factory=dict)
+    # Where the run's frame lies in factory.json's: turned a quarter where the file's
+    # ladder runs along y (syndicate.frame); the identity otherwise.
+    frame: Pose = IDENTITY
 
     def region_of(self, x: float, y: float) -> str | None:
         """The region a point is in (None: nowhere named)."""
@@ -333,18 +337,33 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
         for k in (*LANES, "staging_y")
         if f"{k}_m" in lanes_doc
     }
-    return Factory(
+    cad_origin = r.pose(
+        r.mapping(station, "cad_origin", "station"), "station.cad_origin", MAX_FLOOR_M
+    )
+    factory = Factory(
         regions,
         tuple(connections),
         lots,
         r.text(depot, "region", "depot"),
         slots,
         r.text(station, "region", "station"),
-        r.pose(r.mapping(station, "cad_origin", "station"), "station.cad_origin", MAX_FLOOR_M),
+        cad_origin,
         routes,
         lanes,
         obstacles,
     )
+    # A ladder along y: the floor is laid out turned a quarter (syndicate.frame).
+    from syndicate.frame import quarter_turns, turned
+
+    k = quarter_turns(cad_origin.theta)
+    if k and (routes or lanes):
+        raise r.fail(
+            "lanes" if lanes else "routes",
+            "none, in a factory whose ladder runs along y (its lanes and routes are derived "
+            "in the frame turned to lay it along x)",
+            sorted(lanes or routes),
+        )
+    return turned(factory, -k)
 
 
 def _polygon(r: Reader, g: Any, w: str) -> Polygon:

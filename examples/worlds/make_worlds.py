@@ -274,6 +274,41 @@ def pillars(further: float = 6.0) -> dict:
     return doc
 
 
+def quarter_turned(doc: dict, k: int = 1) -> dict:
+    """``doc`` (a factory) turned by ``k`` quarter turns counter-clockwise about the origin:
+    with ``k = 1`` the station lies north of the depot and the ladder runs along y."""
+
+    def point(x: float, y: float) -> list[float]:
+        for _ in range(k % 4):
+            x, y = -y, x
+        return [x, y]
+
+    def pose(p: dict) -> dict:
+        x, y = point(p["x_m"], p["y_m"])
+        return {"x_m": x, "y_m": y, "theta_deg": p.get("theta_deg", 0.0) + 90.0 * k}
+
+    doc = json.loads(json.dumps(doc))
+    for region in doc["regions"].values():
+        region["polygon_m"] = [point(*c) for c in region["polygon_m"]]
+    for o in doc.get("obstacles", []):
+        o["polygon_m"] = [point(*c) for c in o["polygon_m"]]
+    for lot in doc["parking_lots"].values():
+        lot["first_m"] = point(*lot["first_m"])
+        lot["direction_m"] = point(*lot["direction_m"])
+        lot["theta_deg"] = lot.get("theta_deg", 0.0) + 90.0 * k
+    doc["depot"]["slots"] = {n: pose(p) for n, p in doc["depot"]["slots"].items()}
+    doc["station"]["cad_origin"] = pose(doc["station"]["cad_origin"])
+    return doc
+
+
+def turned() -> dict:
+    """The default floor turned a quarter: the station north of the depot, the ladder's
+    span along y, the parking lot east of both."""
+    doc = quarter_turned(factory(5))
+    doc["description"] = "The default floor turned 90 degrees: the station north of the depot."
+    return doc
+
+
 def ten_pillars() -> dict:
     """The pillars world with seven more (ten obstacles): posts in the link corridor, one
     in a corner of the depot. The layout benchmark's cluttered floor; not an example run."""
@@ -311,6 +346,7 @@ def main() -> None:
     write("far-station", factory=far_station())
     write("lot-far-side", factory=lot_far_side())
     write("pillars", factory=pillars())
+    write("turned", factory=turned())
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import itertools
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -72,6 +73,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     far = load_world(directory=WORLDS / "far-station")
     lot = load_world(directory=WORLDS / "lot-far-side")
     pillars = load_world(directory=WORLDS / "pillars")
+    turned = load_world(directory=WORLDS / "turned")
     assert len(three.ladder.ribs) == 3 and len(seven.ladder.ribs) == 7
     assert all(len(holds(s.length)) == 3 for s in long.ladder.spars)
     carriers = [m for m in more.roster if m.kind == "spar-carrier"]
@@ -94,8 +96,12 @@ def test_the_example_worlds_are_what_they_say() -> None:
     link = pillars.factory.regions["Corridor1"].polygon
     assert len(pillars.factory.obstacles) == 3
     assert all(link.contains(g) for g in pillars.factory.obstacles.values())
+    # turned's file has the station north of the depot: it is laid out a quarter turned.
+    doc = json.loads((WORLDS / "turned" / "factory.json").read_text())
+    north = [max(y for _, y in doc["regions"][n]["polygon_m"]) for n in ("Depot1", "Station1")]
+    assert north[1] > north[0] + 5 and turned.factory.frame.theta == pytest.approx(math.pi / 2)
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two, far, lot, pillars):
+    for w in (three, seven, long, more, mirrored, two, far, lot, pillars, turned):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -126,6 +132,7 @@ EXAMPLES = [
     "far-station",
     "lot-far-side",
     "pillars",
+    "turned",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -135,6 +142,7 @@ PLANNED = {"more-carriers"}
 EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "far-station": 110,
     "pillars": 70,
+    "turned": 50,
     "lot-far-side": 50,
     "long-spars": 58,
     "two-intersections": 53,
@@ -235,6 +243,11 @@ def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_ru
         if r["carrying"]:
             held[r["carrying"]] = held.get(r["carrying"], 0) + 1
     assert held == {s.name: len(holds(s.length)) for s in world.ladder.spars}
+    # A factory laid out turned says so, and tells its places in the file's frame.
+    turned = world.factory.frame.theta != 0.0
+    assert ("frame" in data) == turned
+    if turned:
+        assert data["frame"]["turned_deg"] == -90
     # The spare carriers never left their parking spaces, or came back to them.
     for r in data["robots"]:
         if r["kind"] == "spar-carrier" and not r["carrying"]:
