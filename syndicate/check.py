@@ -45,6 +45,7 @@ from syndicate.insertion import (
     part_outline,
     posts_side,
     rear_spar_of,
+    rib_carrier_sweep,
     rib_plan,
 )
 from syndicate.layout import (
@@ -139,7 +140,9 @@ def _check(world: World, kinds: dict[str, RobotKind]) -> tuple[Layout | None, li
     _check_approaches(world, kinds, lay, problems)
     _check_ways(world, kinds, lay, problems)
     sweeps = catcher_sweeps(world, kinds, lay)
-    _check_spare(world, kinds, lay, sweeps, problems)
+    held = _check_spare(world, kinds, lay, sweeps, problems)
+    if held is not None:
+        _check_insertions(world, kinds, lay, held, problems)
     _check_road(world, kinds, lay, sweeps, problems)
     return lay, problems
 
@@ -189,13 +192,14 @@ def _check_spare(
     lay: Layout,
     sweeps: list[tuple],
     problems: list[Problem],
-) -> None:
+) -> list[tuple] | None:
     """The carrier shuffles the run will make, rib by rib, as the leader makes them
     (:func:`syndicate.ribs.shuffle_carriers`): each carrier in the catcher's way is replaced
     by a spare one at an alternative hold, chosen here as it will be then. A shuffle with
     no spare spar-carrier in the roster, or with no hold on the spar clear of the catcher
     and the other carriers, cannot be made: the world is refused before the run, rather
-    than failing at that rib."""
+    than failing at that rib. Returns each rib with where the rear spar's carriers stand
+    while it goes in (None: a shuffle cannot be made)."""
     f, lad = world.factory, world.ladder
     sc = kinds["spar-carrier"]
     needed = sum(len(holds(s.length)) for s in lad.spars)
@@ -206,6 +210,7 @@ def _check_spare(
     holders = {f"hold {i}": g for i, g in enumerate(team)}
     offsets = dict(zip(holders, holds(rear.length), strict=True))
     later = [sweep for _, sweep in sweeps]
+    held = []
     for k, (rib, sweep) in enumerate(sweeps):
         for offender in in_the_way(sweep, holders, sc):
             g = holders[offender]
@@ -221,7 +226,7 @@ def _check_spare(
                         g.y,
                     )
                 )
-                return
+                return None
             try:
                 off = alternative_hold(
                     rear, at, sweep, later[k + 1 :], list(holders.values()), offsets[offender], sc
@@ -238,12 +243,57 @@ def _check_spare(
                         g.y,
                     )
                 )
-                return
+                return None
             # The spare one takes the new hold; the one in the way parks (spare again).
             name = f"{offender}'"
             del holders[offender]
             holders[name] = grip_pose(at, off, posts_side(rear), rear.width)
             offsets[name] = off
+        held.append((rib, dict(holders)))
+    return held
+
+
+def _check_insertions(
+    world: World,
+    kinds: dict[str, RobotKind],
+    lay: Layout,
+    held: list[tuple],
+    problems: list[Problem],
+) -> None:
+    """Each rib's way in, as the rib-carrier drives it (:func:`rib_carrier_sweep`),
+    against the carriers holding the spars then: the front spar's, and the rear spar's
+    after that rib's shuffle. Spars close together put the way in over a carrier's base
+    (FloorBlocked mid-run, unchecked: 2.4 m spars 0.7 m apart)."""
+    f, lad = world.factory, world.ladder
+    sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
+    rear = rear_spar_of(lad)
+    front = next(s for s in lad.spars if s is not rear)
+    team = {
+        f"{front.name} hold {i}": g for i, g in enumerate(spar_team(front, f.assembled(front), sc))
+    }
+    road_y = lay.lanes["rib_road_y"]
+    for rib, holders in held:
+        plan = rib_plan(rib, lad, f, kinds["rib-catcher"], lay.lanes)
+        way = rib_carrier_sweep(plan, rc, road_y)
+        carriers = {**team, **{f"{rear.name} {n}": g for n, g in holders.items()}}
+        for name, g in carriers.items():
+            hit = _overlap(way, footprint(sc, g))
+            if hit is not None:
+                problems.append(
+                    Problem(
+                        "ladder",
+                        f"the rib-carrier's way in with {rib.name} meets the carrier at "
+                        f"{name}: the spars {_apart(lad):.2f} m apart leave it no room "
+                        "between them (spars further apart, or ribs placed otherwise)",
+                        *hit,
+                    )
+                )
+                return
+
+
+def _apart(lad) -> float:
+    a, b = lad.spars
+    return abs(a.pose.y - b.pose.y)
 
 
 def _check_plan(world: World, problems: list[Problem]) -> None:

@@ -227,6 +227,24 @@ def catcher_sweep(plan: RibPlan, kind: RobotKind, row_y: float) -> Polygon | Mul
     return unary_union([swept(kind, above, start), *turning, swept(kind, plan.catcher, back)])
 
 
+def rib_carrier_sweep(plan: RibPlan, kind: RobotKind, road_y: float) -> Polygon | MultiPolygon:
+    """The floor the rib-carrier's base covers inserting the rib (holding it centred, as
+    :func:`syndicate.ribs.insert_rib` drives it): up from the rib road at the mouth,
+    between the spars to where the rib turns and on to its contact, the rotation about
+    the pivot into place, then back out along its row and down to the road."""
+    on_road = Pose(plan.mouth[0], road_y, plan.travel_heading)
+    travel = Pose(plan.mouth[0], plan.mouth[1], plan.travel_heading)
+    turning = Pose(plan.turn.x, plan.turn.y, plan.travel_heading)
+    legs = [(on_road, travel), (travel, turning), (turning, plan.turn), (plan.turn, plan.contact)]
+    out = Pose(plan.mouth[0], plan.final.y, plan.final.theta)
+    legs += [(plan.final, out), (out, Pose(plan.mouth[0], road_y, plan.final.theta))]
+    turn = wrap(plan.final.theta - plan.contact.theta)
+    rotation = [
+        footprint(kind, plan.contact.rotated_about(*plan.pivot, turn * i / 8)) for i in range(9)
+    ]
+    return unary_union([*(swept(kind, a, b) for a, b in legs), *rotation])
+
+
 def in_the_way(
     sweep: Polygon | MultiPolygon, carriers: dict[str, Pose], kind: RobotKind
 ) -> list[str]:

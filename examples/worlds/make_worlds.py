@@ -347,6 +347,13 @@ def main() -> None:
     write("lot-far-side", factory=lot_far_side())
     write("pillars", factory=pillars())
     write("turned", factory=turned())
+    # A short ladder, its spars close: 2.4 m spars 0.75 m apart (the default's: 3.3 m,
+    # 0.92 m), 3 ribs 0.985 m apart. At 0.7 m the rib-carrier's way in meets a front
+    # carrier, and at 2 m no hold on the rear spar is clear of the catcher: both refused
+    # by the check (tests/syndicate/test_worlds.py).
+    write(
+        "short-close", wing_ladder=ladder(3, spar_length=2.4, apart=0.75), factory=factory(3, 2.4)
+    )
 
 
 if __name__ == "__main__":

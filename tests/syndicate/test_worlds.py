@@ -100,8 +100,12 @@ def test_the_example_worlds_are_what_they_say() -> None:
     doc = json.loads((WORLDS / "turned" / "factory.json").read_text())
     north = [max(y for _, y in doc["regions"][n]["polygon_m"]) for n in ("Depot1", "Station1")]
     assert north[1] > north[0] + 5 and turned.factory.frame.theta == pytest.approx(math.pi / 2)
+    # short-close's spars: 2.4 m long, 0.75 m apart (the default's 3.3 m and 0.92 m).
+    short = load_world(directory=WORLDS / "short-close")
+    a, b = short.ladder.spars
+    assert a.length == b.length == 2.4 and abs(a.pose.y - b.pose.y) == pytest.approx(0.75)
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two, far, lot, pillars, turned):
+    for w in (three, seven, long, more, mirrored, two, far, lot, pillars, turned, short):
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
 
@@ -133,6 +137,7 @@ EXAMPLES = [
     "lot-far-side",
     "pillars",
     "turned",
+    "short-close",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -143,6 +148,7 @@ EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "far-station": 110,
     "pillars": 70,
     "turned": 50,
+    "short-close": 45,
     "lot-far-side": 50,
     "long-spars": 58,
     "two-intersections": 53,
@@ -313,6 +319,26 @@ def _make_worlds():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def test_a_way_in_over_a_carrier_is_refused_naming_the_rib_and_the_hold(tmp_path) -> None:
+    """2.4 m spars 0.7 m apart: the rib-carrier bringing rib-2 in between the spars drives
+    over the base of the carrier at the front spar's second hold. Unchecked, the run
+    stopped there: FloorBlocked{rib-carrier-1, holders: spar-carrier-4} at (15.73, 2.62)
+    m. At 0.75 m apart (examples/worlds/short-close) the way is clear, and it runs."""
+    make = _make_worlds()
+    folder = tmp_path / "closer"
+    folder.mkdir()
+    (folder / "wing_ladder.json").write_text(json.dumps(make.ladder(3, 2.4, apart=0.7)))
+    (folder / "factory.json").write_text(json.dumps(make.factory(3, 2.4)))
+    problems = [str(p) for p in check_world(load_world(directory=folder), KINDS)[1]]
+    assert problems == [
+        "ladder: the rib-carrier's way in with rib-2 meets the carrier at front-spar hold 1: "
+        "the spars 0.70 m apart leave it no room between them (spars further apart, or ribs "
+        "placed otherwise) at (15.73, 2.61) m"
+    ]
+    short = load_world(directory=WORLDS / "short-close")
+    assert check_world(short, KINDS)[1] == []
 
 
 @pytest.mark.timeout(600)
