@@ -410,6 +410,12 @@ def _check_ways(
     # The obstacles, against every way above: a pillar on the rib road would stop the
     # rib-carrier mid-run (the carries have their own check, in the layout).
     areas = {f"lane: {name}": area for name, (area, _) in ways.items()} | bands
+    # The corridor row: every robot's way out of the parking lot toward the station.
+    depot = f.regions[f.depot].polygon.bounds
+    r = max(radius(k) for k in kinds.values())
+    row = lanes["corridor_y"]
+    ends = (depot[0], depot[2], station[0], station[2])
+    areas["lane corridor_y"] = box(min(ends), row - r, max(ends), row + r)
     for place, area in areas.items():
         for name, obstacle in f.obstacles.items():
             hit = _overlap(area, obstacle)

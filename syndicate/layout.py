@@ -79,6 +79,9 @@ class Layout:
     carry_order: tuple[str, ...] = field(default=())  # the spars, in the order carried
     # spar -> how its group is carried: its route's steps, or a path planned over the floor
     carries: dict[str, tuple[CarryStep, ...]] = field(default_factory=dict)
+    # Whether a carry crosses the rib road: the first rib is then fetched after the carries
+    # (the road is shared in time, not kept free for the whole run).
+    road_shared: bool = False
 
 
 def radius(kind: RobotKind) -> float:
@@ -257,6 +260,7 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
     derived = list(needed)
     placed: list[tuple[Polygon, Polygon | MultiPolygon]] = []
     carries: dict[str, tuple[CarryStep, ...]] = {}
+    road_shared = False
     for i, name in enumerate(order):
         spar = world.ladder.part(name)
         assert isinstance(spar, Spar)
@@ -264,7 +268,8 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
             carries[name] = route_steps(spar, f, routes[name])
         else:
             others = [world.ladder.part(n) for n in order[i + 1 :]]
-            route, carries[name] = spar_carry(world, kinds, spar, lanes, others, placed)
+            route, carries[name], shares = spar_carry(world, kinds, spar, lanes, others, placed)
+            road_shared = road_shared or shares
             if route is not None:
                 routes[name] = route
             derived.append(f"routes.{name}" if route is not None else f"paths.{name}")
@@ -273,7 +278,7 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
     if back is not None:
         lanes["return_row_y"] = back
         derived.append("return_row_y")
-    return Layout(lanes, routes, tuple(derived), order, carries)
+    return Layout(lanes, routes, tuple(derived), order, carries, road_shared)
 
 
 def return_row(world: World, kinds: dict[str, RobotKind], lanes: dict[str, float]) -> float | None:
@@ -313,6 +318,7 @@ def spar_route(
     lanes: dict[str, float],
     later: list,
     placed: list[tuple[Polygon, Polygon | MultiPolygon]],
+    share_road: bool = False,
 ) -> tuple[tuple[float, float], float]:
     """A pivot and a transit row for carrying ``spar`` (its group) from its depot slot to the
     station: rotate about the pivot into the assembled heading, move across to the row,
@@ -329,7 +335,7 @@ def spar_route(
     slot, final = f.slots[spar.name], f.assembled(spar)
     turn = wrap(final.theta - slot.theta)
     link = f.regions[link_corridor(f)].polygon.bounds
-    ok = carry_clearance(world, kinds, spar, lanes, later, placed)
+    ok = carry_clearance(world, kinds, spar, lanes, later, placed, share_road)
     # The group carried level must fit across the link corridor at all.
     level = Pose(0.0, 0.0, final.theta)
     parts = group_parts(spar, level, sc)
@@ -374,11 +380,14 @@ def carry_clearance(
     lanes: dict[str, float],
     later: list,
     placed: list[tuple[Polygon, Polygon | MultiPolygon]],
+    share_road: bool = False,
 ) -> Clearance:
     """Whether a sweep of ``spar``'s group (the spar's, its carriers' bases') is clear: on
     the free floor, the spar clear of the spars still in the depot (``later``) and of the
     rib racks, the carriers clear of those spars, of the groups already placed
-    (``placed``), of the rib-carrier's lane and road and of the depot's staging row."""
+    (``placed``), of the parking lots (robots wait there), of the depot's staging row and,
+    unless ``share_road`` (the first rib is then fetched after the carries), of the
+    rib-carrier's lane and road."""
     f = world.factory
     sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
     room = floor(f)
@@ -403,7 +412,8 @@ def carry_clearance(
         max(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) + 1,
         lanes["rib_road_y"] + r_rib + MARGIN,
     )
-    blocked_bases = unary_union([road, staging, *keep])
+    lots = [f.regions[n].polygon for n in f.parking]
+    blocked_bases = unary_union([*([] if share_road else [road]), *lots, staging, *keep])
     parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
     return Clearance(room, parts_on_floor, blocked_bases)
 
@@ -428,42 +438,47 @@ def spar_carry(
     lanes: dict[str, float],
     later: list,
     placed: list[tuple[Polygon, Polygon | MultiPolygon]],
-) -> tuple[tuple[tuple[float, float], float] | None, tuple[CarryStep, ...]]:
+) -> tuple[tuple[tuple[float, float], float] | None, tuple[CarryStep, ...], bool]:
     """How ``spar``'s group is carried: the structured route where one exists (the fewest
-    motions), else a path planned over the free floor (:func:`syndicate.paths.plan_carry`).
-    Returns the route (None: planned) and the steps.
+    motions), else a path planned over the free floor (:func:`syndicate.paths.plan_carry`);
+    each with the rib road kept free first, then shared in time. Returns the route (None:
+    planned), the steps, and whether the carry shares the road.
 
     Raises:
         LayoutError: no way exists; names the narrowest gap on the way and the group's width.
     """
     f = world.factory
-    try:
-        route = spar_route(world, kinds, spar, lanes, later, placed)
-        return route, route_steps(spar, f, route)
-    except LayoutError as exc:
-        structured = exc
     sc = kinds["spar-carrier"]
-    ok = carry_clearance(world, kinds, spar, lanes, later, placed)
     body = GroupBody(group_parts(spar, Pose(0.0, 0.0, 0.0), sc))
     slot, final = f.slots[spar.name], f.assembled(spar)
     need = body.width()
-    free = ok.free()
-    # The free floor narrowed by half the group's width must still join the two ends, or
-    # no planner will find a way; where it does, the planner searches.
-    steps = None
-    if passable(free, need, (slot.x, slot.y), (final.x, final.y)):
-        steps = plan_carry(body, slot, final, ok, floor(f).bounds)
-    if steps is None:
-        # Where the bases may go too: the narrowest place on the ways the group may take.
-        gap, (gx, gy) = narrowest_gap(
-            free.difference(ok.keep_out), (slot.x, slot.y), (final.x, final.y)
-        )
-        raise LayoutError(
-            f"no path for {spar.name}'s group from {f.depot} to {f.station}: the narrowest "
-            f"gap is {gap:.2f} m at ({gx:.1f}, {gy:.1f}); the group needs {need:.2f} m "
-            f"(the structured route: {structured})"
-        )
-    return None, tuple(steps)
+    # The rib road kept free for the whole run first (the first rib comes along it while
+    # the spars are carried), then shared in time (the first rib waits for the carries);
+    # each way, the structured route first, then a path planned over the free floor.
+    structured = None
+    for share in (False, True):
+        try:
+            route = spar_route(world, kinds, spar, lanes, later, placed, share)
+            return route, route_steps(spar, f, route), share
+        except LayoutError as exc:
+            structured = structured or exc
+        ok = carry_clearance(world, kinds, spar, lanes, later, placed, share)
+        free = ok.free()
+        # The free floor narrowed by half the group's width must still join the two
+        # ends, or no planner will find a way; where it does, the planner searches.
+        if passable(free, need, (slot.x, slot.y), (final.x, final.y)):
+            steps = plan_carry(body, slot, final, ok, floor(f).bounds)
+            if steps is not None:
+                return None, tuple(steps), share
+    # Where the bases may go too (the road shared): the narrowest place on the ways.
+    gap, (gx, gy) = narrowest_gap(
+        free.difference(ok.keep_out), (slot.x, slot.y), (final.x, final.y)
+    )
+    raise LayoutError(
+        f"no path for {spar.name}'s group from {f.depot} to {f.station}: the narrowest "
+        f"gap is {gap:.2f} m at ({gx:.1f}, {gy:.1f}); the group needs {need:.2f} m "
+        f"(the structured route: {structured})"
+    )
 
 
 def _row_clear(spar: Spar, final: Pose, link: tuple, kind: RobotKind, ok: Clearance):

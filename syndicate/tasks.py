@@ -122,8 +122,9 @@ def assemble_wing_ladder(ctx, station: str = ""):
     The rear spar's team goes first (its lane lies between the spars); the
     front spar is fetched while the rear one is carried, and carried once the
     rear one is at the station. The first rib is fetched while the spars are
-    carried. Per rib, the catcher shuffles carriers out of its way and attaches
-    while the rib-carrier fetches the rib; the rib goes in once both are done.
+    carried (after them, where a carry crosses the rib road). Per rib, the catcher
+    shuffles carriers out of its way and attaches while the rib-carrier fetches the
+    rib; the rib goes in once both are done.
     """
     lead = leader(station or None)
     if lead.real:  # roles played by real robots from the start
@@ -145,8 +146,12 @@ def assemble_wing_ladder(ctx, station: str = ""):
     lead.fleet.claim([carrier, catcher])
     staged = ctx.spawn(stage_catcher(lead.rib_order[0], catcher))
     inserted = detached = None
+    # The first rib comes along the rib road while the spars are carried, unless a carry
+    # crosses the road (a narrow link corridor, shared in time): then after the carries.
+    first = [carry_rear, carry_front] if lead.layout.road_shared else None
     for rib in lead.rib_order:
-        fetch = ctx.spawn(fetch_rib(rib, carrier), **({"serial": inserted} if inserted else {}))
+        before = inserted or first
+        fetch = ctx.spawn(fetch_rib(rib, carrier), **({"serial": before} if before else {}))
         after = [carry_rear, carry_front, staged] if detached is None else detached
         shuffle = ctx.spawn(shuffle_carriers(rib), serial=after)
         attach = ctx.spawn(attach_catcher(rib, catcher), serial=shuffle)

@@ -309,6 +309,21 @@ def turned() -> dict:
     return doc
 
 
+def narrow_link(margin: float = 0.1) -> dict:
+    """The 5-rib floor with a link corridor ``margin`` m wider than the widest group
+    carried through it (the rear spar and its carriers side by side, 0.71 m): too narrow
+    for a carry beside the rib road, so the road is shared in time (the first rib is
+    fetched once the spars are carried). The rib racks stand higher in the depot than the
+    default's, so that the groups' rows (the corridor's) pass below them."""
+    doc = factory(5)
+    for i in range(5):
+        doc["depot"]["slots"][f"rib-{i + 1}"]["y_m"] = round(2.0 + 0.9 * i, 3)
+    top = round(0.9 + 0.71 + margin, 4)
+    doc["regions"]["Corridor1"]["polygon_m"] = [[8.1, 0.9], [11.9, 0.9], [11.9, top], [8.1, top]]
+    doc["description"] = f"A link corridor {margin:g} m wider than the widest carried group."
+    return doc
+
+
 def ten_pillars() -> dict:
     """The pillars world with seven more (ten obstacles): posts in the link corridor, one
     in a corner of the depot. The layout benchmark's cluttered floor; not an example run."""
@@ -347,6 +362,7 @@ def main() -> None:
     write("lot-far-side", factory=lot_far_side())
     write("pillars", factory=pillars())
     write("turned", factory=turned())
+    write("narrow-link", factory=narrow_link())
     # A short ladder, its spars close: 2.4 m spars 0.75 m apart (the default's: 3.3 m,
     # 0.92 m), 3 ribs 0.985 m apart. At 0.7 m the rib-carrier's way in meets a front
     # carrier, and at 2 m no hold on the rear spar is clear of the catcher: both refused

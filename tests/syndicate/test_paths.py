@@ -104,8 +104,13 @@ def _refused(tmp_path, change) -> list[str]:
 
 def test_a_pillar_that_closes_the_only_way_is_refused_naming_the_gap(tmp_path) -> None:
     # A wall across the link corridor, 0.5 m short of its far side: narrower than a group.
+    # And one across the corridor toward the station from the parking lot, the other way.
     wall = {"name": "wall-1", "polygon_m": [[16.5, 0.9], [16.8, 0.9], [16.8, 5.4], [16.5, 5.4]]}
-    problems = _refused(tmp_path, lambda d: d["obstacles"].append(wall))
+    other = {
+        "name": "wall-2",
+        "polygon_m": [[16.5, -1.7], [16.8, -1.7], [16.8, -0.1], [16.5, -0.1]],
+    }
+    problems = _refused(tmp_path, lambda d: d["obstacles"].extend([wall, other]))
     (msg,) = [p for p in problems if "no path for rear-spar's group" in p]
     # 0.5 m between the wall and the corridor's side (which the floor's seams widen by 1 cm)
     assert "from Depot1 to Station1: the narrowest gap is 0.51 m at (16.6, 5.7)" in msg
@@ -146,3 +151,16 @@ def test_a_pillar_on_the_rib_road_is_refused_before_the_run(tmp_path) -> None:
     problems = _refused(tmp_path, lambda d: d["obstacles"].append(post))
     (msg,) = [p for p in problems if "post-1" in p]
     assert msg.startswith("lane: the rib road: meets the obstacle post-1 at (13.")
+
+
+def test_a_post_on_the_corridor_row_is_refused_before_the_run(tmp_path) -> None:
+    # The default floor: every robot's way from the parking lot toward the station runs
+    # along Corridor3 at y = -1.0 m; a post there would stop them all.
+    folder = tmp_path / "world"
+    folder.mkdir()
+    doc = json.loads((ROOT / "syndicate" / "data" / "factory.json").read_text())
+    post = [[14.0, -1.1], [14.2, -1.1], [14.2, -0.9], [14.0, -0.9]]
+    doc["obstacles"] = [{"name": "post-1", "polygon_m": post}]
+    (folder / "factory.json").write_text(json.dumps(doc))
+    problems = [str(p) for p in check_world(load_world(directory=folder), KINDS)[1]]
+    assert problems == ["lane corridor_y: meets the obstacle post-1 at (14.10, -1.00) m"]

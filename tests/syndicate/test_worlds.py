@@ -21,11 +21,12 @@ import time
 from pathlib import Path
 
 import pytest
+from shapely.ops import unary_union
 
 from simulator.model import load_kinds
 from syndicate.check import check_world
 from syndicate.fleet import holds
-from syndicate.layout import layout
+from syndicate.layout import group_parts, layout
 from syndicate.world import load_world
 from tests.conftest import ROOT
 
@@ -104,10 +105,21 @@ def test_the_example_worlds_are_what_they_say() -> None:
     short = load_world(directory=WORLDS / "short-close")
     a, b = short.ladder.spars
     assert a.length == b.length == 2.4 and abs(a.pose.y - b.pose.y) == pytest.approx(0.75)
+    # narrow-link's link corridor is 10 cm wider than the widest group carried through it
+    # (the rear spar and its carriers side by side): the carries share the rib road in time.
+    narrow = load_world(directory=WORLDS / "narrow-link")
+    link = narrow.factory.regions["Corridor1"].polygon.bounds
+    rear = narrow.ladder.part("rear-spar")
+    group = unary_union(group_parts(rear, narrow.factory.assembled(rear), KINDS["spar-carrier"]))
+    assert link[3] - link[1] == pytest.approx(group.bounds[3] - group.bounds[1] + 0.1, abs=0.01)
+    assert layout(narrow, KINDS).road_shared
     # None of them sets lanes or routes: the task library derives them.
-    for w in (three, seven, long, more, mirrored, two, far, lot, pillars, turned, short):
+    worlds = (three, seven, long, more, mirrored, two, far, lot, pillars, turned, short, narrow)
+    for w in worlds:
         assert w.factory.lanes == {} and w.factory.routes == {}
         assert check_world(w, KINDS)[1] == []
+        # Only a corridor too narrow for a carry beside the rib road shares the road.
+        assert layout(w, KINDS).road_shared == (w is narrow)
 
 
 def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agree() -> None:
@@ -138,6 +150,7 @@ EXAMPLES = [
     "pillars",
     "turned",
     "short-close",
+    "narrow-link",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
 # (two serve the station in turn). Every run is of the one-process placement: each process
@@ -149,6 +162,7 @@ EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "pillars": 70,
     "turned": 50,
     "short-close": 45,
+    "narrow-link": 60,
     "lot-far-side": 50,
     "long-spars": 58,
     "two-intersections": 53,
