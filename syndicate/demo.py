@@ -103,6 +103,11 @@ def run(
             return 2
     if check and not tree:  # the check is the assembly's; a user's tree has its own needs
         problems = [p for cell in site.cells for p in check_world(cell, load_kinds())[1]]
+        if planned:  # every role of every ladder staffed from the site's robots
+            from syndicate.planner import make_problem
+            from syndicate.planner.check import unstaffed
+
+            problems += [f"plan: {why}" for why in unstaffed(make_problem(site))]
         if problems:
             print(
                 f"syndicate: the world is refused: {len(problems)} problem(s) found "

@@ -239,6 +239,12 @@ def load_site(directory: str | Path | None = None, ladders: int | None = None) -
         simulator.DataError: a file is missing or invalid (naming the file and the field).
     """
     folder = Path(directory) if directory else None
+    if ladders is not None and not (isinstance(ladders, int) and 0 <= ladders <= MAX_CELLS):
+        # --ladders 101: said plainly, not a traceback from the copying below.
+        raise DataError(
+            f"--ladders: expected 1..{MAX_CELLS} ladders (a site of more is not supported), "
+            f"got {ladders!r}"
+        )
     if folder is None or not (folder / SITE_FILE).is_file():
         world = load_world(directory=folder)
         return generate_site(ladders, world) if ladders else Site((world,))

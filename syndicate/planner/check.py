@@ -8,6 +8,51 @@ from syndicate.planner.model import Problem
 from syndicate.planner.solve import EPS, INF, Plan, clashes, moves_of, role_span
 
 
+def unstaffed(problem: Problem) -> list[str]:
+    """The roles the site's robots cannot fill, before any plan is made: per kind, the
+    robots there are against what the roles need at once. A spar's team holds it to its
+    ladder's end, so every team needs robots of its own; the roles that end (a spare, a
+    rib's carrier, the catcher) may be served in turn, so they need the largest of them
+    besides. Each names the first role left short and the count, e.g. "front-spar hold 2:
+    no spar-carrier left (3 for 2 + 2 holds and a spare)"; empty: every role can be
+    staffed (whether a plan does is :func:`problems`' to say)."""
+    out = []
+    many = len(problem.ladders) > 1
+    index = {lad: i for i, lad in enumerate(problem.ladders)}
+    kinds = sorted({r.kind for r in problem.roles.values()})
+    for kind in kinds:
+        have = sum(1 for b in problem.robots.values() if b.kind == kind)
+        roles = [r for r in problem.roles.values() if r.kind == kind]
+        teams = sorted(
+            (r for r in roles if r.last is None),
+            key=lambda r: (index.get(r.ladder, 0), r.name != "rear"),
+        )
+        turns = [r for r in roles if r.last is not None]
+        besides = max((r.count for r in turns), default=0)
+        need = sum(r.count for r in teams) + besides
+        if have >= need:
+            continue
+        left, short = have, None
+        for r in teams:
+            if left < r.count:
+                spar = problem.steps[r.first].part
+                short = (r.ladder, f"{spar} hold {left + 1}")
+                break
+            left -= r.count
+        if short is None:
+            first = min(turns, key=lambda r: (index.get(r.ladder, 0), r.id))
+            short = (first.ladder, first.name if first.name != "carrier" else "a rib's carrier")
+        ladder, what = short
+        if teams:
+            counts = " + ".join(str(r.count) for r in teams)
+            spare = " and a spare" if besides else ""
+            why = f"{have} for {counts} holds{spare}"
+        else:
+            why = f"{have} for {need}"
+        out.append(f"{ladder + ': ' if many else ''}{what}: no {kind} left ({why})")
+    return out
+
+
 def problems(problem: Problem, plan: Plan) -> list[str]:
     """What is wrong with ``plan`` (empty: it is valid): a role staffed with the wrong
     number or kind of robots; a robot in two roles at once, or in a role before it can
@@ -15,6 +60,11 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
     ladders without the travel between them; a robot's route that meets another's in a
     region at the same time, or that arrives after its role has begun."""
     out = []
+    for rid, role in problem.roles.items():  # a role left unstaffed leaves its steps undone
+        if rid not in plan.assign and rid not in problem.fixed:
+            out.append(f"{rid}: no robot ({role.count} {role.kind} needed)")
+    for s in plan.dropped:
+        out.append(f"{s}: no robot can serve it")
     for rid, robots in plan.assign.items():
         role = problem.roles[rid]
         if len(robots) != role.count:

@@ -73,7 +73,7 @@ def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> 
     import sys
 
     from simulator.model import DataError
-    from syndicate.planner.check import problems
+    from syndicate.planner.check import problems, unstaffed
     from syndicate.planner.model import make_problem
     from syndicate.planner.solve import lower_bound, plan, sequential_makespan
     from syndicate.site import load_site, site_summary
@@ -85,6 +85,11 @@ def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> 
         print(f"syndicate plan: the world is refused: {exc}", file=sys.stderr)
         return 2
     problem = make_problem(site)
+    short = unstaffed(problem)
+    if short:
+        for why in short:
+            print(f"syndicate plan: the plan is refused: {why}", file=sys.stderr)
+        return 2
     p = plan(problem, budget)
     print(site_summary(site), file=out)
     print(table(problem, p), file=out)
@@ -103,4 +108,4 @@ def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> 
         print(f"  INVALID: {b}", file=out)
     path = gantt(problem, p, gantt_file)
     print(f"Gantt chart: {path}", file=out)
-    return 1 if bad else 0
+    return 2 if bad else 0

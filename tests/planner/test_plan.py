@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -290,3 +291,59 @@ def test_routes_that_would_meet_on_the_link_are_kept_apart_in_time() -> None:
     bare.moves = moves_of(problem, p.assign, p.order, start, end, {})
     found = problems(problem, bare)
     assert any(x.startswith("routes meet in Link1: ") for x in found), found
+
+
+def _world_with(tmp_path, name: str, spar_carriers: int):
+    from tests.conftest import ROOT
+
+    folder = tmp_path / name
+    folder.mkdir()
+    roster = json.loads((ROOT / "syndicate" / "data" / "roster.json").read_text())
+    roster["robots"][0]["count"] = spar_carriers
+    (folder / "roster.json").write_text(json.dumps(roster))
+    return folder
+
+
+def test_a_plan_that_cannot_be_staffed_is_refused_naming_the_role(tmp_path, capsys) -> None:
+    from syndicate.planner.check import unstaffed
+    from syndicate.planner.show import main as plan_main
+
+    # 3 spar-carriers for a ladder whose spars need 2 and 2, and a spare for the shuffles:
+    # the plan used to be 719.9 s, valid, the front spar's steps scheduled with no robot.
+    three = _world_with(tmp_path, "three", 3)
+    problem = make_problem(load_site(three))
+    want = "front-spar hold 2: no spar-carrier left (3 for 2 + 2 holds and a spare)"
+    assert unstaffed(problem) == [want]
+    assert plan_main(str(three), 0, str(tmp_path / "g.png"), 1.0) == 2
+    assert f"the plan is refused: {want}" in capsys.readouterr().err
+    # Two cells of 5 and 3 spar-carriers: 8 for four teams of 2, and none left to spare.
+    five = _world_with(tmp_path, "five", 5)
+    (tmp_path / "site.json").write_text(
+        json.dumps(
+            {
+                "cells": [
+                    {"world": str(five), "offset_m": [0, 0]},
+                    {"world": str(three), "offset_m": [22, 0]},
+                ]
+            }
+        )
+    )
+    site = make_problem(load_site(tmp_path))
+    assert unstaffed(site) == [
+        "Station1: spare: no spar-carrier left (8 for 2 + 2 + 2 + 2 holds and a spare)"
+    ]
+    # The default world staffs every role.
+    assert unstaffed(make_problem(load_site(None))) == []
+
+
+def test_a_plan_with_a_role_left_unstaffed_is_invalid(three) -> None:
+    _, problem, p = three
+    assign = {rid: team for rid, team in p.assign.items() if rid != "Station2:front"}
+    broken = dataclasses.replace(p, assign=assign)
+    assert "Station2:front: no robot (2 spar-carrier needed)" in problems(problem, broken)
+    assert problems(problem, p) == []
+
+
+def test_too_many_ladders_are_refused_with_a_message() -> None:
+    with pytest.raises(DataError, match=r"--ladders: expected 1..100 ladders .* got 101"):
+        load_site(None, 101)
