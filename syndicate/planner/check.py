@@ -73,8 +73,8 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
             if problem.robots[n].kind != role.kind:
                 out.append(f"{rid}: {n} is a {problem.robots[n].kind}, not a {role.kind}")
     for s, st in problem.steps.items():
-        if plan.start.get(s, INF) == INF:
-            continue
+        if plan.start.get(s, INF) == INF or s in problem.started or s in problem.done:
+            continue  # (a re-plan's steps begun or over are history, not the plan's)
         for p in st.preds:
             if plan.end.get(p, INF) > plan.start[s] + EPS:
                 out.append(f"{s} starts at {plan.start[s]:.1f} s, before {p} ends")
@@ -90,6 +90,8 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
             spans.setdefault(n, []).append((a, b, rid))
     for n, items in spans.items():  # a robot's first role: not before it can be there
         a, _, rid = min(items)
+        if rid in problem.fixed:
+            continue  # under way: it is there
         ready = problem.robots[n].available + problem.travel_s(n, problem.roles[rid].ladder)
         if a + EPS < ready:
             out.append(f"{n} starts {rid} at {a:.1f} s, before it can be there ({ready:.1f} s)")

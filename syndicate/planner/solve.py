@@ -113,8 +113,11 @@ def schedule(
             if any(p not in end for p in st.preds):
                 continue
             t = max([end[p] for p in st.preds] + [problem.now])
-            if s in problem.started:
-                t = problem.started[s]
+            if s in problem.started:  # under way: it began when it began
+                start[s], end[s] = problem.started[s], problem.started[s] + st.duration
+                pending.remove(s)
+                progress = True
+                continue
             role = first_of.get(s)
             blocked = False
             if role is not None:
@@ -341,7 +344,14 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     )
     now = int(SCALE * problem.now)
     dur = {s: round(SCALE * steps[s].duration) for s in live}
-    st = {s: m.NewIntVar(now, horizon, f"s:{s}") for s in live}
+    # A step not begun starts now or later; one running keeps its start (before now: an
+    # upper bound of now on it made every re-plan infeasible).
+    st = {
+        s: m.NewIntVar(
+            min(now, int(SCALE * problem.started.get(s, problem.now))), horizon, f"s:{s}"
+        )
+        for s in live
+    }
     for s in live:
         for p in steps[s].preds:
             if p in live:
@@ -365,13 +375,18 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     intervals: dict[str, list] = {}
     spans = {}
     for rid, role in roles.items():
-        if role.first not in live:
+        if role.first in live:
+            rs = st[role.first]
+        elif role.first in problem.done and (role.last is None or role.last in live):
+            # Under way, its first step over: its robots are held from now to its end (with
+            # no interval, CP-SAT took them for free and double-booked them).
+            rs = m.NewConstant(now)
+        else:
             continue
-        rs = st[role.first]
         if role.last is None:  # a spar's team holds it to the end: never free again
             re_ = m.NewConstant(horizon)
         elif role.last in live:
-            re_ = m.NewIntVar(now, horizon, f"re:{rid}")
+            re_ = m.NewIntVar(0, horizon, f"re:{rid}")
             m.Add(re_ == st[role.last] + dur[role.last])
         else:
             continue
@@ -389,7 +404,8 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
             if ready >= horizon:
                 m.Add(b == 0)
                 continue
-            m.Add(rs >= ready).OnlyEnforceIf(b)
+            if rid not in problem.fixed:  # a role under way has its robots there already
+                m.Add(rs >= ready).OnlyEnforceIf(b)
             intervals.setdefault(n, []).append(
                 m.NewOptionalIntervalVar(rs, size, re_, b, f"i:{rid}:{n}")
             )
@@ -467,7 +483,11 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     better.seconds += plan.seconds
     from syndicate.planner.check import problems  # it imports this module
 
-    if problems(problem, plan) and not problems(problem, better):
+    wrong = problems(problem, better)
+    if wrong:  # never used unchecked: a shorter plan that double-books is no plan
+        plan.status = f"{status}; its plan refused: {wrong[0]}"
+        return plan
+    if problems(problem, plan):
         return better  # a valid plan beats a shorter one that is not
     if better.makespan <= plan.makespan + 1e-6 and len(better.dropped) <= len(plan.dropped):
         return better

@@ -159,11 +159,18 @@ def test_a_re_plan_takes_no_robot_from_a_role_under_way() -> None:
     )
     from syndicate.planner.solve import greedy as greedy_plan
 
-    for q in (greedy_plan(again), plan(again, 1.0)):
+    first = greedy_plan(again)
+    for q in (first, plan(again, 1.0)):
         assert problems(again, q) == [] and not q.dropped, q.solver
         helper = q.assign["Station1:spare"][0]
         assert helper not in p.assign["Station2:rear"] and helper.startswith("spar-carrier")
         assert "spar-carrier-3" not in q.assign["Station1:front"]
+    # The re-plan is the solver's: the steps under way keep their start, before now (its
+    # starts were bounded below by now, so every re-plan was INFEASIBLE and greedy's).
+    q = plan(again, 1.0)
+    assert q.solver == "cp-sat" and q.status in ("OPTIMAL", "FEASIBLE")
+    assert q.makespan <= first.makespan + 1e-6
+    assert q.start["Station1:fetch_spar:L1.rear-spar"] == 0.0
 
 
 def test_greedy_is_feasible_at_once_and_cp_sat_no_worse(three) -> None:
