@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -176,12 +177,21 @@ def test_replay_republishes_the_same_messages_on_the_bus(recording, central_thre
     got: list[Poses] = []
     with ipc.Module("replayed", address) as sub, ipc.Module("replay", address) as pub:
         sub.subscribe(Poses, lambda m, e: got.append(m))
-        sub.listen(0.05)
+        # The subscription reaches central in its own time (on a loaded machine, after
+        # hundreds of the replay's messages had gone: 127 of 579 came): a probe, until
+        # one arrives, so that the replay starts with the subscriber there.
+        probe = Poses(time=-1.0, step=-1, robots=[])
+        deadline = time.monotonic() + 30
+        while not got and time.monotonic() < deadline:
+            pub.publish(probe)
+            sub.listen(0.1)
+        got.clear()
         counts = play(path, speed=1000.0, bus=pub)
         while len(got) < len(recorded):
             if not sub.listen(1.0):
                 break
     print(counts)
+    got = [m for m in got if m.time >= 0.0]  # any late probe aside
     assert len(got) == len(recorded) and counts["published"] >= len(recorded)
     assert [m.time for m in got] == [d["time"] for d in recorded]
     assert got[-1].robots[1].x == recorded[-1]["robots"][1]["x"]

@@ -112,14 +112,14 @@ def test_the_example_worlds_are_what_they_say() -> None:
     rear = narrow.ladder.part("rear-spar")
     group = unary_union(group_parts(rear, narrow.factory.assembled(rear), KINDS["spar-carrier"]))
     assert link[3] - link[1] == pytest.approx(group.bounds[3] - group.bounds[1] + 0.1, abs=0.01)
-    assert layout(narrow, KINDS).road_shared
     # None of them sets lanes or routes: the task library derives them.
     worlds = (three, seven, long, more, mirrored, two, far, lot, pillars, turned, short, narrow)
     for w in worlds:
         assert w.factory.lanes == {} and w.factory.routes == {}
-        assert check_world(w, KINDS)[1] == []
+        lay, found = check_world(w, KINDS)
+        assert found == [] and lay is not None
         # Only a corridor too narrow for a carry beside the rib road shares the road.
-        assert layout(w, KINDS).road_shared == (w is narrow)
+        assert lay.road_shared == (w is narrow)
 
 
 def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agree() -> None:
