@@ -35,6 +35,7 @@ RESOLUTION_M = 0.04  # how far any point of the group moves between the states t
 RANGE_M = 2.0  # the longest motion RRT-Connect adds at once (in the weighted distance)
 TURN_PIECE_RAD = math.radians(3.0)  # a turn is swept in pieces of at most this
 SPLITS = 6  # how many times a piece of path may be halved to find a clear sweep
+PLAN_BUDGET_S = 4.0  # a try of the planner: the cluttered floors of the benchmark take 1 to 2 s
 
 
 @dataclass(frozen=True)
@@ -312,7 +313,7 @@ def plan_carry(
     ok: Clearance,
     bounds: tuple[float, float, float, float],
     seed: int = SEED,
-    budget_s: float = 10.0,
+    budget_s: float = PLAN_BUDGET_S,
     tries: int = 3,
 ) -> list[CarryStep] | None:
     """A carry from ``start`` to ``goal`` (spar poses) whose every sweep is clear by ``ok``,
