@@ -136,6 +136,18 @@ def spar_box(spar: Spar, at: Pose) -> Polygon:
     return Polygon([at.apply(*v) for v in ((-h, -w), (h, -w), (h, w), (-h, w))])
 
 
+def spar_hull(spar: Spar, at: Pose) -> Polygon:
+    """The spar's box grown to cover its posts (they stand proud of its face), at ``at``:
+    what a carried spar sweeps, posts and all."""
+    h, w = spar.length / 2, spar.width / 2
+    posts = [(spar.pose.relative(Pose(p.x, p.y, 0.0)), p.radius) for p in spar.posts]
+    lo = min([-w, *(q.y - r for q, r in posts)])
+    hi = max([w, *(q.y + r for q, r in posts)])
+    x0 = min([-h, *(q.x - r for q, r in posts)])
+    x1 = max([h, *(q.x + r for q, r in posts)])
+    return Polygon([at.apply(*v) for v in ((x0, lo), (x1, lo), (x1, hi), (x0, hi))])
+
+
 def part_outline(part: Spar | Rib, at: Pose) -> Polygon:
     """A spar's box or a rib's outline at ``at``."""
     return spar_box(part, at) if isinstance(part, Spar) else rib_outline(part, at)

@@ -45,7 +45,14 @@ from shapely.ops import unary_union
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
 from syndicate.fleet import holds
-from syndicate.insertion import grip_pose, posts_side, rear_spar_of, rib_outline, spar_box
+from syndicate.insertion import (
+    grip_pose,
+    posts_side,
+    rear_spar_of,
+    rib_outline,
+    spar_box,
+    spar_hull,
+)
 from syndicate.paths import (
     CarryStep,
     Clearance,
@@ -58,6 +65,8 @@ from syndicate.traffic import footprint, swept
 from syndicate.world import LANES, Factory, Ladder, Spar, World
 
 MARGIN = 0.1  # m: the least gap the derived lanes keep to what they pass
+OBSTACLE_MARGIN = 0.05  # m: the least gap anything on the floor keeps to an obstacle (a
+# structured carry checks the spar's box, whose posts stand 4 cm proud of it)
 MOUTH_GAP = 0.3  # m: beyond a spar's end and the rib-carrier's radius
 ROW_GAP = 0.095  # m: between the rear carriers' backs and a carrier on its row
 CATCHER_GAP = 0.2  # m: between a carrier on its row and the catcher on its own
@@ -306,8 +315,9 @@ def floor(factory: Factory) -> Polygon | MultiPolygon:
     """Where robots may be (the free floor): every region, with the gaps between touching
     ones closed, less the obstacles."""
     room = unary_union([r.polygon.buffer(0.06) for r in factory.regions.values()]).buffer(-0.05)
-    if factory.obstacles:
-        room = room.difference(unary_union(list(factory.obstacles.values())))
+    if factory.obstacles:  # kept OBSTACLE_MARGIN from: a motion is not a line on paper
+        grown = [g.buffer(OBSTACLE_MARGIN, join_style="mitre") for g in factory.obstacles.values()]
+        room = room.difference(unary_union(grown))
     return room
 
 
@@ -449,7 +459,10 @@ def spar_carry(
     """
     f = world.factory
     sc = kinds["spar-carrier"]
-    body = GroupBody(group_parts(spar, Pose(0.0, 0.0, 0.0), sc))
+    # The planned carry's spar with its posts (they stand proud of its face: a path that
+    # grazed a pillar with the box alone hit it with a post).
+    origin = Pose(0.0, 0.0, 0.0)
+    body = GroupBody([spar_hull(spar, origin), *group_parts(spar, origin, sc)[1:]])
     slot, final = f.slots[spar.name], f.assembled(spar)
     need = body.width()
     # The rib road kept free for the whole run first (the first rib comes along it while
@@ -465,8 +478,11 @@ def spar_carry(
         ok = carry_clearance(world, kinds, spar, lanes, later, placed, share)
         free = ok.free()
         # The free floor narrowed by half the group's width must still join the two
-        # ends, or no planner will find a way; where it does, the planner searches.
-        if passable(free, need, (slot.x, slot.y), (final.x, final.y)):
+        # ends, and the bases' floor each carrier's two places, or no planner will find
+        # a way (it would search its whole budget); where they do, the planner searches.
+        if passable(free, need, (slot.x, slot.y), (final.x, final.y)) and _bases_pass(
+            body, slot, final, ok
+        ):
             steps = plan_carry(body, slot, final, ok, floor(f).bounds)
             if steps is not None:
                 return None, tuple(steps), share
@@ -479,6 +495,21 @@ def spar_carry(
         f"gap is {gap:.2f} m at ({gx:.1f}, {gy:.1f}); the group needs {need:.2f} m "
         f"(the structured route: {structured})"
     )
+
+
+def _bases_pass(body: GroupBody, slot: Pose, final: Pose, ok: Clearance) -> bool:
+    """Whether each carrier's base, a disc as wide as its narrower side (less 5 %, for the
+    floor's seams), can pass from where it holds the spar in the depot to where it holds
+    it at the station over the floor the bases may cover."""
+    room = ok.room.difference(ok.keep_out)
+    for a, b in zip(body.at(slot)[1:], body.at(final)[1:], strict=True):
+        rect = a.minimum_rotated_rectangle
+        xs, ys = rect.exterior.xy
+        narrow = min(math.dist((xs[i], ys[i]), (xs[i + 1], ys[i + 1])) for i in range(2))
+        ca, cb = a.centroid, b.centroid
+        if not passable(room, 0.95 * narrow, (ca.x, ca.y), (cb.x, cb.y)):
+            return False
+    return True
 
 
 def _row_clear(spar: Spar, final: Pose, link: tuple, kind: RobotKind, ok: Clearance):

@@ -151,9 +151,12 @@ def write(name: str, **files: dict) -> None:
         (folder / f"{fname}.json").write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def mirrored_factory() -> dict:
+FLOOR_RIBS = 3  # the floor worlds' ladder: what they show is the floor (and it runs sooner)
+
+
+def mirrored_factory(ribs: int = FLOOR_RIBS) -> dict:
     """The station on the other side of the depot: the default floor mirrored in x."""
-    doc = factory(5)
+    doc = factory(ribs)
     width = 20.0
 
     def mx(x: float) -> float:
@@ -173,10 +176,10 @@ def mirrored_factory() -> dict:
     return copy.deepcopy(doc)
 
 
-def lot_far_side() -> dict:
+def lot_far_side(ribs: int = FLOOR_RIBS) -> dict:
     """The parking lot on the far side of the depot and the station: the default floor
     mirrored in y, the ladder kept as it is, so that its rear spar faces the lot."""
-    doc = factory(5)
+    doc = factory(ribs)
     top = 6.0
 
     def my(y: float) -> float:
@@ -196,11 +199,11 @@ def lot_far_side() -> dict:
     return doc
 
 
-def two_intersections() -> dict:
+def two_intersections(ribs: int = FLOOR_RIBS) -> dict:
     """The station 4 m further east, behind a longer link corridor, and a second
     intersection on the corridor from the parking lot: where a corridor down to a second
     parking lot crosses it. Every trip to the station's far side crosses both."""
-    doc = factory(5)
+    doc = factory(ribs)
     shift = 4.0
     regions = doc["regions"]
     regions["Station1"]["polygon_m"] = [[16, 0], [24, 0], [24, 6], [16, 6]]
@@ -240,11 +243,11 @@ def two_intersections() -> dict:
     return doc
 
 
-def far_station(further: float = 15.0) -> dict:
+def far_station(further: float = 15.0, ribs: int = FLOOR_RIBS) -> dict:
     """The station ``further`` m further east than the default's, behind a link corridor of
     19 m: every trip to it is long (a carry takes minutes), and the corridor from the
     parking lot runs on beside it."""
-    doc = factory(5)
+    doc = factory(ribs)
     regions = doc["regions"]
     x0 = 12.0 + further
     regions["Station1"]["polygon_m"] = [[x0, 0], [x0 + 8, 0], [x0 + 8, 6], [x0, 6]]
@@ -255,13 +258,13 @@ def far_station(further: float = 15.0) -> dict:
     return doc
 
 
-def pillars(further: float = 6.0) -> dict:
+def pillars(further: float = 15.0, ribs: int = FLOOR_RIBS) -> dict:
     """Pillars in the link corridor (the station ``further`` m further east): one low, near
     the depot, one rack against the corridor's far wall, one more by that wall. No straight
     row passes them all: the spars' groups are carried on paths planned over the free floor,
     above the first pillar, then across and below the rack. The rib-carrier's road runs
     along the corridor's near edge, clear of them."""
-    doc = far_station(further)
+    doc = far_station(further, ribs)
     doc["obstacles"] = [
         {"name": "pillar-1", "polygon_m": [[10.0, 1.85], [10.4, 1.85], [10.4, 3.4], [10.0, 3.4]]},
         {"name": "rack-1", "polygon_m": [[14.5, 3.9], [14.9, 3.9], [14.9, 5.9], [14.5, 5.9]]},
@@ -301,22 +304,22 @@ def quarter_turned(doc: dict, k: int = 1) -> dict:
     return doc
 
 
-def turned() -> dict:
+def turned(ribs: int = FLOOR_RIBS) -> dict:
     """The default floor turned a quarter: the station north of the depot, the ladder's
     span along y, the parking lot east of both."""
-    doc = quarter_turned(factory(5))
+    doc = quarter_turned(factory(ribs))
     doc["description"] = "The default floor turned 90 degrees: the station north of the depot."
     return doc
 
 
-def narrow_link(margin: float = 0.1) -> dict:
+def narrow_link(margin: float = 0.1, ribs: int = FLOOR_RIBS) -> dict:
     """The 5-rib floor with a link corridor ``margin`` m wider than the widest group
     carried through it (the rear spar and its carriers side by side, 0.71 m): too narrow
     for a carry beside the rib road, so the road is shared in time (the first rib is
     fetched once the spars are carried). The rib racks stand higher in the depot than the
     default's, so that the groups' rows (the corridor's) pass below them."""
-    doc = factory(5)
-    for i in range(5):
+    doc = factory(ribs)
+    for i in range(ribs):
         doc["depot"]["slots"][f"rib-{i + 1}"]["y_m"] = round(2.0 + 0.9 * i, 3)
     top = round(0.9 + 0.71 + margin, 4)
     doc["regions"]["Corridor1"]["polygon_m"] = [[8.1, 0.9], [11.9, 0.9], [11.9, top], [8.1, top]]
@@ -327,7 +330,7 @@ def narrow_link(margin: float = 0.1) -> dict:
 def ten_pillars() -> dict:
     """The pillars world with seven more (ten obstacles): posts in the link corridor, one
     in a corner of the depot. The layout benchmark's cluttered floor; not an example run."""
-    doc = pillars()
+    doc = pillars(further=6.0, ribs=5)  # the default ladder's five racks
 
     def post(n: int, x: float, y: float, side: float) -> dict:
         corners = [[x, y], [x + side, y], [x + side, y + side], [x, y + side]]
@@ -356,13 +359,17 @@ def main() -> None:
         roster=roster(7),
     )
     write("more-carriers", roster=roster(7, 2), factory=factory(5))
-    write("mirrored", factory=mirrored_factory())
-    write("two-intersections", factory=two_intersections())
-    write("far-station", factory=far_station())
-    write("lot-far-side", factory=lot_far_side())
-    write("pillars", factory=pillars())
-    write("turned", factory=turned())
-    write("narrow-link", factory=narrow_link())
+    # The floor worlds: a three-rib ladder on each (what they show is the floor).
+    floors = {
+        "mirrored": mirrored_factory(),
+        "two-intersections": two_intersections(),
+        "lot-far-side": lot_far_side(),
+        "pillars": pillars(),  # and the station far from the depot: 19 m of corridor
+        "turned": turned(),
+        "narrow-link": narrow_link(),
+    }
+    for name, floor in floors.items():
+        write(name, wing_ladder=ladder(FLOOR_RIBS), factory=floor)
     # A short ladder, its spars close: 2.4 m spars 0.75 m apart (the default's: 3.3 m,
     # 0.92 m), 3 ribs 0.985 m apart. At 0.7 m the rib-carrier's way in meets a front
     # carrier, and at 2 m no hold on the rear spar is clear of the catcher: both refused

@@ -50,7 +50,7 @@ def test_a_turned_factory_is_laid_out_as_the_one_along_x(tmp_path, k) -> None:
 
 
 def test_the_checks_places_are_the_files(tmp_path) -> None:
-    doc = make_worlds.turned()
+    doc = make_worlds.turned(ribs=5)
     # A post on the rib road (y = 1.3 m along x is x = -1.3 m in the turned file).
     post = [[-1.4, 13.0], [-1.2, 13.0], [-1.2, 13.2], [-1.4, 13.2]]
     doc["obstacles"] = [{"name": "post-1", "polygon_m": post}]
@@ -60,7 +60,7 @@ def test_the_checks_places_are_the_files(tmp_path) -> None:
 
 
 def test_hand_set_lanes_in_a_turned_factory_are_refused(tmp_path) -> None:
-    doc = make_worlds.turned()
+    doc = make_worlds.turned(ribs=5)
     doc["lanes"] = {"rib_road_y_m": 1.3}
     with pytest.raises(DataError, match=r"factory.json: lanes: expected none, in a factory whose"):
         load_world(factory=_write(tmp_path, doc))

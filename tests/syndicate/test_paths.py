@@ -112,9 +112,10 @@ def test_a_pillar_that_closes_the_only_way_is_refused_naming_the_gap(tmp_path) -
     }
     problems = _refused(tmp_path, lambda d: d["obstacles"].extend([wall, other]))
     (msg,) = [p for p in problems if "no path for rear-spar's group" in p]
-    # 0.5 m between the wall and the corridor's side (which the floor's seams widen by 1 cm)
-    assert "from Depot1 to Station1: the narrowest gap is 0.51 m at (16.6, 5.7)" in msg
-    assert "the group needs 0.6" in msg
+    # 0.5 m between the wall and the corridor's side, less the 5 cm kept from an obstacle,
+    # plus the 1 cm the floor's seams widen it by
+    assert "from Depot1 to Station1: the narrowest gap is 0.46 m at (16.6, 5.7)" in msg
+    assert "the group needs 0.73 m" in msg  # the spar, its posts and its carriers
 
 
 @pytest.mark.parametrize(

@@ -71,7 +71,6 @@ def test_the_example_worlds_are_what_they_say() -> None:
     more = load_world(directory=WORLDS / "more-carriers")
     mirrored = load_world(directory=WORLDS / "mirrored")
     two = load_world(directory=WORLDS / "two-intersections")
-    far = load_world(directory=WORLDS / "far-station")
     lot = load_world(directory=WORLDS / "lot-far-side")
     pillars = load_world(directory=WORLDS / "pillars")
     turned = load_world(directory=WORLDS / "turned")
@@ -85,16 +84,15 @@ def test_the_example_worlds_are_what_they_say() -> None:
         "Intersection1",
         "Intersection2",
     ]
-    # far-station's link corridor is 15 m longer than the default's.
-    link = far.factory.regions["Corridor1"].polygon.bounds
-    assert link[2] - link[0] == pytest.approx(3.8 + 15)
     # lot-far-side's parking lot lies beyond the rear spar, the station's far side.
     g = lot.factory
     rear = lot.factory.assembled(next(s for s in lot.ladder.spars if s.name == "rear-spar"))
     parking = g.regions["Parking1"].polygon.centroid.y
     assert parking > rear.y > g.regions[g.station].polygon.centroid.y
-    # pillars' obstacles stand in its link corridor, clear of the rib-carrier's road.
+    # pillars' station is far from the depot: its link corridor is 15 m longer than the
+    # default's. Its obstacles stand in that corridor, clear of the rib-carrier's road.
     link = pillars.factory.regions["Corridor1"].polygon
+    assert link.bounds[2] - link.bounds[0] == pytest.approx(3.8 + 15)
     assert len(pillars.factory.obstacles) == 3
     assert all(link.contains(g) for g in pillars.factory.obstacles.values())
     # turned's file has the station north of the depot: it is laid out a quarter turned.
@@ -113,7 +111,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     group = unary_union(group_parts(rear, narrow.factory.assembled(rear), KINDS["spar-carrier"]))
     assert link[3] - link[1] == pytest.approx(group.bounds[3] - group.bounds[1] + 0.1, abs=0.01)
     # None of them sets lanes or routes: the task library derives them.
-    worlds = (three, seven, long, more, mirrored, two, far, lot, pillars, turned, short, narrow)
+    worlds = (three, seven, long, more, mirrored, two, lot, pillars, turned, short, narrow)
     for w in worlds:
         assert w.factory.lanes == {} and w.factory.routes == {}
         lay, found = check_world(w, KINDS)
@@ -145,7 +143,6 @@ EXAMPLES = [
     "more-carriers",
     "mirrored",
     "two-intersections",
-    "far-station",
     "lot-far-side",
     "pillars",
     "turned",
@@ -158,17 +155,16 @@ EXAMPLES = [
 # processes (tests/syndicate/test_run.py), in a fraction of the time.
 PLANNED = {"more-carriers"}
 EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
-    "far-station": 110,
-    "pillars": 70,
-    "turned": 50,
-    "short-close": 45,
-    "narrow-link": 60,
-    "lot-far-side": 50,
+    "pillars": 90,
     "long-spars": 58,
-    "two-intersections": 53,
     "more-carriers": 53,
     "seven-ribs": 50,
-    "mirrored": 45,
+    "short-close": 45,
+    "narrow-link": 30,
+    "two-intersections": 28,
+    "lot-far-side": 25,
+    "mirrored": 25,
+    "turned": 25,
     "three-ribs": 22,
 }
 
