@@ -322,20 +322,14 @@ def floor(factory: Factory) -> Polygon | MultiPolygon:
 
 
 def spar_route(
-    world: World,
-    kinds: dict[str, RobotKind],
-    spar: Spar,
-    lanes: dict[str, float],
-    later: list,
-    placed: list[tuple[Polygon, Polygon | MultiPolygon]],
-    share_road: bool = False,
+    world: World, kinds: dict[str, RobotKind], spar: Spar, ok: Clearance
 ) -> tuple[tuple[float, float], float]:
     """A pivot and a transit row for carrying ``spar`` (its group) from its depot slot to the
     station: rotate about the pivot into the assembled heading, move across to the row,
     along it through the link corridor, and across into place.
 
-    Feasible: the group's swept floor is clear by :func:`carry_clearance`. Best: the
-    shortest carry.
+    Feasible: the group's swept floor is clear by ``ok`` (:func:`carry_clearance`). Best:
+    the shortest carry.
 
     Raises:
         LayoutError: no pivot and row work (the message says where it was looked for).
@@ -345,7 +339,6 @@ def spar_route(
     slot, final = f.slots[spar.name], f.assembled(spar)
     turn = wrap(final.theta - slot.theta)
     link = f.regions[link_corridor(f)].polygon.bounds
-    ok = carry_clearance(world, kinds, spar, lanes, later, placed, share_road)
     # The group carried level must fit across the link corridor at all.
     level = Pose(0.0, 0.0, final.theta)
     parts = group_parts(spar, level, sc)
@@ -470,12 +463,12 @@ def spar_carry(
     # each way, the structured route first, then a path planned over the free floor.
     structured = None
     for share in (False, True):
+        ok = carry_clearance(world, kinds, spar, lanes, later, placed, share)
         try:
-            route = spar_route(world, kinds, spar, lanes, later, placed, share)
+            route = spar_route(world, kinds, spar, ok)
             return route, route_steps(spar, f, route), share
         except LayoutError as exc:
             structured = structured or exc
-        ok = carry_clearance(world, kinds, spar, lanes, later, placed, share)
         free = ok.free()
         # The free floor narrowed by half the group's width must still join the two
         # ends, and the bases' floor each carrier's two places, or no planner will find

@@ -265,17 +265,26 @@ def shortcut_steps(body: GroupBody, path: list[Pose], ok: Clear) -> list[CarrySt
                 return None
             out += piece
             i, at = i + 1, poses[i + 1]
-    return _merged(out)
+    return _merged(poses[0], out)
 
 
-def _merged(steps: list[CarryStep]) -> list[CarryStep]:
-    """Turns in place one after another, as one: it sweeps no more floor than they did."""
+def _merged(start: Pose, steps: list[CarryStep]) -> list[CarryStep]:
+    """Turns in place one after another, as one, where they turn the same way and less
+    than half a turn in all: the one then sweeps just the floor the two did (turns that
+    added past half a turn would go the other way round, over floor never checked)."""
     out: list[CarryStep] = []
+    at, turned = start, 0.0  # turned: how far the last kept spin turns, in all
     for step in steps:
-        if out and step.kind == "spin" and out[-1].kind == "spin":
-            out[-1] = step
-        else:
-            out.append(step)
+        motion, end = step.motion(at)
+        if step.kind == "spin" and out and out[-1].kind == "spin":
+            angle = motion[2]
+            if angle * turned > 0 and abs(turned + angle) < math.pi:
+                out[-1], turned = step, turned + angle
+                at = end
+                continue
+        out.append(step)
+        turned = motion[2] if step.kind == "spin" else 0.0
+        at = end
     return out
 
 

@@ -17,6 +17,7 @@ from simulator.model import DataError, load_kinds
 from syndicate.check import check_world
 from syndicate.layout import (
     LayoutError,
+    carry_clearance,
     carry_order,
     derive_lanes,
     floor,
@@ -52,7 +53,7 @@ def test_no_straight_row_passes_the_pillars_so_the_carry_is_planned(pillars) -> 
     lanes = derive_lanes(world, KINDS)
     rear, front = (world.ladder.part(n) for n in carry_order(world.ladder))
     with pytest.raises(LayoutError, match="no route carries rear-spar"):
-        spar_route(world, KINDS, rear, lanes, [front], [])
+        spar_route(world, KINDS, rear, carry_clearance(world, KINDS, rear, lanes, [front], []))
     assert {"paths.rear-spar", "paths.front-spar"} <= set(lay.derived)
     assert lay.routes == {}
 
@@ -165,3 +166,16 @@ def test_a_post_on_the_corridor_row_is_refused_before_the_run(tmp_path) -> None:
     (folder / "factory.json").write_text(json.dumps(doc))
     problems = [str(p) for p in check_world(load_world(directory=folder), KINDS)[1]]
     assert problems == ["lane corridor_y: meets the obstacle post-1 at (14.10, -1.00) m"]
+
+
+def test_turns_in_place_are_merged_only_where_the_one_sweeps_what_the_two_did() -> None:
+    from syndicate.paths import _merged
+
+    start = Pose(1.0, 1.0, 0.0)
+    small = [CarryStep("spin", theta=math.radians(30)), CarryStep("spin", theta=math.radians(60))]
+    assert _merged(start, small) == [small[1]]
+    # +100 then +100 degrees: as one turn to 200 degrees it would go -160, the other way.
+    large = [CarryStep("spin", theta=math.radians(100)), CarryStep("spin", theta=math.radians(200))]
+    assert _merged(start, large) == large
+    back = [CarryStep("spin", theta=math.radians(30)), CarryStep("spin", theta=0.0)]
+    assert _merged(start, back) == back  # there and back: not one turn of nothing
