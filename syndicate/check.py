@@ -59,6 +59,7 @@ from syndicate.layout import (
     layout,
     link_corridor,
     radius,
+    road_band,
     spar_team,
 )
 from syndicate.traffic import footprint, swept
@@ -169,9 +170,10 @@ def _check_road(
     meet (they did, with the road derived on the parking lot's side and the lot beyond the
     rear spar: FloorBlocked mid-run)."""
     lanes, rc = lay.lanes, kinds["rib-carrier"]
-    xs = (lanes["depot_lane_x"], lanes["west_mouth_x"], lanes["east_mouth_x"])
     road_y, row_y = lanes["rib_road_y"], lanes["catcher_row_y"]
-    road = swept(rc, Pose(min(xs), road_y, 0.0), Pose(max(xs), road_y, 0.0)).buffer(CLEARANCE)
+    legs = itertools.pairwise(lay.road_line())
+    road = unary_union([swept(rc, Pose(*a, 0.0), Pose(*b, 0.0)) for a, b in legs])
+    road = road.buffer(CLEARANCE)
     for rib, sweep in sweeps:
         hit = _overlap(road, sweep)
         if hit is not None:
@@ -298,8 +300,8 @@ def _apart(lad) -> float:
 
 def _check_plan(world: World, problems: list[Problem]) -> None:
     """What the task library takes for granted of a floor plan (docs/worlds.md): the ladder's
-    span along the factory's x axis, the depot and the station side by side along x, and
-    the parking lot beside them in y."""
+    span along the factory's x axis, the station east or west of the depot (at any height:
+    the link may turn a corner on the way), and the parking lot beside them in y."""
     f = world.factory
     theta = math.degrees(wrap(f.cad_origin.theta))
     if abs(theta) > 10.0:
@@ -312,11 +314,12 @@ def _check_plan(world: World, problems: list[Problem]) -> None:
         )
     d = f.regions[f.depot].polygon.bounds
     s = f.regions[f.station].polygon.bounds
-    if min(d[3], s[3]) - max(d[1], s[1]) <= 0:
+    if min(d[2], s[2]) - max(d[0], s[0]) > 0:
         problems.append(
             Problem(
                 f"{f.depot} and {f.station}",
-                "must lie side by side along x (their y ranges do not overlap)",
+                "must lie apart along x, the station east or west of the depot (their x "
+                "ranges overlap)",
             )
         )
     for lot in f.parking.values():
@@ -362,21 +365,13 @@ def _check_ways(
     }
     racks = [f.slots[r.name].y for r in world.ladder.ribs]
     road_y, lane_x = lanes["rib_road_y"], lanes["depot_lane_x"]
-    mouths = (lanes["west_mouth_x"], lanes["east_mouth_x"])
+    start_y = lay.road_way()[0][1]  # the road's leg out of the depot
     ways = {
         "the rib-carrier's lane beside the racks": (
-            box(lane_x - r_rib, min(road_y, *racks) - r_rib, lane_x + r_rib, max(racks) + r_rib),
+            box(lane_x - r_rib, min(start_y, *racks) - r_rib, lane_x + r_rib, max(racks) + r_rib),
             True,
         ),
-        "the rib road": (
-            box(
-                min(lane_x, *mouths) - r_rib,
-                road_y - r_rib,
-                max(lane_x, *mouths) + r_rib,
-                road_y + r_rib,
-            ),
-            False,
-        ),
+        "the rib road": (road_band(lay, r_rib, extend=r_rib), False),
         "the outer column": (
             box(
                 lanes["outer_column_x"] - r_sc,
@@ -508,14 +503,18 @@ def _check_lanes(
     station = f.regions[f.station].polygon.bounds
     r_rib = radius(kinds["rib-carrier"])
     link = f.regions[link_corridor(f)].polygon.bounds
-    if not link[1] + r_rib - 0.02 <= lanes["rib_road_y"] <= link[3] - r_rib + 0.02:
+    start_y = lay.road_way()[0][1]  # the road's leg out of the depot, along the link
+    if not link[1] + r_rib - 0.02 <= start_y <= link[3] - r_rib + 0.02:
         problems.append(
             Problem(
                 link_corridor(f),
-                f"too narrow for the rib-carrier's road at y = {lanes['rib_road_y']:.2f} m "
+                f"too narrow for the rib-carrier's road at y = {start_y:.2f} m "
                 f"(it needs {r_rib:.2f} m either side)",
             )
         )
+    out = _outside(road_band(lay, r_rib - 0.02), room) if lay.road else None
+    if out is not None:  # a road that turns a corner: every leg on the floor
+        problems.append(Problem("rib road", "leaves the factory floor", *out))
     # Rows across the station, columns up it: a robot's base at each end must be on the floor.
     checks = {
         "carrier_row_y": ("spar-carrier", "y"),

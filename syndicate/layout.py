@@ -39,8 +39,9 @@ import itertools
 import math
 from dataclasses import dataclass, field
 
-from shapely.geometry import MultiPolygon, Polygon, box
-from shapely.ops import unary_union
+import networkx as nx
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
+from shapely.ops import substring, unary_union
 
 from simulator.geometry import Pose, wrap
 from simulator.model import RobotKind
@@ -91,6 +92,45 @@ class Layout:
     # Whether a carry crosses the rib road: the first rib is then fetched after the carries
     # (the road is shared in time, not kept free for the whole run).
     road_shared: bool = False
+    # The rib road's corners (m), from the depot lane to where its leg in the station (at
+    # ``rib_road_y``) starts, where the link turns a corner; empty: the road runs straight
+    # from the depot lane along ``rib_road_y``.
+    road: tuple[tuple[float, float], ...] = field(default=())
+
+    def road_way(self) -> list[tuple[float, float]]:
+        """The rib road from the depot lane to the start of its leg in the station (the
+        leg then runs along ``rib_road_y`` to the mouths): one point where it is straight."""
+        return list(self.road) or [(self.lanes["depot_lane_x"], self.lanes["rib_road_y"])]
+
+    def road_line(self) -> list[tuple[float, float]]:
+        """The whole rib road: :meth:`road_way`, then its leg in the station on to the
+        mouth farther along it."""
+        way = self.road_way()
+        x0 = way[-1][0]
+        mouths = (self.lanes["west_mouth_x"], self.lanes["east_mouth_x"])
+        far = max(mouths, key=lambda m: abs(m - x0))
+        return [*way, (far, self.lanes["rib_road_y"])]
+
+    def road_to(
+        self, mouth_x: float, short: float = 0.0
+    ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+        """The rib road from the depot lane to the mouth at ``mouth_x`` (on ``rib_road_y``),
+        cut ``short`` m before it (measured along the road): the points up to the cut, and
+        the points on from it to the mouth (none when not cut)."""
+        line = LineString([*self.road_way(), (mouth_x, self.lanes["rib_road_y"])])
+        cut = max(0.0, line.length - short)
+        before = list(substring(line, 0.0, cut).coords) if cut > 0 else [line.coords[0]]
+        after = list(substring(line, cut, line.length).coords)[1:] if short > 0 else []
+        return [(round(x, 6), round(y, 6)) for x, y in before], after
+
+    def on_road(self, x: float, y: float, near: float = 0.3) -> bool:
+        """Whether (x, y) is on the rib road (within ``near`` m) past its start at the depot
+        lane (where a rib-carrier comes out from under the racks)."""
+        line = self.road_line()
+        x0, y0 = line[0]
+        if abs(x - x0) <= near and abs(y - y0) <= near:
+            return False
+        return LineString(line).distance(Point(x, y)) < near
 
 
 def radius(kind: RobotKind) -> float:
@@ -115,23 +155,28 @@ def _bounds(g, axis: int) -> tuple[float, float]:
     return (b[0], b[2]) if axis == 0 else (b[1], b[3])
 
 
-def link_corridor(factory: Factory) -> str:
-    """The corridor that connects the depot to the station."""
-    near = {factory.depot: set(), factory.station: set()}
-    for a, b in factory.connections:
-        for end, other in ((a, b), (b, a)):
-            if end in near:
-                near[end].add(other)
-    both = sorted(
-        n
-        for n in near[factory.depot] & near[factory.station]
-        if factory.regions[n].kind == "corridor"
-    )
-    if not both:
+def link_regions(factory: Factory) -> list[str]:
+    """The corridors and intersections between the depot and the station, in order: the
+    way of fewest regions by the factory's connections (the first by name of equals)."""
+    ways = {n for n, r in factory.regions.items() if r.kind in ("corridor", "intersection")}
+    g = nx.Graph()
+    g.add_nodes_from([factory.depot, factory.station])
+    ends = ways | {factory.depot, factory.station}
+    g.add_edges_from((a, b) for a, b in factory.connections if a in ends and b in ends)
+    try:
+        path = min(nx.all_shortest_paths(g, factory.depot, factory.station))
+    except nx.NetworkXNoPath:
+        path = []
+    if len(path) < 3 or factory.regions[path[1]].kind != "corridor":
         raise LayoutError(
             f"no corridor connects {factory.depot} to {factory.station} (factory connections)"
         )
-    return both[0]
+    return path[1:-1]
+
+
+def link_corridor(factory: Factory) -> str:
+    """The corridor the link leaves the depot by (:func:`link_regions`' first)."""
+    return link_regions(factory)[0]
 
 
 def parking_corridor(factory: Factory) -> str:
@@ -264,6 +309,10 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
     given = dict(f.lanes)
     needed = [k for k in (*LANES, "staging_y") if k not in given]
     lanes = {**derive_lanes(world, kinds), **given} if needed else given
+    road: tuple[tuple[float, float], ...] = ()
+    if "rib_road_y" not in given:
+        lanes["rib_road_y"], road = road_corners(world, kinds, lanes)
+    way = Layout(lanes, {}, road=road)  # the lanes and road the carries keep clear of
     routes = dict(f.routes)
     order = carry_order(world.ladder)
     derived = list(needed)
@@ -277,17 +326,76 @@ def layout(world: World, kinds: dict[str, RobotKind]) -> Layout:
             carries[name] = route_steps(spar, f, routes[name])
         else:
             others = [world.ladder.part(n) for n in order[i + 1 :]]
-            route, carries[name], shares = spar_carry(world, kinds, spar, lanes, others, placed)
+            route, carries[name], shares = spar_carry(world, kinds, spar, way, others, placed)
             road_shared = road_shared or shares
             if route is not None:
                 routes[name] = route
             derived.append(f"routes.{name}" if route is not None else f"paths.{name}")
         placed.append(group_shape(spar, f.assembled(spar), kinds["spar-carrier"]))
-    back = return_row(world, kinds, lanes)
+    back = return_row(world, kinds, lanes) if not road else None
     if back is not None:
         lanes["return_row_y"] = back
         derived.append("return_row_y")
-    return Layout(lanes, routes, tuple(derived), order, carries, road_shared)
+    return Layout(lanes, routes, tuple(derived), order, carries, road_shared, road)
+
+
+def road_corners(
+    world: World, kinds: dict[str, RobotKind], lanes: dict[str, float]
+) -> tuple[float, tuple[tuple[float, float], ...]]:
+    """The rib road's leg in the station and its corners: straight along ``rib_road_y``
+    (derived along the link corridor leaving the depot) where that row runs on into the
+    station; else, where the link turns a corner toward the station, along that row to
+    the first column (every 5 cm from the depot lane toward the nearer mouth) whose way to
+    the station's near edge is on the free floor, up or down it, and into the station
+    along its near edge, in by the rib-carrier's radius. Returns the station leg's y and
+    the corners (none: straight).
+
+    Raises:
+        LayoutError: no column reaches the station before the mouths.
+    """
+    f = world.factory
+    r = radius(kinds["rib-carrier"]) + 0.01
+    station = f.regions[f.station].polygon.bounds
+    y_a, lane = lanes["rib_road_y"], lanes["depot_lane_x"]
+    if station[1] + r <= y_a <= station[3] - r:
+        return y_a, ()
+    y_s = round(station[1] + r if y_a < station[1] else station[3] - r, 4)
+    mouth = min((lanes["west_mouth_x"], lanes["east_mouth_x"]), key=lambda m: abs(m - lane))
+    room = floor(f)
+    step = math.copysign(0.05, mouth - lane)
+    for i in range(1, int(abs(mouth - lane) / 0.05) + 1):
+        x = round(lane + step * i, 4)
+        way = LineString([(lane, y_a), (x, y_a), (x, y_s), (mouth, y_s)]).buffer(r)
+        if room.contains(way):
+            return y_s, ((lane, y_a), (x, y_a), (x, y_s))
+    raise LayoutError(
+        f"no rib road from {f.depot} to {f.station}: along y = {y_a:.2f} m from the depot "
+        f"lane (x = {lane:.2f} m), no column before the mouth at x = {mouth:.2f} m turns "
+        f"onto the floor to the station's edge at y = {y_s:.2f} m"
+    )
+
+
+def road_band(lay: Layout, half: float, extend: float = 0.0) -> Polygon | MultiPolygon:
+    """The floor within ``half`` m of the rib road (:meth:`Layout.road_line`, its legs
+    along x or y), its two ends drawn on by ``extend`` m."""
+    line = lay.road_line()
+    (ax, ay), (bx, by) = line[0], line[1]
+    n = math.hypot(bx - ax, by - ay) or 1.0
+    line[0] = (ax - extend * (bx - ax) / n, ay - extend * (by - ay) / n)
+    (ax, ay), (bx, by) = line[-2], line[-1]
+    n = math.hypot(bx - ax, by - ay) or 1.0
+    line[-1] = (bx + extend * (bx - ax) / n, by + extend * (by - ay) / n)
+    return unary_union(
+        [
+            box(
+                min(a[0], b[0]) - half,
+                min(a[1], b[1]) - half,
+                max(a[0], b[0]) + half,
+                max(a[1], b[1]) + half,
+            )
+            for a, b in itertools.pairwise(line)
+        ]
+    )
 
 
 def return_row(world: World, kinds: dict[str, RobotKind], lanes: dict[str, float]) -> float | None:
@@ -315,10 +423,24 @@ def floor(factory: Factory) -> Polygon | MultiPolygon:
     """Where robots may be (the free floor): every region, with the gaps between touching
     ones closed, less the obstacles."""
     room = unary_union([r.polygon.buffer(0.06) for r in factory.regions.values()]).buffer(-0.05)
+    room = _seams_filled(room)
     if factory.obstacles:  # kept OBSTACLE_MARGIN from: a motion is not a line on paper
         grown = [g.buffer(OBSTACLE_MARGIN, join_style="mitre") for g in factory.obstacles.values()]
         room = room.difference(unary_union(grown))
     return room
+
+
+SEAM_AREA = 0.05  # m²: a hole in the floor smaller than this is a seam where regions meet
+
+
+def _seams_filled(room: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
+    """``room`` without the specks of hole left where four regions' corners meet across
+    their gaps (closing the gaps leaves one at the crossing)."""
+    polys = list(room.geoms) if isinstance(room, MultiPolygon) else [room]
+    kept = [
+        Polygon(p.exterior, [h for h in p.interiors if Polygon(h).area >= SEAM_AREA]) for p in polys
+    ]
+    return kept[0] if len(kept) == 1 else MultiPolygon(kept)
 
 
 def spar_route(
@@ -380,7 +502,7 @@ def carry_clearance(
     world: World,
     kinds: dict[str, RobotKind],
     spar: Spar,
-    lanes: dict[str, float],
+    way: Layout,
     later: list,
     placed: list[tuple[Polygon, Polygon | MultiPolygon]],
     share_road: bool = False,
@@ -390,8 +512,8 @@ def carry_clearance(
     rib racks, the carriers clear of those spars, of the groups already placed
     (``placed``), of the parking lots (robots wait there), of the depot's staging row and,
     unless ``share_road`` (the first rib is then fetched after the carries), of the
-    rib-carrier's lane and road."""
-    f = world.factory
+    rib-carrier's lane and road (``way``: the lanes and the road's corners)."""
+    f, lanes = world.factory, way.lanes
     sc, rc = kinds["spar-carrier"], kinds["rib-carrier"]
     room = floor(f)
     r_rib = radius(rc)
@@ -409,12 +531,7 @@ def carry_clearance(
     half = _half(sc, 0.0, 1) + MARGIN
     staging = box(depot[0], lanes["staging_y"] - half, depot[2], lanes["staging_y"] + half)
     keep = [*approaches, *[b.buffer(MARGIN) for _, b in placed]]
-    road = box(
-        min(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) - 1,
-        lanes["rib_road_y"] - r_rib - MARGIN,
-        max(lanes["depot_lane_x"], lanes["east_mouth_x"], lanes["west_mouth_x"]) + 1,
-        lanes["rib_road_y"] + r_rib + MARGIN,
-    )
+    road = road_band(way, r_rib + MARGIN, extend=1.0)
     lots = [f.regions[n].polygon for n in f.parking]
     blocked_bases = unary_union([*([] if share_road else [road]), *lots, staging, *keep])
     parts_on_floor = unary_union([parts_on_floor, *[s.buffer(0.02) for s, _ in placed]])
@@ -438,7 +555,7 @@ def spar_carry(
     world: World,
     kinds: dict[str, RobotKind],
     spar: Spar,
-    lanes: dict[str, float],
+    way: Layout,
     later: list,
     placed: list[tuple[Polygon, Polygon | MultiPolygon]],
 ) -> tuple[tuple[tuple[float, float], float] | None, tuple[CarryStep, ...], bool]:
@@ -463,7 +580,7 @@ def spar_carry(
     # each way, the structured route first, then a path planned over the free floor.
     structured = None
     for share in (False, True):
-        ok = carry_clearance(world, kinds, spar, lanes, later, placed, share)
+        ok = carry_clearance(world, kinds, spar, way, later, placed, share)
         try:
             route = spar_route(world, kinds, spar, ok)
             return route, route_steps(spar, f, route), share

@@ -152,22 +152,21 @@ def _pick(ctx, lead, rib: str, carrier: str):
 def _bring(ctx, lead, rib: str, carrier: str, here: Pose | None = None):
     """From under the rack (``here``: where it was sent; sensed if not given) to the rib
     road and along it."""
-    lanes, plan = lead.layout.lanes, lead.plans[rib]
-    lane, road = lanes["depot_lane_x"], lanes["rib_road_y"]
+    lane, plan = lead.layout.lanes["depot_lane_x"], lead.plans[rib]
     if here is None:
         here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), carrier)
     heading = plan.travel_heading - lead.grips[rib].theta
-    stop = plan.mouth[0]
-    if _others(lead, carrier):
-        stop -= math.copysign(MOUTH_WAIT, plan.mouth[0] - lane)
+    short = MOUTH_WAIT if _others(lead, carrier) else 0.0  # waits there for the one inserting
+    if short:
         lead.short.add(rib)
+    (x0, y0), *on = lead.layout.road_to(plan.mouth[0], short)[0]
     yield _go(
         carrier,
         [
             Pose(lane, here.y, here.theta),
-            Pose(lane, road, here.theta),
-            Pose(lane, road, heading),
-            Pose(stop, road, heading),
+            Pose(x0, y0, here.theta),
+            Pose(x0, y0, heading),
+            *(Pose(x, y, heading) for x, y in on),
         ],
     )
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
@@ -188,8 +187,7 @@ def _clear_mouth(ctx, lead, carrier: str, mouth_x: float):
 
 def _on_road(lead, at: Pose) -> bool:
     """Whether ``at`` is on the rib road, past the depot lane (where a carrier waits)."""
-    lanes = lead.layout.lanes
-    return abs(at.y - lanes["rib_road_y"]) < 0.3 and abs(at.x - lanes["depot_lane_x"]) > 0.3
+    return lead.layout.on_road(at.x, at.y)
 
 
 def _out_of_parking(lead, here: Pose, heading: float, to_x: float) -> list[Pose]:
@@ -378,7 +376,8 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     if rib in lead.short:  # waiting short of the mouth: up to it, once it is clear
         lead.short.discard(rib)
         yield from _clear_mouth(ctx, lead, carrier, plan.mouth[0])
-        route.insert(0, Pose(plan.mouth[0], lanes["rib_road_y"], route[0].theta))
+        rest = lead.layout.road_to(plan.mouth[0], MOUTH_WAIT)[1]
+        route[:0] = [Pose(x, y, route[0].theta) for x, y in rest]
     yield _go(carrier, route)
     lead.taps.discard((catcher, rib))
     turn = final.theta - plan.contact.theta

@@ -199,32 +199,33 @@ def lot_far_side(ribs: int = FLOOR_RIBS) -> dict:
     return doc
 
 
-def two_intersections(ribs: int = FLOOR_RIBS) -> dict:
-    """The station 4 m further east, behind a longer link corridor, and a second
-    intersection on the corridor from the parking lot: where a corridor down to a second
-    parking lot crosses it. Every trip to the station's far side crosses both."""
+def corner(ribs: int = FLOOR_RIBS) -> dict:
+    """The link corridor turns a corner: east from the depot to an intersection, then
+    north up a second corridor to the station, which lies north-east of the depot (above
+    the depot's height). The corridor from the parking lot passes under the corner by a
+    second intersection and leads up the station's far side. The rib road and the carries
+    turn the corner; nothing of the link is straight from the depot to the station."""
     doc = factory(ribs)
-    shift = 4.0
+    up = 7.0  # the station's floor lies this far north of the depot's
     regions = doc["regions"]
-    regions["Station1"]["polygon_m"] = [[16, 0], [24, 0], [24, 6], [16, 6]]
-    regions["Corridor1"]["polygon_m"] = [[8.1, 0.9], [15.9, 0.9], [15.9, 5.9], [8.1, 5.9]]
-    regions["Corridor3"]["polygon_m"] = [[12, -1.7], [17.9, -1.7], [17.9, -0.1], [12, -0.1]]
+    regions["Corridor1"]["polygon_m"] = [[8.1, 0.9], [13.9, 0.9], [13.9, 4.4], [8.1, 4.4]]
     regions["Intersection2"] = {
         "kind": "intersection",
-        "polygon_m": [[18, -1.7], [19.9, -1.7], [19.9, -0.1], [18, -0.1]],
+        "polygon_m": [[14, 0.9], [22, 0.9], [22, 4.4], [14, 4.4]],
     }
     regions["Corridor4"] = {
         "kind": "corridor",
-        "polygon_m": [[20, -1.7], [24, -1.7], [24, -0.1], [20, -0.1]],
+        "polygon_m": [[14, 4.5], [22, 4.5], [22, up - 0.1], [14, up - 0.1]],
     }
-    regions["Corridor5"] = {
-        "kind": "corridor",
-        "polygon_m": [[18, -5.0], [19.9, -5.0], [19.9, -1.8], [18, -1.8]],
-    }
-    regions["Parking1"]["polygon_m"] = [[0, -3.4], [17.9, -3.4], [17.9, -1.8], [0, -1.8]]
+    regions["Station1"]["polygon_m"] = [[14, up], [22, up], [22, up + 6], [14, up + 6]]
+    regions["Intersection1"]["polygon_m"] = [[8.1, -1.7], [13.9, -1.7], [13.9, 0.8], [8.1, 0.8]]
+    regions["Corridor3"]["polygon_m"] = [[14, -1.7], [22, -1.7], [22, 0.8], [14, 0.8]]
+    regions["Parking1"]["polygon_m"] = [[0, -3.4], [22, -3.4], [22, -1.8], [0, -1.8]]
     doc["connections"] = [
         ["Depot1", "Corridor1"],
-        ["Corridor1", "Station1"],
+        ["Corridor1", "Intersection2"],
+        ["Intersection2", "Corridor4"],
+        ["Corridor4", "Station1"],
         ["Parking1", "Corridor2"],
         ["Parking1", "Corridor3"],
         ["Corridor2", "Intersection1"],
@@ -232,13 +233,12 @@ def two_intersections(ribs: int = FLOOR_RIBS) -> dict:
         ["Intersection1", "Corridor1"],
         ["Corridor2", "Depot1"],
         ["Corridor3", "Intersection2"],
-        ["Intersection2", "Corridor4"],
-        ["Intersection2", "Corridor5"],
-        ["Corridor4", "Station1"],
     ]
-    doc["station"]["cad_origin"]["x_m"] = 14.0 + shift
+    doc["station"]["cad_origin"]["x_m"] = 16.0
+    doc["station"]["cad_origin"]["y_m"] += up
     doc["description"] = (
-        "The station behind a longer link corridor, and a second intersection on the way."
+        "The link corridor turns a corner through an intersection: the station lies "
+        "north-east of the depot."
     )
     return doc
 
@@ -362,7 +362,7 @@ def main() -> None:
     # The floor worlds: a three-rib ladder on each (what they show is the floor).
     floors = {
         "mirrored": mirrored_factory(),
-        "two-intersections": two_intersections(),
+        "corner": corner(),
         "lot-far-side": lot_far_side(),
         "pillars": pillars(),  # and the station far from the depot: 19 m of corridor
         "turned": turned(),

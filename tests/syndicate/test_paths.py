@@ -16,6 +16,7 @@ from simulator.geometry import Pose
 from simulator.model import DataError, load_kinds
 from syndicate.check import check_world
 from syndicate.layout import (
+    Layout,
     LayoutError,
     carry_clearance,
     carry_order,
@@ -52,8 +53,9 @@ def test_no_straight_row_passes_the_pillars_so_the_carry_is_planned(pillars) -> 
     world, lay = pillars
     lanes = derive_lanes(world, KINDS)
     rear, front = (world.ladder.part(n) for n in carry_order(world.ladder))
+    ok = carry_clearance(world, KINDS, rear, Layout(lanes, {}), [front], [])
     with pytest.raises(LayoutError, match="no route carries rear-spar"):
-        spar_route(world, KINDS, rear, carry_clearance(world, KINDS, rear, lanes, [front], []))
+        spar_route(world, KINDS, rear, ok)
     assert {"paths.rear-spar", "paths.front-spar"} <= set(lay.derived)
     assert lay.routes == {}
 

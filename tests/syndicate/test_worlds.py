@@ -26,7 +26,7 @@ from shapely.ops import unary_union
 from simulator.model import load_kinds
 from syndicate.check import check_world
 from syndicate.fleet import holds
-from syndicate.layout import group_parts, layout
+from syndicate.layout import group_parts, layout, link_regions
 from syndicate.world import load_world
 from tests.conftest import ROOT
 
@@ -70,7 +70,7 @@ def test_the_example_worlds_are_what_they_say() -> None:
     long = load_world(directory=WORLDS / "long-spars")
     more = load_world(directory=WORLDS / "more-carriers")
     mirrored = load_world(directory=WORLDS / "mirrored")
-    two = load_world(directory=WORLDS / "two-intersections")
+    corner = load_world(directory=WORLDS / "corner")
     lot = load_world(directory=WORLDS / "lot-far-side")
     pillars = load_world(directory=WORLDS / "pillars")
     turned = load_world(directory=WORLDS / "turned")
@@ -80,10 +80,15 @@ def test_the_example_worlds_are_what_they_say() -> None:
     assert len(carriers) == 2 + sum(len(holds(s.length)) for s in more.ladder.spars) + 1
     f = mirrored.factory
     assert f.regions[f.station].polygon.centroid.x < f.regions[f.depot].polygon.centroid.x
-    assert sorted(n for n, r in two.factory.regions.items() if r.kind == "intersection") == [
-        "Intersection1",
-        "Intersection2",
-    ]
+    # corner's link turns a corner: no corridor joins the depot to the station, and the
+    # rib road runs along the first, up the second, into the station.
+    c = corner.factory
+    assert link_regions(c) == ["Corridor1", "Intersection2", "Corridor4"]
+    assert c.regions[c.station].polygon.bounds[1] > c.regions[c.depot].polygon.bounds[3]
+    lay = layout(corner, KINDS)
+    (_, y0), (x1, y1), (x2, y2) = lay.road
+    assert y0 == y1 < c.regions["Corridor1"].polygon.bounds[3] and x1 == x2
+    assert y2 == lay.lanes["rib_road_y"] > c.regions[c.station].polygon.bounds[1]
     # lot-far-side's parking lot lies beyond the rear spar, the station's far side.
     g = lot.factory
     rear = lot.factory.assembled(next(s for s in lot.ladder.spars if s.name == "rear-spar"))
@@ -111,13 +116,14 @@ def test_the_example_worlds_are_what_they_say() -> None:
     group = unary_union(group_parts(rear, narrow.factory.assembled(rear), KINDS["spar-carrier"]))
     assert link[3] - link[1] == pytest.approx(group.bounds[3] - group.bounds[1] + 0.1, abs=0.01)
     # None of them sets lanes or routes: the task library derives them.
-    worlds = (three, seven, long, more, mirrored, two, lot, pillars, turned, short, narrow)
+    worlds = (three, seven, long, more, mirrored, corner, lot, pillars, turned, short, narrow)
     for w in worlds:
         assert w.factory.lanes == {} and w.factory.routes == {}
         lay, found = check_world(w, KINDS)
         assert found == [] and lay is not None
-        # Only a corridor too narrow for a carry beside the rib road shares the road.
-        assert lay.road_shared == (w is narrow)
+        # Only a corridor too narrow for a carry beside the rib road shares the road,
+        # and the corner, whose road into the station crosses every way in from below.
+        assert lay.road_shared == (w is narrow or w is corner)
 
 
 def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agree() -> None:
@@ -142,7 +148,7 @@ EXAMPLES = [
     "long-spars",
     "more-carriers",
     "mirrored",
-    "two-intersections",
+    "corner",
     "lot-far-side",
     "pillars",
     "turned",
@@ -161,7 +167,7 @@ EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "seven-ribs": 50,
     "short-close": 45,
     "narrow-link": 30,
-    "two-intersections": 28,
+    "corner": 28,
     "lot-far-side": 25,
     "mirrored": 25,
     "turned": 25,
@@ -384,6 +390,30 @@ def test_a_rib_road_across_the_catchers_way_is_refused_before_the_run(tmp_path) 
     code, out, err = demo("--world", str(folder))
     assert code == 2 and "assembling" not in out
     assert "lanes: the rib road at y = 4.70 m meets the rib-catcher's way at rib-1" in err
+
+
+def test_a_corner_the_rib_road_cannot_turn_before_the_mouth_is_refused_naming_it(
+    tmp_path,
+) -> None:
+    """corner with the way up to the station moved east, past the west mouth: the road
+    along the link would have to turn beyond the mouth it leads to."""
+    folder = world_copy(tmp_path, "corner")
+
+    def east(d: dict) -> None:
+        regions = d["regions"]
+        regions["Corridor1"]["polygon_m"] = [[8.1, 0.9], [15.9, 0.9], [15.9, 4.4], [8.1, 4.4]]
+        for n in ("Intersection2", "Corridor4"):
+            ring = regions[n]["polygon_m"]
+            regions[n]["polygon_m"] = [[16.0 if x == 14 else x, y] for x, y in ring]
+
+    edit(folder / "factory.json", east)
+    lay, found = check_world(load_world(directory=folder), KINDS)
+    assert lay is None
+    assert [p.what for p in found if p.place == "layout"] == [
+        "no rib road from Depot1 to Station1: along y = 1.30 m from the depot lane "
+        "(x = 6.99 m), no column before the mouth at x = 15.11 m turns onto the floor to "
+        "the station's edge at y = 7.40 m"
+    ]
 
 
 def test_a_run_that_collides_names_each_pair_and_exits_non_zero(tmp_path) -> None:
