@@ -48,6 +48,18 @@ def floor(regions: Any, obstacles: dict[str, Any] | None = None) -> Floor:
     )
 
 
+def stopped_error(stopped: dict[str, Any]) -> str:
+    """A run the planner stopped, in words: when, why, which role is left without a robot,
+    and the steps that can no longer be done."""
+    steps = stopped["steps"]
+    short = "; ".join(stopped["unstaffed"])
+    return (
+        f"stopped at {stopped['sim_time_s']:.1f} s: {stopped['why']}"
+        + (f"; {short}" if short else "")
+        + f"; {len(steps)} steps can no longer be done: {', '.join(steps)}"
+    )
+
+
 def _json_or_text(value: Any) -> Any:
     """A root task's result for the report: as JSON data where it is, else its text."""
     from ipc.mcap import to_json
@@ -178,7 +190,10 @@ class Leader:
         ok, error = True, ""
         if self.planned:
             failed = self.account["failed"] if self.account is not None else {}
-            if failed:
+            stopped = self.account.get("stopped") if self.account is not None else None
+            if stopped:
+                ok, error = False, stopped_error(stopped)
+            elif failed:
                 ok, error = False, "; ".join(f"{s}: {why}" for s, why in failed.items())
         else:
             try:

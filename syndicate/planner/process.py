@@ -40,6 +40,7 @@ import syndicate.steps as steps
 from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
+from syndicate.planner.check import unstaffed
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -150,6 +151,8 @@ class Planner:
         self.late: set[str] = set()
         self.lost: set[str] = set()
         self.replans: list[dict] = []
+        # A breakdown that left a role no robot: when, why, and the steps it undid.
+        self.stopped: dict[str, Any] | None = None
         self.started = False
         self.finished = False
         self.acked = False  # the leader has the account (or is gone)
@@ -262,7 +265,10 @@ class Planner:
         return not live and all(n.done for n in self.nodes.values())
 
     def _given_up(self) -> set[str]:
-        """Steps that will not run: dropped by the plan, or after a failed one."""
+        """Steps that will not run: dropped by the plan, or after a failed one; once the
+        run is stopped, every step not over."""
+        if self.stopped is not None:
+            return set(self.problem.steps) - set(self.ended)
         out = set(self.plan.dropped) | set(self.failed)
         grew = True
         while grew:
@@ -382,6 +388,8 @@ class Planner:
             self._replan(f"{name} lost (its executive left the bus)")
 
     def _replan(self, why: str, suspects: list[str] | None = None) -> None:
+        if self.stopped is not None:
+            return  # the run is over: nothing more to plan
         now = self.now()
         old = self.plan
         pr = self.problem
@@ -413,6 +421,11 @@ class Planner:
             self.improver = Improver(problem, new, REPLAN_BUDGET_S)
         else:
             new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
+        undone = self._undoable(problem, new, set(lost_roles))
+        if undone:
+            self.improver = None
+            self._stop(now, why, undone, Problem(pr.steps, pr.roles, robots, pr.travel, pr.ladders))
+            return
         changed = sorted(
             rid
             for rid in set(new.assign) | set(old.assign)
@@ -428,6 +441,51 @@ class Planner:
         }
         self.replans.append(entry)
         log.warning("planner: re-planned at %.1f s: %s; changed %s", now, why, entry["changed"])
+
+    def _undoable(self, problem: Problem, new: Plan, lost_roles: set[str]) -> list[str]:
+        """The steps not over that no robot is left for: those of a role under way that
+        lost a robot (what it held went with it), of a role the new plan leaves unstaffed,
+        the plan's dropped ones, and every step after any of them."""
+        out = set(new.dropped)
+        for s, st in problem.steps.items():
+            if s in self.ended:
+                continue
+            for rid in st.roles:
+                if rid in lost_roles or (rid not in new.assign and rid not in problem.fixed):
+                    out.add(s)
+        grew = True
+        while grew:
+            grew = False
+            for s, st in problem.steps.items():
+                if s not in out and s not in self.ended and any(p in out for p in st.preds):
+                    out.add(s)
+                    grew = True
+        start = self.plan.start  # in the order the plan had them
+        return sorted(out - set(self.ended), key=lambda s: (start.get(s, INF), s))
+
+    def _stop(self, now: float, why: str, undone: list[str], left: Problem) -> None:
+        """Stop the run: nothing more is handed down (the steps under way end as they will,
+        and what is done stays done), and the account says why and what can no longer be done
+        (``left``: every role, against the robots left, for :func:`unstaffed`'s words)."""
+        roles = {rid for s in undone for rid in left.steps[s].roles if rid in left.roles}
+        needed = {r: left.roles[r] for r in roles}
+        short = unstaffed(Problem(left.steps, needed, left.robots, left.travel, left.ladders))
+        self.stopped = {
+            "sim_time_s": round(now, 3),
+            "why": why,
+            "unstaffed": short,
+            "steps": undone,
+        }
+        for s in undone:
+            if s not in self.nodes:  # (one under way ends as it will: failed, or done)
+                self.failed.setdefault(s, f"not done: {why}")
+        log.error(
+            "planner: stopped at %.1f s: %s; %d steps can no longer be done: %s",
+            now,
+            why,
+            len(undone),
+            ", ".join(undone),
+        )
 
     # ------------------------------------------------------------ the account
 
@@ -467,6 +525,7 @@ class Planner:
             "replans": self.replans,
             "lost": sorted(self.lost),
             "failed": self.failed,
+            "stopped": self.stopped,
             "per_ladder": per_ladder,
             "steps": {
                 s: [round(self.began[s], 3), round(self.ended[s], 3)]

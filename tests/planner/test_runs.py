@@ -69,6 +69,47 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
 
 
 @pytest.mark.timeout(600)
+def test_a_breakdown_that_leaves_a_role_no_robot_stops_the_run_naming_the_steps(
+    tmp_path,
+) -> None:
+    """three-ribs' only rib-carrier breaks down at 150 s, as it sets off for rib 2: no
+    robot is left for a rib's carrier. The run stops there (it no longer re-plans the
+    ribs' steps away, unstaffed, to find out later), names the steps that can no longer be
+    done, and keeps what was done: the spars placed, rib 1 in."""
+    report = tmp_path / "report.json"
+    code, _ = syndicate(
+        "demo",
+        "--world",
+        str(ROOT / "examples" / "worlds" / "three-ribs"),
+        "--planner",
+        "--placement",
+        "one",
+        "--break",
+        "rib-carrier-1@150",
+        "--report",
+        str(report),
+    )
+    data = json.loads(report.read_text())
+    assert code == 1 and not data["ok"]
+    stopped = data["plan"]["stopped"]
+    assert stopped["why"] == "rib-carrier-1 lost (its executive left the bus)"
+    assert stopped["unstaffed"] == ["a rib's carrier: no rib-carrier left (0 for 1)"]
+    undone = stopped["steps"]
+    for rib in ("rib-2", "rib-3"):
+        for kind in ("fetch_rib", "bring_rib", "insert", "detach"):
+            assert f"Station1:{kind}:{rib}" in undone
+    assert data["error"].startswith("stopped at 150.0 s: rib-carrier-1 lost")
+    assert f"{len(undone)} steps can no longer be done: {undone[0]}" in data["error"]
+    # What was done is kept: both spars carried, rib 1 inserted, nothing done twice or lost.
+    done = data["plan"]["steps"]
+    assert {"Station1:carry_spar:rear-spar", "Station1:insert:rib-1"} <= set(done)
+    assert not set(done) & set(undone)
+    assert data["ribs_installed"] == 1 and data["unintended_collisions"] == 0
+    # Stopped at once: nothing was handed down after the breakdown.
+    assert all(begin <= stopped["sim_time_s"] for begin, _ in done.values())
+
+
+@pytest.mark.timeout(600)
 def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> None:
     """ "insert rib-3 at Station1" names no robot; "... rib-4 ... with rib-carrier-1"
     names one: the leader infers the rest from its fleet table."""
