@@ -249,6 +249,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=2.0,
         help="CP-SAT's deterministic seconds to improve the greedy plan",
     )
+    pl.add_argument(
+        "--wall",
+        type=_positive(float, "--wall"),
+        default=None,
+        help="the most wall seconds CP-SAT searches, on every core (default 10)",
+    )
     r = sub.add_parser("render", help="pictures of a recorded run: PNG, GIF, Gantt, paths")
     r.add_argument("recording", metavar="FILE.mcap")
     r.add_argument("--out", default="render", metavar="DIR", help="output folder")
@@ -366,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "plan":
         from syndicate.planner.show import main as plan_main
 
-        return plan_main(args.world or "", args.ladders, args.gantt, args.budget)
+        return plan_main(args.world or "", args.ladders, args.gantt, args.budget, wall=args.wall)
     if args.command == "render":
         from syndicate.view.render import main as render_main
 

@@ -103,7 +103,8 @@ class Improver:
 
     def _run(self, budget_s: float) -> None:
         try:
-            self._out = improve(self.problem, self.base, budget_s)
+            # Off the clock's path (anytime): every core, and the wall time it is given.
+            self._out = improve(self.problem, self.base, budget_s, workers=0, wall_s=budget_s)
         except Exception:  # the greedy plan stands; say why
             log.exception("planner: CP-SAT's improvement failed; the greedy plan stands")
             self._out = self.base
@@ -512,6 +513,9 @@ class Planner:
             "solver": self.first_plan.solver,
             "solver_status": self.first_plan.status,
             "plan_seconds": round(self.first_plan.seconds, 3),
+            "solver_workers": self.first_plan.workers,
+            "solver_bound": self.first_plan.bound,  # CP-SAT's, on its objective
+            "solver_gap": self.first_plan.gap,  # (found - bound) / found; 0: optimal
             "planned_makespan_s": round(self.first_plan.makespan, 3),
             "lower_bound_s": round(self.bound, 3),
             "sequential_s": round(self.sequential, 3),

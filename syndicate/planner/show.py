@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from syndicate.planner.model import Problem
-from syndicate.planner.solve import INF, Plan
+from syndicate.planner.solve import INF, WALL_S, Plan
 
 COLOURS = {
     "fetch_spar": "#4e79a7",
@@ -68,7 +68,14 @@ def gantt(problem: Problem, plan: Plan, path: str | Path, title: str = "") -> Pa
     return path
 
 
-def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> int:
+def main(
+    world: str,
+    ladders: int,
+    gantt_file: str,
+    budget: float,
+    out=None,
+    wall: float | None = None,
+) -> int:
     """``syndicate plan``: the plan of a world or site, as a table and a Gantt chart."""
     import sys
 
@@ -90,13 +97,14 @@ def main(world: str, ladders: int, gantt_file: str, budget: float, out=None) -> 
         for why in short:
             print(f"syndicate plan: the plan is refused: {why}", file=sys.stderr)
         return 2
-    p = plan(problem, budget)
+    p = plan(problem, budget, workers=0, wall_s=WALL_S if wall is None else wall)
     print(site_summary(site), file=out)
     print(table(problem, p), file=out)
     bound, seq = lower_bound(problem), sequential_makespan(problem)
     print(
-        f"makespan {p.makespan:.1f} s ({p.solver}{', ' + p.status if p.status else ''}, "
-        f"planned in {p.seconds:.2f} s); lower bound {bound:.1f} s "
+        f"makespan {p.makespan:.1f} s ({p.solver}{', ' + p.status if p.status else ''}"
+        + (f", gap {p.gap:.2%} on {p.workers} workers" if p.gap is not None else "")
+        + f", planned in {p.seconds:.2f} s); lower bound {bound:.1f} s "
         f"(x{p.makespan / bound:.3f}); one ladder after another {seq:.1f} s "
         f"(x{seq / p.makespan:.2f} faster)",
         file=out,

@@ -14,6 +14,7 @@ start times the way the dispatcher will run them: as soon as possible.
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -53,6 +54,11 @@ class Plan:
     order: dict[str, list[str]] = field(default_factory=dict)  # robot -> its roles, in order
     moves: list[Move] = field(default_factory=list)  # robots changing cells, and their routes
     wait: dict[tuple[str, str], float] = field(default_factory=dict)  # (robot, role) -> s held
+    # CP-SAT's proven bound on its objective (makespan first) and its relative gap to the
+    # plan's: 0.0 when it proved the plan optimal; None when it did not run or found nothing.
+    bound: float | None = None
+    gap: float | None = None
+    workers: int = 0  # CP-SAT's search workers (0: it did not run)
 
     def robots_of(self, step: str, problem: Problem) -> list[str]:
         return [r for role in problem.steps[step].roles for r in self.assign.get(role, [])]
@@ -318,10 +324,24 @@ def _same_ladder(problem: Problem, rid: str, role) -> bool:
     return other.ladder == role.ladder and other.name == role.name
 
 
-def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 1) -> Plan:
+WALL_S = 10.0  # s: the most wall time `syndicate plan`'s search takes (its budget aside)
+
+
+def improve(
+    problem: Problem,
+    plan: Plan,
+    budget_s: float = 2.0,
+    workers: int = 1,
+    wall_s: float | None = None,
+) -> Plan:
     """CP-SAT's plan, if it finds a shorter one within ``budget_s`` of deterministic time
-    (the greedy plan otherwise). Roles it can not staff are left as the greedy plan left
-    them (dropped)."""
+    and, if given, ``wall_s`` of wall time (the greedy plan otherwise). Roles it can not
+    staff are left as the greedy plan left them (dropped).
+
+    ``workers``: CP-SAT's search workers (0: the machine's cores). More than one search
+    interleaved, so that a plan still depends on the problem and the budget alone, not on
+    the workers or the machine's speed (a lockstep run repeats), unless ``wall_s`` stops
+    it first. The plan returned carries CP-SAT's proven bound and gap either way."""
     try:
         from ortools.sat.python import cp_model
     except ImportError:  # the planner still plans, greedily
@@ -462,13 +482,20 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     m.Minimize(primary * 1_000_000 + travel_cost * 100 + changes)
     solver = cp_model.CpSolver()
     solver.parameters.max_deterministic_time = budget_s
-    solver.parameters.num_workers = workers
+    if wall_s is not None:
+        solver.parameters.max_time_in_seconds = wall_s
+    searchers = workers or os.cpu_count() or 1
+    solver.parameters.num_workers = searchers
+    solver.parameters.interleave_search = searchers > 1  # deterministic whatever the workers
     solver.parameters.random_seed = 1
     code = solver.Solve(m)
     status = solver.StatusName(code)
+    plan.workers = searchers
     if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         plan.status = status
         return plan
+    found, bound = solver.ObjectiveValue(), solver.BestObjectiveBound()
+    gap = 0.0 if code == cp_model.OPTIMAL else (found - bound) / max(abs(found), 1.0)
     assign = {
         rid: sorted(n for n in (problem.fixed.get(rid) or near[rid]) if solver.Value(x[(rid, n)]))
         for rid in spans
@@ -481,6 +508,9 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
             order.setdefault(n, []).append(rid)
     better = _finish(problem, assign, order, "cp-sat", t0, status)
     better.seconds += plan.seconds
+    # Whichever plan is kept, the search's bound and gap are what CP-SAT proved of the model.
+    for p in (plan, better):
+        p.bound, p.gap, p.workers = bound, round(max(0.0, gap), 6), searchers
     from syndicate.planner.check import problems  # it imports this module
 
     wrong = problems(problem, better)
@@ -495,10 +525,13 @@ def improve(problem: Problem, plan: Plan, budget_s: float = 2.0, workers: int = 
     return plan
 
 
-def plan(problem: Problem, budget_s: float = 2.0) -> Plan:
-    """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only)."""
+def plan(
+    problem: Problem, budget_s: float = 2.0, workers: int = 1, wall_s: float | None = None
+) -> Plan:
+    """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only); ``workers``
+    and ``wall_s`` as :func:`improve` takes them."""
     p = greedy(problem)
-    return improve(problem, p, budget_s) if budget_s > 0 else p
+    return improve(problem, p, budget_s, workers, wall_s) if budget_s > 0 else p
 
 
 def lower_bound(problem: Problem) -> float:

@@ -354,3 +354,20 @@ def test_a_plan_with_a_role_left_unstaffed_is_invalid(three) -> None:
 def test_too_many_ladders_are_refused_with_a_message() -> None:
     with pytest.raises(DataError, match=r"--ladders: expected 1..100 ladders .* got 101"):
         load_site(None, 101)
+
+
+def test_cp_sat_searches_on_every_core_repeatably_and_reports_its_gap(three) -> None:
+    """Every core, the searches interleaved: two solves of the same problem give the same
+    plan (a lockstep run repeats), proved optimal (gap 0). A wall limit too short for the
+    proof stops it with the hint's plan or better, not proved, and the gap says how far."""
+    _, problem, _ = three
+    first = greedy(problem)
+    a, b = (improve(problem, greedy(problem), 2.0, workers=2) for _ in range(2))
+    assert (a.assign, a.start, a.makespan) == (b.assign, b.start, b.makespan)
+    assert a.workers == 2 and a.status == "OPTIMAL" and a.gap == 0.0
+    assert a.makespan <= first.makespan and problems(problem, a) == []
+    big = make_problem(generate_site(10))
+    rushed = improve(big, greedy(big), 30.0, workers=2, wall_s=0.01)
+    assert rushed.status != "OPTIMAL" and rushed.workers == 2
+    assert rushed.gap is None or rushed.gap > 0.0
+    assert problems(big, rushed) == []
