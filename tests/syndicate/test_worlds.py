@@ -142,8 +142,9 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
     assert derived["west_mouth_x"] > default.factory.lanes["west_mouth_x"]
 
 
+# three-ribs is not run here: its ladder is every floor world's, its floor seven-ribs',
+# and the planner's tests run it planned, in both placements (tests/planner/test_runs.py).
 EXAMPLES = [
-    "three-ribs",
     "seven-ribs",
     "long-spars",
     "more-carriers",
@@ -171,7 +172,6 @@ EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
     "lot-far-side": 25,
     "mirrored": 25,
     "turned": 25,
-    "three-ribs": 22,
 }
 
 
