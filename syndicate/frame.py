@@ -1,4 +1,5 @@
-"""The run's frame: a factory whose ladder runs along y is run turned a quarter.
+"""The run's frame: a factory whose ladder runs along y is run turned a quarter (along -x,
+a half).
 
 The layout (:mod:`syndicate.layout`) lays lanes, rows and routes along the ladder's
 span, which it takes to be the factory's x axis. A factory drawn with the station north
@@ -29,9 +30,10 @@ SPAN_TOLERANCE = math.radians(10.0)  # how near a quarter turn a span must be to
 
 def quarter_turns(cad_theta: float) -> int:
     """How many quarter turns (counter-clockwise) take the run's frame to the file's: 1
-    for a span along +y, -1 along -y, 0 along x (or on no axis: the check says so)."""
+    for a span along +y, -1 along -y, 2 along -x (the ladder built the other way round),
+    0 along x (or on no axis: the check says so)."""
     t = wrap(cad_theta)
-    for k in (1, -1):
+    for k in (1, -1, 2):
         if abs(wrap(t - k * QUARTER)) <= SPAN_TOLERANCE:
             return k
     return 0

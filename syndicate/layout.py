@@ -354,7 +354,8 @@ def road_corners(
         LayoutError: no column reaches the station before the mouths.
     """
     f = world.factory
-    r = radius(kinds["rib-carrier"]) + 0.01
+    base = radius(kinds["rib-carrier"])
+    r = base + 0.01  # the road's inset from an edge, as along the link corridor
     station = f.regions[f.station].polygon.bounds
     y_a, lane = lanes["rib_road_y"], lanes["depot_lane_x"]
     if station[1] + r <= y_a <= station[3] - r:
@@ -365,7 +366,8 @@ def road_corners(
     step = math.copysign(0.05, mouth - lane)
     for i in range(1, int(abs(mouth - lane) / 0.05) + 1):
         x = round(lane + step * i, 4)
-        way = LineString([(lane, y_a), (x, y_a), (x, y_s), (mouth, y_s)]).buffer(r)
+        # On the floor with 2 cm to spare for its seams (as the check takes a lane).
+        way = LineString([(lane, y_a), (x, y_a), (x, y_s), (mouth, y_s)]).buffer(base - 0.02)
         if room.contains(way):
             return y_s, ((lane, y_a), (x, y_a), (x, y_s))
     raise LayoutError(

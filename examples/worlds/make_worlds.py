@@ -243,6 +243,30 @@ def corner(ribs: int = FLOOR_RIBS) -> dict:
     return doc
 
 
+def corner_south(ribs: int = FLOOR_RIBS) -> dict:
+    """``corner`` mirrored across the depot's middle (y = 3 m): the station south of the
+    depot, the parking lot north; the ladder built the other way round (its span along
+    -x, turned a half on loading), so that its rear spar lies away from the corner. Not
+    written as a folder (the suite checks it; a run: docs/worlds.md)."""
+    doc = corner(ribs)
+
+    def y(v: float) -> float:
+        return round(6.0 - v, 4)
+
+    for region in doc["regions"].values():
+        region["polygon_m"] = [[x, y(v)] for x, v in region["polygon_m"]][::-1]
+    for slot in doc["depot"]["slots"].values():
+        slot["y_m"], slot["theta_deg"] = y(slot["y_m"]), -slot["theta_deg"]
+    for lot in doc["parking_lots"].values():
+        lot["first_m"][1] = y(lot["first_m"][1])
+        lot["theta_deg"] = -lot["theta_deg"]
+    origin = doc["station"]["cad_origin"]
+    span = 3.3 - 2 * 0.2 + 0.2  # the first rib to the spars' far end
+    origin.update(x_m=origin["x_m"] + span, y_m=y(origin["y_m"]), theta_deg=180.0)
+    doc["description"] = "corner mirrored: the station south of the depot, the ladder reversed."
+    return doc
+
+
 def far_station(further: float = 15.0, ribs: int = FLOOR_RIBS) -> dict:
     """The station ``further`` m further east than the default's, behind a link corridor of
     19 m: every trip to it is long (a carry takes minutes), and the corridor from the

@@ -27,16 +27,21 @@ def _write(tmp_path, doc) -> object:
     return path
 
 
-@pytest.mark.parametrize("k", [1, -1])
+@pytest.mark.parametrize("k", [1, -1, 2])
 def test_a_turned_factory_is_laid_out_as_the_one_along_x(tmp_path, k) -> None:
+    """k = 1, -1: the station north, south of the depot; 2: west, the ladder built the
+    other way round (its span along -x)."""
     along_x = load_world(factory=_write(tmp_path, make_worlds.factory(5))).factory
     doc = make_worlds.quarter_turned(make_worlds.factory(5), k)
     depot, station = (
         Polygon(doc["regions"][n]["polygon_m"]).centroid for n in ("Depot1", "Station1")
     )
-    assert (station.y - depot.y) * k > 5.0  # in the file, the station is north (south) of it
+    if k == 2:  # in the file, the station is west of it
+        assert station.x - depot.x < -5.0
+    else:  # north (south) of it
+        assert (station.y - depot.y) * k > 5.0
     turned = load_world(factory=_write(tmp_path, doc)).factory
-    assert turned.frame.theta == pytest.approx(k * math.pi / 2)
+    assert math.remainder(turned.frame.theta - k * math.pi / 2, 2 * math.pi) == pytest.approx(0)
     for name, region in along_x.regions.items():
         assert region.polygon.equals_exact(turned.regions[name].polygon, 1e-12), name
     for part, slot in along_x.slots.items():
@@ -64,3 +69,20 @@ def test_hand_set_lanes_in_a_turned_factory_are_refused(tmp_path) -> None:
     doc["lanes"] = {"rib_road_y_m": 1.3}
     with pytest.raises(DataError, match=r"factory.json: lanes: expected none, in a factory whose"):
         load_world(factory=_write(tmp_path, doc))
+
+
+def test_a_ladder_built_the_other_way_round_is_laid_out_turned_a_half(tmp_path) -> None:
+    """corner mirrored, the station south of the depot and the ladder reversed: turned a
+    half, its rib road comes round the corner to the station's edge away from the rear
+    spar's rows, and the check finds nothing (the run: ok, docs/worlds.md)."""
+    ladder = tmp_path / "wing_ladder.json"
+    ladder.write_text(json.dumps(make_worlds.ladder(make_worlds.FLOOR_RIBS)))
+    world = load_world(ladder=ladder, factory=_write(tmp_path, make_worlds.corner_south()))
+    f = world.factory
+    assert math.remainder(f.frame.theta - math.pi, 2 * math.pi) == pytest.approx(0)
+    lay, problems = check_world(world, KINDS)
+    assert problems == [] and lay is not None
+    (_, y0), (x1, y1), (x2, y2) = lay.road
+    assert y0 == y1 and x1 == x2 and y2 == lay.lanes["rib_road_y"]
+    rear = max(world.ladder.spars, key=lambda s: f.assembled(s).y)
+    assert lay.lanes["rib_road_y"] < f.assembled(rear).y  # the road on the front's side
