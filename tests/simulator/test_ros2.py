@@ -13,6 +13,7 @@ import pytest
 import ipc
 from simulator import messages as M
 from simulator import ros2
+from simulator.tracking import PRESENCE_S, RealLinks
 from tests.conftest import wait_until
 
 
@@ -167,9 +168,12 @@ def test_the_bridge_and_the_base_each_outlive_the_others_restart(procs, central_
     bus = ipc.Module("tester", central_proc)
     odoms: list[M.RealOdometry] = []
     bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+    links = RealLinks(bus)  # as the simulator hears real robots: lost and found by presence
     try:
         assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
         assert (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0))
+        link = links.links["realbot-1"]
+        assert link.present(bus.clock.now())
         bot.send_signal(signal.SIGINT)  # a clean exit: its writer deleted, the instance disposed
         bot.wait(10)
         heard = len(odoms)
@@ -178,11 +182,16 @@ def test_the_bridge_and_the_base_each_outlive_the_others_restart(procs, central_
         stopped = len(odoms)
         bus.listen(0.5)
         assert len(odoms) == stopped >= heard  # nothing while the base is away
+        # Lost: the heartbeats stopped with the odometry, so presence ended at most
+        # PRESENCE_S after the last beat, within 1 s of the last odometry.
+        assert wait_until(lambda: not link.present(bus.clock.now()), 5.0, lambda: bus.listen(0.02))
+        assert link.heard + PRESENCE_S - link.received <= 1.0
         bot = _standin(procs, domain, "3,4,0")  # the base again, elsewhere
         assert wait_until(
             lambda: odoms and odoms[-1].x == pytest.approx(3.0), 15.0, lambda: bus.listen(0.02)
         ), "no odometry from the base started anew"
         assert br.poll() is None
+        assert wait_until(lambda: link.present(bus.clock.now()), 5.0, lambda: bus.listen(0.02))
         # Now the bridge restarts under the base.
         br.send_signal(signal.SIGINT)
         br.wait(10)
