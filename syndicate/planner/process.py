@@ -41,6 +41,7 @@ from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
 from syndicate.planner.check import unstaffed
+from syndicate.planner.jit import just_in_time
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -139,8 +140,11 @@ class Planner:
             self.plan = greedy(self.problem)
             self.improver = Improver(self.problem, self.plan, budget_s)
         else:
-            self.plan = plan(self.problem, budget_s)
+            self.plan = plan(self.problem, budget_s, jit=False)
         self.first_plan = self.plan
+        # What the just-in-time pass would cut of the waiting (the run keeps the plan as
+        # soon as possible: docs/planning.md, "Just in time").
+        self.waiting = just_in_time(self.problem, self.plan).waiting_s
         self.bound = lower_bound(self.problem)
         self.sequential = sequential_makespan(self.problem)
         self.executive = Executive(bus, agent_timeout=10.0)
@@ -513,6 +517,7 @@ class Planner:
             "solver": self.first_plan.solver,
             "solver_status": self.first_plan.status,
             "plan_seconds": round(self.first_plan.seconds, 3),
+            "waiting_s": _waiting(self.waiting),
             "solver_workers": self.first_plan.workers,
             "solver_bound": self.first_plan.bound,  # CP-SAT's, on its objective
             "solver_gap": self.first_plan.gap,  # (found - bound) / found; 0: optimal
@@ -536,3 +541,8 @@ class Planner:
                 for s in sorted(self.ended, key=lambda s: (self.ended[s], s))
             },
         }
+
+
+def _waiting(w: tuple[float, float] | None) -> dict[str, float] | None:
+    """The first plan's waiting holding parts (s): as run, and after the just-in-time pass."""
+    return None if w is None else {"before": round(w[0], 3), "after": round(w[1], 3)}

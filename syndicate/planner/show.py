@@ -109,6 +109,13 @@ def main(
         f"(x{seq / p.makespan:.2f} faster)",
         file=out,
     )
+    if p.waiting_s is not None:
+        before, after = p.waiting_s
+        print(
+            f"waiting holding parts: {after:.1f} s just in time ({before:.1f} s as soon as "
+            f"possible; {len(p.jit)} fetching and bringing steps moved later)",
+            file=out,
+        )
     for why in p.dropped[:5]:
         print(f"  no robot can serve: {why}", file=out)
     bad = problems(problem, p)

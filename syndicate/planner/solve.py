@@ -59,6 +59,11 @@ class Plan:
     bound: float | None = None
     gap: float | None = None
     workers: int = 0  # CP-SAT's search workers (0: it did not run)
+    # The steps the just-in-time pass moved later (syndicate.planner.jit), and the waiting
+    # holding parts before and after the pass (s). A run keeps its plan as soon as
+    # possible yet (docs/planning.md, "Just in time").
+    jit: tuple[str, ...] = ()
+    waiting_s: tuple[float, float] | None = None
 
     def robots_of(self, step: str, problem: Problem) -> list[str]:
         return [r for role in problem.steps[step].roles for r in self.assign.get(role, [])]
@@ -526,12 +531,20 @@ def improve(
 
 
 def plan(
-    problem: Problem, budget_s: float = 2.0, workers: int = 1, wall_s: float | None = None
+    problem: Problem,
+    budget_s: float = 2.0,
+    workers: int = 1,
+    wall_s: float | None = None,
+    jit: bool = True,
 ) -> Plan:
-    """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only); ``workers``
-    and ``wall_s`` as :func:`improve` takes them."""
+    """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only; ``workers``
+    and ``wall_s`` as :func:`improve` takes them), then, if ``jit``, just in time
+    (:func:`syndicate.planner.jit.just_in_time`)."""
+    from syndicate.planner.jit import just_in_time  # it imports this module
+
     p = greedy(problem)
-    return improve(problem, p, budget_s, workers, wall_s) if budget_s > 0 else p
+    p = improve(problem, p, budget_s, workers, wall_s) if budget_s > 0 else p
+    return just_in_time(problem, p) if jit else p
 
 
 def lower_bound(problem: Problem) -> float:

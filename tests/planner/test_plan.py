@@ -10,10 +10,12 @@ import pytest
 from simulator.model import DataError
 from syndicate.planner import greedy, improve, lower_bound, make_problem, plan, sequential_makespan
 from syndicate.planner.check import problems
+from syndicate.planner.jit import JIT_KINDS, JIT_MARGIN_S, just_in_time, waiting
 from syndicate.planner.model import Problem, Robot
 from syndicate.planner.show import gantt, table
 from syndicate.site import generate_site, load_site
 from syndicate.world import load_world
+from tests.conftest import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -371,3 +373,30 @@ def test_cp_sat_searches_on_every_core_repeatably_and_reports_its_gap(three) -> 
     assert rushed.status != "OPTIMAL" and rushed.workers == 2
     assert rushed.gap is None or rushed.gap > 0.0
     assert problems(big, rushed) == []
+
+
+@pytest.mark.parametrize("world", ["", "more-carriers"])
+def test_the_just_in_time_pass_cuts_waiting_without_lengthening_the_makespan(world) -> None:
+    """A rib's carrier picks its rib when the insertion will want it, not at once (it
+    waited 85 s at the mouth for rib 2, holding it): the fetches and brings move later,
+    the makespan stays, the plan stays valid, and no step moves earlier."""
+    site = load_site(ROOT / "examples" / "worlds" / world) if world else generate_site(1)
+    problem = make_problem(site)
+    asap = improve(problem, greedy(problem), 2.0)
+    late = just_in_time(problem, asap)
+    before, after = late.waiting_s
+    assert before == pytest.approx(waiting(problem, asap.start, asap.end))
+    assert after == pytest.approx(waiting(problem, late.start, late.end))
+    assert after < 0.2 * before and before > 200.0
+    assert late.makespan == pytest.approx(asap.makespan)
+    assert problems(problem, late) == []
+    assert late.jit and all(problem.steps[s].kind in JIT_KINDS for s in late.jit)
+    for s in problem.steps:
+        assert late.start[s] >= asap.start[s] - 1e-9
+        if s in late.jit:
+            nxt = [late.start[t] for t, u in problem.steps.items() if s in u.preds]
+            assert late.end[s] == pytest.approx(min(nxt) - JIT_MARGIN_S)
+        else:
+            assert late.start[s] == asap.start[s]
+    # plan() is greedy, CP-SAT, then this pass.
+    assert plan(problem, 2.0).jit == late.jit
