@@ -17,7 +17,6 @@ import math
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -28,7 +27,8 @@ from syndicate.check import check_world
 from syndicate.fleet import holds
 from syndicate.layout import group_parts, layout, link_regions
 from syndicate.world import load_world
-from tests.conftest import ROOT
+from tests.conftest import ROOT, background_runs, start_world_runs
+from tests.world_runs import EXAMPLES, PLANNED
 
 WORLDS = ROOT / "examples" / "worlds"
 KINDS = load_kinds()
@@ -142,97 +142,11 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
     assert derived["west_mouth_x"] > default.factory.lanes["west_mouth_x"]
 
 
-# three-ribs is not run here: its ladder is every floor world's, its floor seven-ribs',
-# and the planner's tests run it planned, in both placements (tests/planner/test_runs.py).
-EXAMPLES = [
-    "seven-ribs",
-    "long-spars",
-    "more-carriers",
-    "mirrored",
-    "corner",
-    "lot-far-side",
-    "pillars",
-    "turned",
-    "short-close",
-    "narrow-link",
-]
-# The planning layer hands the steps down where a world has more than one rib-carrier
-# (two serve the station in turn). Every run is of the one-process placement: each process
-# reading the world it is given is shown by a user's tree on a world of its own across
-# processes (tests/syndicate/test_run.py), in a fraction of the time.
-PLANNED = {"more-carriers"}
-EXPECTED_S = {  # each run's wall seconds alone, in a quiet hour
-    "pillars": 90,
-    "long-spars": 58,
-    "more-carriers": 53,
-    "seven-ribs": 50,
-    "short-close": 45,
-    "narrow-link": 30,
-    "corner": 28,
-    "lot-far-side": 25,
-    "mirrored": 25,
-    "turned": 25,
-}
-
-
 @pytest.fixture(scope="module")
-def world_runs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
-    """Every example world's run, two at a time, each bound to a CPU of its own (a run of
-    the one-process placement keeps a core busy; this machine has two): their reports,
-    shared by the tests."""
-    tmp = tmp_path_factory.mktemp("worlds")
-    # The longest first, so that the last to start is a short one and the two CPUs end
-    # close together.
-    pending = sorted(EXAMPLES, key=lambda n: -EXPECTED_S.get(n, 60))
-    running: dict[str, subprocess.Popen] = {}
-    cpu: dict[str, int] = {}
-    done: dict[str, tuple[int, dict]] = {}
-    deadline = time.monotonic() + 1500
-    try:
-        while pending or running:
-            while pending and len(running) < 2:
-                name = pending.pop(0)
-                cpu[name] = min({0, 1} - {cpu[n] for n in running})
-                running[name] = subprocess.Popen(
-                    [
-                        sys.executable,
-                        "-m",
-                        "syndicate.cli",
-                        "demo",
-                        "--placement",
-                        "one",
-                        "--world",
-                        str(WORLDS / name),
-                        "--report",
-                        str(tmp / f"{name}.json"),
-                        "--cpu",
-                        str(cpu[name]),
-                        *(["--planner"] if name in PLANNED else []),
-                    ],
-                    cwd=ROOT,
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.PIPE,
-                    text=True,
-                )
-            for name, p in list(running.items()):
-                if p.poll() is not None:
-                    err = p.stderr.read()
-                    print(name, p.returncode, err[-2000:])
-                    report = tmp / f"{name}.json"
-                    done[name] = (
-                        p.returncode,
-                        json.loads(report.read_text())
-                        if report.exists()
-                        else {"ok": False, "error": err[-500:]},
-                    )
-                    del running[name]
-            assert time.monotonic() < deadline, f"still running: {sorted(running)}"
-            time.sleep(0.2)
-    finally:
-        for p in running.values():
-            p.kill()
-            p.wait()
-    return done
+def world_runs() -> dict[str, tuple[int, dict]]:
+    """Every example world's run (tests/world_runs.py: started when the session began,
+    beside the other tests, or now if it was not): their reports, shared by the tests."""
+    return (background_runs() or start_world_runs()).results(timeout=1500)
 
 
 @pytest.mark.timeout(1600)
