@@ -13,7 +13,8 @@ depot_lane_x   beside the rib racks, on the station's side, clear of the raised
                fingers by :data:`MARGIN`
 rib_road_y     the link corridor's (depot to station) edge on the front spar's side
                (away from the rows behind the rear spar), in by the rib-carrier's
-               radius
+               radius; where the link turns a corner, the road's leg in the station
+               along its near edge (the corners: :attr:`Layout.road`)
 west_mouth_x,  beyond each end of the spars at the station by the rib-carrier's
 east_mouth_x   radius and :data:`MOUTH_GAP`
 outer_column_x the station's side away from the depot, in by a carrier's radius
