@@ -239,7 +239,11 @@ def test_a_foxglove_plan_is_where_the_robot_went(foxglove) -> None:
 def test_the_recordings_log_has_the_run_in_order(foxglove) -> None:
     logs = [(t, d) for t, _, d in foxglove["/log"]]
     assert [abs(stamp_s(d["timestamp"]) - t) < 1e-9 for t, d in logs] == [True] * len(logs)
-    assert logs[-1][1]["message"] == "report: ok" and logs[-1][1]["level"] == 2
+    # The report last, of what the run said (a query answered with an error as the
+    # processes stop, at debug level, may be recorded after it on a loaded machine).
+    last = max(k for k, (_, d) in enumerate(logs) if d["level"] >= 2)
+    assert logs[last][1]["message"] == "report: ok" and logs[last][1]["level"] == 2
+    assert all(d["level"] == 1 for _, d in logs[last + 1 :])
     # The bus's start-up errors (a readiness poll answered before its peer is up) once each.
     errors = [d["message"] for _, d in logs if d["level"] == 1]
     assert len(errors) == len(set(errors))
