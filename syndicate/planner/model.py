@@ -165,6 +165,34 @@ def measured_applies(world: Any) -> bool:
 
 
 _DEFAULT_KEY: tuple | None = None
+_SHARED: dict[tuple, bool] = {}  # a floor plan -> whether its carries cross its rib road
+
+
+def road_shared(world: Any) -> bool:
+    """Whether the cell's carries cross its rib road (:attr:`syndicate.layout.Layout.
+    road_shared`): its layout's, made once per floor plan (a site's copies of one world,
+    shifted, share it)."""
+    f, o = world.factory, world.factory.cad_origin
+
+    def rel(g: Any) -> tuple:
+        return tuple((round(x - o.x, 4), round(y - o.y, 4)) for x, y in g.exterior.coords)
+
+    key = (
+        _layout_key(world),
+        tuple(sorted((r.kind, rel(r.polygon)) for r in f.regions.values())),
+        tuple(sorted(rel(g) for g in f.obstacles.values())),
+        repr(sorted(f.lanes.items())),
+        repr(sorted(f.routes.items())),
+    )
+    if key not in _SHARED:
+        from simulator.model import load_kinds
+        from syndicate.layout import LayoutError, layout
+
+        try:
+            _SHARED[key] = layout(world, load_kinds()).road_shared
+        except LayoutError:  # the world's check says why; the plan does not
+            _SHARED[key] = False
+    return _SHARED[key]
 
 
 def ladder_steps(
@@ -177,6 +205,7 @@ def ladder_steps(
     sid = lambda kind, part: f"{station}:{kind}:{part}"  # noqa: E731
     rid = lambda name: f"{station}:{name}"  # noqa: E731
     steps: list[Step] = []
+    shared = road_shared(world)
 
     def add(kind: str, part: str, roles: tuple[str, ...], preds: list[str]) -> str:
         s = Step(
@@ -201,7 +230,11 @@ def ladder_steps(
     carriers = []
     for rib in ribs:
         carrier = f"carrier:{rib}"
-        fetch = add("fetch_rib", rib, (carrier,), [])
+        # Where a carry crosses the rib road, the first rib is fetched after the carries,
+        # as the cell's own tree does (syndicate.layout.Layout.road_shared).
+        fetch = add(
+            "fetch_rib", rib, (carrier,), [c_rear, c_front] if shared and not carriers else []
+        )
         bring = add("bring_rib", rib, (carrier,), [fetch])
         after = [c_rear, c_front, staged] if detached is None else [detached]
         shuffle = add("shuffle", rib, ("spare",), after)

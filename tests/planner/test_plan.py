@@ -400,3 +400,18 @@ def test_the_just_in_time_pass_cuts_waiting_without_lengthening_the_makespan(wor
             assert late.start[s] == asap.start[s]
     # plan() is greedy, CP-SAT, then this pass.
     assert plan(problem, 2.0).jit == late.jit
+
+
+def test_where_the_carries_cross_the_rib_road_the_plan_fetches_the_first_rib_after_them() -> None:
+    """narrow-link's carries cross the rib road (the cell's own tree fetches the first rib
+    after them): the plan does too. Planned as soon as possible, rib 1 came along the road
+    into the rear group's way and the run stopped (FloorBlocked at 349 s); now ok, 3 ribs,
+    440.7 s. A floor whose road is kept free fetches it at once."""
+    narrow = make_problem(load_site(ROOT / "examples" / "worlds" / "narrow-link"))
+    p = plan(narrow, 2.0)
+    carries = [s for s, st in narrow.steps.items() if st.kind == "carry_spar"]
+    assert p.start["Station1:fetch_rib:rib-1"] >= max(p.end[s] for s in carries)
+    assert problems(narrow, p) == []
+    free = make_problem(load_site(ROOT / "examples" / "worlds" / "three-ribs"))
+    q = plan(free, 2.0, jit=False)
+    assert q.start["Station1:fetch_rib:rib-1"] == 0.0
