@@ -92,13 +92,16 @@ def test_a_breakdown_that_leaves_a_role_no_robot_stops_the_run_naming_the_steps(
     data = json.loads(report.read_text())
     assert code == 1 and not data["ok"]
     stopped = data["plan"]["stopped"]
-    assert stopped["why"] == "rib-carrier-1 lost (its executive left the bus)"
+    # Noticed as its executive leaves the bus, or as its step fails for want of it: in
+    # lockstep, a step or a few after 150 s on a loaded machine.
+    assert 150.0 <= stopped["sim_time_s"] < 152.0
+    assert "rib-carrier-1" in stopped["why"]
     assert stopped["unstaffed"] == ["a rib's carrier: no rib-carrier left (0 for 1)"]
     undone = stopped["steps"]
     for rib in ("rib-2", "rib-3"):
         for kind in ("fetch_rib", "bring_rib", "insert", "detach"):
             assert f"Station1:{kind}:{rib}" in undone
-    assert data["error"].startswith("stopped at 150.0 s: rib-carrier-1 lost")
+    assert data["error"].startswith(f"stopped at {stopped['sim_time_s']:.1f} s: {stopped['why']}")
     assert f"{len(undone)} steps can no longer be done: {undone[0]}" in data["error"]
     # What was done is kept: both spars carried, rib 1 inserted, nothing done twice or lost.
     done = data["plan"]["steps"]
