@@ -29,13 +29,12 @@ def waiting(problem: Problem, start: dict[str, float], end: dict[str, float]) ->
     """Seconds robots wait holding a part in a schedule: each rib's carrier from its rib
     brought to the rib's insertion, each spar's group from its spar fetched to its carry."""
     total = 0.0
-    for s, st in problem.steps.items():
-        after = HOLDING.get(st.kind)
-        if after is None or end.get(s, INF) == INF:
-            continue
-        for t, nxt in problem.steps.items():
-            if nxt.kind == after and nxt.part == st.part and s in nxt.preds and t in start:
-                total += max(0.0, start[t] - end[s]) if start[t] != INF else 0.0
+    for t, nxt in problem.steps.items():
+        for s in nxt.preds:
+            st = problem.steps[s]
+            holds = HOLDING.get(st.kind) == nxt.kind and st.part == nxt.part
+            if holds and max(start.get(t, INF), end.get(s, INF)) != INF:
+                total += max(0.0, start[t] - end[s])
     return total
 
 

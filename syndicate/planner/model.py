@@ -170,8 +170,8 @@ _SHARED: dict[tuple, bool] = {}  # a floor plan -> whether its carries cross its
 
 def road_shared(world: Any) -> bool:
     """Whether the cell's carries cross its rib road (:attr:`syndicate.layout.Layout.
-    road_shared`): its layout's, made once per floor plan (a site's copies of one world,
-    shifted, share it)."""
+    road_shared`): its layout's, made once per floor plan (a site's shifted copies of a
+    world that derives its lanes share it; lanes and routes set by hand take no search)."""
     f, o = world.factory, world.factory.cad_origin
 
     def rel(g: Any) -> tuple:

@@ -274,15 +274,7 @@ class Planner:
         run is stopped, every step not over."""
         if self.stopped is not None:
             return set(self.problem.steps) - set(self.ended)
-        out = set(self.plan.dropped) | set(self.failed)
-        grew = True
-        while grew:
-            grew = False
-            for s, st in self.problem.steps.items():
-                if s not in out and any(p in out for p in st.preds):
-                    out.add(s)
-                    grew = True
-        return out
+        return with_successors(self.problem, set(self.plan.dropped) | set(self.failed))
 
     def _ready(self, step: str) -> bool:
         st = self.problem.steps[step]
@@ -421,16 +413,17 @@ class Planner:
             now,
             pr.paths,
         )
-        if self.anytime:  # the greedy plan now, CP-SAT's when it comes
-            new = greedy(problem)
-            self.improver = Improver(problem, new, REPLAN_BUDGET_S)
-        else:
-            new = improve(problem, greedy(problem), REPLAN_BUDGET_S)
+        # The greedy plan now (anytime: CP-SAT's when it comes), CP-SAT's at once in lockstep;
+        # either staffs what can be staffed, so what neither can is known from greedy's.
+        new = (
+            greedy(problem) if self.anytime else improve(problem, greedy(problem), REPLAN_BUDGET_S)
+        )
         undone = self._undoable(problem, new, set(lost_roles))
         if undone:
-            self.improver = None
-            self._stop(now, why, undone, Problem(pr.steps, pr.roles, robots, pr.travel, pr.ladders))
+            self._stop(now, why, undone, robots)
             return
+        if self.anytime:
+            self.improver = Improver(problem, new, REPLAN_BUDGET_S)
         changed = sorted(
             rid
             for rid in set(new.assign) | set(old.assign)
@@ -451,30 +444,26 @@ class Planner:
         """The steps not over that no robot is left for: those of a role under way that
         lost a robot (what it held went with it), of a role the new plan leaves unstaffed,
         the plan's dropped ones, and every step after any of them."""
-        out = set(new.dropped)
-        for s, st in problem.steps.items():
-            if s in self.ended:
-                continue
-            for rid in st.roles:
-                if rid in lost_roles or (rid not in new.assign and rid not in problem.fixed):
-                    out.add(s)
-        grew = True
-        while grew:
-            grew = False
-            for s, st in problem.steps.items():
-                if s not in out and s not in self.ended and any(p in out for p in st.preds):
-                    out.add(s)
-                    grew = True
+        short = set(new.dropped) | {
+            s
+            for s, st in problem.steps.items()
+            if s not in self.ended
+            for rid in st.roles
+            if rid in lost_roles or (rid not in new.assign and rid not in problem.fixed)
+        }
+        out = with_successors(problem, short) - set(self.ended)
         start = self.plan.start  # in the order the plan had them
-        return sorted(out - set(self.ended), key=lambda s: (start.get(s, INF), s))
+        return sorted(out, key=lambda s: (start.get(s, INF), s))
 
-    def _stop(self, now: float, why: str, undone: list[str], left: Problem) -> None:
+    def _stop(self, now: float, why: str, undone: list[str], robots: dict[str, Robot]) -> None:
         """Stop the run: nothing more is handed down (the steps under way end as they will,
         and what is done stays done), and the account says why and what can no longer be done
-        (``left``: every role, against the robots left, for :func:`unstaffed`'s words)."""
-        roles = {rid for s in undone for rid in left.steps[s].roles if rid in left.roles}
-        needed = {r: left.roles[r] for r in roles}
-        short = unstaffed(Problem(left.steps, needed, left.robots, left.travel, left.ladders))
+        (the roles of those steps against the ``robots`` left, in :func:`unstaffed`'s words)."""
+        self.improver = None  # nothing more to take
+        pr = self.problem  # the plan's before the breakdown: every role, the lost ones too
+        roles = {rid for s in undone for rid in pr.steps[s].roles if rid in pr.roles}
+        needed = {r: pr.roles[r] for r in roles}
+        short = unstaffed(Problem(pr.steps, needed, robots, pr.travel, pr.ladders))
         self.stopped = {
             "sim_time_s": round(now, 3),
             "why": why,
@@ -546,3 +535,16 @@ class Planner:
 def _waiting(w: tuple[float, float] | None) -> dict[str, float] | None:
     """The first plan's waiting holding parts (s): as run, and after the just-in-time pass."""
     return None if w is None else {"before": round(w[0], 3), "after": round(w[1], 3)}
+
+
+def with_successors(problem: Problem, seeds: set[str]) -> set[str]:
+    """``seeds`` and every step after any of them (by the steps' predecessors)."""
+    out = set(seeds)
+    grew = True
+    while grew:
+        grew = False
+        for s, st in problem.steps.items():
+            if s not in out and any(p in out for p in st.preds):
+                out.add(s)
+                grew = True
+    return out
