@@ -150,37 +150,3 @@ def nice_raise_permitted() -> bool:
         return False
     os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + 1)
     return True
-
-
-# ---------------------------------------------------------------- the example worlds' runs
-
-_world_runs = None  # tests.world_runs.WorldRuns, once started
-
-
-def pytest_collection_finish(session: pytest.Session) -> None:
-    """Start the example worlds' runs at once when a test that reads them is to run: they
-    go on beside the other tests (tests/world_runs.py)."""
-    if session.config.option.collectonly:
-        return
-    if any("world_runs" in getattr(item, "fixturenames", ()) for item in session.items):
-        start_world_runs()
-
-
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if _world_runs is not None:
-        _world_runs.stop()
-
-
-def background_runs():
-    """The example worlds' runs started for this session, if any."""
-    return _world_runs
-
-
-def start_world_runs():
-    """Start the example worlds' runs (once a session)."""
-    global _world_runs
-    if _world_runs is None:
-        from tests.world_runs import EXAMPLES, EXPECTED_S, PLANNED, WorldRuns
-
-        _world_runs = WorldRuns(EXAMPLES, PLANNED, EXPECTED_S).start()
-    return _world_runs

@@ -1,11 +1,9 @@
-"""The example worlds' runs, started as soon as the session has collected them.
+"""The example worlds' runs, two at a time, each bound to a CPU of its own (a run of the
+one-process placement keeps a core busy; this machine has two), in a thread of their own.
 
-Each run is a one-process lockstep demo that keeps a core busy for half a minute to a
-minute and a half; the suite's other tests mostly keep one core busy. Started at the
-session's start, one at a time beside the other tests, the runs fill the core those
-leave idle; once the tests that read them are reached (tests/syndicate/test_worlds.py),
-whatever is still to run goes two at a time, each bound to a CPU of its own. Every
-process is killed at the session's end, whatever happened.
+Started at the session's start, beside the other tests, the runs loaded the machine under
+the realtime tests: a frozen controller's group stretched 6.0 mm where 5 is the limit
+(tests/behaviors/test_faults.py). They run when their tests are reached, as before.
 """
 
 from __future__ import annotations
@@ -63,7 +61,7 @@ class WorldRuns:
         self.pending = sorted(names, key=lambda n: -expected.get(n, 60))
         self.planned = planned
         self.tmp = Path(tempfile.mkdtemp(prefix="world-runs-"))
-        self.at_once = 1  # two once a test waits on them (nothing else runs then)
+        self.at_once = 2
         self.running: dict[str, tuple[subprocess.Popen, int | None]] = {}
         self.done: dict[str, tuple[int, dict]] = {}
         self.stopped = False
@@ -76,9 +74,7 @@ class WorldRuns:
 
     def _launch(self, name: str) -> None:
         used = {cpu for _, cpu in self.running.values()}
-        # Alone beside the other tests: wherever the system puts it; two at a time: a CPU
-        # each (a run of the one-process placement keeps a core busy; this machine has 2).
-        cpu = None if self.at_once == 1 else min({0, 1} - used, default=None)
+        cpu = min({0, 1} - used, default=None)
         cmd = [
             sys.executable, "-m", "syndicate.cli", "demo", "--placement", "one",
             "--world", str(WORLDS / name), "--report", str(self.tmp / f"{name}.json"),
@@ -118,8 +114,7 @@ class WorldRuns:
             time.sleep(0.2)
 
     def results(self, timeout: float) -> dict[str, tuple[int, dict]]:
-        """Every run's exit code and report, once all have ended (two at a time from now)."""
-        self.at_once = 2
+        """Every run's exit code and report, once all have ended."""
         self._thread.join(timeout)
         if self._thread.is_alive():
             with self._lock:

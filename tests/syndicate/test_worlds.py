@@ -27,8 +27,8 @@ from syndicate.check import check_world
 from syndicate.fleet import holds
 from syndicate.layout import group_parts, layout, link_regions
 from syndicate.world import load_world
-from tests.conftest import ROOT, background_runs, start_world_runs
-from tests.world_runs import EXAMPLES, PLANNED
+from tests.conftest import ROOT
+from tests.world_runs import EXAMPLES, EXPECTED_S, PLANNED, WorldRuns
 
 WORLDS = ROOT / "examples" / "worlds"
 KINDS = load_kinds()
@@ -143,10 +143,14 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
 
 
 @pytest.fixture(scope="module")
-def world_runs() -> dict[str, tuple[int, dict]]:
-    """Every example world's run (tests/world_runs.py: started when the session began,
-    beside the other tests, or now if it was not): their reports, shared by the tests."""
-    return (background_runs() or start_world_runs()).results(timeout=1500)
+def world_runs():
+    """Every example world's run, two at a time (tests/world_runs.py): their reports,
+    shared by the tests; every process killed at the end, whatever happened."""
+    runs = WorldRuns(EXAMPLES, PLANNED, EXPECTED_S).start()
+    try:
+        yield runs.results(timeout=1500)
+    finally:
+        runs.stop()
 
 
 @pytest.mark.timeout(1600)
