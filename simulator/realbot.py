@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -33,7 +34,7 @@ import ipc
 from simulator import messages as M
 from simulator.geometry import Pose
 from simulator.model import load_kinds
-from simulator.ros2_topics import RosTopics
+from simulator.ros2_topics import RosTopics, add_discovery_arguments
 from simulator.standin import StandIn, StandInParams
 
 HEARTBEAT_HZ = 10.0
@@ -223,7 +224,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--publish-truth", action="store_true", help="also publish real.Truth (measurements)"
     )
-    ap.add_argument("--domain", type=int, default=None, help="dds: the domain ($ROS_DOMAIN_ID)")
+    add_discovery_arguments(ap, "dds: ")
     RosTopics.add_arguments(ap, "dds: ")
     ap.add_argument("--central", default=None)
     return ap
@@ -245,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         from simulator.ros2 import serve_dds
 
+        if args.interface:
+            os.environ["SYNDICATE_DDS_INTERFACE"] = args.interface
         try:
             topics = RosTopics.from_args(args)
         except ValueError as exc:

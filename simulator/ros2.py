@@ -19,8 +19,12 @@ Two users of it:
 
 Discovery stays on loopback unless told otherwise (:func:`dds_config`): no
 multicast, the one interface 127.0.0.1, peers on it. ``--interface ADDR`` (or
-``$SYNDICATE_DDS_INTERFACE``) widens it to a real network; ``$CYCLONEDDS_URI``,
-if set, is used as it is. The domain is ``--domain`` or ``$ROS_DOMAIN_ID`` (0).
+``$SYNDICATE_DDS_INTERFACE``) widens it to that interface, multicast as Cyclone's
+default is; ``--interface auto`` is Cyclone's default itself (no configuration of
+ours: the interface Cyclone picks, multicast), as a ROS 2 node with
+``rmw_cyclonedds_cpp`` and no settings runs: the way to find one on this host or its
+LAN. ``$CYCLONEDDS_URI``, if set, is used as it is. The domain is ``--domain`` or
+``$ROS_DOMAIN_ID`` (0).
 """
 
 # No postponed annotations here: Cyclone DDS reads the IDL structs' field types at runtime.
@@ -42,7 +46,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from simulator.ros2_topics import RosTopics, parse_qos
+from simulator.ros2_topics import RosTopics, add_discovery_arguments, parse_qos
 
 # ------------------------------------------------------------------ the types
 
@@ -182,10 +186,17 @@ COMMAND_QOS = dds_qos(RosTopics().cmd_qos)  # ROS 2's default profile
 SENSOR_QOS = dds_qos(RosTopics().odom_qos)  # its sensor-data profile
 
 
-def dds_config(interface: str | None = None) -> str:
+AUTO = "auto"  # the interface that means Cyclone's own defaults
+
+
+def dds_config(interface: str | None = None) -> str | None:
     """Cyclone DDS's configuration: discovery and traffic on ``interface`` only (default
-    127.0.0.1, or ``$SYNDICATE_DDS_INTERFACE``), unicast, peers on it."""
+    127.0.0.1, or ``$SYNDICATE_DDS_INTERFACE``): on loopback unicast, peers on it; on
+    another address multicast as Cyclone's default is. ``"auto"``: None, Cyclone's own
+    defaults (a ROS 2 node's)."""
     addr = interface or os.environ.get("SYNDICATE_DDS_INTERFACE", "127.0.0.1")
+    if addr == AUTO:
+        return None
     loop = addr.startswith("127.")
     return (
         '<CycloneDDS><Domain Id="any"><General>'
@@ -205,8 +216,9 @@ def participant(domain: int | None = None, interface: str | None = None) -> Doma
     """A participant on ``domain`` (default ``$ROS_DOMAIN_ID`` or 0), on loopback unless
     ``interface`` (or the environment) widens it; ``$CYCLONEDDS_URI`` wins if set."""
     did = int(os.environ.get("ROS_DOMAIN_ID", "0")) if domain is None else domain
-    if "CYCLONEDDS_URI" not in os.environ and did not in _DOMAINS:
-        _DOMAINS[did] = Domain(did, dds_config(interface))
+    config = dds_config(interface)
+    if "CYCLONEDDS_URI" not in os.environ and config is not None and did not in _DOMAINS:
+        _DOMAINS[did] = Domain(did, config)
     return DomainParticipant(did)
 
 
@@ -408,8 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="simulator.ros2", description="A ROS 2 base on the bus.")
     ap.add_argument("--robot", required=True, help="the real robot's name on the bus")
     RosTopics.add_arguments(ap)
-    ap.add_argument("--domain", type=int, default=None, help="DDS domain ($ROS_DOMAIN_ID)")
-    ap.add_argument("--interface", default=None, help="widen discovery to this address")
+    add_discovery_arguments(ap)
     ap.add_argument("--kind", default="", help="its robot kind: twists bounded by its limits")
     ap.add_argument("--central", default=None)
     args = ap.parse_args(argv)

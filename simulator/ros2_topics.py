@@ -57,6 +57,18 @@ class RosTopics:
         )
 
 
+def add_discovery_arguments(ap: argparse.ArgumentParser, prefix: str = "") -> None:
+    """The command line's options for how DDS finds the base: its domain and the interface
+    (see :func:`simulator.ros2.dds_config`)."""
+    ap.add_argument("--domain", type=int, default=None, help=f"{prefix}the domain ($ROS_DOMAIN_ID)")
+    ap.add_argument(
+        "--interface",
+        default=None,
+        help=f"{prefix}discovery on this address (multicast), or 'auto': Cyclone's defaults, "
+        "as a ROS 2 node has them (default: loopback only)",
+    )
+
+
 RELIABILITY = ("reliable", "best_effort")
 DURABILITY = ("volatile", "transient_local")
 

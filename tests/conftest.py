@@ -42,10 +42,14 @@ class Processes:
     def __init__(self) -> None:
         self.children: list[subprocess.Popen] = []
 
-    def start(self, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
+    def start(
+        self, *args: str, env: dict[str, str] | None = None, prefix: tuple[str, ...] = ()
+    ) -> subprocess.Popen:
+        """Python with ``args``, after ``prefix`` if given (``ip netns exec NS``: it execs
+        Python in its place, so the child is still the one stopped at teardown)."""
         full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         proc = subprocess.Popen(
-            [sys.executable, *args],
+            [*prefix, sys.executable, *args],
             env=full_env,
             cwd=ROOT,
             stdin=subprocess.PIPE,

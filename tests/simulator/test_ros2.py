@@ -35,6 +35,8 @@ def test_the_types_and_topics_carry_ros2_names() -> None:
     assert ros2.from_time(ros2.to_time(1765.9999999999)) == pytest.approx(1766.0)
     assert 'NetworkInterface address="127.0.0.1"' in ros2.dds_config()
     assert "<AllowMulticast>false</AllowMulticast>" in ros2.dds_config()
+    assert "<AllowMulticast>default</AllowMulticast>" in ros2.dds_config("10.77.0.1")
+    assert ros2.dds_config("auto") is None  # Cyclone's own defaults
 
 
 @pytest.mark.timeout(60)
