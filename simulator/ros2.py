@@ -248,6 +248,11 @@ class RosBase:
         cq, oq = dds_qos(t.cmd_qos), dds_qos(t.odom_qos)
         cmd = Topic(self.dp, topic_name(t.cmd_vel, t.namespace), kind, qos=cq)
         odom = Topic(self.dp, topic_name(t.odom, t.namespace), Odometry, qos=oq)
+        self.poses: DataReader | DataWriter | None = None  # the pose source, if any
+        if t.pose:
+            pq = dds_qos(t.pose_qos)
+            pose = Topic(self.dp, topic_name(t.pose, t.namespace), PoseStamped, qos=pq)
+            self.poses = (DataWriter if side == "robot" else DataReader)(self.dp, pose, qos=pq)
         if side == "robot":
             self.commands = DataReader(self.dp, cmd, qos=cq)
             self.odometry = DataWriter(self.dp, odom, qos=oq)
@@ -297,8 +302,10 @@ def serve_dds(
 ) -> int:
     """Serve a :class:`simulator.standin.StandIn` as a ROS 2 base (realtime): commands from
     ``cmd_vel``, odometry (its own frame and clock) on ``odom`` at ``rate_hz`` after
-    ``delay_s`` (``topics``: as remapped, and the command's type). Returns 0 when
-    interrupted or after ``seconds``."""
+    ``delay_s`` (``topics``: as remapped, and the command's type). With a pose source
+    (``topics.pose``) it is also a motion-capture system: its true pose, in the station's
+    frame, as a PoseStamped (frame ``map``) with each odometry. Returns 0 when interrupted
+    or after ``seconds``."""
     base = RosBase("robot", namespace, domain, topics=topics)
     t = base.topics
     print(
@@ -326,8 +333,14 @@ def serve_dds(
                     TwistWithCovariance(Twist(Vector3(vx, vy, 0.0), Vector3(0.0, 0.0, w))),
                 )
                 pending.append((now + delay_s, msg))
+                if base.poses is not None:
+                    q = bot.true_pose
+                    seen = Pose(Point(q.x, q.y, 0.0), yaw_quaternion(q.theta))
+                    mocap = PoseStamped(Header(msg.header.stamp, "map"), seen)
+                    pending.append((now + delay_s, mocap))
             while pending and pending[0][0] <= now:
-                base.odometry.write(pending.pop(0)[1])
+                sample = pending.pop(0)[1]
+                (base.poses if isinstance(sample, PoseStamped) else base.odometry).write(sample)
             time.sleep(0.002)
     except KeyboardInterrupt:
         pass
@@ -383,24 +396,25 @@ def bridge(
     bus.add_timer(deadline_s / 3, watchdog)
 
     invalid = [0]  # samples without data: a base that went away
+    twist_now = [Vector3(), Vector3()]  # the odometry's latest body twist (linear, angular)
+
+    def publish(p: Pose, stamp: Time) -> None:
+        last_stamp[0] = from_time(stamp)
+        (lin, ang), yaw = twist_now, quaternion_yaw(p.orientation)
+        bus.publish(
+            M.RealOdometry(
+                robot, p.position.x, p.position.y, yaw, lin.x, lin.y, ang.z, last_stamp[0]
+            )
+        )
 
     def poll(timer, now) -> None:
         for o in valid_samples(base.odometry, 50, invalid):
-            p, t = o.pose.pose, o.twist.twist
-            stamp = from_time(o.header.stamp)
-            last_stamp[0] = stamp
-            bus.publish(
-                M.RealOdometry(
-                    robot,
-                    p.position.x,
-                    p.position.y,
-                    quaternion_yaw(p.orientation),
-                    t.linear.x,
-                    t.linear.y,
-                    t.angular.z,
-                    stamp,
-                )
-            )
+            twist_now[:] = [o.twist.twist.linear, o.twist.twist.angular]
+            if base.poses is None:  # the pose from the odometry
+                publish(o.pose.pose, o.header.stamp)
+        if base.poses is not None:  # the pose from its source, the velocity from odometry
+            for s in valid_samples(base.poses, 50, invalid):
+                publish(s.pose, s.header.stamp)
 
     def heartbeat(timer, now) -> None:
         if not math.isnan(last_stamp[0]):
@@ -412,7 +426,11 @@ def bridge(
     bus.add_timer(0.1, heartbeat)
     M.answer_ready(bus)
     t = base.topics
-    print(f"simulator.ros2: bridging {robot} to {topic_name(t.odom, t.namespace)}", flush=True)
+    source = f" (poses from {topic_name(t.pose, t.namespace)})" if t.pose else ""
+    print(
+        f"simulator.ros2: bridging {robot} to {topic_name(t.odom, t.namespace)}{source}",
+        flush=True,
+    )
     return ipc.run(bus)
 
 

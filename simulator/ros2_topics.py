@@ -12,7 +12,12 @@ class RosTopics:
     """How a ROS 2 base is reached: its namespace, its command and odometry topics (as
     remapped: ``diff_drive_controller/cmd_vel``), and the command's type: ``Twist``, or
     ``TwistStamped`` (``stamped``) with ``frame_id``, as ros2_control's diff_drive_controller
-    takes from Jazzy on (on Humble, a plain Twist on ``~/cmd_vel_unstamped``)."""
+    takes from Jazzy on (on Humble, a plain Twist on ``~/cmd_vel_unstamped``).
+
+    ``pose``: an optional pose source, ``geometry_msgs/PoseStamped`` on that topic (motion
+    capture, a localisation node): when given, the robot's pose is taken from it instead of
+    from its odometry (which still gives the velocity), for the frame fit and the
+    tracking alike."""
 
     namespace: str = ""
     cmd_vel: str = "cmd_vel"
@@ -23,9 +28,11 @@ class RosTopics:
     # commands, its sensor-data profile for the odometry (what a base publishes it with).
     cmd_qos: str = "reliable,volatile,10"
     odom_qos: str = "best_effort,volatile,5"
+    pose: str = ""
+    pose_qos: str = "best_effort,volatile,5"
 
     def __post_init__(self) -> None:
-        for name in ("cmd_qos", "odom_qos"):
+        for name in ("cmd_qos", "odom_qos", "pose_qos"):
             parse_qos(getattr(self, name), name)
 
     @staticmethod
@@ -36,7 +43,17 @@ class RosTopics:
         ap.add_argument("--odom", default="odom", help=f"{prefix}the odometry topic")
         ap.add_argument("--stamped", action="store_true", help=f"{prefix}commands as TwistStamped")
         ap.add_argument("--frame-id", default="base_link", help=f"{prefix}a TwistStamped's frame")
-        for topic, default in (("cmd", "reliable,volatile,10"), ("odom", "best_effort,volatile,5")):
+        ap.add_argument(
+            "--pose",
+            default="",
+            help=f"{prefix}a PoseStamped topic to take the pose from (motion capture)",
+        )
+        qos = (
+            ("cmd", "reliable,volatile,10"),
+            ("odom", "best_effort,volatile,5"),
+            ("pose", "best_effort,volatile,5"),
+        )
+        for topic, default in qos:
             ap.add_argument(
                 f"--{topic}-qos",
                 default=default,
@@ -54,6 +71,8 @@ class RosTopics:
             args.frame_id,
             args.cmd_qos,
             args.odom_qos,
+            args.pose,
+            args.pose_qos,
         )
 
 

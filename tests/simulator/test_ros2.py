@@ -223,3 +223,35 @@ def test_each_topics_qos_is_set_as_ros2_users_write_it_and_a_bad_one_is_named() 
         ros2.RosTopics(cmd_qos="sure,volatile,10")
     with pytest.raises(ValueError, match=r"odom_qos: depth '0'"):
         ros2.RosTopics(odom_qos="best_effort,volatile,0")
+
+
+@pytest.mark.timeout(60)
+def test_a_pose_source_gives_the_pose_and_the_odometry_the_velocity(procs, central_proc) -> None:
+    """Motion capture on ``mocap/realbot_1/pose`` (PoseStamped, the station's frame), the
+    base's odometry in a frame of its own (origin at (0.5, -0.3), turned 30 degrees): the
+    bus hears the pose from the source, the twist from the odometry."""
+    domain = str(random.randint(100, 200))
+    source = ("--pose", "mocap/realbot_1/pose")
+    bot = procs.start(
+        "-m", "simulator.realbot", "--name", "realbot-1", "--transport", "dds",
+        "--domain", domain, "--start", "1,2,0", "--frame", "0.5,-0.3,30", "--noise", "0,0,0",
+        *source,
+    )  # fmt: skip
+    assert "up (realtime, dds rt/odom)" in bot.stdout.readline()
+    br = _bridge(procs, domain, central_proc, *source)
+    bus = ipc.Module("tester", central_proc)
+    odoms: list[M.RealOdometry] = []
+    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+
+    def turn() -> None:
+        bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.2), to="realbot-1")
+        bus.listen(0.02)
+
+    try:
+        assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
+        # The station's frame, as the source sees it; its odometry says (1.58, 1.74), -30 deg.
+        assert (odoms[-1].x, odoms[-1].y, odoms[-1].theta) == pytest.approx((1.0, 2.0, 0.0))
+        assert wait_until(lambda: odoms[-1].omega > 0.1, 15.0, turn), "no twist from odometry"
+        assert odoms[-1].theta > 0.0 and (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0))
+    finally:
+        bus.close()
