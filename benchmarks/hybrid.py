@@ -7,14 +7,20 @@
   published Poses message against the stand-in's true pose at that instant,
   interpolated from its truth stream), p50 and p99; the formation deviation
   of the group (the simulator's: the largest change of the holders' distance).
+- A ROS 2 base restarted under the bridge (the stand-in over DDS), three times by a clean
+  exit and three times killed: how long from its coming back up (its process has made
+  its participant and writers) to the bus having it present again (``RealLinks``, as the
+  simulator hears real robots), the worst of the six, beside the first discovery (from
+  the base up to its presence, a bridge started meanwhile), and how soon it was lost.
 - Round trips, side by side in the same run: a bus query to another process
   (the stand-in answers a time probe) against a DDS round trip on loopback to
   an echo process (ROS 2's Twist type, rt/ topics).
 
 The last line of output is a JSON object with ``hybrid_tracking_mm_p99``,
 ``hybrid_tracking_mm_p50``, ``hybrid_formation_deviation_mm``, ``switch_jump_mm``,
-``dds_rtt_us_p50``, ``bus_rtt_us_p50``. Run: ``python benchmarks/hybrid.py``
-(about half a minute).
+``dds_rtt_us_p50``, ``bus_rtt_us_p50``, ``peer_restart_recover_s``, ``peer_first_found_s``,
+``peer_lost_s`` (the longest from a base's last odometry to its loss). Run:
+``python benchmarks/hybrid.py`` (about a minute).
 """
 
 from __future__ import annotations
@@ -168,6 +174,80 @@ def dds_rtt(n: int = 300) -> float:
             echo.kill()
 
 
+def _standin(domain: int, env: dict, start: str) -> tuple[subprocess.Popen, float]:
+    """The stand-in as a ROS 2 base, and when it was up (monotonic s)."""
+    bot = subprocess.Popen(
+        [sys.executable, "-m", "simulator.realbot", "--name", "realbot-1", "--transport", "dds",
+         "--domain", str(domain), "--start", start, "--noise", "0,0,0"],
+        stdout=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    assert "up (realtime, dds" in bot.stdout.readline()
+    return bot, time.monotonic()
+
+
+def restarts(each: int = 3) -> dict:
+    """The base restarted ``each`` times cleanly and ``each`` times killed under one bridge."""
+    import signal
+    import tempfile
+
+    import ipc
+    from simulator.tracking import RealLinks
+
+    domain = random.randint(100, 200)
+    env = {**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(__file__)) or "."}
+    with tempfile.TemporaryDirectory(prefix="syn-", dir="/tmp") as d:
+        address = f"ipc://{d}/central"
+        procs = [subprocess.Popen([sys.executable, "-m", "ipc.central", "--address", address],
+                                  stdout=subprocess.PIPE, text=True, env=env)]  # fmt: skip
+        try:
+            assert procs[0].stdout.readline().startswith("central: listening")
+            bus = ipc.Module("bench", address)
+            links = RealLinks(bus)
+
+            def until(cond, limit: float = 20.0) -> float:
+                end = time.monotonic() + limit
+                while not cond():
+                    bus.listen(0.005)
+                    if time.monotonic() > end:
+                        raise TimeoutError("the base was not found again")
+                return time.monotonic()
+
+            present = lambda: (
+                "realbot-1" in links.links
+                and links.links[  # noqa: E731
+                    "realbot-1"
+                ].present(bus.clock.now())
+            )
+            bot, up = _standin(domain, env, "1,2,0")
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "simulator.ros2", "--robot", "realbot-1", "--domain",
+                 str(domain), "--central", address], stdout=subprocess.PIPE, text=True, env=env,
+            ))  # fmt: skip
+            assert "bridging" in procs[-1].stdout.readline()
+            first = until(present) - up
+            recover, lost = [], []
+            for how in [signal.SIGINT] * each + [signal.SIGKILL] * each:
+                bot.send_signal(how)
+                bot.wait(10)
+                link = links.links["realbot-1"]
+                until(lambda: not present())
+                lost.append(bus.clock.now() - link.received)
+                bot, up = _standin(domain, env, "1,2,0")
+                recover.append(until(present) - up)
+            bot.terminate()
+            bot.wait(10)
+            bus.close()
+        finally:
+            for p in reversed(procs):  # the bridge before central
+                p.terminate()
+                p.wait(10)
+    return {
+        "peer_restart_recover_s": round(max(recover), 3),
+        "peer_first_found_s": round(first, 3),
+        "peer_lost_s": round(max(lost), 3),
+    }
+
+
 def main() -> None:
     if len(sys.argv) == 3 and sys.argv[1] == "--dds-echo":
         dds_echo(int(sys.argv[2]))
@@ -176,12 +256,16 @@ def main() -> None:
     result = tracking()
     print("DDS round trips on loopback...", flush=True)
     result["dds_rtt_us_p50"] = round(dds_rtt(), 1)
+    print("a ROS 2 base restarted under the bridge, six times...", flush=True)
+    result |= restarts()
     print(
         f"tracking error p50 {result['hybrid_tracking_mm_p50']} mm, p99 "
         f"{result['hybrid_tracking_mm_p99']} mm over {result['tracking_samples']} poses; "
         f"formation deviation {result['hybrid_formation_deviation_mm']} mm; switch jump "
         f"{result['switch_jump_mm']} mm; round trip: bus {result['bus_rtt_us_p50']} us, "
-        f"DDS {result['dds_rtt_us_p50']} us"
+        f"DDS {result['dds_rtt_us_p50']} us; a restarted base present again within "
+        f"{result['peer_restart_recover_s']} s (a new bridge finds one in "
+        f"{result['peer_first_found_s']} s), lost within {result['peer_lost_s']} s"
     )
     print(json.dumps(result))
 
