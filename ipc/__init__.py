@@ -13,7 +13,7 @@ from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTi
 from ipc.module import Envelope, Module, PendingQuery, quiescent
 from ipc.permissions import Permissions, Subject
 from ipc.protocol import ClockTick, Counts
-from ipc.record import Record, read_recording
+from ipc.record import Record, Recorder, read_recording
 from ipc.schema import Finite, MessageSpec, Range, lookup, message, registered, spec_of
 from ipc.serve import run, serve
 from ipc.timers import Timer
@@ -54,6 +54,7 @@ __all__ = [
     "QueryTimeout",
     "Range",
     "Record",
+    "Recorder",
     "RecordingProcess",
     "SimClock",
     "Subject",

@@ -16,7 +16,6 @@ counted and logged with their sender, and dropped.
 from __future__ import annotations
 
 import contextlib
-import inspect
 import ipaddress
 import logging
 import math
@@ -41,7 +40,7 @@ from ipc.backlog import Backlogs
 from ipc.direct import check_endpoint
 from ipc.memory import give_back
 from ipc.permissions import Permissions, Subject
-from ipc.record import open_recorder
+from ipc.record import Recorder, open_recorder
 from ipc.zap import KeyAuthenticator
 
 log = logging.getLogger("ipc.central")
@@ -97,8 +96,9 @@ class Central:
             of 0 picks a free one (read :attr:`address` after).
         record: a file to record every data message and presence event to: MCAP
             if its name ends in ``.mcap`` (:mod:`ipc.mcap`), else ``.ipclog``
-            (:mod:`ipc.record`); or a recorder made already (for example an
-            :class:`ipc.mcap.McapRecorder` with annotators).
+            (:mod:`ipc.record`); or an :class:`ipc.record.Recorder` made already (an
+            :class:`ipc.mcap.McapRecorder` with annotators, one of the user's). An object
+            with a ``write`` that is not a whole recorder is refused (TypeError).
         context: the ZeroMQ context (default: the process-wide instance;
             ``inproc://`` modules must share it).
         liveness: seconds a connection may answer no ping (libzmq's ZMTP heartbeats)
@@ -125,7 +125,7 @@ class Central:
         self,
         address: str | None = None,
         *,
-        record: Any = None,
+        record: Recorder | str | Path | None = None,
         context: zmq.Context | None = None,
         liveness: float = P.LIVENESS_S,
         max_message_bytes: int = MAX_MESSAGE_BYTES,
@@ -188,16 +188,19 @@ class Central:
         self.address = self._bind(address)
         self.also_at = tuple(self._bind(at) for at in also_at)
         self.liveness = liveness
-        if hasattr(record, "write"):
-            self._recorder: Any = record
+        self._recorder: Recorder | None
+        if isinstance(record, Recorder):
+            self._recorder = record
+        elif hasattr(record, "write"):
+            raise TypeError(
+                f"record: {type(record).__name__} is not an ipc.record.Recorder (it needs "
+                "write(kind, sender, topic, receivers, header, payload, at), close(), "
+                "written, lost, error)"
+            )
         else:
             self._recorder = open_recorder(record) if record else None
-        # What was routed and is still to be recorded (each with when it was routed), and
-        # whether the recorder takes that time (``at``: ours do; one made elsewhere may not).
+        # What was routed and is still to be recorded, each with when it was routed.
         self._unrecorded: deque[tuple[Any, ...]] = deque()
-        self._record_at = self._recorder is not None and (
-            "at" in inspect.signature(self._recorder.write).parameters
-        )
 
         self._names: dict[bytes, bytes] = {}  # identity -> module name
         self._peer_fields: dict[bytes, bytes] = {}  # identity -> length-prefixed name
@@ -403,12 +406,11 @@ class Central:
             # The last word on the recording, for whoever runs us (syndicate's launcher
             # reads it: a recording that lost anything fails the run).
             rec = self._recorder
-            error = getattr(rec, "error", "")
             log.warning(
                 "central: recording closed: %d messages, %d lost%s",
-                getattr(rec, "written", None) or getattr(rec, "count", 0),
-                getattr(rec, "lost", 0),
-                f"; failed: {error}" if error else "",
+                rec.written,
+                rec.lost,
+                f"; failed: {rec.error}" if rec.error else "",
             )
 
     @property
@@ -1044,12 +1046,8 @@ class Central:
         records, write = self._unrecorded, self._recorder.write
         sock, events, pollin = self._sock, zmq.EVENTS, zmq.POLLIN
         all_of_them = all_of_them or len(records) >= _RECORD_BEHIND
-        timed = self._record_at
         while records:
             at, *event = records.popleft()
-            if timed:
-                write(*event, at=at)
-            else:
-                write(*event)
+            write(*event, at=at)
             if not all_of_them and sock.getsockopt(events) & pollin:
                 break

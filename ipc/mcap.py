@@ -184,7 +184,7 @@ class Annotator(Protocol):
 
 
 class McapRecorder:
-    """Writes central's events to an MCAP file (same calls as :class:`ipc.record.Recorder`).
+    """Writes central's events to an MCAP file: an :class:`ipc.record.Recorder`.
 
     Args:
         path: the file (replaced).
@@ -212,6 +212,7 @@ class McapRecorder:
         self._channels: dict[str, int] = {}
         self.count = 0
         self.dropped = 0  # what its owner handed it and it did not write (a clean run: 0)
+        self.error = ""  # it raises rather than fail quietly
 
     def _channel(self, topic: str, cls: type | None) -> int:
         cid = self._channels.get(topic)
@@ -241,6 +242,14 @@ class McapRecorder:
         cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
         self._channels[topic] = cid
         return cid
+
+    @property
+    def written(self) -> int:
+        return self.count
+
+    @property
+    def lost(self) -> int:
+        return self.dropped
 
     def write(
         self,

@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import msgpack
 
@@ -24,8 +24,46 @@ from ipc.schema import lookup, spec_of
 MAGIC = b"SYNDICATE-IPC-LOG 1\n"
 
 
-class Recorder:
-    """Appends events to a recording file (buffered; flushed on close)."""
+@runtime_checkable
+class Recorder(Protocol):
+    """What central records its traffic with (``Central(record=...)``): the ``.ipclog``
+    writer here, :class:`ipc.mcap.McapRecorder`, :class:`ipc.recorder.RecordingProcess`
+    (either of those in a process of its own), or one of the user's.
+
+    ``write`` is called once per event, in the order central routed them, ``at`` the wall
+    time it routed each (s); ``close`` once, at the end. After the close, ``written``
+    says how many events the file holds, ``lost`` how many were handed and are not in it,
+    ``error`` why the recording failed ("" if it did not)."""
+
+    def write(
+        self,
+        kind: str,
+        sender: str,
+        topic: str,
+        receivers: list[str],
+        header: bytes = b"",
+        payload: bytes = b"",
+        at: float | None = None,
+    ) -> None: ...
+
+    def close(self) -> None: ...
+
+    @property
+    def written(self) -> int: ...
+
+    @property
+    def lost(self) -> int: ...
+
+    @property
+    def error(self) -> str: ...
+
+
+class IpcLogRecorder:
+    """Appends events to an ``.ipclog`` recording file (buffered; flushed on close): a
+    :class:`Recorder`."""
+
+    lost = 0  # what it is handed it writes
+    error = ""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -33,6 +71,10 @@ class Recorder:
         self._file.write(MAGIC)
         self._packer = msgpack.Packer(use_bin_type=True)
         self.count = 0
+
+    @property
+    def written(self) -> int:
+        return self.count
 
     def write(
         self,
@@ -54,7 +96,9 @@ class Recorder:
             self._file.close()
 
 
-def open_recorder(path: str | Path, *, log_time: str = "wall", annotate: Sequence[str] = ()) -> Any:
+def open_recorder(
+    path: str | Path, *, log_time: str = "wall", annotate: Sequence[str] = ()
+) -> Recorder:
     """A recorder for ``path``: MCAP if it ends in ``.mcap`` (with its log times and its
     annotators, ``MODULE:NAME``: :class:`ipc.mcap.McapRecorder`), else the ``.ipclog``
     format. The message types it should name must be imported first.
@@ -74,7 +118,7 @@ def open_recorder(path: str | Path, *, log_time: str = "wall", annotate: Sequenc
         return McapRecorder(path, log_time=log_time, annotators=annotators)
     if annotate or log_time != "wall":
         raise ValueError("--annotate and --log-time need an MCAP recording (FILE.mcap)")
-    return Recorder(path)
+    return IpcLogRecorder(path)
 
 
 @dataclass(slots=True)

@@ -49,7 +49,7 @@ _READY, _CLOSED, _ERROR = b"ready", b"closed", b"error:"
 
 
 class RecordingProcess:
-    """A recorder (the calls of :class:`ipc.record.Recorder`) whose writing is done by a
+    """An :class:`ipc.record.Recorder` whose writing is done by a
     child process; pass it as ``Central(record=...)``.
 
     Args:
@@ -93,7 +93,7 @@ class RecordingProcess:
         )
         self._lost = 0
         self._next_look = 0.0
-        self.written: int | None = None  # what the child wrote, once it has said
+        self._written: int | None = None  # what the child wrote, once it has said
         self.error = ""  # why the recording failed ("" while it has not)
         try:
             self._await(_READY, READY_TIMEOUT_S)
@@ -163,7 +163,7 @@ class RecordingProcess:
             got = self._sock.recv()
             if got.startswith(_ERROR):
                 written, _, why = got[len(_ERROR) :].decode(errors="replace").partition(":")
-                self.written, self.error = int(written or 0), why
+                self._written, self.error = int(written or 0), why
         self._proc.wait()
         self.error = self.error or f"the recording process exited (code {self._proc.returncode})"
         log.error("recording to %s failed: %s", self.path, self.error)
@@ -178,9 +178,14 @@ class RecordingProcess:
     def lost(self) -> int:
         """Events not recorded: handed after the recording process had stopped, or handed
         and never written (it failed first)."""
-        if self.written is None:
+        if self._written is None:
             return self._lost
-        return self._lost + max(0, self.count - self.written)
+        return self._lost + max(0, self.count - self._written)
+
+    @property
+    def written(self) -> int:
+        """What the file holds: as the child said, once it has; what was handed, before."""
+        return self.count if self._written is None else self._written
 
     def close(self) -> None:
         """Have the child write what is left and close the file; wait for it. A child that
@@ -188,12 +193,12 @@ class RecordingProcess:
         if self._hand(b""):  # the end
             try:
                 self._await(_CLOSED, CLOSE_TIMEOUT_S)
-                self.written = self.count
+                self._written = self.count
             except ValueError as exc:
                 self.error = self.error or str(exc)
-                if self.written is None and ":" in self.error and self.error[0].isdigit():
+                if self._written is None and ":" in self.error and self.error[0].isdigit():
                     written, _, why = self.error.partition(":")
-                    self.written, self.error = int(written), why
+                    self._written, self.error = int(written), why
                 log.error("recording to %s failed: %s", self.path, self.error)
         self._stop_child()
 

@@ -133,3 +133,51 @@ def test_a_recording_process_that_dies_costs_its_central_only_the_records(tmp_pa
     started = time.monotonic()
     rec.close()
     assert time.monotonic() - started < 1.0
+
+
+class _Listed:
+    """A recorder of the user's own: the events in a list (the Recorder protocol)."""
+
+    def __init__(self) -> None:
+        self.events: list[tuple] = []
+        self.closed = False
+        self.lost, self.error = 0, ""
+
+    def write(self, kind, sender, topic, receivers, header=b"", payload=b"", at=None) -> None:
+        self.events.append((at, kind, sender, topic, receivers))
+
+    def close(self) -> None:
+        self.closed = True
+
+    @property
+    def written(self) -> int:
+        return len(self.events)
+
+
+def test_a_recorder_of_the_users_own_gets_each_event_with_its_time(sock_dir) -> None:
+    address = f"ipc://{sock_dir}/c"
+    mine = _Listed()
+    assert isinstance(mine, ipc.Recorder)
+    central = ipc.Central(address, record=mine).start()
+    try:
+        with ipc.Module("a", address) as a:
+            for i in range(3):
+                a.publish(Point(i, 0))
+            a.listen(0.1)
+    finally:
+        central.stop()
+    assert mine.closed
+    points = [e for e in mine.events if e[3] == "test.Point"]
+    assert [e[1:3] for e in points] == [("pub", "a")] * 3
+    times = [e[0] for e in mine.events]
+    assert all(isinstance(t, float) for t in times) and times == sorted(times)
+    assert mine.events[0][1] == "connect"
+
+
+def test_half_a_recorder_is_refused_naming_what_it_lacks(sock_dir) -> None:
+    class WriteOnly:
+        def write(self, *event) -> None:
+            pass
+
+    with pytest.raises(TypeError, match=r"WriteOnly is not an ipc\.record\.Recorder"):
+        ipc.Central(f"ipc://{sock_dir}/c", record=WriteOnly())
