@@ -49,6 +49,7 @@ from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
 from ipc.direct import DIRECT_QUERY, DirectQueries
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
+from ipc.frames import FrameRouter
 from ipc.inbox import Inbox, Incoming
 from ipc.protocol import Counts
 from ipc.schema import MessageSpec, lookup, pack, spec_of
@@ -363,6 +364,8 @@ class Module(DirectQueries):
         # Messages that did not fit their declared types and ranges, by sender (dropped).
         self._bad_from: dict[str, int] = {}
         self._bad_said: set[tuple[str, str]] = set()
+        # The frames central sends, by kind (a new kind: one entry in _frame_table).
+        self._frames = FrameRouter(self._frame_table(), self._on_bad_frame)
         self._reported: tuple[int, int] | None = None
         self._reports_wanted = False  # central says whether idle reports are wanted now
         self._quiet_token = 0
@@ -448,7 +451,7 @@ class Module(DirectQueries):
                         self._peers = set(msgpack.unpackb(frame[P.PREFIX :])) - {self.name}
                         self._presence_known = self._presence
                         for later in frames[i + 1 :]:  # what came with the welcome, in order
-                            self._on_frame(later)
+                            self._frames.dispatch(later)
                         return
                     if kind == P.REFUSE:
                         # The holder of the name may be leaving (its goodbye is on another
@@ -463,7 +466,7 @@ class Module(DirectQueries):
                         self._close_sockets()
                         reason = frame[P.PREFIX :].decode(errors="replace")
                         raise ConnectError(f"module {self.name!r}: central refused: {reason}")
-                    self._on_frame(frame)  # presence of others, racing ahead
+                    self._frames.dispatch(frame)  # presence of others, racing ahead
 
     def _close_sockets(self) -> None:
         self._close_direct()
@@ -914,6 +917,12 @@ class Module(DirectQueries):
         return self._central_state
 
     @property
+    def frames(self) -> FrameRouter:
+        """The frames central sends, routed by kind: a new kind of frame is one entry
+        (``module.frames.add(kind, handler)``; :mod:`ipc.frames`)."""
+        return self._frames
+
+    @property
     def held(self) -> int:
         """Frames held for central while it is lost."""
         return len(self._held)
@@ -1164,7 +1173,7 @@ class Module(DirectQueries):
         :meth:`query` waits for), the rest waits for the next step: the query returns
         before anything else is handled either way (:meth:`_run_ready`), and the event
         check would delay its return by 2 us."""
-        sock, on_frame = self._sock, self._on_frame
+        sock, on_frame = self._sock, self._frames.dispatch
         recv, noblock, batch = sock.recv, wire.NOBLOCK, P.BATCH
         for i in range(limit):
             if first is not None:
@@ -1209,86 +1218,117 @@ class Module(DirectQueries):
         try:
             return P.unbatch(frame)
         except ValueError as exc:
-            self._bad += 1
-            log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
+            self._on_bad_frame(exc)
             return []
 
-    def _on_frame(self, frame: bytes) -> None:
+    def _frame_table(self) -> dict[bytes, Callable[[bytes], None]]:
+        """The frames central sends, by kind (:class:`ipc.frames.FrameRouter`)."""
+        answer = self._on_answer
+        return {
+            P.PUB: self._on_data,
+            P.QUERY: self._on_data,
+            P.RESP: self._on_resp,
+            P.ERROR: self._on_error_frame,
+            P.CONNECT: self._on_presence_notice,
+            P.DISCONNECT: self._on_presence_notice,
+            P.GONE: self._on_gone,
+            P.REPORTS: self._on_reports,
+            P.BEAT: lambda frame: None,  # its heartbeat thread hears it too, and acts on it
+            P.WELCOME: self._on_welcome,
+            P.REFUSE: self._on_refuse,
+            P.PRESENCE: self._on_presence_answer,
+            P.COUNTS: answer,
+            P.WHO: answer,
+            P.QUIET: answer,
+            P.ROUTE: answer,
+        }
+
+    def _on_bad_frame(self, exc: Exception) -> None:
+        self._bad += 1
+        log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
+
+    def _on_data(self, frame: bytes) -> None:  # a message or a query for a handler here
         kind = frame[P.IDENT_LEN : P.PREFIX]
-        try:
-            if kind == P.PUB or kind == P.QUERY:
-                seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
-                self._received += 1
-                if self._observe is not None:
-                    self._observe(P.sim_time(frame))
-                key = topic if kind == P.PUB else topic + b"?"
-                self._inbox.push(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
-            elif kind == P.RESP:
-                seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
-                self._received += 1
-                if self._observe is not None:
-                    self._observe(P.sim_time(frame))
-                self._on_reply(peer.decode(), seq, sent_at, qid, topic, payload)
-            elif kind == P.ERROR:
-                qid = int.from_bytes(frame[P.PREFIX : P.PREFIX + 8], "little", signed=True)
-                text = frame[P.PREFIX + 8 :].decode()
-                self._received += 1
-                self._on_query_error(qid, QueryError(text))
-            elif kind == P.CONNECT or kind == P.DISCONNECT:
-                name = frame[P.PREFIX :].decode()
-                if name == self.name:
-                    return  # news of our own joining, or of a module that had our name
-                handlers = self._connect_handlers
-                if kind == P.CONNECT:
-                    if self._regrace is not None and name in self._peers:
-                        self._regrace[1].add(name)  # a peer rejoining, not a new one
-                        return
-                    self._peers.add(name)
-                else:
-                    self._peers.discard(name)
-                    self._forget_direct(name)
-                    handlers = self._disconnect_handlers
-                for h in list(handlers):
-                    self._events.append(lambda h=h, name=name: self._call(h, name))
-            elif kind == P.GONE:
-                if self._central_state == "up":
-                    # Central gave up on us (no beat of ours reached it in time): what we
-                    # send it now it drops. Say hello again, holding meanwhile.
-                    why = frame[P.PREFIX :].decode(errors="replace")
-                    log.warning("%s: central took us for gone (%s); rejoining", self.name, why)
-                    self._forgotten = True
-                    self._start_rejoining()
-                    self._central_event("lost")
-            elif kind == P.REPORTS:
-                wanted = frame[P.PREFIX :] == b"\x01"
-                if wanted and not self._reports_wanted:
-                    self._reported = None  # turned on: report afresh, even if unchanged
-                self._reports_wanted = wanted
-            elif kind == P.BEAT:
-                pass  # central's beat: its heartbeat thread hears it too, and acts on it
-            elif kind == P.WELCOME and self._central_state in ("lost", "rejoining"):
-                self._rejoined(frame[P.PREFIX :])
-            elif kind == P.REFUSE and self._central_state in ("lost", "rejoining"):
-                log.error(
-                    "%s: the central that came back refused us: %s",
-                    self.name,
-                    frame[P.PREFIX :].decode(errors="replace"),
-                )
-                self._central_state = "lost"
-            elif kind == P.PRESENCE:  # the names connected when we asked; notices follow
-                names = msgpack.unpackb(frame[P.PREFIX :])
-                if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-                    raise ValueError("a presence answer that is not a list of names")
-                self._peers = set(names) - {self.name}
-                self._presence_known = True
-                self._replies[kind] = b""
-            elif kind in (P.COUNTS, P.WHO, P.WELCOME, P.REFUSE, P.QUIET, P.ROUTE):
-                self._replies[kind] = frame[P.PREFIX :]
-            else:
-                raise ValueError(f"unknown frame kind {kind!r}")
-        except (ValueError, UnicodeDecodeError, P.HEADER_ERROR) as exc:
-            self._bad += 1
-            log.warning("%s: malformed frame from central dropped (%s)", self.name, exc)
+        seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
+        self._received += 1
+        if self._observe is not None:
+            self._observe(P.sim_time(frame))
+        key = topic if kind == P.PUB else topic + b"?"
+        self._inbox.push(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
+
+    def _on_resp(self, frame: bytes) -> None:
+        seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)
+        self._received += 1
+        if self._observe is not None:
+            self._observe(P.sim_time(frame))
+        self._on_reply(peer.decode(), seq, sent_at, qid, topic, payload)
+
+    def _on_error_frame(self, frame: bytes) -> None:  # a query of ours that failed
+        qid = int.from_bytes(frame[P.PREFIX : P.PREFIX + 8], "little", signed=True)
+        text = frame[P.PREFIX + 8 :].decode()
+        self._received += 1
+        self._on_query_error(qid, QueryError(text))
+
+    def _on_presence_notice(self, frame: bytes) -> None:  # a module joined or left
+        name = frame[P.PREFIX :].decode()
+        if name == self.name:
+            return  # news of our own joining, or of a module that had our name
+        handlers = self._connect_handlers
+        if frame[P.IDENT_LEN : P.PREFIX] == P.CONNECT:
+            if self._regrace is not None and name in self._peers:
+                self._regrace[1].add(name)  # a peer rejoining, not a new one
+                return
+            self._peers.add(name)
+        else:
+            self._peers.discard(name)
+            self._forget_direct(name)
+            handlers = self._disconnect_handlers
+        for h in list(handlers):
+            self._events.append(lambda h=h, name=name: self._call(h, name))
+
+    def _on_gone(self, frame: bytes) -> None:
+        if self._central_state == "up":
+            # Central gave up on us (no beat of ours reached it in time): what we send it
+            # now it drops. Say hello again, holding meanwhile.
+            why = frame[P.PREFIX :].decode(errors="replace")
+            log.warning("%s: central took us for gone (%s); rejoining", self.name, why)
+            self._forgotten = True
+            self._start_rejoining()
+            self._central_event("lost")
+
+    def _on_reports(self, frame: bytes) -> None:
+        wanted = frame[P.PREFIX :] == b"\x01"
+        if wanted and not self._reports_wanted:
+            self._reported = None  # turned on: report afresh, even if unchanged
+        self._reports_wanted = wanted
+
+    def _on_welcome(self, frame: bytes) -> None:
+        if self._central_state in ("lost", "rejoining"):
+            self._rejoined(frame[P.PREFIX :])
+        else:
+            self._on_answer(frame)
+
+    def _on_refuse(self, frame: bytes) -> None:
+        if self._central_state not in ("lost", "rejoining"):
+            self._on_answer(frame)
+            return
+        log.error(
+            "%s: the central that came back refused us: %s",
+            self.name,
+            frame[P.PREFIX :].decode(errors="replace"),
+        )
+        self._central_state = "lost"
+
+    def _on_presence_answer(self, frame: bytes) -> None:  # the names connected when asked
+        names = msgpack.unpackb(frame[P.PREFIX :])
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise ValueError("a presence answer that is not a list of names")
+        self._peers = set(names) - {self.name}
+        self._presence_known = True
+        self._replies[P.PRESENCE] = b""
+
+    def _on_answer(self, frame: bytes) -> None:  # central's answer to something we asked
+        self._replies[frame[P.IDENT_LEN : P.PREFIX]] = frame[P.PREFIX :]
 
     def _on_reply(
         self,
