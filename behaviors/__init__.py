@@ -4,7 +4,7 @@
   rotation in place, rotation about a point, finalization, jump detection).
 - :mod:`behaviors.blocks`: closed-loop behavior blocks, one process per robot.
 - :mod:`behaviors.plans`: motion profiles and plans; group limits; the pole of a motion.
-- :mod:`behaviors.tasks`: every behavior and the group primitives as TDL tasks.
+- :mod:`behaviors.commands`: every behavior and the group primitives as TDL tasks.
 """
 
 from __future__ import annotations
@@ -15,33 +15,33 @@ from typing import Any
 # name -> the module that defines it, imported on first use (PEP 562): a controller's
 # process does not load the executive (tdl) that the tasks need.
 _LAZY = {
-    "BehaviorFailed": "behaviors.tasks",
+    "BehaviorFailed": "behaviors.commands",
     "Behaviors": "behaviors.blocks",
     "Contact": "behaviors.messages",
     "Controller": "behaviors.controller",
     "LinePlan": "behaviors.plans",
     "Motion": "behaviors.messages",
     "Profile": "behaviors.plans",
-    "RealRobotLost": "behaviors.tasks",
+    "RealRobotLost": "behaviors.commands",
     "RotateAboutPlan": "behaviors.plans",
     "RotatePlan": "behaviors.plans",
-    "follow": "behaviors.tasks",
-    "grab": "behaviors.tasks",
-    "group_grab": "behaviors.tasks",
-    "group_move": "behaviors.tasks",
-    "group_rotate": "behaviors.tasks",
-    "group_translate": "behaviors.tasks",
-    "heading": "behaviors.tasks",
-    "hold": "behaviors.tasks",
-    "lift": "behaviors.tasks",
-    "move_to": "behaviors.tasks",
-    "move_until_contact": "behaviors.tasks",
+    "follow": "behaviors.commands",
+    "grab": "behaviors.commands",
+    "group_grab": "behaviors.commands",
+    "group_move": "behaviors.commands",
+    "group_rotate": "behaviors.commands",
+    "group_translate": "behaviors.commands",
+    "heading": "behaviors.commands",
+    "hold": "behaviors.commands",
+    "lift": "behaviors.commands",
+    "move_to": "behaviors.commands",
+    "move_until_contact": "behaviors.commands",
     "pole": "behaviors.plans",
-    "release": "behaviors.tasks",
-    "rotate": "behaviors.tasks",
-    "rotate_about": "behaviors.tasks",
+    "release": "behaviors.commands",
+    "rotate": "behaviors.commands",
+    "rotate_about": "behaviors.commands",
     "rotation_limits": "behaviors.plans",
-    "translate": "behaviors.tasks",
+    "translate": "behaviors.commands",
     "translation_limits": "behaviors.plans",
 }
 

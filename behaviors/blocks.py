@@ -12,7 +12,7 @@ in place: the paper's taxi-cab moves), ``translate``, ``rotate``,
 After a motion, the result carries the controller's final error: the pose is
 re-sampled when the action completes, as the paper's executive did.
 
-Run: ``python -m behaviors.robot --scenario FILE --robot NAME --part behaviors``.
+Run: ``python -m behaviors.layer --scenario FILE --robot NAME --part behaviors``.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ body twist for its robot and sends it to the simulator (or a physical robot):
   (from (-90, 0) to (0, 90) degrees, the goal at 0) switches to finalization.
 
 Goal status is published when a goal starts and ends. Run:
-``python -m behaviors.robot --scenario FILE --robot NAME --part controller``.
+``python -m behaviors.layer --scenario FILE --robot NAME --part controller``.
 """
 
 from __future__ import annotations
@@ -244,7 +244,7 @@ class Controller:
 
     def _on_real_lost(self, lost: RealLost, env: ipc.Envelope) -> None:
         # The real robot it drives stopped reporting: stop commanding it, and fail the goal
-        # so that the task above hears (behaviors.tasks.RealRobotLost).
+        # so that the task above hears (behaviors.commands.RealRobotLost).
         if lost.robot != self.robot or self.goal is None:
             return
         self._status(

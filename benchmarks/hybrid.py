@@ -212,12 +212,10 @@ def restarts(each: int = 3) -> dict:
                         raise TimeoutError("the base was not found again")
                 return time.monotonic()
 
-            present = lambda: (
-                "realbot-1" in links.links
-                and links.links[  # noqa: E731
-                    "realbot-1"
-                ].present(bus.clock.now())
-            )
+            def present() -> bool:
+                link = links.links.get("realbot-1")
+                return link is not None and link.present(bus.clock.now())
+
             bot, up = _standin(domain, env, "1,2,0")
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", "simulator.ros2", "--robot", "realbot-1", "--domain",

@@ -46,9 +46,9 @@ import make_worlds  # noqa: E402
 
 from simulator.geometry import Pose  # noqa: E402
 from simulator.model import load_kinds  # noqa: E402
-from syndicate.check import check_world  # noqa: E402
 from syndicate.layout import floor  # noqa: E402
 from syndicate.paths import CarryStep  # noqa: E402
+from syndicate.precheck import check_world  # noqa: E402
 from syndicate.world import World, load_world  # noqa: E402
 
 WORLDS = ROOT / "examples" / "worlds"

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from syndicate.planner import greedy, improve, lower_bound, make_problem, sequential_makespan
-from syndicate.planner.check import problems
+from syndicate.planner.validity import problems
 from syndicate.site import generate_site
 from syndicate.world import load_world
 

@@ -49,9 +49,9 @@ from ipc.auth import apply_client_keys, client_keys, keys_from_env
 from ipc.clock import Clock, WallClock
 from ipc.direct import DIRECT_QUERY, DirectQueries
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
-from ipc.frames import FrameRouter
 from ipc.inbox import Inbox, Incoming
 from ipc.protocol import Counts
+from ipc.router import FrameRouter
 from ipc.schema import MessageSpec, lookup, pack, spec_of
 from ipc.timers import Timer, TimerQueue
 
@@ -919,7 +919,7 @@ class Module(DirectQueries):
     @property
     def frames(self) -> FrameRouter:
         """The frames central sends, routed by kind: a new kind of frame is one entry
-        (``module.frames.add(kind, handler)``; :mod:`ipc.frames`)."""
+        (``module.frames.add(kind, handler)``; :mod:`ipc.router`)."""
         return self._frames
 
     @property
@@ -1222,7 +1222,7 @@ class Module(DirectQueries):
             return []
 
     def _frame_table(self) -> dict[bytes, Callable[[bytes], None]]:
-        """The frames central sends, by kind (:class:`ipc.frames.FrameRouter`)."""
+        """The frames central sends, by kind (:class:`ipc.router.FrameRouter`)."""
         answer = self._on_answer
         return {
             P.PUB: self._on_data,

@@ -25,7 +25,7 @@ _LAZY = {
     "Stack": "syndicate.launcher",
     "load_world": "syndicate.world",
     "load_site": "syndicate.site",
-    "check_world": "syndicate.check",
+    "check_world": "syndicate.precheck",
     "run": "syndicate.runner",
     "RunFailed": "syndicate.runner",
 }

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-import behaviors.tasks  # noqa: F401 - defines the tasks it serves (the leader spawns only these here)
+import behaviors.commands  # noqa: F401 - defines the tasks it serves (the leader spawns only these here)
 import ipc
 from simulator.messages import answer_ready
 from syndicate.taskevents import task_events

@@ -17,10 +17,10 @@ import time
 
 from simulator.model import DataError, load_kinds
 from syndicate import usertree
-from syndicate.check import check_world
 from syndicate.hybrid import parse_roles
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
+from syndicate.precheck import check_world
 from syndicate.site import load_site
 
 # The demo's stand-ins run on a clock of their own, as hardware does: 1000 s ahead of the
@@ -69,7 +69,7 @@ def run(
     their slots). ``record``: an MCAP file for all bus traffic; ``view``: start the live
     viewer (with these arguments). ``world``: a world folder of the user's own
     (:func:`syndicate.world.load_world`), validated and checked
-    (:func:`syndicate.check.check_world`; ``check=False`` skips the check) before any
+    (:func:`syndicate.precheck.check_world`; ``check=False`` skips the check) before any
     process starts. ``real``: ``ROBOT=REAL`` roles played by a physical-robot stand-in from
     the step ``real_from`` on (empty: from the start), its odometry frame at ``real_frame``
     (x m, y m, deg) in the station's (see docs/hybrid.md). ``tree``: a user's own task
@@ -105,7 +105,7 @@ def run(
         problems = [p for cell in site.cells for p in check_world(cell, load_kinds())[1]]
         if planned:  # every role of every ladder staffed from the site's robots
             from syndicate.planner import make_problem
-            from syndicate.planner.check import unstaffed
+            from syndicate.planner.validity import unstaffed
 
             problems += [f"plan: {why}" for why in unstaffed(make_problem(site))]
         if problems:

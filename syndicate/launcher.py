@@ -453,7 +453,7 @@ class Stack:
                     self._spawn(
                         f"{n}.controller",
                         "-m",
-                        "behaviors.robot",
+                        "behaviors.layer",
                         "--scenario",
                         sc,
                         "--robot",
@@ -466,7 +466,7 @@ class Stack:
                         self._spawn(
                             f"{n}.behaviors",
                             "-m",
-                            "behaviors.robot",
+                            "behaviors.layer",
                             "--scenario",
                             sc,
                             "--robot",
@@ -477,7 +477,7 @@ class Stack:
                         )
             elif self.placement == "per-robot":
                 # With executives, a robot's executive joins its process too.
-                runner = "syndicate.robot" if self.with_executives else "behaviors.robot"
+                runner = "syndicate.robot" if self.with_executives else "behaviors.layer"
                 for n in self.robots:
                     fault = ["--break-at", str(self.breakdowns[n])] if n in self.breakdowns else []
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode, *fault)
@@ -491,7 +491,7 @@ class Stack:
                     self._spawn_system()
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
-                self._spawn("robots", "-m", "behaviors.robot", "--scenario", sc, *robots, *mode)
+                self._spawn("robots", "-m", "behaviors.layer", "--scenario", sc, *robots, *mode)
             whole = self.with_executives and self.placement == "one"
             if self.with_executives and not whole:
                 if self.placement == "separate":

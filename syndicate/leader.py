@@ -1,7 +1,7 @@
 """The leader: the group-level executive that runs the assembly and writes the run report.
 
 Run: ``python -m syndicate.leader [--mode lockstep] [--report FILE]``. It
-spawns :func:`syndicate.tasks.assemble_wing_ladder` before it says it is ready
+spawns :func:`syndicate.assembly.assemble_wing_ladder` before it says it is ready
 (so in lockstep the first step sees it), runs it on the simulated clock, then
 publishes the run report, stops the simulator and exits (1 if the assembly failed).
 """
@@ -16,8 +16,8 @@ import time
 from typing import Any
 
 import ipc
+import syndicate.assembly as tasks
 import syndicate.steps  # noqa: F401 - the steps the planner hands down
-import syndicate.tasks as tasks
 from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
 from simulator.geometry import Pose

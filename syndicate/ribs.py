@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from behaviors.tasks import grab, lift, move_to, release, rotate_about
+from behaviors.commands import grab, lift, move_to, release, rotate_about
 from simulator.geometry import Pose
 from simulator.messages import AllowContact, WorldQuery, part_pose, robot_pose
 from syndicate.hybrid import switch_due

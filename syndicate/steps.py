@@ -14,6 +14,7 @@ Part names may be the ladder's own (``rib-3``) or the site's (``L1.rib-3``).
 from __future__ import annotations
 
 from simulator.messages import WorldQuery
+from syndicate.assembly import NotEnoughRobots, carry_spar, fetch_spar
 from syndicate.parking import park
 from syndicate.ribs import (
     attach_catcher,
@@ -26,7 +27,6 @@ from syndicate.ribs import (
 )
 from syndicate.ribs import stage_catcher as _stage
 from syndicate.state import LeaderState, leader
-from syndicate.tasks import NotEnoughRobots, carry_spar, fetch_spar
 from tdl import TaskException, goal
 
 ARRIVAL_S = 600.0  # how long a step waits for a named robot to reach its cell (sim s)

@@ -38,7 +38,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import unary_union
 
-from behaviors.tasks import move_to
+from behaviors.commands import move_to
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery, robot_pose
 from simulator.model import RobotKind

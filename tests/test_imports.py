@@ -28,7 +28,7 @@ def imported(module: str) -> set[str]:
 @pytest.mark.parametrize(
     ("entry", "not_there"),
     [
-        ("behaviors.robot", (*HEAVY, "tdl", "transitions", "ipc.broker", "simulator.world")),
+        ("behaviors.layer", (*HEAVY, "tdl", "transitions", "ipc.broker", "simulator.world")),
         ("syndicate.agent", (*HEAVY, "ipc.broker", "simulator.world", "syndicate.state")),
     ],
 )
@@ -44,7 +44,7 @@ def test_the_packages_front_names_still_import_on_use() -> None:
     import simulator
 
     assert simulator.World.__module__ == "simulator.world"
-    assert behaviors.move_to.name == "behaviors.tasks.move_to"
+    assert behaviors.move_to.name == "behaviors.commands.move_to"
     assert ipc.Central.__module__ == "ipc.broker"
     with pytest.raises(AttributeError, match="no attribute 'Wrold'"):
         simulator.Wrold  # noqa: B018

@@ -2,7 +2,7 @@
 
 - :mod:`syndicate.planner.model`: the problem (steps, roles, fleet, travel).
 - :mod:`syndicate.planner.solve`: a greedy plan at once, improved by CP-SAT.
-- :mod:`syndicate.planner.check`: a plan's validity (nothing double-booked).
+- :mod:`syndicate.planner.validity`: a plan's validity (nothing double-booked).
 - :mod:`syndicate.planner.show`: the plan as a table and a Gantt chart.
 - :mod:`syndicate.planner.process`: the planner on the bus (``python -m syndicate.planner``),
   handing steps to the leader and re-planning when a robot is lost or a step runs late.

@@ -9,7 +9,7 @@ steps (:data:`JIT_KINDS`) latest first and moves each as late as its successors'
 allow, less :data:`JIT_MARGIN_S` (the durations are estimates), never earlier than it
 was. Nothing that ends the plan moves, so its makespan stays; each robot's roles keep
 their order, and only start later. The plan is re-checked
-(:func:`syndicate.planner.check.problems`); one the checker faults is not taken.
+(:func:`syndicate.planner.validity.problems`); one the checker faults is not taken.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def just_in_time(problem: Problem, plan: Plan) -> Plan:
     """``plan`` with its fetches and brings as late as they may be (the module's
     docstring); the plan itself when nothing moves or the result is faulted. The plan
     returned lists what it moved in ``jit`` and the waiting before and after."""
-    from syndicate.planner.check import problems  # it imports the solver
+    from syndicate.planner.validity import problems  # it imports the solver
 
     start, end = dict(plan.start), dict(plan.end)
     after: dict[str, list[str]] = {s: [] for s in problem.steps}

@@ -2,7 +2,7 @@
 
 The planner knows task structure, durations and connectivity, not geometry
 (architecture.md, Toward planning). Each ladder's steps and their
-precedences are the assembly's (:func:`syndicate.tasks.assemble_wing_ladder`);
+precedences are the assembly's (:func:`syndicate.assembly.assemble_wing_ladder`);
 each step is served by a *role* of its ladder, and a role is a number of robots
 of one kind held for a span of time:
 

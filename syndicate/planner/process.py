@@ -40,7 +40,6 @@ import syndicate.steps as steps
 from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
-from syndicate.planner.check import unstaffed
 from syndicate.planner.jit import just_in_time
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
@@ -52,6 +51,7 @@ from syndicate.planner.solve import (
     plan,
     sequential_makespan,
 )
+from syndicate.planner.validity import unstaffed
 from syndicate.site import Site
 from tdl import Executive
 

@@ -80,9 +80,9 @@ def main(
     import sys
 
     from simulator.model import DataError
-    from syndicate.planner.check import problems, unstaffed
     from syndicate.planner.model import make_problem
     from syndicate.planner.solve import lower_bound, plan, sequential_makespan
+    from syndicate.planner.validity import problems, unstaffed
     from syndicate.site import load_site, site_summary
 
     out = out or sys.stdout

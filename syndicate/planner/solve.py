@@ -516,7 +516,7 @@ def improve(
     # Whichever plan is kept, the search's bound and gap are what CP-SAT proved of the model.
     for p in (plan, better):
         p.bound, p.gap, p.workers = bound, round(max(0.0, gap), 6), searchers
-    from syndicate.planner.check import problems  # it imports this module
+    from syndicate.planner.validity import problems  # it imports this module
 
     wrong = problems(problem, better)
     if wrong:  # never used unchecked: a shorter plan that double-books is no plan

@@ -85,7 +85,7 @@ def send_bad_values(procs, sock_dir) -> BadValuesRun:
     scenario = sock_dir / "one.json"
     scenario.write_text(json.dumps({"robots": [robot("r1", "spar-carrier", 0.0, 0.0)]}))
     sc = ["--scenario", str(scenario), "--mode", "realtime", "--central", address]
-    procs.start("-m", "behaviors.robot", *sc, "--robot", "r1", "--part", "controller")
+    procs.start("-m", "behaviors.layer", *sc, "--robot", "r1", "--part", "controller")
     procs.start("-m", "simulator", *sc)
     with ipc.Module("observer", address) as bus, ipc.Module("intruder", address) as intruder:
         statuses: list[M.GoalStatus] = []

@@ -11,9 +11,9 @@ import pytest
 
 import ipc
 from behaviors import messages as M
+from behaviors.commands import hold, move_to, rotate
 from behaviors.controller import Controller
 from behaviors.plans import LinePlan, Profile
-from behaviors.tasks import hold, move_to, rotate
 from simulator.geometry import Pose, integrate
 from simulator.messages import Poses, RobotPose, VelocityCommand
 from simulator.model import load_kinds
@@ -58,7 +58,7 @@ def _follow_line_with_old_poses(procs, sock_dir, ages: tuple[float, ...]) -> lis
     scenario = sock_dir / "one.json"
     scenario.write_text(json.dumps({"robots": [robot("r1", "spar-carrier", 0.0, 0.0)]}))
     procs.start(
-        "-m", "behaviors.robot", "--scenario", str(scenario), "--robot", "r1",
+        "-m", "behaviors.layer", "--scenario", str(scenario), "--robot", "r1",
         "--part", "controller", "--mode", "realtime", "--central", address,
     )  # fmt: skip
     kind = load_kinds()["spar-carrier"]

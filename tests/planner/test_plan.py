@@ -9,10 +9,10 @@ import pytest
 
 from simulator.model import DataError
 from syndicate.planner import greedy, improve, lower_bound, make_problem, plan, sequential_makespan
-from syndicate.planner.check import problems
 from syndicate.planner.jit import JIT_KINDS, JIT_MARGIN_S, just_in_time, waiting
 from syndicate.planner.model import Problem, Robot
 from syndicate.planner.show import gantt, table
+from syndicate.planner.validity import problems
 from syndicate.site import generate_site, load_site
 from syndicate.world import load_world
 from tests.conftest import ROOT
@@ -314,8 +314,8 @@ def _world_with(tmp_path, name: str, spar_carriers: int):
 
 
 def test_a_plan_that_cannot_be_staffed_is_refused_naming_the_role(tmp_path, capsys) -> None:
-    from syndicate.planner.check import unstaffed
     from syndicate.planner.show import main as plan_main
+    from syndicate.planner.validity import unstaffed
 
     # 3 spar-carriers for a ladder whose spars need 2 and 2, and a spare for the shuffles:
     # the plan used to be 719.9 s, valid, the front spar's steps scheduled with no robot.

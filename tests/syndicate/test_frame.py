@@ -11,7 +11,7 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 from simulator.model import DataError, load_kinds
-from syndicate.check import check_world
+from syndicate.precheck import check_world
 from syndicate.world import load_world
 from tests.conftest import ROOT
 

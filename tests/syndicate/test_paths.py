@@ -14,7 +14,6 @@ from shapely.ops import unary_union
 
 from simulator.geometry import Pose
 from simulator.model import DataError, load_kinds
-from syndicate.check import check_world
 from syndicate.layout import (
     Layout,
     LayoutError,
@@ -27,6 +26,7 @@ from syndicate.layout import (
     spar_route,
 )
 from syndicate.paths import CarryStep, GroupBody, _ways_between, sweep_clear
+from syndicate.precheck import check_world
 from syndicate.world import load_world
 from tests.conftest import ROOT
 

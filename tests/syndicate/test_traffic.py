@@ -8,7 +8,7 @@ import pytest
 from shapely.geometry import Point, Polygon, box
 from shapely.ops import unary_union
 
-from behaviors.tasks import move_to
+from behaviors.commands import move_to
 from simulator.geometry import Pose
 from simulator.model import load_kinds
 from syndicate.traffic import IntersectionManager, footprint, reserve, swept, travel

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from PIL import Image
 
 import ipc
-from behaviors.tasks import grab, move_to, translate
+from behaviors.commands import grab, move_to, translate
 from simulator.geometry import Pose
 from simulator.messages import Poses
 from syndicate.launcher import Stack

@@ -23,9 +23,9 @@ import pytest
 from shapely.ops import unary_union
 
 from simulator.model import load_kinds
-from syndicate.check import check_world
 from syndicate.fleet import holds
 from syndicate.layout import group_parts, layout, link_regions
+from syndicate.precheck import check_world
 from syndicate.world import load_world
 from tests.conftest import ROOT
 from tests.world_runs import EXAMPLES, EXPECTED_S, PLANNED, WorldRuns

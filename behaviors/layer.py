@@ -4,7 +4,7 @@ Placement is configuration, the code is the same: ``--part controller`` and
 ``--part behaviors`` give the paper's layout (a process each); the default
 serves both in one process; several ``--robot`` serve several robots.
 
-Run: ``python -m behaviors.robot --scenario FILE --robot NAME [--part controller]
+Run: ``python -m behaviors.layer --scenario FILE --robot NAME [--part controller]
 [--mode lockstep]``.
 """
 
@@ -21,7 +21,7 @@ from simulator.model import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="behaviors.robot")
+    ap = argparse.ArgumentParser(prog="behaviors.layer")
     ap.add_argument("--scenario", required=True)
     ap.add_argument(
         "--robot",

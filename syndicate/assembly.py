@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from shapely.ops import unary_union
 
-from behaviors.tasks import group_grab, group_rotate, group_translate
+from behaviors.commands import group_grab, group_rotate, group_translate
 from simulator.geometry import Pose
 from simulator.messages import WorldQuery, part_pose, robot_pose
 from syndicate.hybrid import switch_due

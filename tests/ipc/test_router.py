@@ -6,7 +6,7 @@ import pytest
 
 import ipc
 from ipc import protocol as P
-from ipc.frames import FrameRouter
+from ipc.router import FrameRouter
 
 
 def test_a_new_frame_kind_is_one_entry_in_the_table(sock_dir) -> None:
