@@ -28,18 +28,8 @@ from typing import Any
 from simulator.model import Reader, load_json
 from syndicate.fleet import holds, natural
 from syndicate.layout import carry_order
+from syndicate.planner.kinds import STEP_KINDS
 
-STEP_KINDS = (
-    "fetch_spar",
-    "carry_spar",
-    "stage_catcher",
-    "fetch_rib",
-    "bring_rib",
-    "shuffle",
-    "attach",
-    "insert",
-    "detach",
-)
 ROLE_KIND = {
     "rear": "spar-carrier",
     "front": "spar-carrier",
@@ -53,7 +43,7 @@ ROLE_KIND = {
 class Step:
     id: str  # "Station1:insert:rib-3"
     ladder: str  # its station
-    kind: str  # one of STEP_KINDS
+    kind: str  # one of syndicate.planner.kinds.STEP_KINDS
     part: str  # the part's name on the site
     roles: tuple[str, ...]  # role ids ("Station1:rear") whose robots do it
     duration: float  # s
@@ -109,9 +99,12 @@ def load_durations(path: Any = None) -> dict[str, Any]:
     r.keys(doc, "document", ("description", "units", "steps", "travel_speed_m_s"))
     steps = r.mapping(doc, "steps", "document")
     out: dict[str, Any] = {}
-    for kind in STEP_KINDS:
+    for kind, entry_kind in STEP_KINDS.items():
         if kind not in steps:
-            raise r.fail(f"steps.{kind}", "a duration for every step kind", None)
+            if entry_kind.default_s is None:
+                raise r.fail(f"steps.{kind}", "a duration for every step kind", None)
+            out[kind] = (entry_kind.default_s, {})
+            continue
         entry = steps[kind]
         r.keys(entry, f"steps.{kind}", ("default_s", "measured_s"))
         out[kind] = (

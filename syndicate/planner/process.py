@@ -41,6 +41,7 @@ from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
 from syndicate.planner.jit import just_in_time
+from syndicate.planner.kinds import STEP_KINDS
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -67,26 +68,9 @@ def task_of(problem: Problem, p: Plan, step: str, detail: str) -> Any:
     named = p.robots_of(step, problem) if detail != "minimal" else []
     if detail == "partial":
         named = [n for n in named if problem.robots[n].station != st.ladder]
-    one = named[0] if named else ""
-    match st.kind:
-        case "fetch_spar":
-            return steps.fetch_spar_at(st.ladder, st.part, named)
-        case "carry_spar":
-            return steps.carry_spar_at(st.ladder, st.part)
-        case "stage_catcher":
-            return steps.stage_catcher_at(st.ladder, one)
-        case "fetch_rib":
-            return steps.pick_rib_at(st.ladder, st.part, one)
-        case "bring_rib":
-            return steps.bring_rib_at(st.ladder, st.part)
-        case "shuffle":
-            return steps.shuffle_at(st.ladder, st.part)
-        case "attach":
-            return steps.attach_at(st.ladder, st.part, one)
-        case "insert":
-            return steps.insert_at(st.ladder, st.part)
-        case "detach":
-            return steps.detach_at(st.ladder, st.part)
+    kind = STEP_KINDS.get(st.kind)
+    if kind is not None:
+        return kind.task(st.ladder, st.part, named)
     raise ValueError(f"unknown step kind {st.kind!r}")
 
 

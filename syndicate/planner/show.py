@@ -4,20 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from syndicate.planner.kinds import STEP_KINDS
 from syndicate.planner.model import Problem
 from syndicate.planner.solve import INF, WALL_S, Plan
-
-COLOURS = {
-    "fetch_spar": "#4e79a7",
-    "carry_spar": "#76b7b2",
-    "stage_catcher": "#bab0ac",
-    "fetch_rib": "#f28e2b",
-    "bring_rib": "#ff9da7",
-    "shuffle": "#e15759",
-    "attach": "#59a14f",
-    "insert": "#edc948",
-    "detach": "#b07aa1",
-}
 
 
 def table(problem: Problem, plan: Plan) -> str:
@@ -50,13 +39,14 @@ def gantt(problem: Problem, plan: Plan, path: str | Path, title: str = "") -> Pa
             if plan.start.get(s, INF) == INF or st.duration <= 0:
                 continue
             if n in plan.robots_of(s, problem):
-                ax.barh(y, st.duration, left=plan.start[s], color=COLOURS[st.kind], height=0.7)
+                colour = STEP_KINDS[st.kind].colour
+                ax.barh(y, st.duration, left=plan.start[s], color=colour, height=0.7)
     ax.set_yticks(range(len(robots)), robots, fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("simulated time (s)")
     ax.set_title(title or f"plan ({plan.solver}): makespan {plan.makespan:.1f} s")
     ax.legend(
-        handles=[Patch(color=c, label=k) for k, c in COLOURS.items()],
+        handles=[Patch(color=k.colour, label=k.name) for k in STEP_KINDS.values()],
         fontsize=7,
         loc="lower right",
         ncol=4,
