@@ -1,7 +1,7 @@
 """The planning layer: which robots serve which ladder and step, when, and by which way.
 
 - :mod:`syndicate.planner.model`: the problem (steps, roles, fleet, travel).
-- :mod:`syndicate.planner.kinds`: the kinds of step, one table (a new one: one entry).
+- :mod:`syndicate.planner.stepkinds`: the kinds of step, one table (a new one: one entry).
 - :mod:`syndicate.planner.solve`: a greedy plan at once, improved by CP-SAT.
 - :mod:`syndicate.planner.validity`: a plan's validity (nothing double-booked).
 - :mod:`syndicate.planner.show`: the plan as a table and a Gantt chart.
@@ -9,7 +9,6 @@
   handing steps to the leader and re-planning when a robot is lost or a step runs late.
 """
 
-from syndicate.planner.kinds import STEP_KINDS, StepKind, step_kind
 from syndicate.planner.model import Problem, Robot, Role, Step, load_durations, make_problem
 from syndicate.planner.solve import (
     Plan,
@@ -21,6 +20,7 @@ from syndicate.planner.solve import (
     sequential_makespan,
     utilization,
 )
+from syndicate.planner.stepkinds import STEP_KINDS, StepKind, step_kind
 
 __all__ = [
     "STEP_KINDS",

@@ -28,7 +28,7 @@ from typing import Any
 from simulator.model import Reader, load_json
 from syndicate.fleet import holds, natural
 from syndicate.layout import carry_order
-from syndicate.planner.kinds import STEP_KINDS
+from syndicate.planner.stepkinds import STEP_KINDS
 
 ROLE_KIND = {
     "rear": "spar-carrier",
@@ -43,7 +43,7 @@ ROLE_KIND = {
 class Step:
     id: str  # "Station1:insert:rib-3"
     ladder: str  # its station
-    kind: str  # one of syndicate.planner.kinds.STEP_KINDS
+    kind: str  # one of syndicate.planner.stepkinds.STEP_KINDS
     part: str  # the part's name on the site
     roles: tuple[str, ...]  # role ids ("Station1:rear") whose robots do it
     duration: float  # s

@@ -41,7 +41,6 @@ from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
 from syndicate.planner.jit import just_in_time
-from syndicate.planner.kinds import STEP_KINDS
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -52,6 +51,7 @@ from syndicate.planner.solve import (
     plan,
     sequential_makespan,
 )
+from syndicate.planner.stepkinds import STEP_KINDS
 from syndicate.planner.validity import unstaffed
 from syndicate.site import Site
 from tdl import Executive

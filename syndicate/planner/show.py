@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from syndicate.planner.kinds import STEP_KINDS
 from syndicate.planner.model import Problem
 from syndicate.planner.solve import INF, WALL_S, Plan
+from syndicate.planner.stepkinds import STEP_KINDS
 
 
 def table(problem: Problem, plan: Plan) -> str:

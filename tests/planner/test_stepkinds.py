@@ -1,4 +1,4 @@
-"""A new kind of planning step is one entry in the table (syndicate.planner.kinds): its
+"""A new kind of planning step is one entry in the table (syndicate.planner.stepkinds): its
 duration, its place in the chart and the leader's task for it follow from that entry."""
 
 from __future__ import annotations
