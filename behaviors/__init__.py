@@ -3,6 +3,7 @@
 - :mod:`behaviors.controller`: velocity modes for omnidirectional bases (line,
   rotation in place, rotation about a point, finalization, jump detection).
 - :mod:`behaviors.blocks`: closed-loop behavior blocks, one process per robot.
+- :mod:`behaviors.registry`: the behaviours, one table (a new one: one entry).
 - :mod:`behaviors.plans`: motion profiles and plans; group limits; the pole of a motion.
 - :mod:`behaviors.commands`: every behavior and the group primitives as TDL tasks.
 """
@@ -15,7 +16,9 @@ from typing import Any
 # name -> the module that defines it, imported on first use (PEP 562): a controller's
 # process does not load the executive (tdl) that the tasks need.
 _LAZY = {
+    "BEHAVIORS": "behaviors.registry",
     "BehaviorFailed": "behaviors.commands",
+    "BehaviorKind": "behaviors.registry",
     "Behaviors": "behaviors.blocks",
     "Contact": "behaviors.messages",
     "Controller": "behaviors.controller",
@@ -25,6 +28,8 @@ _LAZY = {
     "RealRobotLost": "behaviors.commands",
     "RotateAboutPlan": "behaviors.plans",
     "RotatePlan": "behaviors.plans",
+    "behave": "behaviors.commands",
+    "behavior": "behaviors.registry",
     "follow": "behaviors.commands",
     "grab": "behaviors.commands",
     "group_grab": "behaviors.commands",

@@ -5,10 +5,11 @@ the reply, a :class:`~behaviors.messages.BehaviorResult`, is sent when the
 block ends: success, failure with a reason, or timeout (on the bus clock).
 One block runs at a time per robot; a new request preempts the running one.
 
-Blocks: ``move_to`` (a straight line with the heading held, then a rotation
-in place: the paper's taxi-cab moves), ``translate``, ``rotate``,
-``rotate_about``, ``follow`` (a group member's share of a group primitive),
-``move_until_contact``, ``grab``, ``release``, ``lift``, ``hold``, ``stop``.
+Blocks, one entry each in :mod:`behaviors.registry`: ``move_to`` (a straight line with
+the heading held, then a rotation in place: the paper's taxi-cab moves), ``translate``,
+``rotate``, ``rotate_about``, ``follow`` (a group member's share of a group primitive),
+``move_until_contact``, ``grab``, ``release``, ``lift``, ``hold``, ``stop``, and any a
+user adds there.
 After a motion, the result carries the controller's final error: the pose is
 re-sampled when the action completes, as the paper's executive did.
 
@@ -23,18 +24,9 @@ from typing import Any
 
 import ipc
 from behaviors import messages as M
+from behaviors.registry import BEHAVIORS, BehaviorKind, load_plugins
 from simulator import messages as S
-
-_MOTIONS = (
-    "translate",
-    "rotate",
-    "rotate_about",
-    "follow",
-    "move_to",
-    "move_until_contact",
-    "stop",
-)
-
+from simulator.geometry import wrap
 
 # A motion's timeout, when the request leaves it to the motion (``timeout`` 0): until the
 # controller says when its plan ends, START_ALLOWANCE_S to begin (a group's start a
@@ -52,11 +44,22 @@ def scaled_deadline(now: float, ends_at: float) -> float:
     return ends_at + SLACK * max(0.0, ends_at - now) + MARGIN_S
 
 
+_LOADED: list[str] | None = None  # the plugin modules imported ($SYNDICATE_BEHAVIORS)
+
+
+def _load_plugins_once() -> None:
+    global _LOADED
+    if _LOADED is None:
+        _LOADED = load_plugins()
+
+
 class _Running:
     """The block in progress: its request, how to answer, and its steps."""
 
-    def __init__(self, req: M.BehaviorRequest, env: ipc.Envelope, started: float) -> None:
-        self.req, self.env, self.started = req, env, started
+    def __init__(
+        self, req: M.BehaviorRequest, env: ipc.Envelope, started: float, kind: BehaviorKind
+    ) -> None:
+        self.req, self.env, self.started, self.kind = req, env, started, kind
         self.goals: list[M.Goal] = []  # still to send, in order (move_to has two)
         self.goal_id = -1
         self.timer: ipc.Timer | None = None
@@ -74,6 +77,7 @@ class Behaviors:
     """
 
     def __init__(self, bus: ipc.Module, robot: str, simulator: str = "simulator") -> None:
+        _load_plugins_once()
         self.bus, self.robot, self.simulator = bus, robot, simulator
         self.controller = f"{robot}.controller"
         self.running: _Running | None = None
@@ -92,8 +96,14 @@ class Behaviors:
             return
         if self.running is not None:
             self._finish(False, f"preempted by {req.behavior}")
-        run = self.running = _Running(req, env, self.bus.clock.now())
-        if req.timeout <= 0 and req.behavior not in _MOTIONS:
+        kind = BEHAVIORS.get(req.behavior)
+        if kind is None:
+            known = ", ".join(sorted(BEHAVIORS))
+            why = f"bad request: unknown behavior {req.behavior!r} (known: {known})"
+            self.bus.respond(env, self._result(req, False, why))
+            return
+        run = self.running = _Running(req, env, self.bus.clock.now(), kind)
+        if req.timeout <= 0 and not kind.motion:
             self._finish(False, f"bad request: timeout {req.timeout} (only a motion's scales)")
             return
         self._arm(run, req.timeout if req.timeout > 0 else START_ALLOWANCE_S)
@@ -109,84 +119,30 @@ class Behaviors:
         run.timer = self.bus.call_later(after, lambda t, now: self._timeout(run))
 
     def _start(self, run: _Running) -> None:
-        req, a = run.req, run.req.args
-        b = req.behavior
-        if b in _MOTIONS:
-            run.goals = self._goals(b, a, req.text or {})
+        req, kind = run.req, run.kind
+        if kind.goals is not None:
+            run.goals = kind.goals(self.robot, req.args, req.text or {})
             self._next_goal(run)
-        elif b == "grab":
+        elif kind.ask is not None:
+            assert kind.answer is not None
+            answer = kind.answer
             self.bus.query_notify(
-                S.GrabRequest(self.robot, req.part),
-                self._on_grabbed,
+                kind.ask(self.robot, req),
+                lambda r, env: self._answered(run, answer, r),
                 to=self.simulator,
                 on_error=self._on_query_error,
-            )
-        elif b == "release":
-            self.bus.query_notify(
-                S.ReleaseRequest(self.robot, req.part),
-                self._on_released,
-                to=self.simulator,
-                on_error=self._on_query_error,
-            )
-        elif b == "lift":
-            self.bus.query_notify(
-                S.LiftRequest(self.robot, bool(a["up"])),
-                self._on_lifted,
-                to=self.simulator,
-                on_error=self._on_query_error,
-            )
-        elif b == "hold":
-            self.bus.call_later(
-                float(a["seconds"]),
-                lambda t, now: self._finish(True) if self.running is run else None,
             )
         else:
-            raise ValueError(f"unknown behavior {b!r}")
+            assert kind.hold_s is not None
+            self.bus.call_later(
+                kind.hold_s(req),
+                lambda t, now: self._finish(True) if self.running is run else None,
+            )
 
-    def _goals(self, b: str, a: dict[str, float], text: dict[str, str]) -> list[M.Goal]:
-        r = self.robot
-        if b == "move_to":
-            # Taxi-cab: translate with the heading held, then turn in place.
-            return [
-                M.Goal(0, r, "pose_line", x=a["x"], y=a["y"]),
-                M.Goal(0, r, "pose_rotate", theta=a["theta"]),
-            ]
-        if b == "translate":
-            return [M.Goal(0, r, "line", dx=a["dx"], dy=a["dy"])]
-        if b == "move_until_contact":
-            return [M.Goal(0, r, "line", dx=a["dx"], dy=a["dy"], vmax=a.get("speed", 0.0))]
-        if b == "rotate":
-            return [M.Goal(0, r, "rotate", angle=a["angle"])]
-        if b == "rotate_about":
-            return [
-                M.Goal(
-                    0,
-                    r,
-                    "rotate_about",
-                    px=a["px"],
-                    py=a["py"],
-                    angle=a["angle"],
-                    track=text.get("track", "plan"),
-                )
-            ]
-        if b == "follow":
-            return [
-                M.Goal(
-                    0,
-                    r,
-                    text["mode"],
-                    dx=a.get("dx", 0.0),
-                    dy=a.get("dy", 0.0),
-                    angle=a.get("angle", 0.0),
-                    px=a.get("px", 0.0),
-                    py=a.get("py", 0.0),
-                    vmax=a["vmax"],
-                    amax=a["amax"],
-                    start_time=a["start_time"],
-                    group=text.get("group", ""),
-                )
-            ]
-        return [M.Goal(0, r, "stop")]
+    def _answered(self, run: _Running, answer, reply: Any) -> None:
+        if self.running is run:
+            ok, reason, fields = answer(reply, run.req)
+            self._finish(ok, reason, **fields)
 
     def _next_goal(self, run: _Running) -> None:
         g = run.goals.pop(0)
@@ -211,10 +167,7 @@ class Behaviors:
         if g.mode == "pose_line":
             g.mode, g.dx, g.dy = "line", g.x - me.x, g.y - me.y
         else:
-            g.mode, g.angle = (
-                "rotate",
-                math.atan2(math.sin(g.theta - me.theta), math.cos(g.theta - me.theta)),
-            )
+            g.mode, g.angle = "rotate", wrap(g.theta - me.theta)
         run.goal_id = g.id
         self.bus.publish(g, to=self.controller)
 
@@ -235,7 +188,7 @@ class Behaviors:
         if st.state != "succeeded":
             self._finish(False, st.reason or f"the controller reports {st.state}")
             return
-        if run.req.behavior == "move_until_contact" and not run.done:
+        if run.kind.until_contact and not run.done:
             dist = math.hypot(run.req.args["dx"], run.req.args["dy"])
             self._finish(False, f"no contact within {dist:.3f} m")
             return
@@ -254,7 +207,7 @@ class Behaviors:
 
     def _on_contact(self, c: S.ContactEvent, env: ipc.Envelope) -> None:
         run = self.running
-        if run is None or run.req.behavior != "move_until_contact" or not c.touching:
+        if run is None or not run.kind.until_contact or not c.touching:
             return
         text = run.req.text or {}
         if c.robot != text.get("sensor", self.robot):
@@ -264,25 +217,12 @@ class Behaviors:
         self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
         self._finish(True, part=c.part, contact_x=c.x, contact_y=c.y)
 
-    def _on_grabbed(self, r: S.GrabResult, env: ipc.Envelope) -> None:
-        self._finish(r.ok, r.reason, part=r.part)
-
-    def _on_released(self, r: S.ReleaseResult, env: ipc.Envelope) -> None:
-        part = self.running.req.part if self.running else ""
-        if part and part not in r.released:
-            self._finish(False, f"{self.robot} does not hold {part}")
-        else:
-            self._finish(True, part=",".join(r.released))
-
-    def _on_lifted(self, r: S.LiftResult, env: ipc.Envelope) -> None:
-        self._finish(r.ok, r.reason)
-
     def _on_query_error(self, exc: ipc.QueryError) -> None:
         self._finish(False, str(exc))
 
     def _timeout(self, run: _Running) -> None:
         if self.running is run:
-            if run.req.behavior in _MOTIONS:
+            if run.kind.motion:
                 self.bus.publish(M.Goal(next(self._ids), self.robot, "stop"), to=self.controller)
             took = self.bus.clock.now() - run.started
             why = "set by the request" if run.req.timeout > 0 else "scaled to the motion"

@@ -121,6 +121,23 @@ def heading(theta: float, name: str = "theta") -> float:
 
 
 @command
+def behave(
+    ctx,
+    robot: str,
+    behavior: str,
+    args: dict[str, float] | None = None,
+    part: str = "",
+    text: dict[str, str] | None = None,
+    timeout: float = 0.0,
+):
+    """Any behaviour of :mod:`behaviors.registry` by its name, a user's own among them:
+    its numbers (``args``), part and texts as its entry reads them; ``timeout`` 0 for a
+    motion scales to it. Returns the :class:`~behaviors.messages.BehaviorResult`; a
+    failure raises :class:`BehaviorFailed`."""
+    return (yield from _behave(ctx, robot, behavior, args, part, text, timeout))
+
+
+@command
 def move_to(ctx, robot: str, x: float, y: float, theta: float, timeout: float = 0.0):
     """Straight to (x, y) m with the heading held, then turn in place to the heading
     ``theta`` (rad, world frame); returns the :class:`~behaviors.messages.Motion`: where the
