@@ -26,7 +26,6 @@ import ipc
 from behaviors import messages as M
 from behaviors.registry import BEHAVIORS, BehaviorKind, load_plugins
 from simulator import messages as S
-from simulator.geometry import wrap
 
 # A motion's timeout, when the request leaves it to the motion (``timeout`` 0): until the
 # controller says when its plan ends, START_ALLOWANCE_S to begin (a group's start a
@@ -167,7 +166,12 @@ class Behaviors:
         if g.mode == "pose_line":
             g.mode, g.dx, g.dy = "line", g.x - me.x, g.y - me.y
         else:
-            g.mode, g.angle = "rotate", wrap(g.theta - me.theta)
+            # The short way, as atan2 gives it: wrap()'s fmod differs in the last bits, and
+            # that moved the default demo by 22 steps of 36,006.
+            g.mode, g.angle = (
+                "rotate",
+                math.atan2(math.sin(g.theta - me.theta), math.cos(g.theta - me.theta)),
+            )
         run.goal_id = g.id
         self.bus.publish(g, to=self.controller)
 

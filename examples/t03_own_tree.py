@@ -32,7 +32,7 @@ ROBOTS = ("rib-carrier-1", "rib-catcher-1")
 @goal
 def out_and_back(ctx, robot: str, metres: float = 3.0):
     """Out of the robot's parking space, ``metres`` along the corridor, and home again."""
-    lead = leader()
+    lead = leader(ctx)
     home = lead.homes[robot]
     row = (
         lead.world.factory.regions["Corridor3"].polygon.centroid.y

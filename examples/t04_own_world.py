@@ -39,7 +39,7 @@ STANDOFF_M = 0.9  # how far south of the racks' edge a robot stands to look (in 
 @goal
 def inspect(ctx, robot: str, parts: tuple[str, ...]):
     """Stand in front of each part, measure its offset from its slot (mm), go home."""
-    lead = leader()
+    lead = leader(ctx)
     factory = lead.world.factory
     home = lead.homes[robot]
     row = factory.regions["Aisle"].polygon.centroid.y

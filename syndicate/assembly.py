@@ -32,7 +32,7 @@ from syndicate.ribs import (
     shuffle_carriers,
     stage_catcher,
 )
-from syndicate.state import leader
+from syndicate.state import leader, leaders
 from syndicate.traffic import occupy, swept, swept_about, travel
 from tdl import TaskException, goal
 
@@ -48,7 +48,7 @@ class NotEnoughRobots(TaskException):
 @goal
 def fetch_spar(ctx, spar: str, carriers: list[str]):
     """Spar retrieval: the carriers take their holds and grab the spar (on the leader)."""
-    lead = leader(spar)
+    lead = leader(ctx, spar)
     part = lead.world.ladder.part(spar)
     offsets = lead.holds[spar]
     staging = lead.layout.lanes["staging_y"]
@@ -79,7 +79,7 @@ def fetch_spar(ctx, spar: str, carriers: list[str]):
 def group_motion(ctx, team: list[str], call, motion: tuple[float, ...]):
     """A group motion of ``team`` once it holds the floor it sweeps: ``motion`` is (dx, dy)
     for a translation, (px, py, angle) for a rotation about a point."""
-    lead = leader()
+    lead = leader(ctx)
     state = yield ctx.query(WorldQuery(), to="simulator")
     area = []
     for r in team:
@@ -98,7 +98,7 @@ def carry_spar(ctx, spar: str, team: list[str]):
     step by step as the layout planned it (its route: about the pivot, up to the transit
     row, along it, down into place; or a path over the free floor), each step a group
     motion once the group holds the floor it sweeps."""
-    lead = leader(spar)
+    lead = leader(ctx, spar)
     at = part_pose((yield ctx.query(WorldQuery(), to="simulator")), spar)
     lead.progress("carrying in formation", spar, "started", ctx.now())
     if lead.real:
@@ -126,7 +126,7 @@ def assemble_wing_ladder(ctx, station: str = ""):
     shuffles carriers out of its way and attaches while the rib-carrier fetches the
     rib; the rib goes in once both are done.
     """
-    lead = leader(station or None)
+    lead = leader(ctx, station or None)
     if lead.real:  # roles played by real robots from the start
         yield switch_due(lead.real, "", [m.name for m in lead.world.roster])
     teams = {}
@@ -166,6 +166,4 @@ def assemble_wing_ladder(ctx, station: str = ""):
 def assemble_site(ctx):
     """Every cell's ladder at once, each with its own cell's robots (the leader's own
     tree for a site; the planning layer, syndicate.planner, can do better)."""
-    from syndicate.state import LEADERS
-
-    yield [assemble_wing_ladder(station) for station in LEADERS]
+    yield [assemble_wing_ladder(station) for station in leaders(ctx).stations]

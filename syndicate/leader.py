@@ -94,7 +94,7 @@ class Leader:
         self.site = load_site(world or None, ladders or None)
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
         self.states = self._states(bus, tree)
-        self.state = install(*self.states)
+        self.state = install(self.executive, *self.states)
         self.state.real = dict(real or {})
         # The root: the wing-ladder assembly (one per cell of a site), a user's own tree
         # (syndicate run), or none: the planner hands the steps down (--planned).

@@ -43,7 +43,7 @@ def park(ctx, lead: LeaderState, robot: str):
 def park_robot(ctx, station: str, robot: str, claimed: bool = False):
     """``robot`` to a free space of ``station``'s cell's lot (claimed here unless the caller
     has), released there."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     if not claimed:
         lead.fleet.claim([robot])
     yield from park(ctx, lead, robot)

@@ -30,7 +30,7 @@ from syndicate.insertion import (
     rear_spar_of,
 )
 from syndicate.parking import park_robot
-from syndicate.state import leader
+from syndicate.state import LeaderState, leader
 from syndicate.traffic import occupy, swept, swept_about, travel
 from tdl import TaskException, goal
 
@@ -56,14 +56,13 @@ class CatcherLostContact(TaskException):
     rib: str
 
 
-def _go(robot: str, route: list[Pose]):
-    lead = leader()  # the floor and the kinds are the site's, whichever cell
+def _go(lead: LeaderState, robot: str, route: list[Pose]):
+    # The floor and the kinds are the site's, whichever cell's state ``lead`` is.
     return travel(lead.traffic, lead.kinds[robot], robot, route)
 
 
-def _occupy(robot: str, area, call):
+def _occupy(lead: LeaderState, robot: str, area, call):
     """``call`` (a motion of ``robot``, on its executive) once it holds the floor ``area``."""
-    lead = leader()
     return occupy(lead.traffic, lead.kinds, [robot], area, call, on=robot)
 
 
@@ -75,7 +74,7 @@ def fetch_rib(ctx, rib: str, carrier: str):
     """Rib retrieval: under the rib's rack with the lift lowered, grab, raise the lift, and
     out to the station's mouth on the rib road, tilted for travel between the spars
     (:func:`pick_rib` then :func:`bring_rib`, in one task)."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     lead.progress("rib retrieval", rib, "started", ctx.now())
     at = yield from _pick(ctx, lead, rib, carrier)
     yield from _bring(ctx, lead, rib, carrier, at)
@@ -89,7 +88,7 @@ def pick_rib(ctx, rib: str, carrier: str):
     can pick the next rib while the first inserts). With another rib-carrier at work in
     the cell, which may be waiting on the rib road, a carrier at its mouth comes back
     beside the road (the layout's return row) or, where there is none, by the corridor."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     lead.progress("rib retrieval", rib, "started", ctx.now())
     yield from _pick(ctx, lead, rib, carrier)
 
@@ -99,7 +98,7 @@ def bring_rib(ctx, rib: str, carrier: str):
     """The second half of rib retrieval: from the rack out to the rib road and along it to
     the station's mouth, or, with another rib-carrier in the cell, to :data:`MOUTH_WAIT`
     short of it (clear of the one inserting there, which comes back down to the mouth)."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     yield from _bring(ctx, lead, rib, carrier)
     lead.progress("rib retrieval", rib, "done", ctx.now())
 
@@ -131,6 +130,7 @@ def _pick(ctx, lead, rib: str, carrier: str):
         back = lanes.get("return_row_y", lanes["corridor_y"])
         out = [*out, Pose(here.x, back, slot.theta)]
     yield _go(
+        lead,
         carrier,
         [
             *out,
@@ -161,6 +161,7 @@ def _bring(ctx, lead, rib: str, carrier: str, here: Pose | None = None):
         lead.short.add(rib)
     (x0, y0), *on = lead.layout.road_to(plan.mouth[0], short)[0]
     yield _go(
+        lead,
         carrier,
         [
             Pose(lane, here.y, here.theta),
@@ -211,7 +212,7 @@ def shuffle_carriers(ctx, rib: str):
     """The carrier shuffle, when a spar-carrier is in the rib-catcher's way: a free
     carrier takes an alternative hold on the spar, then the one in the way releases it
     and parks. Nothing happens when nobody is in the way."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     world, plan = lead.world, lead.plans[rib]
     lanes = lead.layout.lanes
     spar = rear_spar_of(world.ladder)
@@ -242,6 +243,7 @@ def shuffle_carriers(ctx, rib: str):
         back = g.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
         here = robot_pose(state, new)
         yield _go(
+            lead,
             new,
             [
                 Pose(here.x, here.y, g.theta),
@@ -254,7 +256,7 @@ def shuffle_carriers(ctx, rib: str):
         )
         # The gripper closing on a spar the others hold is intended contact.
         yield ctx.query(AllowContact(new, spar.name, True), to="simulator")
-        yield _occupy(new, swept(kind, back, g), move_to(new, g.x, g.y, g.theta))
+        yield _occupy(lead, new, swept(kind, back, g), move_to(new, g.x, g.y, g.theta))
         yield ctx.spawn(grab(new, spar.name), on=new)  # re-anchors its transform to the spar
         yield ctx.query(AllowContact(new, spar.name, False), to="simulator")
         lead.holds[spar.name].append(off)
@@ -266,13 +268,17 @@ def shuffle_carriers(ctx, rib: str):
         yield ctx.spawn(release(offender, spar.name), on=offender)
         clear = was.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
         yield _occupy(
-            offender, swept(kind, was, clear), move_to(offender, clear.x, clear.y, clear.theta)
+            lead,
+            offender,
+            swept(kind, was, clear),
+            move_to(offender, clear.x, clear.y, clear.theta),
         )
         yield ctx.query(AllowContact(offender, spar.name, False), to="simulator")
         rec = lead.fleet.robots[offender]
         rec.carrying, rec.hold = "", -1
         home = lead.homes[offender]
         yield _go(
+            lead,
             offender,
             [
                 Pose(clear.x, lanes["carrier_row_y"], clear.theta),
@@ -308,10 +314,11 @@ def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
 @goal
 def stage_catcher(ctx, rib: str, catcher: str):
     """The catcher goes to its row, above where it will attach for ``rib``."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     row, start = lead.layout.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
-    yield _go(catcher, [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)])
+    route = [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)]
+    yield _go(lead, catcher, route)
 
 
 @goal
@@ -319,7 +326,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
     """Post attachment: the catcher comes down behind the rear spar turned by its swing,
     its target on the post, and rotates about the end of its arm into line, perpendicular
     to the spar, keeping the contact."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     plan = lead.plans[rib]
     row = lead.layout.lanes["catcher_row_y"]
     start = catcher_start(plan)
@@ -328,8 +335,9 @@ def attach_catcher(ctx, rib: str, catcher: str):
         yield switch_due(lead.real, "post attachment", [catcher])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
-    yield _go(catcher, [*_to_row(lead, here, row, start.theta), above, start])
+    yield _go(lead, catcher, [*_to_row(lead, here, row, start.theta), above, start])
     yield _occupy(
+        lead,
         catcher,
         swept_about(lead.kinds[catcher], start, *plan.target, plan.catcher_swing),
         rotate_about(catcher, *plan.target, plan.catcher_swing),
@@ -344,9 +352,9 @@ def attach_catcher(ctx, rib: str, catcher: str):
 @goal
 def detach_catcher(ctx, rib: str, catcher: str):
     """Back up to the catcher's row, clear of the ladder."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     k = lead.plans[rib].catcher
-    yield _go(catcher, [Pose(k.x, lead.layout.lanes["catcher_row_y"], k.theta)])
+    yield _go(lead, catcher, [Pose(k.x, lead.layout.lanes["catcher_row_y"], k.theta)])
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [catcher])
 
 
@@ -355,7 +363,7 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     """Rib insertion: in between the spars tilted, turn to the entry angle, slide in to
     the pivot, rotate about it until the rib's edge taps the target; lower the lift (the
     rib stays, placed) and leave under the ladder, back out to the rib road."""
-    lead = leader(rib)
+    lead = leader(ctx, rib)
     plan, lanes = lead.plans[rib], lead.layout.lanes
     back = lead.grips[rib].inverse()
 
@@ -378,10 +386,11 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
         yield from _clear_mouth(ctx, lead, carrier, plan.mouth[0])
         rest = lead.layout.road_to(plan.mouth[0], MOUTH_WAIT)[1]
         route[:0] = [Pose(x, y, route[0].theta) for x, y in rest]
-    yield _go(carrier, route)
+    yield _go(lead, carrier, route)
     lead.taps.discard((catcher, rib))
     turn = final.theta - plan.contact.theta
     yield _occupy(
+        lead,
         carrier,
         swept_about(lead.kinds[carrier], held(plan.contact), *plan.pivot, turn),
         rotate_about(carrier, *plan.pivot, turn),
@@ -393,6 +402,7 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
     lead.installed.append(rib)
     out = held(final)
     yield _go(
+        lead,
         carrier,
         [
             Pose(plan.mouth[0], out.y, out.theta),

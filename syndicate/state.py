@@ -4,8 +4,8 @@ What it knows of the robots (the fleet table: name, kind, workspace, what
 each carries, which hold it has, whether it is free), each spar's holds, the
 rib plans, the intersections' reservations, and what it has seen of the
 world's contacts (the catcher's target on a post, a rib's tap). A leader
-process sets :data:`LEADER` (:func:`install`); the tasks find it with
-:func:`leader`.
+process gives its executive the cells' states (:func:`install`: a :class:`Leaders` in
+its ``resources``); its tasks find them with :func:`leader` ``(ctx, name)``.
 """
 
 from __future__ import annotations
@@ -130,34 +130,54 @@ class LeaderState:
         self.bus.publish(Progress(step, detail, state, sim_time, wall))
 
 
-LEADER: LeaderState | None = None
-# Station -> its cell's state, when the leader runs a site of several cells.
-LEADERS: dict[str, LeaderState] = {}
+class Leaders:
+    """The leader's states, one per cell of the site (the first is the default), as its
+    executive's tasks share them (``ctx.resources["leader"]``)."""
+
+    def __init__(self, states: list[LeaderState]) -> None:
+        if not states:
+            raise ValueError("a leader has a state for one cell at least")
+        self.default = states[0]
+        self.by_station = {s.station: s for s in states}
+
+    @property
+    def stations(self) -> list[str]:
+        return list(self.by_station)
+
+    def of(self, name: str | None = None) -> LeaderState:
+        """The state of the cell whose station or part ``name`` is (None: the first)."""
+        if name is None or len(self.by_station) <= 1:
+            return self.default
+        if name in self.by_station:
+            return self.by_station[name]
+        for s in self.by_station.values():
+            if any(p.name == name for p in (*s.world.ladder.spars, *s.world.ladder.ribs)):
+                return s
+        raise KeyError(f"no station or part {name!r} on this site ({', '.join(self.by_station)})")
 
 
-def install(state: LeaderState, *more: LeaderState) -> LeaderState:
-    """Make these the leader's states (one per cell of the site; the first is the default)."""
-    global LEADER
-    LEADER = state
-    LEADERS.clear()
-    for s in (state, *more):
-        LEADERS[s.station] = s
+RESOURCE = "leader"  # the name of the leader's states in its executive's resources
+
+
+def install(executive: Any, state: LeaderState, *more: LeaderState) -> LeaderState:
+    """Give ``executive`` these as the leader's states (one per cell of the site; the first
+    is the default); returns the first."""
+    executive.resources[RESOURCE] = Leaders([state, *more])
     return state
 
 
-def leader(name: str | None = None) -> LeaderState:
+def leaders(ctx: Any) -> Leaders:
+    """The leader's states, as its tasks see them (``ctx``: a task's context)."""
+    found = ctx.resources.get(RESOURCE)
+    if found is None:
+        raise RuntimeError("this task runs on the leader (syndicate.leader)")
+    return found
+
+
+def leader(ctx: Any, name: str | None = None) -> LeaderState:
     """The leader's state (tasks of the assembly run on the leader); on a site of several
     cells, the state of the cell whose station or part ``name`` is."""
-    if LEADER is None:
-        raise RuntimeError("this task runs on the leader (syndicate.leader)")
-    if name is None or len(LEADERS) <= 1:
-        return LEADER
-    if name in LEADERS:
-        return LEADERS[name]
-    for s in LEADERS.values():
-        if any(p.name == name for p in (*s.world.ladder.spars, *s.world.ladder.ribs)):
-            return s
-    raise KeyError(f"no station or part {name!r} on this site ({', '.join(LEADERS)})")
+    return leaders(ctx).of(name)
 
 
 def site_states(site: Any, bus: Any, assembly: bool = True) -> list[LeaderState]:

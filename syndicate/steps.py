@@ -102,7 +102,7 @@ def _holding(lead: LeaderState, part: str) -> list[str]:
 def fetch_spar_at(ctx, station: str, spar: str, team: list | None = None):
     """Spar retrieval at ``station``: ``team`` (or the cell's free spar-carriers, as many
     as the spar has holds) take their holds and grab it. Returns the team."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     spar = part_name(lead, spar)
     robots = yield from _assign(ctx, lead, "spar-carrier", len(lead.holds[spar]), team or [])
     return (yield fetch_spar(spar, robots))
@@ -111,7 +111,7 @@ def fetch_spar_at(ctx, station: str, spar: str, team: list | None = None):
 @goal
 def carry_spar_at(ctx, station: str, spar: str):
     """Carry ``spar`` in formation to its place at ``station`` (by the robots holding it)."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     spar = part_name(lead, spar)
     team = sorted(_holding(lead, spar), key=lambda n: lead.fleet.robots[n].hold)
     if not team:
@@ -130,7 +130,7 @@ def _spars_in_place(lead: LeaderState) -> None:
 @goal
 def stage_catcher_at(ctx, station: str, catcher: str = ""):
     """The rib-catcher (``catcher`` or the cell's free one) to its row at ``station``."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     (robot,) = yield from _assign(ctx, lead, "rib-catcher", 1, [catcher] if catcher else [])
     yield _stage(lead.rib_order[0], robot)
     lead.staged = robot
@@ -141,7 +141,7 @@ def stage_catcher_at(ctx, station: str, catcher: str = ""):
 @goal
 def fetch_rib_at(ctx, station: str, rib: str, carrier: str = ""):
     """Rib retrieval: ``carrier`` (or the cell's free rib-carrier) fetches ``rib``."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     (robot,) = yield from _assign(ctx, lead, "rib-carrier", 1, [carrier] if carrier else [])
     yield fetch_rib(rib, robot)
@@ -152,7 +152,7 @@ def fetch_rib_at(ctx, station: str, rib: str, carrier: str = ""):
 def pick_rib_at(ctx, station: str, rib: str, carrier: str = ""):
     """The first half of rib retrieval: ``carrier`` (or the cell's free rib-carrier) grabs
     ``rib`` and lifts it, and waits under its rack (claimed) to bring it."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     (robot,) = yield from _assign(ctx, lead, "rib-carrier", 1, [carrier] if carrier else [])
     yield pick_rib(rib, robot)
@@ -162,7 +162,7 @@ def pick_rib_at(ctx, station: str, rib: str, carrier: str = ""):
 @goal
 def bring_rib_at(ctx, station: str, rib: str):
     """The second half: the robot holding ``rib`` brings it to the station's mouth."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     carrier = _holding(lead, rib)
     if not carrier:
@@ -174,7 +174,7 @@ def bring_rib_at(ctx, station: str, rib: str):
 @goal
 def shuffle_at(ctx, station: str, rib: str):
     """The carrier shuffle for ``rib`` (nothing when nobody is in the catcher's way)."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     _spars_in_place(lead)
     yield shuffle_carriers(part_name(lead, rib))
 
@@ -182,7 +182,7 @@ def shuffle_at(ctx, station: str, rib: str):
 @goal
 def attach_at(ctx, station: str, rib: str, catcher: str = ""):
     """The rib-catcher (``catcher`` or the cell's free one) attaches to the post for ``rib``."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     _spars_in_place(lead)
     (robot,) = yield from _assign(ctx, lead, "rib-catcher", 1, [catcher] if catcher else [])
@@ -195,7 +195,7 @@ def attach_at(ctx, station: str, rib: str, catcher: str = ""):
 def insert_at(ctx, station: str, rib: str):
     """Rib insertion: the robot carrying ``rib`` puts it in, the catcher attached for it
     catching it."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     _spars_in_place(lead)
     carrier = _holding(lead, rib)
@@ -209,7 +209,7 @@ def insert_at(ctx, station: str, rib: str):
 @goal
 def detach_at(ctx, station: str, rib: str):
     """The catcher lets go of the post it attached to for ``rib``, back to its row."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     robot = lead.attached.pop(rib)
     yield detach_catcher(rib, robot)
@@ -222,7 +222,7 @@ def insert_rib_at(ctx, station: str, rib: str, carrier: str = "", catcher: str =
     """ "Insert ``rib`` at ``station``": the whole of a rib's steps, every robot inferred
     unless named: the rib fetched while the carriers shuffle and the catcher attaches,
     then inserted, then the catcher detached. Needs both spars in place."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     rib = part_name(lead, rib)
     _spars_in_place(lead)
     if lead.staged is None:
@@ -239,7 +239,7 @@ def insert_rib_at(ctx, station: str, rib: str, carrier: str = "", catcher: str =
 def deliver_spars_at(ctx, station: str):
     """Both spars to ``station``, each fetched and carried by the cell's free carriers (the
     later spar fetched while the first is carried, as the assembly does)."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     first, second = lead.layout.carry_order
     fetch_a = ctx.spawn(fetch_spar_at(station, first), label="fetch-first")
     carry_a = ctx.spawn(carry_spar_at(station, first), serial=fetch_a)
@@ -254,11 +254,11 @@ def enter_cell(ctx, station: str, robot: str = "", kind: str = "", source: str =
     row, drives along it (through the link between the cells, every leg reserved on the
     floor) and backs into a free space of the cell's parking lot. Its workspace is the
     cell's when this ends (the paper's "cross Intersection1 and enter Station1")."""
-    lead = leader(station)
+    lead = leader(ctx, station)
     if not robot:
         if not kind or not source:
             raise AssignmentError("", "enter_cell needs a robot, or a kind and a source")
-        free = leader(source).free(kind)
+        free = leader(ctx, source).free(kind)
         if not free:
             raise NotEnoughRobots(kind, 1, 0)
         robot = free[0]

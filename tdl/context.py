@@ -136,6 +136,11 @@ class TaskContext:
         self.waits: list[Node] | None = None
         self.continuation: Continuation | None = None
 
+    @property
+    def resources(self) -> dict[str, Any]:
+        """What the tasks of this agent share, by name (:attr:`Executive.resources`)."""
+        return self.executive.resources
+
     # ------------------------------------------------------------ spawning
 
     def spawn(self, call: TaskCall, **constraints: Any) -> Node:

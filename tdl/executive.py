@@ -60,6 +60,9 @@ class Executive(Kernel):
         self.persist = persist
         self.agent_timeout = agent_timeout
         self.strict = strict
+        # What this agent's tasks share, by name (a leader's world state, a user's map):
+        # given to every task as ``ctx.resources``, rather than kept in module globals.
+        self.resources: dict[str, Any] = {}
         self.roots: list[Node] = []
         self.failures: list[Failure] = []
         self._agenda: deque[tuple[Callable[..., Any], tuple[Any, ...]]] = deque()
