@@ -28,9 +28,19 @@ _LAZY = {
     "check_world": "syndicate.precheck",
     "run": "syndicate.runner",
     "RunFailed": "syndicate.runner",
+    "RunOptions": "syndicate.options",
 }
 
-__all__ = ["RunFailed", "Stack", "__version__", "check_world", "load_site", "load_world", "run"]
+__all__ = [
+    "RunFailed",
+    "RunOptions",
+    "Stack",
+    "__version__",
+    "check_world",
+    "load_site",
+    "load_world",
+    "run",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -14,12 +14,14 @@ import signal
 import sys
 import threading
 import time
+from typing import Any
 
 from simulator.model import DataError, load_kinds
 from syndicate import usertree
 from syndicate.hybrid import parse_roles
 from syndicate.launcher import ChildDied, Stack
 from syndicate.messages import Progress, Report
+from syndicate.options import OptionError, RunOptions
 from syndicate.precheck import check_world
 from syndicate.site import load_site
 
@@ -38,70 +40,63 @@ STEPS = (
 )
 
 
-def run(
-    mode: str = "lockstep",
-    placement: str = "separate",
-    pose_rate: float = 50.0,
-    report: str = "",
-    timeout: float = 1800.0,
-    out=sys.stdout,
-    seed: int | None = 1,
-    record: str = "",
-    view: tuple[str, ...] | None = None,
-    world: str = "",
-    check: bool = True,
-    real: tuple[str, ...] = (),
-    real_from: str = "",
-    real_frame: tuple[float, float, float] = (5.0, -3.0, 30.0),
-    tree: str = "",
-    ladders: int = 0,
-    planner: bool | None = None,
-    detail: str = "full",
-    breakdowns: dict[str, float] | None = None,
-    curve: bool = False,
-    central: str = "",
-    hosts: dict[str, tuple[str, ...]] | None = None,
-    control_fifo: int = 0,
-    cpu: str = "auto",
-) -> int:
-    """Run the demo; returns the exit code (0: the assembly succeeded). ``seed``: where the
-    parts lie in the depot (see :meth:`syndicate.world.World.scenario`; None: exactly on
-    their slots). ``record``: an MCAP file for all bus traffic; ``view``: start the live
-    viewer (with these arguments). ``world``: a world folder of the user's own
-    (:func:`syndicate.world.load_world`), validated and checked
-    (:func:`syndicate.precheck.check_world`; ``check=False`` skips the check) before any
-    process starts. ``real``: ``ROBOT=REAL`` roles played by a physical-robot stand-in from
-    the step ``real_from`` on (empty: from the start), its odometry frame at ``real_frame``
-    (x m, y m, deg) in the station's (see docs/hybrid.md). ``tree``: a user's own task
-    tree, ``FILE.py[:TASK]`` (:mod:`syndicate.usertree`), run instead of the assembly
-    (``syndicate run``). ``ladders``: the world's ladder copied N times, each at a
-    station of its own (:mod:`syndicate.site`); ``planner``: the planning layer hands the
-    leader the steps, naming robots to ``detail`` (None: on a site of several ladders).
-    ``breakdowns``: robot -> the simulated second it breaks down (``per-robot`` placement).
-    ``curve``: CURVE on the bus, a key for every process (:mod:`ipc.auth`). ``central``:
-    central's address; ``hosts``: group (central, system, robots) -> a command prefix that
-    runs its processes on another host or network namespace. ``control_fifo``: realtime, a
-    pose's path under SCHED_FIFO at this priority, where permitted (0: not; see
-    :class:`syndicate.launcher.Stack`). ``cpu``: where the one-process placement runs
-    (``auto``: in lockstep, bound to the CPU it starts on; ``none``; a CPU's index).
-    Exit codes: 0 the assembly succeeded, 1 it failed (or collided), 2 the world
-    was refused."""
+def run(options: RunOptions | None = None, out=sys.stdout, **changes: Any) -> int:
+    """Run the demo (:class:`~syndicate.options.RunOptions` says how; ``changes``: fields
+    of it, e.g. ``run(placement="one", seed=3)``); returns the exit code: 0 the assembly
+    succeeded, 1 it failed (or collided), 2 the world or an option was refused.
+
+    The world (``world``: a folder of the user's own, :func:`syndicate.world.load_world`)
+    is validated and checked (:func:`syndicate.precheck.check_world`; ``check=False``
+    skips the check) before any process starts; so are a user's tree (``tree``), the real
+    robots' roles (``real``, docs/hybrid.md) and the breakdowns (``breakdowns``)."""
     try:
-        site = load_site(world or None, ladders or None)
+        opts = (options or RunOptions()).replace(**changes)
+    except OptionError as exc:
+        print(f"syndicate: {exc}", file=sys.stderr)
+        return 2
+    try:
+        site = load_site(opts.world or None, opts.ladders or None)
     except (DataError, ValueError) as exc:
         print(f"syndicate: the world is refused: {exc}", file=sys.stderr)
         return 2
-    planned = (len(site.cells) > 1) if planner is None else planner
-    if planned and tree:
-        print("syndicate: a user's tree runs without the planner", file=sys.stderr)
+    planned = (len(site.cells) > 1) if opts.planner is None else opts.planner
+    why = _refused(opts, site, planned)
+    if why:
+        print(why, file=sys.stderr)
         return 2
-    if tree:
+    t0 = time.monotonic()
+    count = _process_count(opts, site, planned)
+    print(
+        f"syndicate: starting {count} processes ({opts.placement}, {opts.mode})...",
+        file=out,
+        flush=True,
+    )
+    got: list[dict] = []
+    code, stack, cpu = _assemble(opts, site, planned, got, out, t0)
+    if code is not None:
+        return code
+    data = got[0]
+    data["processes"], data["seed"], data["cpu"] = count, opts.seed, cpu
+    if opts.record and stack is not None:
+        _judge_recording(data, stack.recording)
+    if opts.report:  # the leader wrote it; the launcher adds what only it knows
+        with open(opts.report, "w") as f:
+            f.write(json.dumps(data, indent=2) + "\n")
+    _print_report(data, opts.record, out)
+    print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
+    return 0 if data["ok"] else 1
+
+
+def _refused(opts: RunOptions, site: Any, planned: bool) -> str:
+    """Why the run cannot start ("" if it can): its tree, its world's check, its roles."""
+    if planned and opts.tree:
+        return "syndicate: a user's tree runs without the planner"
+    if opts.tree:
         try:
-            usertree.root(tree)  # it imports, and has its root: before anything starts
+            usertree.root(opts.tree)  # it imports, and has its root: before anything starts
         except usertree.TreeError as exc:
-            print(f"syndicate: {exc}", file=sys.stderr)
-            return 2
-    if check and not tree:  # the check is the assembly's; a user's tree has its own needs
+            return f"syndicate: {exc}"
+    if opts.check and not opts.tree:  # the check is the assembly's; a tree has its own
         problems = [p for cell in site.cells for p in check_world(cell, load_kinds())[1]]
         if planned:  # every role of every ladder staffed from the site's robots
             from syndicate.planner import make_problem
@@ -109,44 +104,82 @@ def run(
 
             problems += [f"plan: {why}" for why in unstaffed(make_problem(site))]
         if problems:
-            print(
-                f"syndicate: the world is refused: {len(problems)} problem(s) found "
-                "before the run (nothing was started):",
-                file=sys.stderr,
+            head = (
+                f"syndicate: the world is refused: {len(problems)} problem(s) found before "
+                "the run (nothing was started):"
             )
-            for p in problems:
-                print(f"  {p}", file=sys.stderr)
-            return 2
-    t0 = time.monotonic()
-    n = len(site.roster)  # the paper's 7 robots: 23, 9 or 1 processes (central aside)
-    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[placement] + len(real)
-    count += 1 if planned and placement != "one" else 0
-    count += len(breakdowns or {}) if placement == "one" else 0  # each in a process of its own
+            return "\n".join([head, *(f"  {p}" for p in problems)])
+    return _roles_refused(opts, site)
+
+
+def _roles_refused(opts: RunOptions, site: Any) -> str:
+    """Why the real robots' roles or the breakdowns cannot be taken ("" if they can)."""
     try:
-        roles = parse_roles(list(real), real_from)
+        roles = parse_roles(list(opts.real), opts.real_from)
     except ValueError as exc:
-        print(f"syndicate: {exc}", file=sys.stderr)
-        return 2
+        return f"syndicate: {exc}"
     names = {m.name for m in site.roster}
-    for robot in breakdowns or {}:
-        if robot not in names or placement == "separate":
-            print(
+    for robot in opts.breakdowns:
+        if robot not in names or opts.placement == "separate":
+            return (
                 f"syndicate: --break {robot}: needs a robot of the roster and --placement "
-                "per-robot or one",
-                file=sys.stderr,
+                "per-robot or one"
             )
-            return 2
     for robot in roles:
         if robot not in names:
-            print(f"syndicate: --real: no robot {robot!r} in the roster", file=sys.stderr)
-            return 2
+            return f"syndicate: --real: no robot {robot!r} in the roster"
     for role in roles.values():
         if role.from_step and role.from_step not in STEPS:
-            print(
-                f"syndicate: --real: {role.from_step!r} is not a step (one of: {', '.join(STEPS)})",
-                file=sys.stderr,
+            return (
+                f"syndicate: --real: {role.from_step!r} is not a step (one of: {', '.join(STEPS)})"
             )
-            return 2
+    return ""
+
+
+def _process_count(opts: RunOptions, site: Any, planned: bool) -> int:
+    """The run's processes, central aside (the paper's 7 robots: 23, 9 or 1)."""
+    n = len(site.roster)
+    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[opts.placement]
+    count += len(opts.real)
+    count += 1 if planned and opts.placement != "one" else 0
+    return count + (len(opts.breakdowns) if opts.placement == "one" else 0)  # each its own
+
+
+def stack_of(opts: RunOptions, site: Any, planned: bool) -> Stack:
+    """The stack of processes that runs ``opts`` on ``site`` (not launched yet)."""
+    return Stack(
+        site.scenario(pose_rate=opts.pose_rate, seed=opts.seed),
+        mode=opts.mode,
+        placement=opts.placement,
+        executives=True,
+        report=opts.report,
+        client="launcher",
+        record=opts.record,
+        view=opts.view,
+        view_args=opts.view_args() or (),
+        world=opts.world,
+        real=tuple(opts.real),
+        real_from=opts.real_from,
+        real_frame=opts.real_frame,
+        real_options=STAND_IN,
+        tree=opts.tree,
+        ladders=opts.ladders,
+        planned=planned,
+        planner_args=("--detail", opts.detail),
+        breakdowns=opts.breakdowns,
+        curve=opts.curve,
+        central=opts.central,
+        hosts=opts.hosts,
+        control_fifo=opts.control_fifo,
+        cpu=opts.cpu,
+    )
+
+
+def _assemble(
+    opts: RunOptions, site: Any, planned: bool, got: list[dict], out: Any, t0: float
+) -> tuple[int | None, Stack | None, Any]:
+    """Launch the stack, show the progress until the report comes (into ``got``), stop it.
+    Returns (an exit code if the run ended without a report, the stack, its CPU load)."""
     # SIGTERM is handled as Ctrl-C: every child stopped, the folder removed (exit 143).
     terminated: list[int] = []
 
@@ -157,87 +190,66 @@ def run(
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, on_term)
-    print(f"syndicate: starting {count} processes ({placement}, {mode})...", file=out, flush=True)
-    got: list[dict] = []
     stack: Stack | None = None
     try:
-        with Stack(
-            site.scenario(pose_rate=pose_rate, seed=seed),
-            mode=mode,
-            placement=placement,
-            executives=True,
-            report=report,
-            client="launcher",
-            record=record,
-            view=view is not None,
-            view_args=view or (),
-            world=world,
-            real=tuple(real),
-            real_from=real_from,
-            real_frame=real_frame,
-            real_options=STAND_IN,
-            tree=tree,
-            ladders=ladders,
-            planned=planned,
-            planner_args=("--detail", detail),
-            breakdowns=breakdowns,
-            curve=curve,
-            central=central,
-            hosts=hosts,
-            control_fifo=control_fifo,
-            cpu=cpu,
-        ) as stack:
-            assert stack.bus is not None
-            # Central is a child of its own, or inside the one-process system.
-            started = len(stack.children) - (0 if stack.central_inside else 1)
-            print(
-                f"syndicate: {started} processes and central up in "
-                f"{time.monotonic() - t0:.1f} s; assembling",
-                file=out,
-                flush=True,
-            )
-
-            def show(m: Progress, env: object) -> None:
-                mark = {"started": "..", "done": "ok", "failed": "!!"}.get(m.state, m.state)
-                print(
-                    f"  [{m.sim_time:8.2f} s sim | {m.wall_time - t0:6.1f} s wall] {mark} "
-                    f"{m.step}: {m.detail}",
-                    file=out,
-                    flush=True,
-                )
-
-            stack.bus.subscribe(Progress, show)
-            stack.bus.subscribe(Report, lambda m, env: got.append(json.loads(m.json)))
-            stack.start()
-            deadline = time.monotonic() + timeout
-            while not got:
-                stack.bus.listen(0.1)
-                stack.check(finish_grace=15.0)
-                if time.monotonic() > deadline:
-                    print(f"syndicate: no report after {timeout} s", file=sys.stderr)
-                    return 1
-            cpu = stack.cpu_load()
+        with stack_of(opts, site, planned) as stack:
+            return None, stack, _until_report(stack, opts, got, out, t0)
     except ChildDied as exc:
         print(f"syndicate: {exc}; stopped every process", file=sys.stderr)
         if stack is not None and stack.kept_logs is not None:
             print(f"syndicate: every process's log is kept in {stack.kept_logs}", file=sys.stderr)
-        return 1
+        return 1, stack, None
+    except _NoReport:
+        print(f"syndicate: no report after {opts.timeout} s", file=sys.stderr)
+        return 1, stack, None
     except KeyboardInterrupt:
         how = "terminated" if terminated else "interrupted"
         print(f"syndicate: {how}; stopped every process", file=sys.stderr)
-        return 143 if terminated else 130
+        return (143 if terminated else 130), stack, None
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-    data = got[0]
-    data["processes"] = count
-    data["seed"] = seed
-    data["cpu"] = cpu
-    if record and stack is not None:
-        _judge_recording(data, stack.recording)
-    if report:  # the leader wrote it; the launcher adds what only it knows
-        with open(report, "w") as f:
-            f.write(json.dumps(data, indent=2) + "\n")
+
+
+class _NoReport(Exception):
+    """The run sent no report within its timeout."""
+
+
+def _until_report(stack: Stack, opts: RunOptions, got: list[dict], out: Any, t0: float) -> Any:
+    """Show the progress of a launched stack until its report comes; its CPU load."""
+    assert stack.bus is not None
+    # Central is a child of its own, or inside the one-process system.
+    started = len(stack.children) - (0 if stack.central_inside else 1)
+    print(
+        f"syndicate: {started} processes and central up in {time.monotonic() - t0:.1f} s; "
+        "assembling",
+        file=out,
+        flush=True,
+    )
+
+    def show(m: Progress, env: object) -> None:
+        mark = {"started": "..", "done": "ok", "failed": "!!"}.get(m.state, m.state)
+        print(
+            f"  [{m.sim_time:8.2f} s sim | {m.wall_time - t0:6.1f} s wall] {mark} "
+            f"{m.step}: {m.detail}",
+            file=out,
+            flush=True,
+        )
+
+    stack.bus.subscribe(Progress, show)
+    stack.bus.subscribe(Report, lambda m, env: got.append(json.loads(m.json)))
+    stack.start()
+    deadline = time.monotonic() + opts.timeout
+    while not got:
+        stack.bus.listen(0.1)
+        stack.check(finish_grace=15.0)
+        if time.monotonic() > deadline:
+            raise _NoReport
+    return stack.cpu_load()
+
+
+def _print_report(data: dict, record: str, out: Any) -> None:
+    """The run report's summary, its robots, collisions, ladders, re-plans, recording."""
     bulky = ("per_step", "robots", "collisions", "ladders", "plan", "utilization", "replans")
     summary = {k: v for k, v in data.items() if k not in bulky}
     print("run report:", json.dumps(summary, indent=2), file=out)
@@ -271,8 +283,6 @@ def run(
         )
     elif rec:
         print(f"syndicate: the recording {record} is not whole: {rec['error']}", file=sys.stderr)
-    print(f"syndicate: done in {time.monotonic() - t0:.1f} s", file=out)
-    return 0 if data["ok"] else 1
 
 
 def _judge_recording(data: dict, recording: dict) -> None:

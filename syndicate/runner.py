@@ -27,15 +27,17 @@ def run(
     *,
     task: str = "main",
     quiet: bool = True,
-    **options: Any,
+    options: Any = None,
+    **changes: Any,
 ) -> dict[str, Any]:
     """Run a task tree of your own (``tree``: a ``.py`` file whose root task is ``task``)
     or, with no tree, the wing-ladder assembly, against ``world`` (a folder of your own;
     default: the shipped world), as the whole stack of processes; returns the run report
     (docs/assembly.md: ``ok``, ``sim_seconds``, ``collisions``, ``robots``...).
 
-    ``options`` are :func:`syndicate.demo.run`'s (``mode``, ``placement``, ``record``,
-    ``seed``...). ``quiet=False`` prints the progress display as the CLI does.
+    ``options``: a :class:`syndicate.options.RunOptions`; ``changes``: its fields
+    (``mode``, ``placement``, ``record``, ``seed``...), over it. ``quiet=False`` prints the
+    progress display as the CLI does.
 
     A run that completes but fails (the tree failed, something collided) returns its
     report with ``ok`` false.
@@ -54,11 +56,12 @@ def run(
         report = Path(tmp) / "report.json"
         spec = f"{Path(tree).resolve()}:{task}" if tree is not None else ""
         code = demo.run(
+            options,
             world=str(world),
             tree=spec,
             report=str(report),
             out=out if quiet else _Tee(out, sys.stdout),
-            **options,
+            **changes,
         )
         if not report.exists():
             said = (err.getvalue().strip() or out.getvalue().strip()).splitlines()
