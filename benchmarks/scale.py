@@ -36,6 +36,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviors.messages import Goal
 from benchmarks.floor import floor_rtf
+from benchmarks.goals import all_took, give_goals
 from benchmarks.sim import STEP, time_steps
 from simulator.messages import CollisionEvent, Poses
 from syndicate.launcher import Stack
@@ -65,10 +66,13 @@ def lockstep(n: int, sim_seconds: float) -> tuple[float, int, int]:
         collisions: list[CollisionEvent] = []
         stack.bus.subscribe(Poses, lambda m, e: steps.append(m.step), queue_length=1)
         stack.bus.subscribe(CollisionEvent, lambda m, e: collisions.append(m))
-        for i, (x, y) in enumerate(grid(n)):
-            goal = Goal(1, f"r{i}", "rotate_about", angle=100.0, px=x, py=y)
-            stack.bus.publish(goal, to=f"r{i}.controller")
+        goals = [
+            Goal(1, f"r{i}", "rotate_about", angle=100.0, px=x, py=y)
+            for i, (x, y) in enumerate(grid(n))
+        ]
+        took = give_goals(stack, goals)
         dt, n = time_steps(stack, steps, sim_seconds)
+        all_took(took, goals)
         return dt / n, n, len(collisions)
 
 

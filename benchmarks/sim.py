@@ -30,6 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from behaviors.messages import ControllerStatsQuery, Goal
 from benchmarks.floor import floor_rtf
+from benchmarks.goals import all_took, give_goals
 from simulator.messages import Poses
 from syndicate.launcher import Stack
 
@@ -53,12 +54,12 @@ def scenario(rate_hz: float) -> dict:
     return {"robots": robots, "settings": {"step_s": STEP, "pose_rate_hz": rate_hz}}
 
 
-def drive(stack: Stack) -> None:
+GOALS = [Goal(1, f"r{i}", "rotate_about", angle=20.0, px=0.0, py=0.0) for i in range(ROBOTS)]
+
+
+def drive(stack: Stack) -> list:
     """Every controller: a long rotation about the centre (it moves every step)."""
-    for i in range(ROBOTS):
-        stack.bus.publish(
-            Goal(1, f"r{i}", "rotate_about", angle=20.0, px=0.0, py=0.0), to=f"r{i}.controller"
-        )
+    return give_goals(stack, GOALS)
 
 
 def time_steps(stack: Stack, steps: list[int], sim_seconds: float) -> tuple[float, int]:
@@ -79,18 +80,20 @@ def lockstep_rtf(sim_seconds: float) -> tuple[float, int]:
     with Stack(scenario(50.0), mode="lockstep", behaviors=False, client="bench") as stack:
         steps: list[int] = []
         stack.bus.subscribe(Poses, lambda m, e: steps.append(m.step), queue_length=1)
-        drive(stack)
+        took = drive(stack)
         dt, n = time_steps(stack, steps, sim_seconds)
+        all_took(took, GOALS)
         return n * STEP / dt, n
 
 
 def realtime_ages(seconds: float) -> list:
     with Stack(scenario(50.0), mode="realtime", behaviors=False, client="bench") as stack:
-        drive(stack)
+        took = drive(stack)
         stack.start()
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             stack.bus.listen(0.05)
+        all_took(took, GOALS)
         return [
             stack.bus.query(ControllerStatsQuery(), to=f"r{i}.controller", timeout=5)
             for i in range(ROBOTS)
