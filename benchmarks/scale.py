@@ -18,8 +18,8 @@ their ratio (floor step / our step, which is our real-time factor over the floor
 Linear cost means that ratio holds as the fleet grows: ``scale_ratio_56_over_7`` is
 the ratio at the largest size over that at the smallest (target at least 0.8).
 
-Writes a table to stdout and a plot (``--plot``, default ``scale.png`` beside the
-JSON, if matplotlib is installed). The last line of output is a JSON object.
+Writes a table to stdout and a plot (``--plot``, default ``docs/scale.png``, the one
+docs/performance.md shows, if matplotlib is installed). The last line of output is a JSON object.
 Run: ``python benchmarks/scale.py [--sizes 7 14 28 56] [--sim-seconds 4]``.
 """
 
@@ -33,6 +33,8 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# The plot docs/performance.md shows.
+PLOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "scale.png")
 
 from behaviors.messages import Goal
 from benchmarks.floor import floor_rtf
@@ -113,7 +115,7 @@ def main() -> None:
     ap.add_argument(
         "--rounds", type=int, default=3, help="rounds over the sizes (the best of each is kept)"
     )
-    ap.add_argument("--plot", default="scale.png", help="'' for none")
+    ap.add_argument("--plot", default=PLOT, help="'' for none (default: docs/scale.png)")
     args = ap.parse_args()
     mp.set_start_method("spawn")
     # Wall seconds a step = the step over the real-time factor. The sizes take turns,
