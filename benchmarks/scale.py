@@ -33,9 +33,6 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-# The plot docs/performance.md shows.
-PLOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "scale.png")
-
 from behaviors.messages import Goal
 from benchmarks.floor import floor_rtf
 from benchmarks.goals import all_took, give_goals
@@ -43,6 +40,9 @@ from benchmarks.sim import STEP, time_steps
 from simulator.messages import CollisionEvent, Poses
 from syndicate.launcher import Stack
 
+# The plot docs/performance.md shows.
+PLOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
+PLOT = os.path.join(PLOT, "scale.png")
 SPACING_M = 3.0  # grid pitch: a spar-carrier spinning in place needs about 2.3 m
 
 
