@@ -73,6 +73,13 @@ class Executive(Kernel):
         # Bound once: a bound method made per use is one more object for the GC.
         self._start_cb = self._start
         self._unblock_cb = self._unblock
+        # What starting a node's execution does, by its rules' ``execution`` (a table:
+        # tdl.rules.EXECUTIONS), bound once.
+        self._executions = {
+            "children": self._release_children,
+            "body": self._run_body,
+            "activations": self._start_monitor,
+        }
         self._fresh: list[Node] | None = None  # spawned, handling not yet released
         if bus is not None:
             from tdl.remote import RemoteLink

@@ -257,7 +257,7 @@ class Kernel(ConstraintBinding, Bodies, Failures, Termination, Monitors):
             heard = self._listeners or node.awaited & _HANDLING_AND_EXPANSION
             if heard:
                 self._emit(node, H, L.COMPLETED)
-            elif rules.execution == "body" and node.blocks[E] == 1:
+            elif rules.body and node.blocks[E] == 1:
                 # Fast path (most leaves): nothing waits on this node's events and its
                 # expansion waits only for its handling, so it is instant: skip the steps.
                 node.blocks[E] = 0
@@ -277,15 +277,15 @@ class Kernel(ConstraintBinding, Bodies, Failures, Termination, Monitors):
                 self._run_body(node)
             else:
                 self._finish_expansion(node)
-        elif rules.execution == "children":
-            for child in node.children:
-                if not child.done and child.state[X] == L.PENDING:
-                    self._unblock(child, X)
-            self._check_execution(node)
-        elif rules.execution == "body":
-            self._run_body(node)
         else:
-            self._start_monitor(node)
+            self._executions[rules.execution](node)
+
+    def _release_children(self, node: Node) -> None:
+        """A goal's (or handler's) execution: its children's may start."""
+        for child in node.children:
+            if not child.done and child.state[X] == L.PENDING:
+                self._unblock(child, X)
+        self._check_execution(node)
 
     def _finish_expansion(self, node: Node) -> None:
         node.state[E] = L.DONE

@@ -13,9 +13,12 @@ TDL leaves open where a body runs; our choices (docs/tdl.md, "The life cycle"):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from tdl.tasks import Kind
+
+# What starting execution can do; the kernel has one handler for each (a table).
+EXECUTIONS = ("children", "body", "activations")
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +33,13 @@ class Rules:
     # What starting execution does: "children" (release the children's execution),
     # "body" (run the body: commands), "activations" (a monitor's).
     execution: str
+    # Its execution is its body (a command): the kernel's fast path for leaves.
+    body: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.execution not in EXECUTIONS:
+            raise ValueError(f"execution {self.execution!r} (known: {', '.join(EXECUTIONS)})")
+        object.__setattr__(self, "body", self.execution == "body")
 
     @property
     def polls(self) -> bool:
