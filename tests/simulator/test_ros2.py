@@ -126,6 +126,20 @@ def _bridge(procs, domain: str, central: str, *topics: str):
     return br
 
 
+def _turning(central: str):
+    """A module on the bus hearing realbot-1's odometry (the list), and a step that tells
+    it to turn at 0.2 rad/s."""
+    bus = ipc.Module("tester", central)
+    odoms: list[M.RealOdometry] = []
+    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
+
+    def turn() -> None:
+        bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.2), to="realbot-1")
+        bus.listen(0.02)
+
+    return bus, odoms, turn
+
+
 JAZZY = (
     "--namespace", "robot1", "--cmd-vel", "diff_drive_controller/cmd_vel",
     "--odom", "diff_drive_controller/odom", "--stamped", "--frame-id", "base_footprint",
@@ -142,13 +156,7 @@ def test_a_namespaced_remapped_base_taking_twist_stamped_receives_our_commands(
     odom = "rt/robot1/diff_drive_controller/odom"
     bot = _standin(procs, domain, "1,2,0", *JAZZY, odom=odom)
     br = _bridge(procs, domain, central_proc, *JAZZY)
-    bus = ipc.Module("tester", central_proc)
-    odoms: list[M.RealOdometry] = []
-    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
-
-    def turn() -> None:
-        bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.2), to="realbot-1")
-        bus.listen(0.02)
+    bus, odoms, turn = _turning(central_proc)
 
     try:
         assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
@@ -239,13 +247,7 @@ def test_a_pose_source_gives_the_pose_and_the_odometry_the_velocity(procs, centr
     )  # fmt: skip
     assert "up (realtime, dds rt/odom)" in bot.stdout.readline()
     br = _bridge(procs, domain, central_proc, *source)
-    bus = ipc.Module("tester", central_proc)
-    odoms: list[M.RealOdometry] = []
-    bus.subscribe(M.RealOdometry, lambda m, env: odoms.append(m))
-
-    def turn() -> None:
-        bus.publish(M.RealTwist("realbot-1", 0.0, 0.0, 0.2), to="realbot-1")
-        bus.listen(0.02)
+    bus, odoms, turn = _turning(central_proc)
 
     try:
         assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
