@@ -67,6 +67,9 @@ class RobotKind:
     lift: bool
     arm: tuple[Shape, ...] = ()
     description: str = ""
+    # "omni": any body twist; "differential": along its heading and turning only (no
+    # sideways motion: a TurtleBot, a Create 3, most AMRs).
+    drive: str = "omni"
 
 
 @dataclass(frozen=True)
@@ -289,7 +292,9 @@ KIND_KEYS = (
     "tooling",
     "lift",
     "arm",
+    "drive",
 )
+DRIVES = ("omni", "differential")  # a kind's kinematics
 
 
 def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
@@ -319,8 +324,16 @@ def load_kinds(path: str | Path | None = None) -> dict[str, RobotKind]:
             lift=r.flag(k, "lift", w, False),
             arm=r.shapes(k, "arm", w) if "arm" in k else (),
             description=r.get(k, "description", w, ""),
+            drive=_drive(r, k, w),
         )
     return kinds
+
+
+def _drive(r: Reader, k: Any, where: str) -> str:
+    drive = r.text(k, "drive", where, "omni")
+    if drive not in DRIVES:
+        raise r.fail(f"{where}.drive", f"one of {', '.join(DRIVES)}", drive)
+    return drive
 
 
 def parse_scenario(

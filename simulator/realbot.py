@@ -171,7 +171,15 @@ def params_from(args: argparse.Namespace) -> StandInParams:
         watchdog_s=args.watchdog,
         seed=args.seed,
         limits=load_kinds()[args.kind] if args.kind else None,
+        differential=_drive(args) == "differential",
     )
+
+
+def _drive(args: argparse.Namespace) -> str:
+    """Its drive: ``--drive``, else its kind's (``--kind``), else omni."""
+    if args.drive:
+        return args.drive
+    return load_kinds()[args.kind].drive if args.kind else "omni"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -217,6 +225,12 @@ def parser() -> argparse.ArgumentParser:
         "--kind",
         default="",
         help="the robot kind it plays (robots.json): commands bounded by its limits",
+    )
+    ap.add_argument(
+        "--drive",
+        choices=("omni", "differential"),
+        default="",
+        help="its kinematics (default: its kind's, else omni): differential does not move sideways",
     )
     ap.add_argument("--mode", choices=("realtime", "lockstep"), default="realtime")
     ap.add_argument("--step", type=float, default=0.02, help="lockstep: the step (s)")

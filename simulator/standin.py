@@ -13,7 +13,9 @@ same run):
   ``lag_s``), scaled by ``gain``, plus a constant ``bias`` and white noise of
   ``noise`` standard deviation;
 - a command watchdog, as real bases have: when no command has arrived for
-  ``watchdog_s`` it commands itself to stop.
+  ``watchdog_s`` it commands itself to stop;
+- optionally a differential drive (``differential``): it moves along its heading and
+  turns, and the sideways part of a command is dropped, as such a base's driver does.
 
 The pose stream's rate, transport delay and heartbeat belong to the process
 that serves it (:mod:`simulator.realbot`); this class is the physics, driven
@@ -47,6 +49,9 @@ class StandInParams:
     # The kind it plays (simulator.model.RobotKind): its commands bounded by the kind's
     # limits, as a real base's driver bounds them (simulator.guard.bound). None: not.
     limits: Limits | None = None
+    # A differential-drive base: the sideways part of a command is not done (a real one's
+    # driver drops linear.y), and counted (StandIn.lateral_dropped).
+    differential: bool = False
 
     def __post_init__(self) -> None:
         for name in ("lag_s", "watchdog_s"):
@@ -70,6 +75,7 @@ class StandIn:
         self.stopped_by_watchdog = 0  # how many times the watchdog stopped it
         self.clamped = 0  # commands scaled back onto its kind's limits
         self.refused = 0  # commands refused: not finite, or far beyond the limits
+        self.lateral_dropped = 0  # sideways commands a differential base did not do
         self.time = 0.0  # true time
         self._rng = random.Random(self.params.seed)
 
@@ -83,6 +89,9 @@ class StandIn:
                 self.refused += 1
                 return False
             self.clamped += what == "clamped"
+        if self.params.differential and twist[1] != 0.0:
+            self.lateral_dropped += 1
+            twist = (twist[0], 0.0, twist[2])
         self.commanded = twist
         self.last_command = self.time
         return True

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from simulator import DataError, load_kinds, load_scenario
+from tests.conftest import ROOT
 
 
 def write(tmp_path, doc) -> str:
@@ -99,3 +100,16 @@ def test_unreadable_and_non_json_files(tmp_path) -> None:
     bad.write_text("{robots: ")
     with pytest.raises(DataError, match=r"bad\.json: not JSON"):
         load_scenario(bad)
+
+
+def test_a_kinds_drive_comes_from_data_and_a_bad_one_is_named(tmp_path) -> None:
+    doc = json.loads((ROOT / "simulator" / "data" / "robots.json").read_text())
+    assert all(k.drive == "omni" for k in load_kinds().values())  # the shipped kinds
+    doc["kinds"]["rib-catcher"]["drive"] = "differential"
+    good = tmp_path / "robots.json"
+    good.write_text(json.dumps(doc))
+    assert load_kinds(good)["rib-catcher"].drive == "differential"
+    doc["kinds"]["rib-catcher"]["drive"] = "tracked"
+    good.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match=r"kinds\.rib-catcher\.drive: expected one of omni, "):
+        load_kinds(good)

@@ -124,3 +124,14 @@ def test_the_clock_estimate_recovers_a_known_offset_and_drift() -> None:
         fit_clock(samples[:1])
     with pytest.raises(ValueError, match="before it was sent"):
         fit_clock([(1.0, 0.0, 0.5), (2.0, 1.0, 2.1)])
+
+
+def test_a_differential_stand_in_moves_along_its_heading_and_drops_the_sideways_part() -> None:
+    omni = StandIn(StandInParams(start=Pose(0, 0, math.pi / 2), noise=(0, 0, 0)))
+    diff = StandIn(StandInParams(start=Pose(0, 0, math.pi / 2), noise=(0, 0, 0), differential=True))
+    for bot in (omni, diff):
+        drive(bot, 1.0, twist=(0.2, 0.1, 0.0))  # forward (+y here) and sideways (-x)
+    assert omni.true_pose.x < -0.05 and omni.lateral_dropped == 0
+    assert diff.true_pose.x == pytest.approx(0.0, abs=1e-12)  # never sideways
+    assert 0.15 < diff.true_pose.y < 0.2 and diff.lateral_dropped == 50
+    assert diff.velocity[1] == 0.0
