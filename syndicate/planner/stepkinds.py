@@ -46,7 +46,7 @@ def step_kind(name: str, colour: str, task: StepTask, default_s: float | None = 
     return kind
 
 
-def _leader() -> Any:
+def _steps() -> Any:
     import syndicate.steps  # the leader's tasks (TDL, the assembly): only when handed down
 
     return syndicate.steps
@@ -56,12 +56,12 @@ def _one(named: list[str]) -> str:
     return named[0] if named else ""
 
 
-step_kind("fetch_spar", "#4e79a7", lambda st, part, n: _leader().fetch_spar_at(st, part, n))
-step_kind("carry_spar", "#76b7b2", lambda st, part, n: _leader().carry_spar_at(st, part))
-step_kind("stage_catcher", "#bab0ac", lambda st, p, n: _leader().stage_catcher_at(st, _one(n)))
-step_kind("fetch_rib", "#f28e2b", lambda st, part, n: _leader().pick_rib_at(st, part, _one(n)))
-step_kind("bring_rib", "#ff9da7", lambda st, part, n: _leader().bring_rib_at(st, part))
-step_kind("shuffle", "#e15759", lambda st, part, n: _leader().shuffle_at(st, part))
-step_kind("attach", "#59a14f", lambda st, part, n: _leader().attach_at(st, part, _one(n)))
-step_kind("insert", "#edc948", lambda st, part, n: _leader().insert_at(st, part))
-step_kind("detach", "#b07aa1", lambda st, part, n: _leader().detach_at(st, part))
+step_kind("fetch_spar", "#4e79a7", lambda st, part, n: _steps().fetch_spar_at(st, part, n))
+step_kind("carry_spar", "#76b7b2", lambda st, part, n: _steps().carry_spar_at(st, part))
+step_kind("stage_catcher", "#bab0ac", lambda st, p, n: _steps().stage_catcher_at(st, _one(n)))
+step_kind("fetch_rib", "#f28e2b", lambda st, part, n: _steps().pick_rib_at(st, part, _one(n)))
+step_kind("bring_rib", "#ff9da7", lambda st, part, n: _steps().bring_rib_at(st, part))
+step_kind("shuffle", "#e15759", lambda st, part, n: _steps().shuffle_at(st, part))
+step_kind("attach", "#59a14f", lambda st, part, n: _steps().attach_at(st, part, _one(n)))
+step_kind("insert", "#edc948", lambda st, part, n: _steps().insert_at(st, part))
+step_kind("detach", "#b07aa1", lambda st, part, n: _steps().detach_at(st, part))
