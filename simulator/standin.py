@@ -24,12 +24,15 @@ by :meth:`StandIn.step` with true time.
 
 from __future__ import annotations
 
+import logging
 import math
 import random
 from dataclasses import dataclass, field
 
 from simulator.geometry import Pose, integrate
 from simulator.guard import Limits, bound
+
+log = logging.getLogger("simulator.standin")
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,12 @@ class StandIn:
                 return False
             self.clamped += what == "clamped"
         if self.params.differential and twist[1] != 0.0:
+            if not self.lateral_dropped:  # said once; the count says how many since
+                log.warning(
+                    "stand-in: a differential base drops the sideways part of its commands "
+                    "(%.3f m/s asked); counted in lateral_dropped",
+                    twist[1],
+                )
             self.lateral_dropped += 1
             twist = (twist[0], 0.0, twist[2])
         self.commanded = twist

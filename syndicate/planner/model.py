@@ -98,6 +98,9 @@ def load_durations(path: Any = None) -> dict[str, Any]:
     doc, r = load_json(path), Reader(str(path))
     r.keys(doc, "document", ("description", "units", "steps", "travel_speed_m_s"))
     steps = r.mapping(doc, "steps", "document")
+    for name in steps:  # a duration for no kind of step would be dropped without a word
+        if name not in STEP_KINDS:
+            raise r.fail(f"steps.{name}", f"a kind of step ({', '.join(STEP_KINDS)})", name)
     out: dict[str, Any] = {}
     for kind, entry_kind in STEP_KINDS.items():
         if kind not in steps:

@@ -3,17 +3,19 @@ duration, its place in the chart and the leader's task for it follow from that e
 
 from __future__ import annotations
 
-import dataclasses
+import json
 from collections.abc import Iterator
 
 import pytest
 
+from simulator.model import DataError
 from syndicate.planner import STEP_KINDS, Step, greedy, load_durations, make_problem, step_kind
 from syndicate.planner.process import task_of
 from syndicate.planner.show import gantt, table
 from syndicate.planner.validity import problems
 from syndicate.site import load_site
 from tdl import command
+from tests.conftest import ROOT
 
 
 @command
@@ -59,7 +61,12 @@ def test_a_kind_twice_or_a_negative_default_is_refused(inspection) -> None:
     assert "weigh" not in STEP_KINDS
 
 
-def test_every_kind_of_the_table_has_a_duration_and_the_data_no_other() -> None:
+def test_every_kind_of_the_table_has_a_duration_and_the_data_no_other(tmp_path) -> None:
     durations = load_durations()
-    assert set(STEP_KINDS) <= set(durations)
-    assert dataclasses.is_dataclass(next(iter(STEP_KINDS.values())))
+    assert set(durations) - {"speed"} == set(STEP_KINDS)
+    doc = json.loads((ROOT / "syndicate" / "data" / "durations.json").read_text())
+    doc["steps"]["weld"] = {"default_s": 3.0}  # no such kind: refused, not ignored
+    path = tmp_path / "durations.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(DataError, match=r"steps\.weld: expected a kind of step \(fetch_spar"):
+        load_durations(path)

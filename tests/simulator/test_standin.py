@@ -126,7 +126,9 @@ def test_the_clock_estimate_recovers_a_known_offset_and_drift() -> None:
         fit_clock([(1.0, 0.0, 0.5), (2.0, 1.0, 2.1)])
 
 
-def test_a_differential_stand_in_moves_along_its_heading_and_drops_the_sideways_part() -> None:
+def test_a_differential_stand_in_moves_along_its_heading_and_drops_the_sideways_part(
+    caplog,
+) -> None:
     omni = StandIn(StandInParams(start=Pose(0, 0, math.pi / 2), noise=(0, 0, 0)))
     diff = StandIn(StandInParams(start=Pose(0, 0, math.pi / 2), noise=(0, 0, 0), differential=True))
     for bot in (omni, diff):
@@ -135,3 +137,5 @@ def test_a_differential_stand_in_moves_along_its_heading_and_drops_the_sideways_
     assert diff.true_pose.x == pytest.approx(0.0, abs=1e-12)  # never sideways
     assert 0.15 < diff.true_pose.y < 0.2 and diff.lateral_dropped == 50
     assert diff.velocity[1] == 0.0
+    said = [r for r in caplog.records if "drops the sideways part" in r.getMessage()]
+    assert len(said) == 1  # said once, not 50 times
