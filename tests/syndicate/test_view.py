@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -186,10 +187,20 @@ def test_replay_republishes_the_same_messages_on_the_bus(recording, central_thre
             pub.publish(probe)
             sub.listen(0.1)
         got.clear()
-        counts = play(path, speed=1000.0, bus=pub)
-        while len(got) < len(recorded):
-            if not sub.listen(1.0):
-                break
+        # The subscriber reads while the replay plays (each module in one thread): left
+        # unread until the replay was over, 1,754 messages at a thousand times the speed
+        # filled its queue on a loaded machine, and central dropped the rest (80 of 580
+        # poses came, in a fresh clone's suite).
+        played: dict = {}
+        player = threading.Thread(
+            target=lambda: played.update(play(path, speed=1000.0, bus=pub)), daemon=True
+        )
+        player.start()
+        while len(got) < len(recorded) and (player.is_alive() or sub.listen(1.0)):
+            sub.listen(0.05)
+        player.join(30)
+        assert not player.is_alive(), "the replay did not end"
+        counts = played
     print(counts)
     got = [m for m in got if m.time >= 0.0]  # any late probe aside
     assert len(got) == len(recorded) and counts["published"] >= len(recorded)
