@@ -157,14 +157,12 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
     from ipc import broker
 
     central, address = central_thread
-    push = raw_push(address)
+    forger = raw_push(address)
     # Random identities: counted together, not one entry (and log line) each.
     for _ in range(2000):
-        push.send(P.PUB + uuid.uuid4().bytes + b"junk")
-    # Up to 20 s to deliver them (2 s was not always enough on a loaded machine: the
-    # connection is made in the background, and what a closed socket still holds after
-    # its linger is dropped).
-    push.close(linger=20_000)
+        forger.send(P.PUB + uuid.uuid4().bytes + b"junk")
+    # The forger stays open until all 2,000 are counted: closed, what it still held after its
+    # linger was dropped (in CI, 291 of them behind the hoarder's 300 MB after 20 s).
     # A registered raw peer: 300 quiescence requests with 1 MB tokens, and more
     # subscriptions than a module may hold.
     ident = P.new_identity()
@@ -174,10 +172,12 @@ def test_central_keeps_bounded_state_whatever_peers_send(central_thread) -> None
         push.send(P.QUIET + ident + b"t" * 1_000_000)
     for i in range(broker.MAX_TOPICS_PER_MODULE + 50):
         push.send(P.SUB + ident + f"topic-{i}".encode())
-    assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=20), (
+    # 300 MB queued behind central's receive queue of 1,000 frames: both open until all is in.
+    assert wait_until(lambda: central.bad[broker.UNREGISTERED] >= 2000, timeout=60), (
         f"counted {dict(central.bad)}, forged {dict(central.forged)}"
     )
-    # 300 MB queued behind central's receive queue of 1,000 frames: open until it is in.
+    assert central.bad[broker.UNREGISTERED] == 2000
+    forger.close()
     assert wait_until(lambda: central.bad["hoarder"] >= 300 + 50, timeout=60)
     push.close()
     assert set(central.bad) == {broker.UNREGISTERED, "hoarder"}
