@@ -21,6 +21,15 @@ the ratio at the largest size over that at the smallest (target at least 0.8).
 Writes a table to stdout and a plot (``--plot``, default ``docs/scale.png``, the one
 docs/performance.md shows, if matplotlib is installed). The last line of output is a JSON object.
 Run: ``python benchmarks/scale.py [--sizes 7 14 28 56] [--sim-seconds 4]``.
+
+With ``--stack``: the whole stack instead (:mod:`benchmarks.stack`): sites of 1, 3 and 10
+ladders (``--ladders``; 7, 21 and 70 robots), each with the planner, in the per-robot,
+one-process and cores placements (``--placements``), each timed over ``--window``
+simulated seconds past its first 10, beside the floor of as many processes. Reported:
+``stack_over_floor_<robots>`` (per-robot placement: its real-time factor over the floor's),
+``stack_scale_ratio_<most>_over_<fewest>``, ``site_<ladders>_rtf`` (the fastest placement
+at the largest site) and ``site_<ladders>_rss_mb`` (that placement's processes, added up),
+with every run's figures; a plot (``--plot``, default ``docs/scale-stack.png``).
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ from syndicate.launcher import Stack
 
 # The plot docs/performance.md shows.
 PLOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
+STACK_PLOT = os.path.join(PLOT, "scale-stack.png")
 PLOT = os.path.join(PLOT, "scale.png")
 SPACING_M = 3.0  # grid pitch: a spar-carrier spinning in place needs about 2.3 m
 
@@ -107,8 +117,92 @@ def plot(rows: list[dict], path: str) -> bool:
     return True
 
 
+def plot_stack(runs: list, path: str) -> bool:
+    """Wall milliseconds a simulated step against the robots, for each placement and its
+    floor."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for placement in sorted({r.placement for r in runs}):
+        mine = sorted((r for r in runs if r.placement == placement), key=lambda r: r.ladders)
+        robots = [7 * r.ladders for r in mine]
+        ax.plot(robots, [STEP * 1000 / r.rtf for r in mine], "o-", label=f"ours, {placement}")
+        ax.plot(
+            robots, [STEP * 1000 / r.floor_rtf for r in mine], "s--", label=f"floor, {placement}"
+        )
+    ax.set_xlabel("robots")
+    ax.set_ylabel("wall ms per 20 ms step")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title("The whole stack in lockstep against the site, beside its floor")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return True
+
+
+def stack_main(args: argparse.Namespace) -> None:
+    from benchmarks.stack import time_site
+
+    runs = []
+    for n in args.ladders:
+        for placement in args.placements:
+            r = time_site(n, placement, window_s=args.window)
+            runs.append(r)
+            print(
+                f"{n:2d} ladders ({7 * n} robots), {placement:9s} {r.processes:3d} processes: "
+                f"rtf {r.rtf:.3f}, floor {r.floor_rtf:.1f} ({r.over_floor:.3f}); "
+                f"{r.cpu_per_sim_s:.2f} CPU s a simulated s; {r.rss_mb:.0f} MB; "
+                f"{r.collisions} collisions",
+                flush=True,
+            )
+    per = {r.ladders: r for r in runs if r.placement == "per-robot"}
+    result: dict = {
+        "runs": [
+            {
+                "ladders": r.ladders,
+                "robots": 7 * r.ladders,
+                "placement": r.placement,
+                "processes": r.processes,
+                "rtf": round(r.rtf, 3),
+                "floor_rtf": round(r.floor_rtf, 3),
+                "over_floor": round(r.over_floor, 4),
+                "cpu_s_per_sim_s": round(r.cpu_per_sim_s, 3),
+                "rss_mb": round(r.rss_mb, 1),
+                "collisions": r.collisions,
+            }
+            for r in runs
+        ],
+        "collisions": sum(r.collisions for r in runs),
+    }
+    for n, r in sorted(per.items()):
+        result[f"stack_over_floor_{7 * n}"] = round(r.over_floor, 4)
+    if len(per) > 1:
+        lo, hi = min(per), max(per)
+        result[f"stack_scale_ratio_{7 * hi}_over_{7 * lo}"] = round(
+            per[hi].over_floor / per[lo].over_floor, 3
+        )
+    most = max(args.ladders)
+    best = max((r for r in runs if r.ladders == most), key=lambda r: r.rtf)
+    result[f"site_{most}_rtf"] = round(best.rtf, 3)
+    result[f"site_{most}_placement"] = best.placement
+    result[f"site_{most}_rss_mb"] = round(best.rss_mb, 1)
+    plotted = bool(args.plot) and plot_stack(runs, args.plot)
+    print(f"plot: {args.plot}" if plotted else "(no plot)")
+    print(json.dumps(result))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--stack", action="store_true", help="the whole stack on sites of ladders")
+    ap.add_argument("--ladders", type=int, nargs="+", default=[1, 3, 10])
+    ap.add_argument("--placements", nargs="+", default=["per-robot", "one", "cores"])
+    ap.add_argument("--window", type=float, default=30.0, help="--stack: simulated s timed")
     ap.add_argument("--sizes", type=int, nargs="+", default=[7, 14, 28, 56])
     ap.add_argument("--sim-seconds", type=float, default=4.0, help="measured, per size")
     ap.add_argument("--floor-ticks", type=int, default=500)
@@ -118,6 +212,11 @@ def main() -> None:
     ap.add_argument("--plot", default=PLOT, help="'' for none (default: docs/scale.png)")
     args = ap.parse_args()
     mp.set_start_method("spawn")
+    if args.stack:
+        if args.plot == PLOT:
+            args.plot = STACK_PLOT
+        stack_main(args)
+        return
     # Wall seconds a step = the step over the real-time factor. The sizes take turns,
     # round after round (the machine's load drifts over minutes: measured one size after
     # the other, the drift between the first size and the last went into their ratio),

@@ -41,6 +41,8 @@ from ipc.direct import check_endpoint
 from ipc.memory import give_back
 from ipc.permissions import Permissions, Subject
 from ipc.record import Recorder, open_recorder
+from ipc.schema import spec_of
+from ipc.wakes import Wakes
 from ipc.zap import KeyAuthenticator
 
 log = logging.getLogger("ipc.central")
@@ -85,6 +87,18 @@ MAX_SUBJECT_RIGHTS = 100_000  # (sender, topic, subject) answers kept (then aske
 TRIM_AFTER_CLOSES = 64  # connections closed before the memory they held is given back
 TRIM_AGAIN_S = 2.0  # and once more this long after, for what libzmq freed meanwhile
 MAX_OPEN_QUERIES = 100_000  # queries forwarded and not yet answered (the oldest forgotten)
+_TICK = spec_of(P.ClockTick).topic  # the clock's tick: handed to the modules woken too
+
+
+def _tick_time(frame: bytes, payload_at: int) -> float:
+    """A clock tick's time (-inf if it has none: it wakes no one)."""
+    try:
+        t = msgpack.unpackb(frame[payload_at:])[0]
+    except Exception:  # a malformed tick: its subscribers are told by their decoding
+        return -math.inf
+    return float(t) if isinstance(t, (int, float)) else -math.inf
+
+
 UNREGISTERED = "<unregistered>"  # what central counts frames from unknown identities under
 
 
@@ -279,7 +293,9 @@ class Central:
             P.ROUTE: self._on_route,
             P.COPY: self._on_copy,
             P.PRESENCE: self._on_presence,
+            P.WAKE: self._on_wake,
         }
+        self._wakes = Wakes()  # modules asleep until a simulated time (ipc/wakes.py)
 
     def _bind(self, address: str) -> str:
         try:
@@ -640,6 +656,7 @@ class Central:
                 if not idents:
                     del self._subs[topic]
         self._topics.pop(ident, None)
+        self._wakes.forget(ident)
         self._quiet_waiters = [w for w in self._quiet_waiters if w[0] != ident]
         for counter in (self._accepted, self._delivered):
             counter.pop(ident, None)
@@ -741,6 +758,14 @@ class Central:
             self._topics[ident] += 1
             self._subs.setdefault(topic, []).append(ident)
 
+    def _on_wake(self, ident: bytes, frame: bytes) -> None:
+        if len(frame) != P.PREFIX + P.WAKE_AT.size:
+            raise ValueError(f"a wake-up of {len(frame) - P.PREFIX} bytes (8)")
+        (at,) = P.WAKE_AT.unpack_from(frame, P.PREFIX)
+        if math.isnan(at):
+            raise ValueError("a wake-up at no time (NaN)")
+        self._wakes.set(ident, at if at >= 0 else None)
+
     def _on_unsub(self, ident: bytes, frame: bytes) -> None:
         topic = frame[P.PREFIX :]
         idents = self._subs.get(topic, [])
@@ -833,6 +858,14 @@ class Central:
             dest = self._ids.get(frame[start + 1 : end])
             receivers = [dest] if dest in receivers else []
         receivers = receivers or []
+        if (
+            topic == _TICK
+            and self._wakes
+            and end == start + 1
+            and (self._clock_name is None or self._names[ident] == self._clock_name)
+        ):  # the clock's tick (any, in a system with no clock named): for those woken too
+            woken = [d for d in self._wakes.due(_tick_time(frame, end)) if d not in receivers]
+            receivers = [*receivers, *woken] if woken else receivers
         self._forward(P.PUB, ident, frame, receivers, start, end)
         if self._recorder is not None:
             self._record("pub", self._names[ident], topic, receivers, frame)

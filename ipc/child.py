@@ -134,6 +134,13 @@ def cpu_of(pid: int = 0) -> int | None:
     return _stat_field(pid or "self", 39)
 
 
+def available_cpus() -> int:
+    """How many CPUs this process may run on (its affinity; the machine's where unknown)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def run_on_one_cpu(index: int | None = None) -> int | None:
     """Keep this process on one CPU: the ``index``-th of those it may use (counted modulo
     their number), or with None the one it runs on now.

@@ -50,10 +50,13 @@ from ipc.clock import Clock, WallClock
 from ipc.direct import DIRECT_QUERY, DirectQueries
 from ipc.errors import ConnectError, IpcError, MessageError, QueryError, QueryTimeout
 from ipc.inbox import Inbox, Incoming
-from ipc.protocol import Counts
+from ipc.protocol import ClockTick, Counts
 from ipc.router import FrameRouter
 from ipc.schema import MessageSpec, lookup, pack, spec_of
 from ipc.timers import Timer, TimerQueue
+
+_TICK_SPEC = spec_of(ClockTick)
+_TICK_TOPIC = _TICK_SPEC.topic
 
 log = logging.getLogger("ipc.module")
 
@@ -376,7 +379,12 @@ class Module(DirectQueries):
         self._observe: Callable[[float], None] | None = observe if self._sim_clock else None
         self._demand_clock = bool(getattr(self.clock, "on_demand", False))
         self._clock_holds = 0
-        self._clock_on = False
+        self._clock_on = False  # taking every tick
+        # On the tick's own clock, timers alone need no tick but their own: central hands the
+        # module the one due at its next timer (ipc/wakes.py). (A clock taken from another
+        # message, the poses, takes every one of them while it is needed.)
+        self._wakeable = self._demand_clock and getattr(self.clock, "message", None) is ClockTick
+        self._wake_sent: float | None = None  # the time central was last asked to wake us at
         # Central's presence (see _Heartbeat): what is sent while it is lost is held here.
         self._central_state = "up"
         self._central_seen = 0  # the heartbeat thread's changes acted on
@@ -985,6 +993,8 @@ class Module(DirectQueries):
         self._peers |= now
         for topic in self._subs:
             self._sock.send(P.SUB + self._identity + topic)
+        if self._wake_sent is not None:
+            self._sock.send(P.WAKE + self._identity + P.WAKE_AT.pack(self._wake_sent))
         if self._direct is not None:
             self._sock.send(P.DIRECT + self._identity + self._direct.endpoint.encode())
         if self._answering:
@@ -1106,7 +1116,7 @@ class Module(DirectQueries):
         deadline = self._timers.next_deadline()
         if deadline is not None and deadline <= self.clock.now():
             return 2
-        if self._demand_clock and (self._clock_holds > 0 or deadline is not None) != self._clock_on:
+        if self._demand_clock and self._clock_wanted() != (self._clock_on, self._wake_sent):
             return 2
         if self._reports_wanted:
             counts = (
@@ -1128,14 +1138,25 @@ class Module(DirectQueries):
                 return 1
         return 0
 
+    def _clock_wanted(self) -> tuple[bool, float | None]:
+        """What an on-demand clock should take: every tick (held, or timers pending on a
+        clock that is not the tick's), and the time to be woken at (the next timer's)."""
+        deadline = self._timers.next_deadline()
+        if self._clock_holds > 0 or (deadline is not None and not self._wakeable):
+            return True, None
+        return False, deadline if self._wakeable else None
+
     def _update_clock(self) -> None:
-        want = self._clock_holds > 0 or self._timers.next_deadline() is not None
-        if want != self._clock_on:
-            self._clock_on = want
-            if want:
+        every, wake = self._clock_wanted()
+        if every != self._clock_on:
+            self._clock_on = every
+            if every:
                 self.clock.attach(self)  # type: ignore[attr-defined]
             else:
                 self.clock.detach(self)  # type: ignore[attr-defined]
+        if wake != self._wake_sent:
+            self._wake_sent = wake
+            self._control(P.WAKE, P.WAKE_AT.pack(-1.0 if wake is None else wake))
 
     def _wait_time(self, timeout: float | None) -> float | None:
         wait = timeout
@@ -1254,7 +1275,18 @@ class Module(DirectQueries):
         if self._observe is not None:
             self._observe(P.sim_time(frame))
         key = topic if kind == P.PUB else topic + b"?"
+        if key == _TICK_TOPIC and self._wakeable and key not in self._subs:
+            self._woken(payload)
         self._inbox.push(kind, key, peer.decode(), seq, sent_at, qid, payload, time.time())
+
+    def _woken(self, payload: bytes) -> None:
+        """A tick central woke us with (ipc/wakes.py): the clock takes it, as subscribed (the
+        inbox then drops it, counted as consumed); its timers fire in this step."""
+        try:
+            tick = _TICK_SPEC.decode(payload)
+        except MessageError:
+            return  # dropped and counted all the same
+        self.clock._on_tick(tick, None)  # type: ignore[attr-defined]
 
     def _on_resp(self, frame: bytes) -> None:
         seq, sent_at, qid, topic, peer, payload = P.parse_data(frame)

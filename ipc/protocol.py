@@ -126,6 +126,10 @@ DIRECT = b"J"  # module -> central: the endpoint it answers queries at directly
 ROUTE = b"T"  # where to ask a query directly (module -> central, and the answer)
 COPY = b"Y"  # module -> central: a direct query and its reply, to be recorded
 PRESENCE = b"N"  # module -> central: tell me of connects and disconnects (answer: names)
+# module -> central: hand me the first clock tick at or after this simulated time (a float64,
+# little-endian; negative: none), as if subscribed to it then (ipc/wakes.py).
+WAKE = b"L"
+WAKE_AT = struct.Struct("<d")
 
 IDENT_LEN = 16
 BROADCAST = b"\xff" * IDENT_LEN

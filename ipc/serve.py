@@ -15,12 +15,18 @@ import zmq
 
 from ipc.module import Module
 
+# How often every module is stepped whatever it says it wants (a net: what it wants is
+# all that a step does). At every 0.05 s, on a site of 10 ladders in one process, these
+# sweeps were half of all module steps: 214 modules each time, most with nothing to do.
+SWEEP_S = 1.0
+
 
 def serve(
     modules: Sequence[Module],
     until: Callable[[], bool] | None = None,
     poll: float = 0.05,
     tick: Callable[[], object] | None = None,
+    sweep: float = SWEEP_S,
 ) -> None:
     """Service ``modules`` until ``until()`` is true (or forever), waiting on all their sockets.
 
@@ -28,9 +34,9 @@ def serve(
     :meth:`tdl.Executive.run_agenda`). Each round
     steps only the modules with something to do (a frame waiting on the socket, work
     queued, a timer due, counts to report: :meth:`Module._wants_step`), found by one poll
-    of every socket at once; every module is stepped at least each ``poll`` seconds all
+    of every socket at once; every module is stepped at least each ``sweep`` seconds all
     the same. (Stepping all 25 modules of the one-process demo every round took most of
-    its time.)
+    its time.) A round with nothing to do waits up to ``poll`` seconds.
     """
     poller = zmq.Poller()
     owner = {}
@@ -48,7 +54,7 @@ def serve(
         ready = {owner[s] for s, _ in poller.poll(0)}
         wants = {m: m._wants_step() for m in modules}
         now = time.monotonic()
-        if now - swept >= poll:
+        if now - swept >= sweep:
             due, swept = list(modules), now
         else:
             due = [m for m in modules if m in ready or wants[m]]

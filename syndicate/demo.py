@@ -16,10 +16,11 @@ import threading
 import time
 from typing import Any
 
+from ipc.child import available_cpus
 from simulator.model import DataError, load_kinds
 from syndicate import usertree
 from syndicate.hybrid import parse_roles
-from syndicate.launcher import ChildDied, Stack
+from syndicate.launcher import WHOLE, ChildDied, Stack, split_fleet
 from syndicate.messages import Progress, Report
 from syndicate.options import OptionError, RunOptions
 from syndicate.precheck import check_world
@@ -139,10 +140,11 @@ def _roles_refused(opts: RunOptions, site: Any) -> str:
 def _process_count(opts: RunOptions, site: Any, planned: bool) -> int:
     """The run's processes, central aside (the paper's 7 robots: 23, 9 or 1)."""
     n = len(site.roster)
-    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1}[opts.placement]
-    count += len(opts.real)
-    count += 1 if planned and opts.placement != "one" else 0
-    return count + (len(opts.breakdowns) if opts.placement == "one" else 0)  # each its own
+    shares = len([s for s in split_fleet([""] * n, available_cpus()) if s])
+    count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1, "cores": shares}
+    count = count[opts.placement] + len(opts.real)
+    count += 1 if planned and opts.placement not in WHOLE else 0
+    return count + (len(opts.breakdowns) if opts.placement in WHOLE else 0)  # each its own
 
 
 def stack_of(opts: RunOptions, site: Any, planned: bool) -> Stack:

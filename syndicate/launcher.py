@@ -32,6 +32,7 @@ from typing import Any
 import ipc
 from behaviors.messages import Goal
 from ipc.child import (
+    available_cpus,
     check_cpu_choice,
     child_setup,
     cpu_seconds_of,
@@ -53,7 +54,13 @@ from tdl import Executive
 # user may lower a process's priority; none but root may raise it, hence this way round.
 # In lockstep every process waits on the barrier anyway: all run at the same priority.
 DELIBERATIVE_NICE = 5
-PLACEMENTS = ("separate", "per-robot", "one")
+PLACEMENTS = ("separate", "per-robot", "one", "cores")
+# The placements whose system (central inside, the simulator, the leader, the planner and
+# robots) is one process: syndicate.allinone.
+WHOLE = ("one", "cores")
+# The system's share of the fleet in "cores", against another process's (it runs the
+# simulator, central, the leader and the planner besides).
+SYSTEM_SHARE = float(os.environ.get("SYN_SYSTEM_SHARE", "0.5"))
 READY_BASE_S = 30.0  # s: a start's allowance, and half a second per process
 WORKING_CPU = 0.2  # of a core: processes using this much while starting are working
 STALL_S = 10.0  # s: processes not ready that use no CPU for this long are stuck
@@ -162,6 +169,7 @@ class Stack:
         control_nice: int = 0,
         control_fifo: int = 0,
         cpu: str = "auto",
+        cores: int = 0,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -171,8 +179,10 @@ class Stack:
             )
         if not behaviors and placement != "separate":
             raise ValueError("behaviors=False needs the 'separate' placement")
-        if executives and not leader and placement == "one":
+        if executives and not leader and placement in WHOLE:
             raise ValueError("leader=False needs the 'separate' or 'per-robot' placement")
+        if placement == "cores" and not executives:
+            raise ValueError("the 'cores' placement is of the whole system (executives=True)")
         self.mode, self.placement, self.client = mode, placement, client
         if not 0 <= control_fifo <= 99:
             raise ValueError(
@@ -180,6 +190,9 @@ class Stack:
             )
         self.control_nice, self.control_fifo = control_nice, control_fifo
         self.cpu = check_cpu_choice(cpu)
+        if cores < 0:
+            raise ValueError(f"cores: the processes of the 'cores' placement, got {cores}")
+        self.cores = cores or available_cpus()
         self.with_behaviors = behaviors
         self.with_executives = executives
         self.with_leader = executives and leader
@@ -355,7 +368,7 @@ class Stack:
         stays apart, so that routing a pose never waits for the GIL of the process it is
         routed to, and its restart policy holds."""
         return (
-            self.placement == "one"
+            self.placement in WHOLE
             and self.with_executives
             and self.mode == "lockstep"
             and self.keys is None
@@ -481,7 +494,13 @@ class Stack:
                 for n in self.robots:
                     fault = ["--break-at", str(self.breakdowns[n])] if n in self.breakdowns else []
                     self._spawn(n, "-m", runner, "--scenario", sc, "--robot", n, *mode, *fault)
-            elif self.with_executives:  # "one": the whole system in one process
+            elif self.with_executives:  # "one" and "cores": the system in one process
+                # "cores": the other shares of the fleet, a process a core (syndicate.robot).
+                for i, share in enumerate(self.shares[1:], 1):
+                    robots = [a for n in share for a in ("--robot", n)]
+                    cpu = ["--cpu", self._share_cpu(i)]
+                    runner = ["-m", "syndicate.robot", "--scenario", sc]
+                    self._spawn(f"robots-{i}", *runner, *robots, *mode, *cpu)
                 # A robot that breaks down is a process of its own, so that it can leave.
                 for n in sorted(self.breakdowns):
                     at = ["--break-at", str(self.breakdowns[n])]
@@ -492,7 +511,7 @@ class Stack:
             else:
                 robots = [a for n in self.robots for a in ("--robot", n)]
                 self._spawn("robots", "-m", "behaviors.layer", "--scenario", sc, *robots, *mode)
-            whole = self.with_executives and self.placement == "one"
+            whole = self.with_executives and self.placement in WHOLE
             if self.with_executives and not whole:
                 if self.placement == "separate":
                     for n in self.robots:
@@ -579,7 +598,7 @@ class Stack:
     def _spawn_system(self, *options: str) -> None:
         """Start the one-process system (``syndicate.allinone``), with ``options`` of its
         own; it waits for this stack's client and the processes outside it."""
-        apart = sorted(self.breakdowns)
+        apart = sorted({*self.breakdowns, *(n for share in self.shares[1:] for n in share)})
         self._spawn(
             "system",
             "-m",
@@ -601,9 +620,26 @@ class Stack:
             *(["--apart", ",".join(apart)] if apart else []),
             *self._leader_args(),
             "--cpu",
-            self.cpu,
+            self._share_cpu(0),
             *options,
         )
+
+    @property
+    def shares(self) -> list[list[str]]:
+        """The fleet's robots by process in the ``cores`` placement, the system's first (its
+        share smaller: the simulator, central and the leader run there too); one share of
+        every robot (bar those that break down, each a process of its own) otherwise."""
+        robots = [n for n in self.robots if n not in self.breakdowns]
+        if self.placement != "cores":
+            return [robots]
+        return split_fleet(robots, self.cores)
+
+    def _share_cpu(self, i: int) -> str:
+        """Where share ``i``'s process runs: in ``cores``, each on a CPU of its own (from
+        ``cpu``'s index if one is given); else ``cpu`` itself."""
+        if self.placement != "cores" or self.cpu == "none":
+            return self.cpu
+        return str((0 if self.cpu == "auto" else int(self.cpu)) + i)
 
     def _site_args(self) -> list[str]:
         out = ["--world", self.world_dir] if self.world_dir else []
@@ -819,6 +855,20 @@ def recording_outcome(path: str, central_log: str) -> dict[str, Any]:
         "span_s": round(span, 6),
         "error": failed,
     }
+
+
+def split_fleet(robots: list[str], processes: int, system: float = SYSTEM_SHARE) -> list[list[str]]:
+    """``robots`` in ``processes`` shares of consecutive robots (a cell's together: they work
+    together), the first (the system's) ``system`` of the others' size."""
+    if processes <= 1:
+        return [list(robots)]
+    weights = [system] + [1.0] * (processes - 1)
+    total, shares, at = sum(weights), [], 0
+    for k, w in enumerate(weights):
+        end = len(robots) if k == processes - 1 else at + round(len(robots) * w / total)
+        shares.append(robots[at:end])
+        at = end
+    return shares
 
 
 def _subject(msg_type: type, *senders: str) -> ipc.Subject:

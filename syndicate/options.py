@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from syndicate.launcher import PLACEMENTS
+
 
 class OptionError(ValueError):
     """An option's value that cannot be taken (the message names the option)."""
@@ -115,8 +117,9 @@ class RunOptions:
         "separate",
         "--placement",
         "separate: the paper's 23 processes; per-robot: one process per robot; one: "
-        "everything in one process",
-        choices=("separate", "per-robot", "one"),
+        "everything in one process; cores: the fleet shared among a process a CPU, each "
+        "bound to its own (the first one's process)",
+        choices=PLACEMENTS,
     )
     pose_rate: float = option(
         50.0, "--pose-rate", "realtime: poses per second (Hz)", type=positive(float, "--pose-rate")

@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import logging
 import threading
+from collections.abc import Set as AbstractSet
 from typing import Any
 
 import ipc
@@ -41,6 +42,7 @@ from ipc import ClockTick
 from simulator.messages import answer_ready
 from syndicate.messages import PlanDone
 from syndicate.planner.jit import just_in_time
+from syndicate.planner.lookup import PlanLookup, with_successors
 from syndicate.planner.model import Problem, Robot, make_problem
 from syndicate.planner.solve import (
     INF,
@@ -146,11 +148,16 @@ class Planner:
         self.finished = False
         self.acked = False  # the leader has the account (or is gone)
         self._seen: tuple = ()  # what _decide last looked at
+        self._lookup = PlanLookup()  # what the looks read of the plan, made once a plan
         self.origin = 0.0
         bus.on_disconnect(self._disconnected)
         # A timer keeps this module's clock current in lockstep (it is otherwise woken only
         # by what it receives): re-plans are stamped with their time, late steps noticed.
         bus.add_timer(1.0, lambda timer, now: None)
+        # And in lockstep every tick, as it had with a timer pending before a module with
+        # timers alone was woken only at them (ipc/wakes.py): a cell change departs at the
+        # first step of its time, a late step is noticed in the step it is late.
+        bus.hold_clock(True)
         bus.subscribe(ClockTick, self._begin)
         bus.on_idle(self._decide)
         answer_ready(bus)
@@ -249,24 +256,25 @@ class Planner:
                 self.first_plan = got
             self.plan = got
 
-    def _over(self, skip: set[str]) -> bool:
+    def _over(self, skip: AbstractSet[str]) -> bool:
         live = [s for s in self.problem.steps if s not in self.ended and s not in skip]
         return not live and all(n.done for n in self.nodes.values())
 
-    def _given_up(self) -> set[str]:
+    def _given_up(self) -> AbstractSet[str]:
         """Steps that will not run: dropped by the plan, or after a failed one; once the
         run is stopped, every step not over."""
         if self.stopped is not None:
             return set(self.problem.steps) - set(self.ended)
-        return with_successors(self.problem, set(self.plan.dropped) | set(self.failed))
+        return self._look().given_up(self.failed)
+
+    def _look(self) -> PlanLookup:
+        return self._lookup.of(self.problem, self.plan)
 
     def _ready(self, step: str) -> bool:
         st = self.problem.steps[step]
         if any(p not in self.ended for p in st.preds):
             return False
-        for rid, role in self.problem.roles.items():
-            if role.first != step:
-                continue
+        for rid in self._look().starts(step):
             for n in self.plan.assign.get(rid, []):
                 seq = self.plan.order.get(n, [])
                 i = seq.index(rid) if rid in seq else 0
@@ -276,9 +284,9 @@ class Planner:
                         return False
         return True
 
-    def _dispatch(self, skip: set[str]) -> None:
+    def _dispatch(self, skip: AbstractSet[str]) -> None:
         self._start_moves(skip)
-        for s in sorted(self.problem.steps, key=lambda s: (self.plan.start.get(s, INF), s)):
+        for s in self._look().order:
             if s in self.nodes or s in skip or not self._ready(s) or not self._moved_for(s):
                 continue
             gone = [n for n in self.plan.robots_of(s, self.problem) if not self.bus.is_connected(n)]
@@ -290,7 +298,7 @@ class Planner:
             self.nodes[s] = self.executive.spawn(call, on="leader")
             self.began[s] = self.now()
 
-    def _start_moves(self, skip: set[str]) -> None:
+    def _start_moves(self, skip: AbstractSet[str]) -> None:
         """Send robots to other cells when the plan says: once each is done with its previous
         role and its departure time (which keeps its route clear of others') has come,
         whether or not the steps before its new role are over (it drives meanwhile)."""
@@ -319,9 +327,8 @@ class Planner:
         """Whether every robot the plan brings from another cell for the roles this step
         starts has arrived; hands the leader the moves not yet handed down."""
         arrived = True
-        for rid, role in self.problem.roles.items():
-            if role.first != step:
-                continue
+        for rid in self._look().starts(step):
+            role = self.problem.roles[rid]
             for n in self.plan.assign.get(rid, []):
                 robot = self.problem.robots[n]
                 if robot.station == role.ladder:
@@ -519,16 +526,3 @@ class Planner:
 def _waiting(w: tuple[float, float] | None) -> dict[str, float] | None:
     """The first plan's waiting holding parts (s): as run, and after the just-in-time pass."""
     return None if w is None else {"before": round(w[0], 3), "after": round(w[1], 3)}
-
-
-def with_successors(problem: Problem, seeds: set[str]) -> set[str]:
-    """``seeds`` and every step after any of them (by the steps' predecessors)."""
-    out = set(seeds)
-    grew = True
-    while grew:
-        grew = False
-        for s, st in problem.steps.items():
-            if s not in out and any(p in out for p in st.preds):
-                out.add(s)
-                grew = True
-    return out

@@ -84,38 +84,39 @@ def test_an_on_demand_clock_takes_ticks_only_while_timers_are_pending(central_th
     clock = ipc.SimClock(on_demand=True)
     with ipc.Module("sim", address) as sim, ipc.Module("ctl", address, clock=clock) as ctl:
         pings: list[int] = []
-        ticks: list[int] = []
+        ticks: list[int] = []  # the steps whose tick reached ctl
         ctl.subscribe(Ping, lambda m, e: pings.append(m.n))
-        # (the clock's own subscription, when it has one, sees the ticks first)
         ctl.listen(0.05)
 
         def tick(step: int) -> None:
             ctl.system_counts()  # central has what ctl sent (subscriptions) before this
-            before = clock.step
+            before = ctl.counts.received
             sim.publish(ipc.ClockTick(time=step * 0.1, step=step))
             sim.publish(Ping(step))  # after the tick: once it is here, so is the tick
             while not pings or pings[-1] != step:
                 ctl.listen(0.05)
-            if clock.step != before:
+            if ctl.counts.received - before == 2:
                 ticks.append(step)
 
         for step in range(1, 4):  # no timer: the ticks are not even delivered
             tick(step)
-        assert ticks == [] and ctl.counts.received == 3
+        assert ticks == [] and ctl.counts.received == 3 and clock.now() == 0.0
         fired: list[float] = []
         ctl.call_later(0.25, lambda t, now: fired.append(now))  # due at 0.25 s
+        ctl.call_later(0.55, lambda t, now: fired.append(now))  # and at 0.55 s
         for step in range(4, 9):
             tick(step)
-        print(fired, ticks)
-        assert [round(t, 6) for t in fired] == [0.4]  # the first tick past its time
-        assert ticks == [4]  # only while it was pending
+        # Woken by central with the first tick at or past each timer's time, and by no other
+        # (ipc/wakes.py): the timers fire in the steps they would with every tick taken.
+        assert [round(t, 6) for t in fired] == [0.4, 0.6]
+        assert ticks == [4, 6]
         ctl.hold_clock(True)  # held: every tick, timers or not
         for step in range(9, 12):
             tick(step)
-        assert ticks == [4, 9, 10, 11]
+        assert ticks == [4, 6, 9, 10, 11]
         ctl.hold_clock(False)
         tick(12)
-        assert ticks == [4, 9, 10, 11]
+        assert ticks == [4, 6, 9, 10, 11]
         with pytest.raises(ipc.IpcError, match="without a hold"):
             ctl.hold_clock(False)
 

@@ -10,6 +10,7 @@ import pytest
 
 from syndicate.cli import build_parser
 from syndicate.demo import run
+from syndicate.launcher import PLACEMENTS
 from syndicate.options import OptionError, RunOptions
 
 
@@ -24,7 +25,7 @@ def test_the_command_line_is_the_options_and_its_defaults_theirs() -> None:
         a for a in build_parser()._subparsers._group_actions[0].choices["demo"]._actions
         if a.dest == "placement"
     )  # fmt: skip
-    assert demo.choices == ("separate", "per-robot", "one") and "--break" in flags
+    assert demo.choices == PLACEMENTS and "--break" in flags
 
 
 def test_each_option_parses_to_its_field() -> None:
