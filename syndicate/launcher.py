@@ -60,7 +60,8 @@ PLACEMENTS = ("separate", "per-robot", "one", "cores")
 WHOLE = ("one", "cores")
 # The system's share of the fleet in "cores", against another process's (it runs the
 # simulator, central, the leader and the planner besides).
-SYSTEM_SHARE = float(os.environ.get("SYN_SYSTEM_SHARE", "0.5"))
+# (At 10 ladders, 0.5: rtf 0.82; 0.25: 0.54; 1.0: 0.75.)
+SYSTEM_SHARE = 0.5
 READY_BASE_S = 30.0  # s: a start's allowance, and half a second per process
 WORKING_CPU = 0.2  # of a core: processes using this much while starting are working
 STALL_S = 10.0  # s: processes not ready that use no CPU for this long are stuck
