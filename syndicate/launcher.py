@@ -498,6 +498,8 @@ class Stack:
             elif self.with_executives:  # "one" and "cores": the system in one process
                 # "cores": the other shares of the fleet, a process a core (syndicate.robot).
                 for i, share in enumerate(self.shares[1:], 1):
+                    if not share:  # more CPUs than robots
+                        continue
                     robots = [a for n in share for a in ("--robot", n)]
                     cpu = ["--cpu", self._share_cpu(i)]
                     runner = ["-m", "syndicate.robot", "--scenario", sc]

@@ -14,6 +14,7 @@ def test_the_fleet_is_shared_in_order_with_a_smaller_share_for_the_system() -> N
     assert [len(s) for s in split_fleet(robots, 4)] == [10, 20, 20, 20]
     assert split_fleet(robots, 1) == [robots]
     assert [len(s) for s in split_fleet(robots[:7], 2, system=1.0)] == [4, 3]
+    assert [len(s) for s in split_fleet(robots[:2], 4)] == [0, 1, 1, 0]  # none spawned
 
 
 def test_a_robot_that_breaks_down_is_in_no_share() -> None:
