@@ -28,7 +28,7 @@ from behaviors.messages import REAL_LOST
 from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
 from simulator.geometry import Pose, integrate, twist_to, wrap
 from simulator.guard import SLACK, over_limit, speed_up_scale
-from simulator.messages import Poses, RealLost, Switched, VelocityCommand
+from simulator.messages import OwnPose, RealLost, Switched, VelocityCommand
 from simulator.model import RobotKind
 
 DONE_M = 1e-4  # m: a goal is reached within this (in lockstep it lands exactly)
@@ -74,7 +74,7 @@ class Controller:
     """Drives one robot.
 
     Args:
-        bus: its module (give it ``SimClock(Poses, on_demand=True)`` in lockstep). It
+        bus: its module (give it ``SimClock(OwnPose, on_demand=True)`` in lockstep). It
             takes the poses only while it has a goal: an idle controller is not woken.
         robot: the robot's name.
         kind: its kind (limits).
@@ -188,7 +188,7 @@ class Controller:
             return
         if not self.listening:  # the poses (and on them, the clock) from the next step on
             self.listening = True
-            self.bus.subscribe(Poses, self._on_poses, queue_length=1)
+            self.bus.subscribe(OwnPose, self._on_poses, queue_length=1)
             self.bus.hold_clock(True)
 
     @staticmethod
@@ -257,7 +257,7 @@ class Controller:
         self.goal = None
         if self.listening:
             self.listening = False
-            self.bus.unsubscribe(Poses, self._on_poses)
+            self.bus.unsubscribe(OwnPose, self._on_poses)
             self.bus.hold_clock(False)
 
     def _make_plan(self, g: M.Goal) -> Plan | None:
@@ -324,9 +324,9 @@ class Controller:
 
     # ------------------------------------------------------------- control
 
-    def _on_poses(self, poses: Poses, env: ipc.Envelope) -> None:
-        me = next((r for r in poses.robots if r.name == self.robot), None)
-        if me is None:
+    def _on_poses(self, poses: OwnPose, env: ipc.Envelope) -> None:
+        me = poses.robot
+        if me.name != self.robot:
             return
         pose = Pose(me.x, me.y, me.theta)
         self.here = pose

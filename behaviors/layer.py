@@ -16,7 +16,7 @@ import sys
 import ipc
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
-from simulator.messages import Poses, answer_ready
+from simulator.messages import OwnPose, answer_ready
 from simulator.model import load_scenario
 
 
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.robot:
         if args.part in ("both", "controller"):
             ctl = ipc.Module(
-                f"{name}.controller", args.central, clock=ipc.lockstep_clock(lock, Poses)
+                f"{name}.controller", args.central, clock=ipc.lockstep_clock(lock, OwnPose)
             )
             Controller(ctl, name, specs[name].kind, scenario.step)
             modules.append(ctl)

@@ -130,6 +130,8 @@ class Central:
         also_at: further addresses to listen at, each like ``address`` (modules
             reach the same central at any of them): an ``inproc://`` one for the modules
             in central's own process beside an ``ipc://`` one for the others.
+        unrecorded: names of messages routed but not recorded: those whose content another
+            message recorded holds (a robot's own pose, an entry of the step's poses).
 
     Raises:
         zmq.ZMQError: the address is in use.
@@ -148,6 +150,7 @@ class Central:
         keys: str | Path | None = None,
         backlog: int = backlog_bounds.FRAMES,
         backlog_bytes: int = backlog_bounds.BYTES,
+        unrecorded: Iterable[str] = (),
         also_at: tuple[str, ...] = (),
     ) -> None:
         address = central_address(address)
@@ -296,6 +299,9 @@ class Central:
             P.WAKE: self._on_wake,
         }
         self._wakes = Wakes()  # modules asleep until a simulated time (ipc/wakes.py)
+        # Published but not recorded: what another message recorded holds (a robot's own
+        # pose, an entry of the step's poses), which would multiply the recording.
+        self._unrecorded_topics = {t.encode() for t in unrecorded}
 
     def _bind(self, address: str) -> str:
         try:
@@ -867,7 +873,7 @@ class Central:
             woken = [d for d in self._wakes.due(_tick_time(frame, end)) if d not in receivers]
             receivers = [*receivers, *woken] if woken else receivers
         self._forward(P.PUB, ident, frame, receivers, start, end)
-        if self._recorder is not None:
+        if self._recorder is not None and topic not in self._unrecorded_topics:
             self._record("pub", self._names[ident], topic, receivers, frame)
 
     def _on_query(self, ident: bytes, frame: bytes) -> None:

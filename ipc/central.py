@@ -52,6 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser, *, address: bool = True) -> N
         "e.g. syndicate.view.foxglove:FoxgloveAnnotator",
     )
     parser.add_argument(
+        "--unrecorded",
+        metavar="TYPES",
+        default="",
+        help="comma-separated message names published but not recorded: those another "
+        "message recorded holds (e.g. sim.OwnPose, each an entry of sim.Poses)",
+    )
+    parser.add_argument(
         "--record-in-process",
         action="store_true",
         help="write the recording in central's own process (default: a process of its own, "
@@ -129,6 +136,7 @@ def from_arguments(
             permissions=permissions,
             keys=args.keys,
             also_at=also_at,
+            unrecorded=[t for t in args.unrecorded.split(",") if t],
         )
     except (ValueError, zmq.ZMQError) as exc:
         if hasattr(record, "close"):

@@ -2,8 +2,8 @@
 
 Published once when the run starts: :class:`Layout` (what is in the world,
 for viewers and recordings). Published each step: :class:`Poses` (every
-robot's pose; subscribe with queue length 1) and, in lockstep,
-``ipc.ClockTick``. Published on change:
+robot's pose; subscribe with queue length 1), :class:`OwnPose` (each robot's own, to
+its controller alone) and, in lockstep, ``ipc.ClockTick``. Published on change:
 :class:`WorldState` (as ``sim.WorldChanged``), :class:`CollisionEvent`,
 :class:`ContactEvent`. Received: :class:`VelocityCommand` (a robot's body
 twist, held until the next). Queries: :class:`GrabRequest` ->
@@ -47,6 +47,19 @@ class Poses:
     time: float
     step: int
     robots: list[RobotPose]
+    stamp: float = 0.0
+
+
+@ipc.message("sim.OwnPose", hold=False)
+class OwnPose:
+    """One robot's entry of the step's :class:`Poses`, sent to that robot's controller
+    alone (``to="<robot>.controller"``): all a controller reads of the poses. Each of N
+    controllers decoding the whole fleet's cost the square of the fleet a step (76 us a
+    controller at 70 robots: 5.3 ms a step)."""
+
+    time: float
+    step: int
+    robot: RobotPose
     stamp: float = 0.0
 
 

@@ -322,6 +322,16 @@ class Simulator:
             time.time(),
         )
 
+    def _publish_poses(self) -> None:
+        """The step's poses: every robot's, for whoever watches (a viewer, a recording, a
+        test), and each robot's own, to its controller alone (:class:`~M.OwnPose`)."""
+        poses, bus = self.poses(), self.bus
+        bus.publish(poses)
+        for r in poses.robots:
+            bus.publish(
+                M.OwnPose(poses.time, poses.step, r, poses.stamp), to=f"{r.name}.controller"
+            )
+
     def _advance(self, dt: float) -> None:
         if self.tracking:
             self._check_presence()
@@ -376,13 +386,13 @@ class Simulator:
                 observe(w.time)
             with bus.batch():  # the tick, the poses and the barrier's question: one frame
                 bus.publish(ipc.ClockTick(w.time, w.steps))
-                bus.publish(self.poses())
+                self._publish_poses()
                 bus.await_quiet(self.quiet_timeout)
             if on_step is not None:
                 on_step(self)
             self._advance(dt)
         bus.publish(ipc.ClockTick(w.time, w.steps))
-        bus.publish(self.poses())
+        self._publish_poses()
 
     def _run_realtime(
         self,
@@ -404,7 +414,7 @@ class Simulator:
                 last = now
                 with bus.batch():
                     bus.publish(ipc.ClockTick(w.time, w.steps))
-                    bus.publish(self.poses())
+                    self._publish_poses()
                 next_pub += period
                 if on_step is not None:
                     on_step(self)

@@ -96,7 +96,7 @@ def _run(args: argparse.Namespace, address: str | None) -> int:
         if spec.name in apart:
             continue
         ctl = ipc.Module(
-            f"{spec.name}.controller", address, clock=ipc.lockstep_clock(lock, S.Poses)
+            f"{spec.name}.controller", address, clock=ipc.lockstep_clock(lock, S.OwnPose)
         )
         beh = ipc.Module(f"{spec.name}.behaviors", address, clock=ipc.lockstep_clock(lock))
         Controller(ctl, spec.name, spec.kind, scenario.step)

@@ -346,6 +346,7 @@ class Stack:
                 ipc.spec_of(S.VelocityCommand).name: ("*.controller",),
                 ipc.spec_of(S.StopRequest).name: ("leader", self.client),
                 ipc.spec_of(S.Poses).name: ("simulator",),
+                ipc.spec_of(S.OwnPose).name: ("simulator",),
                 # A real robot's twists: from its twin in the simulator while it tracks,
                 # and from the task that brings it to its start (the leader's, or this
                 # stack's own client's: syndicate.hybrid.bring_real_to).
@@ -384,6 +385,8 @@ class Stack:
             str(permissions),
             *(["--keys", str(self.keys)] if self.keys is not None else []),
             *(["--record", record, "--types", MESSAGE_MODULES] if record else []),
+            # Each robot's own pose is its entry of the step's poses: recorded there.
+            *(["--unrecorded", ipc.spec_of(S.OwnPose).name] if record else []),
             *(self._mcap_options() if record.endswith(".mcap") else []),
         ]
 

@@ -16,7 +16,7 @@ import ipc
 from behaviors.blocks import Behaviors
 from behaviors.controller import Controller
 from ipc.child import CPU_CHOICES, cpu_choice_argument, run_on_one_cpu
-from simulator.messages import Poses, answer_ready
+from simulator.messages import OwnPose, answer_ready
 from simulator.model import load_scenario
 from syndicate.agent import serve as serve_agent
 
@@ -62,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     executives = []
     for name in args.robot:
         spec = specs[name]
-        ctl = ipc.Module(f"{name}.controller", args.central, clock=ipc.lockstep_clock(lock, Poses))
+        ctl = ipc.Module(
+            f"{name}.controller", args.central, clock=ipc.lockstep_clock(lock, OwnPose)
+        )
         beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
         Controller(ctl, name, spec.kind, scenario.step)
         Behaviors(beh, name)

@@ -15,7 +15,14 @@ import ipc
 from behaviors import messages as M
 from ipc import protocol as P
 from ipc.schema import pack
-from simulator.messages import Poses, RobotPose, VelocityCommand, WorldQuery, WorldState
+from simulator.messages import (
+    OwnPose,
+    Poses,
+    RobotPose,
+    VelocityCommand,
+    WorldQuery,
+    WorldState,
+)
 from simulator.model import load_kinds
 from tests.behaviors.rig import robot
 from tests.conftest import wait_until
@@ -31,6 +38,8 @@ def _send_raw(bus: ipc.Module, msg: object) -> None:
     fields = [getattr(msg, f) for f in spec.fields]
     if isinstance(msg, Poses):
         fields[2] = [[getattr(r, f) for f in ipc.spec_of(r).fields] for r in msg.robots]
+    if isinstance(msg, OwnPose):
+        fields[2] = [getattr(msg.robot, f) for f in ipc.spec_of(msg.robot).fields]
     payload = pack(fields)
     bus._send_data(P.PUB + bus._identity + bus._header() + spec.topic_field + b"\x00" + payload)
 
@@ -110,7 +119,7 @@ def send_bad_values(procs, sock_dir) -> BadValuesRun:
             lambda: any(s.id == 3 and s.state == "active" for s in statuses), 30, listen
         ), statuses
         for _ in range(5):  # forged poses, while the controller listens
-            forged = Poses(0.0, 0, [RobotPose("r1", math.nan, 0.0, math.inf)], time.time())
+            forged = OwnPose(0.0, 0, RobotPose("r1", math.nan, 0.0, math.inf), time.time())
             _send_raw(intruder, forged)
         t0 = time.monotonic()
         assert wait_until(

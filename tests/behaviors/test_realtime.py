@@ -15,7 +15,7 @@ from behaviors.commands import hold, move_to, rotate
 from behaviors.controller import Controller
 from behaviors.plans import LinePlan, Profile
 from simulator.geometry import Pose, integrate
-from simulator.messages import Poses, RobotPose, VelocityCommand
+from simulator.messages import OwnPose, RobotPose, VelocityCommand
 from simulator.model import load_kinds
 from tdl import goal
 from tests.behaviors.rig import Rig, robot
@@ -86,13 +86,13 @@ def _follow_line_with_old_poses(procs, sock_dir, ages: tuple[float, ...]) -> lis
                 pose, last = integrate(pose, *twist[0], now - last), now
                 track.append((now, pose))
                 if now >= next_pose:
-                    taken = Poses(
-                        0.0, k, [RobotPose("r1", pose.x, pose.y, pose.theta)], time.time()
+                    taken = OwnPose(
+                        0.0, k, RobotPose("r1", pose.x, pose.y, pose.theta), time.time()
                     )
                     held.append((now + ages[k % len(ages)], taken))
                     k, next_pose = k + 1, next_pose + 0.02
                 while held and held[0][0] <= now:
-                    plant.publish(held.popleft()[1])
+                    plant.publish(held.popleft()[1], to="r1.controller")
                 # Until the next pose is due (at most 2 ms): a command that comes meanwhile
                 # ends the wait at once, and the plant leaves the CPU to the controller.
                 due = min(next_pose, held[0][0]) if held else next_pose

@@ -31,6 +31,8 @@ def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> 
                 other.publish(S.VelocityCommand("c1", 1.0, 0.0, 2.0, 0, time.time()))
                 other_beh.publish(Goal(99, "c1", "line", dx=5.0), to="c1.controller")
                 evil.publish(S.Poses(0.0, 0, [S.RobotPose("c1", 9.0, 9.0, 0.0)], time.time()))
+                own = S.OwnPose(0.0, 0, S.RobotPose("c1", 9.0, 9.0, 0.0), time.time())
+                evil.publish(own, to="c1.controller")
             t0 = time.monotonic()
             with pytest.raises(ipc.QueryError, match="not permitted"):
                 evil.query(S.StopRequest(), to="simulator", timeout=10)
@@ -56,6 +58,7 @@ def test_forged_commands_and_a_forged_stop_are_refused_and_the_run_goes_on() -> 
     assert "a message from evil refused (may not send 'sim.Velocity')" in central_log
     assert "a message from evil refused (may not send 'sim.Stop')" in central_log
     assert "a message from evil refused (may not send 'sim.Poses')" in central_log
+    assert "a message from evil refused (may not send 'sim.OwnPose')" in central_log
     assert "from c9.controller refused (may not send 'sim.Velocity' for 'c1')" in central_log
     assert "from c9.behaviors refused (may not send 'ctl.Goal' for 'c1')" in central_log
 
