@@ -1116,7 +1116,7 @@ class Module(DirectQueries):
         deadline = self._timers.next_deadline()
         if deadline is not None and deadline <= self.clock.now():
             return 2
-        if self._demand_clock and self._clock_wanted() != (self._clock_on, self._wake_sent):
+        if self._demand_clock and self._clock_wanted(deadline) != (self._clock_on, self._wake_sent):
             return 2
         if self._reports_wanted:
             counts = (
@@ -1138,16 +1138,16 @@ class Module(DirectQueries):
                 return 1
         return 0
 
-    def _clock_wanted(self) -> tuple[bool, float | None]:
-        """What an on-demand clock should take: every tick (held, or timers pending on a
-        clock that is not the tick's), and the time to be woken at (the next timer's)."""
-        deadline = self._timers.next_deadline()
+    def _clock_wanted(self, deadline: float | None) -> tuple[bool, float | None]:
+        """What an on-demand clock should take, with the next timer due at ``deadline``:
+        every tick (held, or timers pending on a clock that is not the tick's), and the
+        time to be woken at (the next timer's)."""
         if self._clock_holds > 0 or (deadline is not None and not self._wakeable):
             return True, None
         return False, deadline if self._wakeable else None
 
     def _update_clock(self) -> None:
-        every, wake = self._clock_wanted()
+        every, wake = self._clock_wanted(self._timers.next_deadline())
         if every != self._clock_on:
             self._clock_on = every
             if every:

@@ -140,7 +140,9 @@ def _roles_refused(opts: RunOptions, site: Any) -> str:
 def _process_count(opts: RunOptions, site: Any, planned: bool) -> int:
     """The run's processes, central aside (the paper's 7 robots: 23, 9 or 1)."""
     n = len(site.roster)
-    shares = len([s for s in split_fleet([""] * n, available_cpus()) if s])
+    # The cores placement's processes, as the launcher shares the fleet (Stack.shares).
+    sharing = [""] * (n - len(opts.breakdowns))
+    shares = len([s for s in split_fleet(sharing, available_cpus()) if s])
     count = {"separate": 3 * n + 2, "per-robot": n + 2, "one": 1, "cores": shares}
     count = count[opts.placement] + len(opts.real)
     count += 1 if planned and opts.placement not in WHOLE else 0
