@@ -111,6 +111,7 @@ for _ in range(16):
 bus = ipc.Module("busy", sys.argv[1])
 losses = []
 bus.on_central(lambda state: losses.append(state) if state == "lost" else None)
+bus.on_central(lambda state: print("central", state, round(time.monotonic() - stop, 2), flush=True))
 print("up", flush=True)
 while time.monotonic() < stop:
     bus.listen(0.05)
@@ -119,30 +120,51 @@ bus.close()
 """
 
 
-def busy_module_losses(procs, central: str, seconds: float) -> tuple[list[str], str]:
+def busy_module_losses(procs, central: str, seconds: float) -> tuple[list[str], str, str]:
     """A module with 16 busy threads beside it, watched for ``seconds``: the losses the
-    watcher saw of it, and what it said of its own losses of central."""
+    watcher saw of it, what it said of its own losses of central, and what the watcher's
+    own bus went through (its losses of central, if any: what to look at when it fails)."""
     peer = procs.start("-c", BUSY, central, str(seconds + 5.0))  # it outlasts the watch
     assert peer.stdout.readline().strip() == "up", peer.stderr.read()
+    states: list[str] = []
     with ipc.Module("watcher", central) as bus:
         lost: list[str] = []
-        bus.on_disconnect(lost.append)
+        t0 = time.monotonic()
+        bus.on_disconnect(
+            lambda n: lost.append(n) or states.append(f"{n} gone at {time.monotonic() - t0:.2f} s")
+        )
+        bus.on_central(lambda s: states.append(f"central {s} at {time.monotonic() - t0:.2f} s"))
         assert wait_until(lambda: bus.is_connected("busy"), step=lambda: bus.listen(0.02))
         t_end = time.monotonic() + seconds
         while time.monotonic() < t_end:
             bus.listen(0.05)
         if not bus.is_connected("busy") and "busy" not in lost:
             lost.append("busy")
-    out = peer.stdout.readline().strip()  # when its own time is up
+    out = []
+    while line := peer.stdout.readline():  # when its own time is up
+        out.append(line.strip())
     peer.wait(timeout=20)
-    return lost, out
+    said = "; ".join(line for line in out if line.startswith("central"))
+    losses = next((line for line in out if line.startswith("losses")), "")
+    return lost, losses, f"watcher: {states}; busy module: {said}"
+
+
+def central_why(proc) -> str:
+    """The reasons central gave for each disconnection (it logs them with --verbose)."""
+    proc.terminate()
+    _, err = proc.communicate(timeout=10)
+    return "; ".join(line for line in err.splitlines() if "disconnected" in line)
 
 
 @pytest.mark.timeout(120)
-def test_sixteen_busy_threads_beside_a_module_make_no_false_loss_in_30_s(central_proc, procs):
+def test_sixteen_busy_threads_beside_a_module_make_no_false_loss_in_30_s(procs, sock_dir):
     """Liveness is libzmq's: its I/O thread answers pings whatever the Python threads do,
     so neither central nor the module takes the other for lost."""
-    lost, out = busy_module_losses(procs, central_proc, 30.0)
-    print(f"watcher saw {lost}; the busy module said {out!r}")
-    assert lost == []
-    assert out == "losses 0"
+    address = f"ipc://{sock_dir}/central"
+    central = procs.start("-m", "ipc.central", "--address", address, "--verbose")
+    assert central.stdout.readline().startswith("central: listening at")
+    lost, out, seen = busy_module_losses(procs, address, 30.0)
+    why = central_why(central)
+    print(f"watcher saw {lost}; the busy module said {out!r}; {seen}; central: {why}")
+    assert lost == [], f"{seen}; central: {why}"
+    assert out == "losses 0", f"{seen}; central: {why}"
