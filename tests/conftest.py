@@ -154,3 +154,25 @@ def nice_raise_permitted() -> bool:
         return False
     os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + 1)
     return True
+
+
+@pytest.fixture(scope="session")
+def suite_runs() -> Iterator[object]:
+    """The suite's long lockstep runs (tests/world_runs.py), two at a time from the first
+    test that asks for one; every process killed at the end, whatever happened."""
+    from tests.world_runs import RunPool
+
+    pool = RunPool().start()
+    try:
+        yield pool
+    finally:
+        pool.stop()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests of the shared long runs last, in their files' order: the runs then start
+    when the first of them is reached, and no other test runs beside them."""
+    pooled = [i for i in items if "suite_runs" in getattr(i, "fixturenames", ())]
+    if pooled:
+        ids = {id(i) for i in pooled}
+        items[:] = [i for i in items if id(i) not in ids] + pooled

@@ -1,59 +1,29 @@
 """The planning layer running the assembly: several ladders, re-planning, levels of detail.
 
 Each run is one ``syndicate`` command (its processes are the launcher's, stopped at its
-end, also on failure); each test checks one run's report.
+end, also on failure), run with the suite's other long runs, two at a time
+(tests/world_runs.py); each test checks one run's report.
 """
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
+from ipc.child import available_cpus
+from syndicate.launcher import split_fleet
 from syndicate.report import comparable
-from tests.conftest import ROOT
-
-TREE = Path(__file__).parent / "trees" / "insert_rib.py"
 
 
-def syndicate(*args: str, timeout: float = 900) -> tuple[int, str]:
-    p = subprocess.run(
-        [sys.executable, "-m", "syndicate.cli", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    print(p.stdout[-4000:], p.stderr[-4000:])
-    return p.returncode, p.stdout + p.stderr
-
-
-@pytest.mark.timeout(900)
-def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) -> None:
+@pytest.mark.timeout(1600)
+def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(suite_runs) -> None:
     """Two ladders at two stations in one run, of a world other than the default (three
     ribs each); spar-carrier-3 (of Station1's front spar) breaks down at 20 s: its process
     leaves the bus, its spare takes its hold, and the spare of the other cell comes over
     for Station1's carrier shuffles. The one-process placement, where a robot that breaks
     down is a process of its own all the same: 67 s here against 139 to 157 s with a
     process per robot, which the default world's placements test runs."""
-    report = tmp_path / "report.json"
-    code, out = syndicate(
-        "demo",
-        "--world",
-        str(ROOT / "examples" / "worlds" / "three-ribs"),
-        "--ladders",
-        "2",
-        "--placement",
-        "one",
-        "--break",
-        "spar-carrier-3@20",
-        "--report",
-        str(report),
-    )
-    data = json.loads(report.read_text())
+    run = suite_runs.result("planner:breakdown")
+    code, out, data = run.code, run.out, run.report
     assert code == 0 and data["ok"], data["error"]
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
     assert data["ladders_complete"] == 2 and data["ribs_installed"] == 6
@@ -68,28 +38,16 @@ def test_a_robot_breaks_down_and_the_planner_completes_both_ladders(tmp_path) ->
     assert max(data["ladders"]["Station1"]["spar_errors_mm"].values()) < 5.0
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(1600)
 def test_a_breakdown_that_leaves_a_role_no_robot_stops_the_run_naming_the_steps(
-    tmp_path,
+    suite_runs,
 ) -> None:
     """three-ribs' only rib-carrier breaks down at 150 s, as it sets off for rib 2: no
     robot is left for a rib's carrier. The run stops there (it no longer re-plans the
     ribs' steps away, unstaffed, to find out later), names the steps that can no longer be
     done, and keeps what was done: the spars placed, rib 1 in."""
-    report = tmp_path / "report.json"
-    code, _ = syndicate(
-        "demo",
-        "--world",
-        str(ROOT / "examples" / "worlds" / "three-ribs"),
-        "--planner",
-        "--placement",
-        "one",
-        "--break",
-        "rib-carrier-1@150",
-        "--report",
-        str(report),
-    )
-    data = json.loads(report.read_text())
+    run = suite_runs.result("planner:no-robot-left")
+    code, data = run.code, run.report
     assert code == 1 and not data["ok"]
     stopped = data["plan"]["stopped"]
     # Noticed as its executive leaves the bus, or as its step fails for want of it: in
@@ -112,15 +70,12 @@ def test_a_breakdown_that_leaves_a_role_no_robot_stops_the_run_naming_the_steps(
     assert all(begin <= stopped["sim_time_s"] for begin, _ in done.values())
 
 
-@pytest.mark.timeout(600)
-def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> None:
+@pytest.mark.timeout(1600)
+def test_a_minimal_and_a_partial_command_are_inferred_and_checked(suite_runs) -> None:
     """ "insert rib-3 at Station1" names no robot; "... rib-4 ... with rib-carrier-1"
     names one: the leader infers the rest from its fleet table."""
-    report = tmp_path / "report.json"
-    code, _out = syndicate(
-        "run", str(TREE), "--placement", "one", "--report", str(report), timeout=600
-    )
-    data = json.loads(report.read_text())
+    run = suite_runs.result("planner:minimal-command")
+    code, data = run.code, run.report
     assert code == 0 and data["ok"], data["error"]
     assert data["unintended_collisions"] == 0
     assert data["ribs_installed"] == 2
@@ -131,39 +86,22 @@ def test_a_minimal_and_a_partial_command_are_inferred_and_checked(tmp_path) -> N
     assert steps.index(("rib insertion", "rib-3")) < steps.index(("rib insertion", "rib-4"))
 
 
-@pytest.mark.timeout(900)
-def test_a_planned_lockstep_run_is_the_same_in_two_placements(tmp_path) -> None:
+@pytest.mark.timeout(1600)
+def test_a_planned_lockstep_run_is_the_same_in_two_placements(suite_runs) -> None:
     """The planner hands the leader each step from its own loop. In lockstep that must
     happen in the simulated step whose events made it due, whatever the threads and
-    processes do: the one-process run and the run with a process per robot, side by side,
-    give the same report but for the wall clock. (Before ``ipc.Module.on_idle`` the spawns
-    left one step late in some runs: 31,859 and 31,860 steps in two runs of more-carriers.)"""
-    world = str(ROOT / "examples" / "worlds" / "three-ribs")
-    runs = {}
-    for placement, cpu in (("one", ["--cpu", "0"]), ("per-robot", [])):
-        report = tmp_path / f"{placement}.json"
-        args = ["demo", "--world", world, "--planner", "--placement", placement, *cpu]
-        runs[placement] = (
-            report,
-            subprocess.Popen(
-                [sys.executable, "-m", "syndicate.cli", *args, "--report", str(report)],
-                cwd=ROOT,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE,
-                text=True,
-            ),
-        )
-    try:
-        for placement, (_, p) in runs.items():
-            _, err = p.communicate(timeout=800)
-            assert p.returncode == 0, f"{placement}: {err[-3000:]}"
-    finally:
-        for _, p in runs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    one, per_robot = (json.loads(r.read_text()) for r, _ in runs.values())
+    processes do: the one-process run and the run with a process a core (the fleet shared
+    among them, each bound to its CPU), side by side, give the same report but for the
+    wall clock. (Before ``ipc.Module.on_idle`` the spawns left one step late in some runs:
+    31,859 and 31,860 steps in two runs of more-carriers.) The default world's other
+    placements give its report too (tests/syndicate/test_demo.py)."""
+    runs = {p: suite_runs.result(f"planner:{p}") for p in ("one", "cores")}
+    for placement, run in runs.items():
+        assert run.code == 0, f"{placement}: {run.out[-3000:]}"
+    one, cores = runs["one"].report, runs["cores"].report
     assert one["ok"] and one["ribs_installed"] == 3 and one["unintended_collisions"] == 0
     assert one["plan"]["steps"]  # the planner's account: every step's start and end
-    assert (one["processes"], per_robot["processes"]) == (1, 10)  # the planner: one more
-    assert comparable(one) == comparable(per_robot)
+    robots = [r["name"] for r in one["robots"]]
+    shares = [s for s in split_fleet(robots, available_cpus()) if s]
+    assert (one["processes"], cores["processes"]) == (1, len(shares))
+    assert comparable(one) == comparable(cores)

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from ipc.child import available_cpus
 from syndicate.fleet import holds
-from syndicate.launcher import Stack, split_fleet
+from syndicate.launcher import Stack
 from syndicate.report import comparable
 from syndicate.world import load_world
 from tests import netns
@@ -190,9 +189,10 @@ def _thread_cpus(pid: int, module: str, samples: int = 10) -> tuple[set[str], in
 
 @pytest.fixture(scope="module")
 def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
-    """The default world's four placements, the 23 processes, per-robot, one-process and a
-    process a core, run at the same time (two cores, none of them kept busy alone): their
-    reports.
+    """The default world's three placements, the 23 processes, per-robot and one-process,
+    run at the same time (two cores, none of them kept busy alone): their reports. (The
+    process a core is compared with one process on a planned run of another world:
+    tests/planner/test_runs.py.)
 
     Where the machine can make network namespaces, the per-robot run spans three hosts
     with CURVE on: central in one, the launcher, simulator and leader in another, the
@@ -201,7 +201,7 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
     runs = {}
     with contextlib.ExitStack() as cleanup:
         hosts = cleanup.enter_context(netns.hosts(HOSTS)) if not netns.available() else None
-        for placement in ("separate", "per-robot", "one", "cores"):
+        for placement in ("separate", "per-robot", "one"):
             report = tmp_path_factory.mktemp(placement) / "report.json"
             args: tuple[str, ...] = ("--report", str(report), "--placement", placement)
             prefix: tuple[str, ...] = ()
@@ -244,13 +244,12 @@ def grouped(tmp_path_factory) -> dict[str, tuple[dict, str, dict]]:
 
 
 HOSTS = ["central", "system", "robots"]
-CPUS = available_cpus()
 
 
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize(
     ("placement", "count"),
-    [("per-robot", 9), ("one", 1), ("cores", sum(1 for s in split_fleet([""] * 7, CPUS) if s))],
+    [("per-robot", 9), ("one", 1)],
 )
 def test_other_placements_give_the_same_report(faithful, grouped, placement, count) -> None:
     report, out, _ = grouped[placement]

@@ -173,7 +173,7 @@ def test_replay_republishes_the_same_messages_on_the_bus(recording, central_thre
     from ipc.mcap import read_mcap
 
     path, _ = recording
-    _, address = central_thread
+    central, address = central_thread
     recorded = [r.data for r in read_mcap(path) if r.topic == "sim.Poses"]
     got: list[Poses] = []
     with ipc.Module("replayed", address) as sub, ipc.Module("replay", address) as pub:
@@ -196,14 +196,22 @@ def test_replay_republishes_the_same_messages_on_the_bus(recording, central_thre
             target=lambda: played.update(play(path, speed=1000.0, bus=pub)), daemon=True
         )
         player.start()
-        while len(got) < len(recorded) and (player.is_alive() or sub.listen(1.0)):
+        # Read until every pose has come, or 30 s after the replay ended: central, a
+        # thread of this process, may be seconds behind on a loaded machine (a wait of
+        # one quiet second after the replay saw 182 of 579 in a fresh clone's suite).
+        until = math.inf
+        while len(got) < len(recorded) and time.monotonic() < until:
             sub.listen(0.05)
+            if until == math.inf and not player.is_alive():
+                until = time.monotonic() + 30.0
         player.join(30)
         assert not player.is_alive(), "the replay did not end"
         counts = played
-    print(counts)
+    print(counts, "central dropped", dict(central.dropped))
     got = [m for m in got if m.time >= 0.0]  # any late probe aside
-    assert len(got) == len(recorded) and counts["published"] >= len(recorded)
+    assert len(got) == len(recorded) and counts["published"] >= len(recorded), (
+        f"{len(got)} of {len(recorded)} came; central dropped {dict(central.dropped)}"
+    )
     assert [m.time for m in got] == [d["time"] for d in recorded]
     assert got[-1].robots[1].x == recorded[-1]["robots"][1]["x"]
 

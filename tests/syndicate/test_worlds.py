@@ -28,7 +28,7 @@ from syndicate.layout import group_parts, layout, link_regions
 from syndicate.precheck import check_world
 from syndicate.world import load_world
 from tests.conftest import ROOT
-from tests.world_runs import EXAMPLES, EXPECTED_S, PLANNED, WorldRuns
+from tests.world_runs import EXAMPLES, PLANNED
 
 WORLDS = ROOT / "examples" / "worlds"
 KINDS = load_kinds()
@@ -142,22 +142,14 @@ def test_the_default_factory_keeps_its_designers_lanes_and_the_derived_ones_agre
     assert derived["west_mouth_x"] > default.factory.lanes["west_mouth_x"]
 
 
-@pytest.fixture(scope="module")
-def world_runs():
-    """Every example world's run, two at a time (tests/world_runs.py): their reports,
-    shared by the tests; every process killed at the end, whatever happened."""
-    runs = WorldRuns(EXAMPLES, PLANNED, EXPECTED_S).start()
-    try:
-        yield runs.results(timeout=1500)
-    finally:
-        runs.stop()
-
-
 @pytest.mark.timeout(1600)
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_runs) -> None:
+def test_a_world_from_data_alone_is_assembled_without_a_collision(name, suite_runs) -> None:
+    """Each world's run, two at a time with the suite's other long runs
+    (tests/world_runs.py)."""
     world = load_world(directory=WORLDS / name)
-    code, data = world_runs[name]
+    run = suite_runs.result(f"world:{name}")
+    code, data = run.code, run.report
     assert code == 0 and data["ok"], data["error"]
     assert data["processes"] == 1
     assert data["unintended_collisions"] == 0 and data["collisions"] == []
@@ -195,11 +187,12 @@ def test_a_world_from_data_alone_is_assembled_without_a_collision(name, world_ru
 
 
 @pytest.mark.timeout(1600)
-def test_two_rib_carriers_serve_one_station_in_turn(world_runs) -> None:
+def test_two_rib_carriers_serve_one_station_in_turn(suite_runs) -> None:
     """more-carriers has a second rib-carrier, and the planner hands the steps down: the
     carriers take the ribs in turn, one picking the next rib while the other inserts, and
     the ladder is done sooner than with one (716.7 s on the default world)."""
-    code, data = world_runs["more-carriers"]
+    run = suite_runs.result("world:more-carriers")
+    code, data = run.code, run.report
     assert code == 0 and data["ok"], data["error"]
     assign = data["plan"]["assignment"]
     turns = [assign[f"Station1:carrier:rib-{k}"] for k in range(1, 6)]
