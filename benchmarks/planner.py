@@ -6,7 +6,8 @@ Run: ``python benchmarks/planner.py [--run]``. Last line: a JSON object with
 ``makespan_over_lower_bound`` (3 ladders; and with a second rib-carrier in each
 cell, ``makespan_over_lower_bound_two_rib_carriers``), ``speedup_vs_sequential``,
 ``plan_seconds_10_ladders`` and, with --run, ``lockstep_rtf_21_robots`` and
-``floor_rtf_21_robots``.
+``floor_rtf_21_robots``; with --plan-vs-run, ``plan_vs_run_error`` and the other fields of
+benchmarks/plan_vs_run.py.
 """
 
 from __future__ import annotations
@@ -101,6 +102,11 @@ def run_three(tmp: Path) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--run", action="store_true", help="also run 3 ladders with 21 robots")
+    ap.add_argument(
+        "--plan-vs-run",
+        action="store_true",
+        help="also plan and run every example world (benchmarks/plan_vs_run.py)",
+    )
     args = ap.parse_args()
     sizes = planning()
     three = sizes[3]
@@ -137,6 +143,10 @@ def main() -> int:
         result["lockstep_over_floor"] = round(
             result["lockstep_rtf_21_robots"] / result["floor_rtf_21_robots"], 3
         )
+    if args.plan_vs_run:
+        from benchmarks.plan_vs_run import main as plan_vs_run
+
+        result.update(plan_vs_run([]))
     print(json.dumps(result))
     return 0
 

@@ -188,12 +188,27 @@ def _check_road(
             return
 
 
+def shuffles(
+    world: World, kinds: dict[str, RobotKind], lay: Layout
+) -> dict[str, list[Pose]] | None:
+    """The carrier shuffles the run will make: for each rib, where each carrier stands that
+    a spare one replaces there (none: no shuffle), whether or not the roster has the spare
+    (one serves them all: the one let go is spare again); None if one cannot be made for
+    want of a hold clear of the catcher (the check says why)."""
+    made: dict[str, list[Pose]] = {}
+    sweeps = catcher_sweeps(world, kinds, lay)
+    held = _check_spare(world, kinds, lay, sweeps, [], made, spares=1)
+    return None if held is None else made
+
+
 def _check_spare(
     world: World,
     kinds: dict[str, RobotKind],
     lay: Layout,
     sweeps: list[tuple],
     problems: list[Problem],
+    made: dict[str, list[Pose]] | None = None,
+    spares: int | None = None,
 ) -> list[tuple] | None:
     """The carrier shuffles the run will make, rib by rib, as the leader makes them
     (:func:`syndicate.ribs.shuffle_carriers`): each carrier in the catcher's way is replaced
@@ -206,6 +221,7 @@ def _check_spare(
     sc = kinds["spar-carrier"]
     needed = sum(len(holds(s.length)) for s in lad.spars)
     spare = sum(1 for m in world.roster if m.kind == "spar-carrier") - needed
+    spare = spare if spares is None else spares
     rear = rear_spar_of(lad)
     at = f.assembled(rear)
     team = spar_team(rear, at, sc)
@@ -216,6 +232,8 @@ def _check_spare(
     for k, (rib, sweep) in enumerate(sweeps):
         for offender in in_the_way(sweep, holders, sc):
             g = holders[offender]
+            if made is not None:
+                made.setdefault(rib.name, []).append(g)
             if spare <= 0:
                 problems.append(
                     Problem(

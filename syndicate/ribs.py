@@ -30,6 +30,7 @@ from syndicate.insertion import (
     rear_spar_of,
 )
 from syndicate.parking import park_robot
+from syndicate.routes import parking_route, rack_route, road_route, spare_route, to_row
 from syndicate.state import LeaderState, leader
 from syndicate.traffic import occupy, swept, swept_about, travel
 from tdl import TaskException, goal
@@ -122,23 +123,12 @@ def _pick(ctx, lead, rib: str, carrier: str):
         yield switch_due(lead.real, "rib retrieval", [carrier])
     state = yield ctx.query(WorldQuery(), to="simulator")
     here, slot = robot_pose(state, carrier), part_pose(state, rib)  # where it really is
-    lane = lanes["depot_lane_x"]
     yield ctx.spawn(lift(carrier, False), on=carrier)
-    out = _out_of_parking(lead, here, slot.theta, lane)
+    back = None
     if _others(lead, carrier) and _on_road(lead, here):
         # Another may be waiting on the road: back by the return row, or the corridor.
         back = lanes.get("return_row_y", lanes["corridor_y"])
-        out = [*out, Pose(here.x, back, slot.theta)]
-    yield _go(
-        lead,
-        carrier,
-        [
-            *out,
-            Pose(lane, out[-1].y, slot.theta),
-            Pose(lane, slot.y, slot.theta),
-            Pose(slot.x, slot.y, slot.theta),
-        ],
-    )
+    yield _go(lead, carrier, rack_route(lead.world.factory, lanes, here, slot, back))
     yield ctx.spawn(grab(carrier, rib), on=carrier)
     yield ctx.spawn(lift(carrier, True), on=carrier)
     lead.fleet.robots[carrier].carrying = rib
@@ -152,24 +142,14 @@ def _pick(ctx, lead, rib: str, carrier: str):
 def _bring(ctx, lead, rib: str, carrier: str, here: Pose | None = None):
     """From under the rack (``here``: where it was sent; sensed if not given) to the rib
     road and along it."""
-    lane, plan = lead.layout.lanes["depot_lane_x"], lead.plans[rib]
+    plan = lead.plans[rib]
     if here is None:
         here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), carrier)
     heading = plan.travel_heading - lead.grips[rib].theta
     short = MOUTH_WAIT if _others(lead, carrier) else 0.0  # waits there for the one inserting
     if short:
         lead.short.add(rib)
-    (x0, y0), *on = lead.layout.road_to(plan.mouth[0], short)[0]
-    yield _go(
-        lead,
-        carrier,
-        [
-            Pose(lane, here.y, here.theta),
-            Pose(x0, y0, here.theta),
-            Pose(x0, y0, heading),
-            *(Pose(x, y, heading) for x, y in on),
-        ],
-    )
+    yield _go(lead, carrier, road_route(lead.layout, here, heading, plan.mouth[0], short))
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
 
 
@@ -189,17 +169,6 @@ def _clear_mouth(ctx, lead, carrier: str, mouth_x: float):
 def _on_road(lead, at: Pose) -> bool:
     """Whether ``at`` is on the rib road, past the depot lane (where a carrier waits)."""
     return lead.layout.on_road(at.x, at.y)
-
-
-def _out_of_parking(lead, here: Pose, heading: float, to_x: float) -> list[Pose]:
-    """The first legs of a route that goes on along a row to ``to_x``: turn to ``heading``
-    where it stands, and, from a parking space (off the line to ``to_x``), straight out to
-    the corridor first, not along the parked robots."""
-    turn = [Pose(here.x, here.y, heading)]
-    parked = lead.world.factory.regions.get(lead.world.factory.region_of(here.x, here.y) or "")
-    if parked is None or parked.kind != "parking" or abs(here.x - to_x) < 1e-6:
-        return turn
-    return [*turn, Pose(here.x, lead.layout.lanes["corridor_y"], heading)]
 
 
 def _rear_carriers(lead, state) -> dict[str, Pose]:
@@ -242,18 +211,7 @@ def shuffle_carriers(ctx, rib: str):
         g = grip_pose(spar_pose, off, posts_side(spar), spar.width)
         back = g.compose(Pose(-TOOL_CLEAR, 0.0, 0.0))
         here = robot_pose(state, new)
-        yield _go(
-            lead,
-            new,
-            [
-                Pose(here.x, here.y, g.theta),
-                Pose(here.x, lanes["corridor_y"], g.theta),
-                Pose(lanes["outer_column_x"], lanes["corridor_y"], g.theta),
-                Pose(lanes["outer_column_x"], lanes["carrier_row_y"], g.theta),
-                Pose(back.x, lanes["carrier_row_y"], g.theta),
-                back,
-            ],
-        )
+        yield _go(lead, new, spare_route(lanes, here, back))
         # The gripper closing on a spar the others hold is intended contact.
         yield ctx.query(AllowContact(new, spar.name, True), to="simulator")
         yield _occupy(lead, new, swept(kind, back, g), move_to(new, g.x, g.y, g.theta))
@@ -277,17 +235,7 @@ def shuffle_carriers(ctx, rib: str):
         rec = lead.fleet.robots[offender]
         rec.carrying, rec.hold = "", -1
         home = lead.homes[offender]
-        yield _go(
-            lead,
-            offender,
-            [
-                Pose(clear.x, lanes["carrier_row_y"], clear.theta),
-                Pose(lanes["outer_column_x"], lanes["carrier_row_y"], clear.theta),
-                Pose(lanes["outer_column_x"], lanes["corridor_y"], clear.theta),
-                Pose(home.x, lanes["corridor_y"], clear.theta),
-                Pose(home.x, home.y, home.theta),
-            ],
-        )
+        yield _go(lead, offender, parking_route(lanes, clear, home))
         lead.fleet.release([offender])
         holders[new] = g
         state = yield ctx.query(WorldQuery(), to="simulator")
@@ -296,28 +244,13 @@ def shuffle_carriers(ctx, rib: str):
         lead.progress("carrier shuffle", f"{offender} at {rib}", "done", ctx.now())
 
 
-def _to_row(lead, here: Pose, row: float, heading: float) -> list[Pose]:
-    """Up to a row behind the ladder, facing ``heading``: from the parking lot (turning
-    there first, where there is room) by the corridor and the far column, or straight up
-    if already at the station."""
-    lanes = lead.layout.lanes
-    if here.y >= row - 1.0:
-        return [Pose(here.x, row, heading)]
-    return [
-        Pose(here.x, here.y, heading),
-        Pose(here.x, lanes["corridor_y"], heading),
-        Pose(lanes["outer_column_x"], lanes["corridor_y"], heading),
-        Pose(lanes["outer_column_x"], row, heading),
-    ]
-
-
 @goal
 def stage_catcher(ctx, rib: str, catcher: str):
     """The catcher goes to its row, above where it will attach for ``rib``."""
     lead = leader(ctx, rib)
     row, start = lead.layout.lanes["catcher_row_y"], catcher_start(lead.plans[rib])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
-    route = [*_to_row(lead, here, row, start.theta), Pose(start.x, row, start.theta)]
+    route = [*to_row(lead.layout.lanes, here, row, start.theta), Pose(start.x, row, start.theta)]
     yield _go(lead, catcher, route)
 
 
@@ -335,7 +268,7 @@ def attach_catcher(ctx, rib: str, catcher: str):
         yield switch_due(lead.real, "post attachment", [catcher])
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
-    yield _go(lead, catcher, [*_to_row(lead, here, row, start.theta), above, start])
+    yield _go(lead, catcher, [*to_row(lead.layout.lanes, here, row, start.theta), above, start])
     yield _occupy(
         lead,
         catcher,

@@ -40,10 +40,11 @@ EXAMPLES = [
     "narrow-link",
 ]
 # The planning layer hands the steps down where a world has more than one rib-carrier
-# (two serve the station in turn). Every run is of the one-process placement: each process
-# reading the world it is given is shown by a user's tree on a world of its own across
-# processes (tests/syndicate/test_run.py), in a fraction of the time.
-PLANNED = {"more-carriers"}
+# (two serve the station in turn), and on pillars (its plan's durations are its own
+# floor's: tests/planner/test_runs.py). Every run is of the one-process placement: each
+# process reading the world it is given is shown by a user's tree on a world of its own
+# across processes (tests/syndicate/test_run.py), in a fraction of the time.
+PLANNED = {"more-carriers", "pillars"}
 THREE_RIBS = str(WORLDS / "three-ribs")
 TREE = ROOT / "tests" / "planner" / "trees" / "insert_rib.py"
 BREAK_20 = ("--break", "spar-carrier-3@20")

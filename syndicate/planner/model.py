@@ -16,7 +16,9 @@ of one kind held for a span of time:
 - ``spare``: one free spar-carrier, from the first carrier shuffle to the last.
 
 Allocation gives each role its robots; the schedule gives each step its start.
-Durations come from ``data/durations.json`` (measured on the default world).
+Durations come from ``data/durations.json`` (measured on the default world), each moved by
+how much longer or shorter its motions are on the cell's own floor
+(:mod:`syndicate.planner.estimate`).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import Any
 from simulator.model import Reader, load_json
 from syndicate.fleet import holds, natural
 from syndicate.layout import carry_order
+from syndicate.planner.estimate import estimated, floor_motions
 from syndicate.planner.stepkinds import STEP_KINDS
 
 ROLE_KIND = {
@@ -128,12 +131,6 @@ def _seconds(r: Reader, obj: Any, key: str, where: str) -> float:
     return v
 
 
-def _duration(durations: dict[str, Any], kind: str, part: str, measured_here: bool) -> float:
-    default, measured = durations[kind]
-    local = part.split(".", 1)[-1]
-    return measured.get(local, default) if measured_here else default
-
-
 def _layout_key(world: Any) -> tuple:
     """A world's ladder (its CAD poses) and depot (relative to its station), names
     without a cell's prefix: equal for the default world and its copies on a site."""
@@ -160,26 +157,45 @@ def measured_applies(world: Any) -> bool:
     return _layout_key(world) == _DEFAULT_KEY
 
 
+def default_motions() -> dict[tuple[str, str], float]:
+    """The default world's motions (:func:`syndicate.planner.estimate.motion_seconds`), the
+    ones its durations were measured with."""
+    from syndicate.world import load_world
+
+    world = load_world()
+    return floor_motions(world, floor_key(world))
+
+
 _DEFAULT_KEY: tuple | None = None
 _SHARED: dict[tuple, bool] = {}  # a floor plan -> whether its carries cross its rib road
+
+
+def floor_key(world: Any) -> tuple:
+    """A cell's floor plan and ladder, relative to its station: equal for a site's shifted
+    copies of one world (what is derived from it is made once)."""
+    f, o = world.factory, world.factory.cad_origin
+
+    def rel(g: Any) -> tuple:
+        return tuple((round(x - o.x, 4), round(y - o.y, 4)) for x, y in g.exterior.coords)
+
+    roster = tuple(
+        (m.kind, round(m.home.x - o.x, 4), round(m.home.y - o.y, 4)) for m in world.roster
+    )
+    return (
+        _layout_key(world),
+        tuple(sorted((r.kind, rel(r.polygon)) for r in f.regions.values())),
+        tuple(sorted(rel(g) for g in f.obstacles.values())),
+        repr(sorted(f.lanes.items())),
+        repr(sorted(f.routes.items())),
+        roster,
+    )
 
 
 def road_shared(world: Any) -> bool:
     """Whether the cell's carries cross its rib road (:attr:`syndicate.layout.Layout.
     road_shared`): its layout's, made once per floor plan (a site's shifted copies of a
     world that derives its lanes share it; lanes and routes set by hand take no search)."""
-    f, o = world.factory, world.factory.cad_origin
-
-    def rel(g: Any) -> tuple:
-        return tuple((round(x - o.x, 4), round(y - o.y, 4)) for x, y in g.exterior.coords)
-
-    key = (
-        _layout_key(world),
-        tuple(sorted((r.kind, rel(r.polygon)) for r in f.regions.values())),
-        tuple(sorted(rel(g) for g in f.obstacles.values())),
-        repr(sorted(f.lanes.items())),
-        repr(sorted(f.routes.items())),
-    )
+    key = floor_key(world)
     if key not in _SHARED:
         from simulator.model import load_kinds
         from syndicate.layout import LayoutError, layout
@@ -192,11 +208,15 @@ def road_shared(world: Any) -> bool:
 
 
 def ladder_steps(
-    station: str, world: Any, durations: dict[str, Any]
+    station: str, world: Any, durations: dict[str, Any], floor: bool = True
 ) -> tuple[list[Step], list[Role]]:
-    """One ladder's steps and roles, as the assembly runs them."""
+    """One ladder's steps and roles, as the assembly runs them. Their durations are the
+    measured ones moved by the cell's own floor (:mod:`syndicate.planner.estimate`), or,
+    with ``floor`` false, the measured ones as they are (the default world's)."""
     rear, front = carry_order(world.ladder)
     here = measured_applies(world)
+    motions = floor_motions(world, floor_key(world)) if floor else {}
+    reference = default_motions() if floor else {}
     ribs = [r.name for r in sorted(world.ladder.ribs, key=lambda r: r.station)]
     sid = lambda kind, part: f"{station}:{kind}:{part}"  # noqa: E731
     rid = lambda name: f"{station}:{name}"  # noqa: E731
@@ -210,7 +230,7 @@ def ladder_steps(
             kind,
             part,
             tuple(rid(r) for r in roles),
-            _duration(durations, kind, part, here),
+            estimated(durations, kind, part, motions, reference, here),
             tuple(preds),
         )
         steps.append(s)
@@ -273,15 +293,17 @@ def ladder_steps(
 
 
 def make_problem(
-    site: Any, fleet: list[dict] | None = None, durations: dict | None = None
+    site: Any, fleet: list[dict] | None = None, durations: dict | None = None, floor: bool = True
 ) -> Problem:
     """The problem of building every ladder of ``site`` with its fleet (the fleet table's
-    rows: name, kind, workspace, free; default: the roster where it starts)."""
+    rows: name, kind, workspace, free; default: the roster where it starts). ``floor``
+    false: the measured durations as they are, whatever each cell's floor
+    (:func:`ladder_steps`)."""
     durations = durations or load_durations()
     steps: dict[str, Step] = {}
     roles: dict[str, Role] = {}
     for cell in site.cells:
-        s, r = ladder_steps(cell.factory.station, cell, durations)
+        s, r = ladder_steps(cell.factory.station, cell, durations, floor)
         steps.update((x.id, x) for x in s)
         roles.update((x.id, x) for x in r)
     rows = fleet or [

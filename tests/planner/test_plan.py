@@ -215,10 +215,18 @@ def test_a_site_folder_of_two_cells_of_different_worlds(tmp_path) -> None:
     p = plan(problem, 1.0)
     assert problems(problem, p) == [] and not p.dropped
     assert sum(1 for s in problem.steps if s.startswith("Station2:insert")) == 3
-    # What was measured on the default world serves only its copies: the three-rib cell
-    # takes each step kind's default (its rib-3 is not the default's rib-3).
+    # What was measured on the default world serves its copies as it is; the three-rib
+    # cell's steps are timed on its own floor (syndicate/planner/estimate.py): its one
+    # shuffle is at its rib-3, where the check finds a carrier in the catcher's way (its
+    # rib-3 is not the default's rib-3, which makes none).
     assert problem.steps["Station1:shuffle:L1.rib-3"].duration == 0.0
-    assert problem.steps["Station2:shuffle:L2.rib-3"].duration == 54.0
+    shuffle = {
+        s.part: s.duration
+        for s in problem.steps.values()
+        if s.ladder == "Station2" and s.kind == "shuffle"
+    }
+    assert shuffle["L2.rib-1"] == shuffle["L2.rib-2"] == 0.0
+    assert 100.0 < shuffle["L2.rib-3"] < 170.0  # the measured ones: 134.8 and 135.8 s
 
 
 def test_bad_sites_are_refused_naming_the_file_and_field(tmp_path) -> None:

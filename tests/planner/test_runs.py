@@ -105,3 +105,18 @@ def test_a_planned_lockstep_run_is_the_same_in_two_placements(suite_runs) -> Non
     shares = [s for s in split_fleet(robots, available_cpus()) if s]
     assert (one["processes"], cores["processes"]) == (1, len(shares))
     assert comparable(one) == comparable(cores)
+
+
+@pytest.mark.timeout(1600)
+@pytest.mark.parametrize("name", ["planner:one", "world:pillars"])
+def test_the_plan_of_a_world_is_its_run_within_5_percent(suite_runs, name) -> None:
+    """The plan's durations are the measured ones moved by each floor's own motions
+    (syndicate/planner/estimate.py): three-ribs (the default floor, another ladder) and
+    pillars (its station 15 m further, pillars in the link) run within 5 % of their
+    plans. With the measured durations as they are, pillars was planned at 401.2 s and
+    ran 593.4 s (48 % over; benchmarks/plan_vs_run.py)."""
+    data = suite_runs.result(name).report
+    assert data["ok"], data["error"]
+    planned, run = data["plan"]["planned_makespan_s"], data["makespan_s"]
+    print(f"{name}: planned {planned:.1f} s, ran {run:.1f} s")
+    assert abs(run - planned) / planned <= 0.05
