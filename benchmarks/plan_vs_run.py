@@ -8,8 +8,10 @@ run.
 
 Run: ``python benchmarks/plan_vs_run.py [--worlds NAME ...]`` (or ``benchmarks/planner.py
 --plan-vs-run``). Last line: a JSON object with ``plan_vs_run_error`` (the mean over the
-worlds of |run - planned| / planned), ``plan_vs_run_error_max``, the same two with the
-measured durations as they are (``..._measured_only``), and each world's figures.
+worlds and the mixed site of |run - planned| / planned), ``plan_vs_run_error_max``, the
+same two with the measured durations as they are (``..._measured_only``),
+``plan_vs_run_error_mixed_site`` (three cells of different ladders and crews on one
+floor: the default, seven-ribs, short-close), and each world's figures.
 """
 
 from __future__ import annotations
@@ -26,8 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from syndicate.planner import make_problem, plan  # noqa: E402
-from syndicate.site import generate_site  # noqa: E402
-from syndicate.world import load_world  # noqa: E402
+from syndicate.site import load_site  # noqa: E402
 
 WORLDS = ROOT / "examples" / "worlds"
 DEFAULT_WORLDS = [
@@ -45,9 +46,31 @@ DEFAULT_WORLDS = [
 ]
 
 
-def planned_measured_only(name: str) -> float:
+# A site of three cells of different ladders and crews, side by side on one floor.
+MIXED = "mixed-site"
+MIXED_CELLS = [None, "seven-ribs", "short-close"]
+
+
+def mixed_site(tmp: Path) -> Path:
+    """The folder of :data:`MIXED`'s ``site.json`` (syndicate/site.py)."""
+    folder = tmp / MIXED
+    folder.mkdir()
+    cells = [
+        {"world": None if w is None else str(WORLDS / w), "offset_m": [22 * i, 0]}
+        for i, w in enumerate(MIXED_CELLS)
+    ]
+    doc = {"description": "three cells: the default, seven-ribs, short-close", "cells": cells}
+    (folder / "site.json").write_text(json.dumps(doc))
+    return folder
+
+
+def folder_of(name: str, tmp: Path) -> Path:
+    return tmp / MIXED if name == MIXED else WORLDS / name
+
+
+def planned_measured_only(name: str, tmp: Path) -> float:
     """The makespan planned for world ``name`` with the measured durations as they are."""
-    site = generate_site(1, load_world(directory=WORLDS / name))
+    site = load_site(folder_of(name, tmp))
     return plan(make_problem(site, floor=False)).makespan
 
 
@@ -59,7 +82,8 @@ def run_all(names: list[str], tmp: Path, at_once: int = 2) -> dict[str, dict]:
             name = pending.pop(0)
             cpu = str(min({0, 1} - {c for _, c in running.values()}, default=0))
             report = tmp / f"{name}.json"
-            cmd = [sys.executable, "-m", "syndicate.cli", "demo", "--world", str(WORLDS / name)]
+            world = str(folder_of(name, tmp))
+            cmd = [sys.executable, "-m", "syndicate.cli", "demo", "--world", world]
             cmd += ["--planner", "--placement", "one", "--cpu", cpu, "--report", str(report)]
             p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             running[name] = (p, int(cpu))
@@ -77,18 +101,36 @@ def run_all(names: list[str], tmp: Path, at_once: int = 2) -> dict[str, dict]:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--worlds", nargs="+", default=DEFAULT_WORLDS)
+    ap.add_argument("--worlds", nargs="+", default=[*DEFAULT_WORLDS, MIXED])
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        reports = run_all(args.worlds, Path(tmp))
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        mixed_site(tmp)
+        reports = run_all(args.worlds, tmp)
+        rows = compare(args.worlds, reports, tmp)
+    errors = [v["error"] for v in rows.values()]
+    before = [v["error_measured_only"] for v in rows.values()]
+    return {
+        "plan_vs_run_error": round(sum(errors) / len(errors), 4) if errors else None,
+        "plan_vs_run_error_max": max(errors, default=None),
+        "plan_vs_run_error_measured_only": round(sum(before) / len(before), 4) if before else None,
+        "plan_vs_run_error_max_measured_only": max(before, default=None),
+        "plan_vs_run_error_mixed_site": rows.get(MIXED, {}).get("error"),
+        "worlds_run": len(rows),
+        "worlds": rows,
+    }
+
+
+def compare(names: list[str], reports: dict[str, dict], tmp: Path) -> dict[str, dict]:
+    """Each run's makespan against its plan and against the measured-only plan."""
     rows = {}
-    for name in args.worlds:
+    for name in names:
         r = reports[name]
         if not r.get("ok"):
             print(f"{name}: the run failed: {r.get('error')}", flush=True)
             continue
         run, planned = r["makespan_s"], r["plan"]["planned_makespan_s"]
-        measured = planned_measured_only(name)
+        measured = planned_measured_only(name, tmp)
         rows[name] = {
             "run_s": round(run, 1),
             "planned_s": round(planned, 1),
@@ -103,17 +145,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"measured durations only {measured:7.1f} s ({row['error_measured_only']:6.1%})",
             flush=True,
         )
-    errors = [v["error"] for v in rows.values()]
-    before = [v["error_measured_only"] for v in rows.values()]
-    result = {
-        "plan_vs_run_error": round(sum(errors) / len(errors), 4) if errors else None,
-        "plan_vs_run_error_max": max(errors, default=None),
-        "plan_vs_run_error_measured_only": round(sum(before) / len(before), 4) if before else None,
-        "plan_vs_run_error_max_measured_only": max(before, default=None),
-        "worlds_run": len(rows),
-        "worlds": rows,
-    }
-    return result
+    return rows
 
 
 if __name__ == "__main__":
