@@ -223,8 +223,14 @@ def generate_site(ladders: int, world: World | None = None) -> Site:
     if not isinstance(ladders, int) or not 1 <= ladders <= MAX_CELLS:
         raise ValueError(f"ladders: expected an integer 1..{MAX_CELLS}, got {ladders!r}")
     base = world or load_world()
-    pitch = _width(base) + GAP_M
+    pitch = cell_pitch(base)
     return place_cells([(base, (i * pitch, 0.0)) for i in range(ladders)])
+
+
+def cell_pitch(world: World) -> float:
+    """How far apart along x copies of ``world`` lie on a site: its floor's width and
+    :data:`GAP_M` (m)."""
+    return _width(world) + GAP_M
 
 
 def load_site(directory: str | Path | None = None, ladders: int | None = None) -> Site:

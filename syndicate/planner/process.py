@@ -44,6 +44,7 @@ from syndicate.messages import PlanDone
 from syndicate.planner.jit import just_in_time
 from syndicate.planner.lookup import PlanLookup, with_successors
 from syndicate.planner.model import Problem, Robot, make_problem
+from syndicate.planner.replan import REPLAN_BUDGET_S, remaining, replan
 from syndicate.planner.solve import (
     INF,
     Plan,
@@ -61,7 +62,6 @@ from tdl import Executive
 log = logging.getLogger("syndicate.planner")
 DETAILS = ("full", "partial", "minimal")
 LATE_FACTOR, LATE_S = 1.5, 30.0
-REPLAN_BUDGET_S = 1.0  # deterministic seconds of CP-SAT per re-plan
 
 
 def task_of(problem: Problem, p: Plan, step: str, detail: str) -> Any:
@@ -380,35 +380,14 @@ class Planner:
             return  # the run is over: nothing more to plan
         now = self.now()
         old = self.plan
-        pr = self.problem
-        running = {s: self.began[s] for s in self.nodes if s not in self.ended}
-        fixed = {}
-        for rid, role in pr.roles.items():
-            if role.first in self.nodes:  # under way: its robots stay (if they still can)
-                fixed[rid] = old.assign.get(rid, [])
         gone = self.lost | set(suspects or [])
-        robots = {
-            n: Robot(b.name, b.kind, b.station, now) for n, b in pr.robots.items() if n not in gone
-        }
-        lost_roles = [rid for rid, team in fixed.items() if any(n in gone for n in team)]
-        fixed = {rid: team for rid, team in fixed.items() if rid not in lost_roles}
-        problem = Problem(
-            dict(pr.steps),
-            {rid: r for rid, r in pr.roles.items() if rid not in lost_roles},
-            robots,
-            pr.travel,
-            pr.ladders,
-            fixed,
-            set(self.ended) | set(self.failed),
-            running,
-            now,
-            pr.paths,
+        problem, lost_roles = remaining(
+            self.problem, old, now, self.began, self.ended, self.failed, gone
         )
+        robots = problem.robots
         # The greedy plan now (anytime: CP-SAT's when it comes), CP-SAT's at once in lockstep;
         # either staffs what can be staffed, so what neither can is known from greedy's.
-        new = (
-            greedy(problem) if self.anytime else improve(problem, greedy(problem), REPLAN_BUDGET_S)
-        )
+        new = greedy(problem) if self.anytime else replan(problem, REPLAN_BUDGET_S)
         undone = self._undoable(problem, new, set(lost_roles))
         if undone:
             self._stop(now, why, undone, robots)
