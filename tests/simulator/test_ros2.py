@@ -183,7 +183,9 @@ def test_the_bridge_and_the_base_each_outlive_the_others_restart(procs, central_
         assert wait_until(lambda: len(odoms) > 5, 15.0, lambda: bus.listen(0.02)), br.stderr
         assert (odoms[-1].x, odoms[-1].y) == pytest.approx((1.0, 2.0))
         link = links.links["realbot-1"]
-        assert link.present(bus.clock.now())
+        # Its heartbeats come at their own rate, beside the odometry: on a loaded machine
+        # the first had not come with the first six odometries (heard -inf).
+        assert wait_until(lambda: link.present(bus.clock.now()), 5.0, lambda: bus.listen(0.02))
         bot.send_signal(signal.SIGINT)  # a clean exit: its writer deleted, the instance disposed
         bot.wait(10)
         heard = len(odoms)
