@@ -80,6 +80,10 @@ def problems(problem: Problem, plan: Plan) -> list[str]:
                 out.append(f"{s} starts at {plan.start[s]:.1f} s, before {p} ends")
     spans: dict[str, list[tuple[float, float, str]]] = {}
     for rid, robots in plan.assign.items():
+        if problem.roles[rid].last in problem.done:
+            # Over before a re-plan: it holds its robots no more (its steps, history, are
+            # scheduled at the re-plan's time, a span of nothing inside the robot's next).
+            continue
         span = role_span(problem, plan.start, plan.end, rid)
         if span is None or span[0] == INF:
             continue

@@ -423,3 +423,25 @@ def test_where_the_carries_cross_the_rib_road_the_plan_fetches_the_first_rib_aft
     free = make_problem(load_site(ROOT / "examples" / "worlds" / "three-ribs"))
     q = plan(free, 2.0, jit=False)
     assert q.start["Station1:fetch_rib:rib-1"] == 0.0
+
+
+def test_a_re_plan_after_a_role_is_over_is_the_solvers_and_valid() -> None:
+    """Mid-run, a rib's carrier role that is over (its insertion ended) holds its robot no
+    more: the checker took it for a span at the re-plan's time, inside the next rib's role
+    of the same rib-carrier, called the solver's plan double-booked and fell back to the
+    greedy one, double-booked the same (benchmarks/mixed_sites.py found 12 of 18 re-plans
+    so). What is left is now planned by CP-SAT, and valid."""
+    from syndicate.planner.replan import remaining, replan
+
+    problem = make_problem(load_site(None))
+    p = plan(problem, 1.0, jit=False)  # as the run hands the steps down: as soon as ready
+    now = p.end["Station1:insert:rib-1"] + 1.0
+    began = {s: b for s, b in p.start.items() if b <= now}
+    ended = {s for s in began if p.end[s] <= now}
+    assert "Station1:fetch_rib:rib-2" in began and "Station1:fetch_rib:rib-2" not in ended
+    left, lost = remaining(problem, p, now, began, ended, set(), set())
+    assert lost == []
+    new = replan(left)
+    assert problems(left, new) == []
+    assert new.solver == "cp-sat"
+    assert new.makespan == pytest.approx(p.makespan, abs=1.0)
