@@ -340,7 +340,8 @@ def improve(
     wall_s: float | None = None,
 ) -> Plan:
     """CP-SAT's plan, if it finds a shorter one within ``budget_s`` of deterministic time
-    and, if given, ``wall_s`` of wall time (the greedy plan otherwise). Roles it can not
+    and, if given, ``wall_s`` of wall time, the model's making included (the greedy plan
+    otherwise). Roles it can not
     staff are left as the greedy plan left them (dropped).
 
     ``workers``: CP-SAT's search workers (0: the machine's cores). More than one search
@@ -487,8 +488,8 @@ def improve(
     m.Minimize(primary * 1_000_000 + travel_cost * 100 + changes)
     solver = cp_model.CpSolver()
     solver.parameters.max_deterministic_time = budget_s
-    if wall_s is not None:
-        solver.parameters.max_time_in_seconds = wall_s
+    if wall_s is not None:  # the whole improvement's: what making the model took is spent
+        solver.parameters.max_time_in_seconds = max(0.01, wall_s - (time.monotonic() - t0))
     searchers = workers or os.cpu_count() or 1
     solver.parameters.num_workers = searchers
     solver.parameters.interleave_search = searchers > 1  # deterministic whatever the workers
@@ -538,12 +539,15 @@ def plan(
     jit: bool = True,
 ) -> Plan:
     """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only; ``workers``
-    and ``wall_s`` as :func:`improve` takes them), then, if ``jit``, just in time
+    as :func:`improve` takes them; ``wall_s``: the whole plan's wall time, the greedy
+    plan's and the model's making included), then, if ``jit``, just in time
     (:func:`syndicate.planner.jit.just_in_time`)."""
     from syndicate.planner.jit import just_in_time  # it imports this module
 
+    t0 = time.monotonic()
     p = greedy(problem)
-    p = improve(problem, p, budget_s, workers, wall_s) if budget_s > 0 else p
+    left = None if wall_s is None else max(0.01, wall_s - (time.monotonic() - t0))
+    p = improve(problem, p, budget_s, workers, left) if budget_s > 0 else p
     return just_in_time(problem, p) if jit else p
 
 
