@@ -98,10 +98,10 @@ def test_a_frozen_module_is_reported_gone_after_the_liveness_period(central_proc
 
 
 BUSY = """
-import sys, threading, time, logging
+import select, sys, threading, time, logging
 import ipc
 logging.basicConfig(level=logging.WARNING, format="%(message)s")
-stop = time.monotonic() + float(sys.argv[2])
+stop = float("inf")  # set once the module is up: its start under the spinners may be slow
 def spin():
     while time.monotonic() < stop:
         for _ in range(200_000):  # pure bytecode: holds the interpreter as long as it may
@@ -111,10 +111,13 @@ for _ in range(16):
 bus = ipc.Module("busy", sys.argv[1])
 losses = []
 bus.on_central(lambda state: losses.append(state) if state == "lost" else None)
-bus.on_central(lambda state: print("central", state, round(time.monotonic() - stop, 2), flush=True))
+bus.on_central(lambda state: print("central", state, round(time.monotonic() - up, 2), flush=True))
+up = time.monotonic()
+stop = up + float(sys.argv[2])  # a net: the watcher says when its watch is over
 print("up", flush=True)
-while time.monotonic() < stop:
+while time.monotonic() < stop and not select.select([sys.stdin], [], [], 0)[0]:
     bus.listen(0.05)
+stop = 0.0
 print("losses", len(losses), flush=True)
 bus.close()
 """
@@ -124,7 +127,7 @@ def busy_module_losses(procs, central: str, seconds: float) -> tuple[list[str], 
     """A module with 16 busy threads beside it, watched for ``seconds``: the losses the
     watcher saw of it, what it said of its own losses of central, and what the watcher's
     own bus went through (its losses of central, if any: what to look at when it fails)."""
-    peer = procs.start("-c", BUSY, central, str(seconds + 5.0))  # it outlasts the watch
+    peer = procs.start("-c", BUSY, central, str(seconds + 60.0))  # it outlasts the watch
     assert peer.stdout.readline().strip() == "up", peer.stderr.read()
     states: list[str] = []
     with ipc.Module("watcher", central) as bus:
@@ -140,6 +143,10 @@ def busy_module_losses(procs, central: str, seconds: float) -> tuple[list[str], 
             bus.listen(0.05)
         if not bus.is_connected("busy") and "busy" not in lost:
             lost.append("busy")
+    # Its time was its own: started, under its spinners, in up to 6 s on a loaded machine,
+    # it left 29 s into a watch of 30 (its goodbye: "left"). It now leaves when told.
+    peer.stdin.write("stop\n")
+    peer.stdin.flush()
     out = []
     while line := peer.stdout.readline():  # when its own time is up
         out.append(line.strip())
