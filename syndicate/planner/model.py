@@ -159,11 +159,18 @@ def measured_applies(world: Any) -> bool:
 
 def default_motions() -> dict[tuple[str, str], float]:
     """The default world's motions (:func:`syndicate.planner.estimate.motion_seconds`), the
-    ones its durations were measured with."""
-    from syndicate.world import load_world
+    ones its durations were measured with; made once (each cell of a site asked for it,
+    loading the default world and keying its floor anew: 5 ms a cell)."""
+    global _REFERENCE
+    if _REFERENCE is None:
+        from syndicate.world import load_world
 
-    world = load_world()
-    return floor_motions(world, floor_key(world))
+        world = load_world()
+        _REFERENCE = floor_motions(world, floor_key(world))
+    return _REFERENCE
+
+
+_REFERENCE: dict[tuple[str, str], float] | None = None
 
 
 _DEFAULT_KEY: tuple | None = None
