@@ -24,8 +24,10 @@ from typing import Any
 
 import ipc
 from behaviors import messages as M
+from behaviors.plans import facing
 from behaviors.registry import BEHAVIORS, BehaviorKind, load_plugins
 from simulator import messages as S
+from simulator.geometry import Pose
 
 # A motion's timeout, when the request leaves it to the motion (``timeout`` 0): until the
 # controller says when its plan ends, START_ALLOWANCE_S to begin (a group's start a
@@ -73,17 +75,28 @@ class Behaviors:
         bus: its module.
         robot: the robot's name.
         simulator: the simulator's (or the robot driver's) module name.
+        drive: its base's kinematics (its kind's ``drive``); while it tracks a real robot,
+            that one's (:class:`~simulator.messages.Switched`). A differential base's
+            ``move_to`` turns to face along its line first.
     """
 
-    def __init__(self, bus: ipc.Module, robot: str, simulator: str = "simulator") -> None:
+    def __init__(
+        self, bus: ipc.Module, robot: str, simulator: str = "simulator", drive: str = "omni"
+    ) -> None:
         _load_plugins_once()
         self.bus, self.robot, self.simulator = bus, robot, simulator
+        self.own_drive = self.drive = drive
         self.controller = f"{robot}.controller"
         self.running: _Running | None = None
         self._ids = itertools.count(1)
         bus.subscribe(M.BehaviorRequest, self._on_request)
         bus.subscribe(M.GoalStatus, self._on_status)
         bus.subscribe(S.ContactEvent, self._on_contact)
+        bus.subscribe(S.Switched, self._on_switched)
+
+    def _on_switched(self, s: S.Switched, env: ipc.Envelope) -> None:
+        if s.robot == self.robot:
+            self.drive = s.drive if s.tracking else self.own_drive
 
     # ------------------------------------------------------------ requests
 
@@ -120,7 +133,10 @@ class Behaviors:
     def _start(self, run: _Running) -> None:
         req, kind = run.req, run.kind
         if kind.goals is not None:
-            run.goals = kind.goals(self.robot, req.args, req.text or {})
+            goals = kind.goals(self.robot, req.args, req.text or {})
+            if self.drive != "differential":
+                goals = [g for g in goals if g.mode != "pose_face"]
+            run.goals = goals
             self._next_goal(run)
         elif kind.ask is not None:
             assert kind.answer is not None
@@ -147,7 +163,7 @@ class Behaviors:
         g = run.goals.pop(0)
         g.id = next(self._ids)
         run.cap = None  # each leg (move_to has two) followed through its own holds
-        if g.mode in ("pose_line", "pose_rotate"):
+        if g.mode in ("pose_face", "pose_line", "pose_rotate"):
             # Relative to where the robot is when this leg starts: ask the world.
             self.bus.query_notify(
                 S.WorldQuery(),
@@ -163,6 +179,8 @@ class Behaviors:
         if self.running is not run:
             return
         me = next(r for r in state.robots if r.name == self.robot)
+        if g.mode == "pose_face":  # turn to face along the line: the short way
+            g.mode, g.theta = "pose_rotate", facing(Pose(me.x, me.y, me.theta), g.x, g.y)
         if g.mode == "pose_line":
             g.mode, g.dx, g.dy = "line", g.x - me.x, g.y - me.y
         else:

@@ -28,7 +28,15 @@ import math
 from typing import Any
 
 from behaviors.messages import REAL_LOST, BehaviorRequest, BehaviorResult, Contact, Motion
-from behaviors.plans import Profile, pole, rotation_limits, translation_limits
+from behaviors.plans import (
+    LATERAL_TOL_M,
+    Profile,
+    off_axle_m,
+    pole,
+    rotation_limits,
+    sideways_m,
+    translation_limits,
+)
 from simulator.geometry import Pose
 from simulator.messages import GrabRequest, GrabResult, WorldQuery, WorldState
 from simulator.model import RobotKind, load_kinds
@@ -48,6 +56,15 @@ class BehaviorFailed(TaskException):
     behavior: str
     reason: str
     timeout: bool = False
+
+
+class GroupInfeasible(TaskException):
+    """A member cannot take its share of a group motion: a differential base (its kind's
+    ``drive``) asked to move sideways of its heading, or to rotate about a point off its
+    axle line. Raised before any member is started."""
+
+    robot: str
+    reason: str
 
 
 class RealRobotLost(BehaviorFailed):
@@ -272,11 +289,40 @@ def _members(state: WorldState, robots: list[str]) -> list[tuple[Pose, RobotKind
     ]
 
 
+def _feasible(
+    robots: list[str],
+    members: list[tuple[Pose, RobotKind]],
+    line: tuple[float, float] | None = None,
+    about: tuple[float, float] | None = None,
+) -> None:
+    """Raise :class:`GroupInfeasible` for the first differential member that cannot follow
+    a translation by ``line`` or a rotation ``about`` a point."""
+    for name, (p, k) in zip(robots, members, strict=True):
+        if k.drive != "differential":
+            continue
+        if line is not None and (side := sideways_m(p, *line)) > LATERAL_TOL_M:
+            raise GroupInfeasible(
+                name,
+                f"{name} is a differential base facing {math.degrees(p.theta):.1f} deg: the "
+                f"group's translation ({line[0]:.3f}, {line[1]:.3f}) m goes {side:.3f} m "
+                "sideways of it (turn it to face along the motion first)",
+            )
+        if about is not None and (off := off_axle_m(p, *about)) > LATERAL_TOL_M:
+            raise GroupInfeasible(
+                name,
+                f"{name} is a differential base: the group's rotation about ({about[0]:.3f}, "
+                f"{about[1]:.3f}) is {off:.3f} m off its axle line (a differential member "
+                "turns about a point on the line through its wheels only)",
+            )
+
+
 @goal
 def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float = 0.0):
-    """Every member moves by (dx, dy) with the same velocity profile, starting together."""
+    """Every member moves by (dx, dy) with the same velocity profile, starting together.
+    Raises :class:`GroupInfeasible` if a differential member cannot."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     members = _members(state, robots)
+    _feasible(robots, members, line=(dx, dy))
     v, a = translation_limits([(k.max_speed, k.max_accel) for _, k in members])
     start = ctx.now() + GROUP_LEAD_S
     for r in robots:
@@ -296,9 +342,10 @@ def group_translate(ctx, robots: list[str], dx: float, dy: float, timeout: float
 def group_rotate(ctx, robots: list[str], px: float, py: float, angle: float, timeout: float = 0.0):
     """Every member rotates about (px, py) by ``angle`` with one angular profile: omega is at
     most every member's max turn rate and V_max >= omega * r for each; likewise the
-    acceleration."""
+    acceleration. Raises :class:`GroupInfeasible` if a differential member cannot."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     members = _members(state, robots)
+    _feasible(robots, members, about=(px, py))
     w, a = rotation_limits(
         [
             (

@@ -24,8 +24,18 @@ from array import array
 
 import ipc
 from behaviors import messages as M
+from behaviors import unicycle
 from behaviors.messages import REAL_LOST
-from behaviors.plans import LinePlan, Plan, Profile, RotateAboutPlan, RotatePlan
+from behaviors.plans import (
+    LATERAL_TOL_M,
+    LinePlan,
+    Plan,
+    Profile,
+    RotateAboutPlan,
+    RotatePlan,
+    off_axle_m,
+    sideways_m,
+)
 from simulator.geometry import Pose, integrate, twist_to, wrap
 from simulator.guard import SLACK, over_limit, speed_up_scale
 from simulator.messages import OwnPose, RealLost, Switched, VelocityCommand
@@ -59,6 +69,11 @@ ANNOUNCE_S = 1.0
 # jitter at once asks for speed-ups the kind's accelerations cut short while its slow-downs
 # are not, so the member fell ever behind (25 mm of bend in the hybrid demo; 3.4 mm so).
 PACE_GAIN = 0.05
+# A differential-drive real base (behaviors.unicycle) cannot take out an error sideways
+# standing: a plan's end is reached with one up to this (m), which its next line takes
+# out as it drives; beyond it, it approaches the goal (turn, drive, turn) to finish.
+LATERAL_DONE_M = 1e-3
+APPROACH_GAIN, APPROACH_V, APPROACH_W = 1.5, 0.05, 0.3  # 1/s, m/s, rad/s
 MODES = ("line", "rotate", "rotate_about", "pose", "stop")
 TRACKS = ("plan", "velocity")
 # The goal's fields that are numbers: each must be finite, the limits not negative.
@@ -112,6 +127,10 @@ class Controller:
         self.pose_waits = array("d")
         self.listening = False
         self.real = ""  # the real robot its twists drive, if any (the real/sim switch)
+        # The kinematics of the base its twists drive: its kind's, or the real robot's it
+        # tracks. A differential one is given no sideways speed, nor a plan needing one.
+        self.drive = kind.drive
+        self.approach: unicycle.Approach | None = None  # finishing a differential base's goal
         self.lead = 0.0  # s: how far ahead its feedforward looks, for the real robot's lag
         # A group motion: the slowest member's progress, as last reported (plan s, time).
         self.group_key = ""
@@ -176,7 +195,7 @@ class Controller:
         if self.goal is not None:
             self._status("preempted", reason=f"replaced by goal {goal.id}")
         self.goal, self.plan, self.start = goal, None, None
-        self.waiting, self.last_tick = False, None
+        self.waiting, self.last_tick, self.approach = False, None, None
         self.group_key = f"{goal.start_time:.6f}:{goal.group}" if goal.group else ""
         self.slowest = {}
         self.paced: float | None = None
@@ -241,6 +260,7 @@ class Controller:
         if s.robot == self.robot:
             self.real = s.real if s.tracking else ""
             self.lead = s.lag_s if s.tracking else 0.0
+            self.drive = s.drive if s.tracking else self.kind.drive
 
     def _on_real_lost(self, lost: RealLost, env: ipc.Envelope) -> None:
         # The real robot it drives stopped reporting: stop commanding it, and fail the goal
@@ -276,6 +296,28 @@ class Controller:
             a = _capped(g.amax, min(k.max_turn_accel, k.max_accel / r if r > 1e-9 else math.inf))
             return RotateAboutPlan(g.px, g.py, Profile(g.angle, w, a))
         return None
+
+    def _infeasible(self, g: M.Goal, start: Pose) -> str:
+        """Why the base it drives cannot follow ``g`` from ``start`` ("" if it can): a
+        differential one moves along its heading only, and rotates only about a point on
+        its axle line (a taxi-cab move, ``move_to``, turns to face its line first)."""
+        if self.drive != "differential":
+            return ""
+        if g.mode == "line" and sideways_m(start, g.dx, g.dy) > LATERAL_TOL_M:
+            side = sideways_m(start, g.dx, g.dy)
+            return (
+                f"{self.robot} drives a differential base: a line of "
+                f"{math.hypot(g.dx, g.dy):.3f} m goes {side:.3f} m sideways of its heading"
+            )
+        if g.mode == "rotate_about" and off_axle_m(start, g.px, g.py) > LATERAL_TOL_M:
+            return (
+                f"{self.robot} drives a differential base: it rotates only about a point on "
+                f"its axle line, and ({g.px:.3f}, {g.py:.3f}) is "
+                f"{off_axle_m(start, g.px, g.py):.3f} m ahead of it or behind"
+            )
+        if g.mode == "pose" and sideways_m(start, g.x - start.x, g.y - start.y) > LATERAL_TOL_M:
+            return f"{self.robot} drives a differential base: the pose is sideways of it"
+        return ""
 
     def _goal_pose(self) -> Pose:
         g = self.goal
@@ -355,6 +397,13 @@ class Controller:
                 return  # not yet: the group starts together
             self.start = pose
             self.start_time = g.start_time if g.start_time >= 0 else now
+            why = self._infeasible(g, pose)
+            if why:
+                self.refused += 1
+                self._status("failed", reason=f"refused: {why}")
+                self._idle()
+                self._send(0.0, 0.0, 0.0, poses.step, force=True)
+                return
             self.plan = self._make_plan(g)
             self.announced_end = -1.0
             if self.plan is None:
@@ -386,12 +435,20 @@ class Controller:
             or now >= self.start_time + self.plan.profile.duration - 1e-9
         )
         done_m, done_rad = (REAL_DONE_M, REAL_DONE_RAD) if self.real else (DONE_M, DONE_RAD)
-        if plan_over and err <= done_m and err_rad <= done_rad:
+        unicycle_real = self.real and self.drive == "differential"
+        if unicycle_real:  # what is left sideways, its next line takes out
+            e = pose.relative(goal_pose)
+            there = abs(e.x) <= done_m and abs(e.y) <= LATERAL_DONE_M
+        else:
+            there = err <= done_m
+        if plan_over and there and err_rad <= done_rad:
             self._status("succeeded", err, err_rad)
             self._idle()
             self._send(0.0, 0.0, 0.0, poses.step)
             return
-        if g.track == "velocity" and g.mode == "rotate_about" and not self.finalizing:
+        if unicycle_real and plan_over:
+            twist = self._finish_unicycle(pose, goal_pose)
+        elif g.track == "velocity" and g.mode == "rotate_about" and not self.finalizing:
             twist = self._velocity_mode(pose, goal_pose, g)
         elif self.finalizing or self.plan is None:
             if self.real:
@@ -422,6 +479,8 @@ class Controller:
                 twist = self._closed(pose, before, after, reference)
             else:
                 twist = twist_to(pose, target, self.step)
+        if self.drive == "differential":  # its plan has none: what is left is rounding
+            twist = (twist[0], 0.0, twist[2])
         self._send(*self._saturated(twist, now), poses.step)
 
     def _stood_still(self, pose: Pose, since: float | None, now: float) -> bool:
@@ -462,7 +521,31 @@ class Controller:
         ff = (c * fx - s * fy, s * fx + c * fy, fw)
         e = pose.relative(reference)  # where the plan is, in its body frame
         k = REAL_GAIN
+        if self.drive == "differential":
+            return unicycle.track(ff, e, k)
         return (ff[0] + k * e.x, ff[1] + k * e.y, ff[2] + k * wrap(e.theta))
+
+    def _finish_unicycle(self, pose: Pose, goal_pose: Pose) -> tuple[float, float, float]:
+        """A differential real base at its plan's end: the error ahead and of heading taken
+        out in place; one sideways of more than :data:`LATERAL_DONE_M`, by an approach
+        (turn to face the goal, drive, turn back: :class:`behaviors.unicycle.Approach`)."""
+        e = pose.relative(goal_pose)  # the goal in its body frame
+        if self.approach is None and abs(e.y) > LATERAL_DONE_M:
+            self.approach = unicycle.Approach(
+                True,
+                APPROACH_GAIN,
+                APPROACH_V,
+                min(APPROACH_W, self.kind.max_turn_rate),
+                REAL_DONE_M,
+                REAL_DONE_RAD,
+                LATERAL_DONE_M,
+            )
+        if self.approach is not None:
+            twist = self.approach.twist(e)
+            if twist is not None:
+                return twist
+            self.approach = None
+        return unicycle.track((0.0, 0.0, 0.0), e, REAL_GAIN)
 
     def _velocity_mode(self, pose: Pose, goal_pose: Pose, g: M.Goal) -> tuple[float, float, float]:
         """Constant-rate rotation about the point, watching the angle to go for a jump."""

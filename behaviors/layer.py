@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             modules.append(ctl)
         if args.part in ("both", "behaviors"):
             beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
-            Behaviors(beh, name)
+            Behaviors(beh, name, drive=specs[name].kind.drive)
             modules.append(beh)
     for m in modules:
         answer_ready(m)

@@ -163,6 +163,53 @@ class RotateAboutPlan:
 
 Plan = LinePlan | RotatePlan | RotateAboutPlan
 
+# ------------------------------------------------------- differential-drive bases
+#
+# A differential-drive base moves along its heading and turns: a line is feasible for it
+# only along its heading (forward or back), a rotation about a point only about a point on
+# its axle line (its body y axis). Within these (m), a plan counts as feasible: a line's
+# sideways part over its length, a pole's offset along the heading.
+LATERAL_TOL_M = 1e-3
+
+
+def sideways_m(start: Pose, dx: float, dy: float) -> float:
+    """How far a line by (dx, dy) from ``start`` goes sideways of its heading (m)."""
+    return abs(-math.sin(start.theta) * dx + math.cos(start.theta) * dy)
+
+
+def off_axle_m(start: Pose, px: float, py: float) -> float:
+    """How far (px, py) lies ahead of or behind ``start``'s axle line (m): 0 for a point a
+    differential base can rotate about."""
+    return abs(math.cos(start.theta) * (px - start.x) + math.sin(start.theta) * (py - start.y))
+
+
+def facing(start: Pose, x: float, y: float) -> float:
+    """The heading a differential base drives from ``start`` to (x, y) with: along the
+    line, forward or backward, whichever is the smaller turn from its heading (its own
+    heading for a point within :data:`LATERAL_TOL_M`)."""
+    dx, dy = x - start.x, y - start.y
+    if math.hypot(dx, dy) <= LATERAL_TOL_M:
+        return start.theta
+    ahead = math.atan2(dy, dx)
+    turn = math.atan2(math.sin(ahead - start.theta), math.cos(ahead - start.theta))
+    if abs(turn) > math.pi / 2:  # backing up turns less
+        turn -= math.copysign(math.pi, turn)
+    return start.theta + turn
+
+
+def differential_route(start: Pose, goal: Pose) -> list[Pose]:
+    """A taxi-cab move from ``start`` to ``goal`` as a differential base does it: turn in
+    place to face along the line (:func:`facing`), drive it, turn to the goal's heading.
+    Legs that do nothing are left out; each leg is a line along its heading or a turn."""
+    theta = facing(start, goal.x, goal.y)
+    legs = [Pose(start.x, start.y, theta), Pose(goal.x, goal.y, theta), goal]
+    out, at = [], start
+    for leg in legs:
+        if at.distance(leg) > 1e-9 or abs(wrap(leg.theta - at.theta)) > 1e-9:
+            out.append(leg)
+            at = leg
+    return out
+
 
 def rotation_limits(members: list[tuple[float, float, float, float, float]]) -> tuple[float, float]:
     """The angular rate and acceleration a group may rotate with about a point.

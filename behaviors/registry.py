@@ -96,8 +96,10 @@ def load_plugins(env: dict[str, str] | None = None) -> list[str]:
 
 def _move_to(r: str, a: dict[str, float], text: dict[str, str]) -> list[M.Goal]:
     # Taxi-cab: translate with the heading held, then turn in place (each leg relative to
-    # where the robot is when it starts: the blocks ask the world).
+    # where the robot is when it starts: the blocks ask the world). A differential base
+    # first turns to face along the line (the blocks leave that leg out for any other).
     return [
+        M.Goal(0, r, "pose_face", x=a["x"], y=a["y"]),
         M.Goal(0, r, "pose_line", x=a["x"], y=a["y"]),
         M.Goal(0, r, "pose_rotate", theta=a["theta"]),
     ]

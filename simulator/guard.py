@@ -48,6 +48,7 @@ class Limits(Protocol):
     max_accel: float  # m/s^2
     max_turn_rate: float  # rad/s
     max_turn_accel: float  # rad/s^2
+    drive: str  # "omni", or "differential": it moves along its heading only
 
 
 def over_limit(twist: Twist, kind: Limits) -> float:
@@ -100,6 +101,7 @@ class GuardCounts:
     stale_stops: int = 0  # times a robot was stopped for want of a fresh command
     held_steps: int = 0  # robot-steps stopped because the robot or its group was held
     worst_ratio: float = 0.0  # the largest command received over its kind's limits
+    lateral_dropped: int = 0  # sideways parts a differential base was asked and did not do
 
 
 @dataclass
@@ -136,6 +138,10 @@ class CommandGuard:
     def command(self, robot: Guarded, twist: Twist, now: float, sender: str = "") -> bool:
         """Take a commanded twist for ``robot`` at world time ``now``; False if refused (the
         command before stays in force, and goes stale)."""
+        if robot.kind.drive == "differential" and twist[1]:
+            # Its wheels cannot: dropped, as a differential base's driver drops linear.y.
+            self.counts.lateral_dropped += 1
+            twist = (twist[0], 0.0, twist[2])
         ratio = over_limit(twist, robot.kind)
         if not math.isnan(ratio):
             self.counts.worst_ratio = max(self.counts.worst_ratio, ratio)

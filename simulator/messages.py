@@ -113,6 +113,8 @@ class WorldState:
     commands_refused: dict[str, int] = dataclasses.field(default_factory=dict)
     stale_stops: int = 0
     max_command_over_limit: float = 0.0
+    # Sideways parts of commands a differential base's kind cannot do, dropped.
+    lateral_dropped: int = 0
 
 
 def part_pose(state: WorldState, name: str) -> Pose:
@@ -363,6 +365,9 @@ class SwitchToReal:
     theta: float
     max_age_s: float = 0.2  # an odometry older than this (bus clock) is not used
     lag_s: float = 0.05  # its velocity's response time, which its controller anticipates
+    # Its kinematics (simulator.model.DRIVES): a "differential" one is driven along its
+    # heading, and its controller refuses a plan it cannot follow (behaviors.controller).
+    drive: str = "omni"
 
 
 @ipc.message("sim.SwitchToSim")
@@ -391,6 +396,7 @@ class Switched:
     real: str
     tracking: bool
     lag_s: float = 0.0  # the real robot's velocity response time (s)
+    drive: str = "omni"  # the real robot's kinematics (SwitchToReal.drive)
 
 
 @ipc.message("sim.RealLost")

@@ -27,7 +27,7 @@ import ipc
 from simulator import messages as M
 from simulator.geometry import Pose, wrap
 from simulator.guard import CommandGuard
-from simulator.model import DataError, Scenario, load_scenario
+from simulator.model import DRIVES, DataError, Scenario, load_scenario
 from simulator.tracking import RealLinks, Tracking
 from simulator.world import CommandedVelocity, World
 
@@ -145,6 +145,11 @@ class Simulator:
             )
         if q.robot in self.tracking:
             return M.SwitchResult(False, q.robot, q.real, f"{q.robot} already tracks a robot")
+        if q.drive not in DRIVES:
+            known = ", ".join(DRIVES)
+            return M.SwitchResult(
+                False, q.robot, q.real, f"drive: {q.drive!r} is not one of {known}"
+            )
         track = Tracking(link, Pose(q.x, q.y, q.theta), q.max_age_s, self.bus.clock.now)
         there = track.current()
         if there is None:
@@ -154,7 +159,7 @@ class Simulator:
         jump = robot.pose.distance(there), abs(wrap(there.theta - robot.pose.theta))
         robot.source, robot.pose = track, there
         self.tracking[q.robot] = track
-        self.bus.publish(M.Switched(q.robot, q.real, True, q.lag_s))
+        self.bus.publish(M.Switched(q.robot, q.real, True, q.lag_s, q.drive))
         self._changed(f"{q.robot} tracks {q.real}")
         return M.SwitchResult(True, q.robot, q.real, "", *jump)
 
@@ -276,17 +281,17 @@ class Simulator:
             *self._guard_counts(),
         )
 
-    def _guard_counts(self) -> tuple[int, dict[str, int], int, float]:
+    def _guard_counts(self) -> tuple[int, dict[str, int], int, float, int]:
         g = self.world.guard
         if g is None:
-            return 0, {}, 0, 0.0
+            return 0, {}, 0, 0.0, 0
         c = g.counts
         # Refused by the guard, or dropped on arrival for a value outside its declared
         # range (a NaN, an infinity): by sender.
         refused = dict(c.refused)
         for sender, n in self.bus.refused_by_sender.items():
             refused[sender] = refused.get(sender, 0) + n
-        return c.clamped, refused, c.stale_stops, round(c.worst_ratio, 6)
+        return c.clamped, refused, c.stale_stops, round(c.worst_ratio, 6), c.lateral_dropped
 
     def layout(self) -> M.Layout:
         w = self.world

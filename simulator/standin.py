@@ -129,6 +129,8 @@ class StandIn:
         self.velocity = (v[0], v[1], v[2])
         moving = any(abs(c) > 0 for c in self.commanded) or any(abs(x) > 1e-9 for x in v)
         noisy = [x + self._rng.gauss(0.0, s) for x, s in zip(v, p.noise)] if moving else list(v)
+        if p.differential:  # its wheels roll along its heading: it does not slip sideways
+            noisy[1] = 0.0
         self.true_pose = integrate(self.true_pose, noisy[0], noisy[1], noisy[2], dt)
         self.time += dt
 

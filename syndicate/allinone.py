@@ -100,7 +100,7 @@ def _run(args: argparse.Namespace, address: str | None) -> int:
         )
         beh = ipc.Module(f"{spec.name}.behaviors", address, clock=ipc.lockstep_clock(lock))
         Controller(ctl, spec.name, spec.kind, scenario.step)
-        Behaviors(beh, spec.name)
+        Behaviors(beh, spec.name, drive=spec.kind.drive)
         S.answer_ready(ctl)
         S.answer_ready(beh)
         agent, ex = serve_agent(spec.name, args.mode, address)

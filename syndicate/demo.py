@@ -29,6 +29,16 @@ from syndicate.site import load_site
 # The demo's stand-ins run on a clock of their own, as hardware does: 1000 s ahead of the
 # bus clock and 50 ppm fast (the rest is the stand-in's defaults: docs/hybrid.md).
 STAND_IN = ("--clock-offset", "1000", "--clock-drift", "50", "--seed", "1")
+# --real-kind: the stand-ins' drive (simulator.model.DRIVES) by the option's name ("": the
+# kind's own).
+REAL_DRIVES = {"omni": "", "diff-drive": "differential"}
+# The roles planned for a differential base (--real-kind diff-drive), and why the others
+# are not: their motions need a sideways one.
+DIFFERENTIAL_ROLES = {
+    "rib-catcher": "",
+    "spar-carrier": "its carry in formation runs along the spar, sideways of its heading",
+    "rib-carrier": "its insertion turns the rib about its front corner, off its axle line",
+}
 
 # The assembly's steps, as the progress display and the report name them.
 STEPS = (
@@ -129,6 +139,11 @@ def _roles_refused(opts: RunOptions, site: Any) -> str:
     for robot in roles:
         if robot not in names:
             return f"syndicate: --real: no robot {robot!r} in the roster"
+    kinds = {m.name: m.kind for m in site.roster}
+    for robot in roles if opts.real_kind == "diff-drive" else ():
+        why = DIFFERENTIAL_ROLES.get(kinds[robot], "its kind has no differential plans")
+        if why:
+            return f"syndicate: --real-kind diff-drive: {robot} cannot be played so: {why}"
     for role in roles.values():
         if role.from_step and role.from_step not in STEPS:
             return (
@@ -165,6 +180,7 @@ def stack_of(opts: RunOptions, site: Any, planned: bool) -> Stack:
         real=tuple(opts.real),
         real_from=opts.real_from,
         real_frame=opts.real_frame,
+        real_drive=REAL_DRIVES[opts.real_kind],
         real_options=STAND_IN,
         tree=opts.tree,
         ladders=opts.ladders,

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from behaviors.unicycle import Approach
 from simulator import messages as M
 from simulator.frames import TransformFit, fit_transform
 from simulator.geometry import Pose, wrap
@@ -103,11 +104,13 @@ def bring_real_to(
     theta: float,
     transform: Pose | tuple[float, float, float] = (0.0, 0.0, 0.0),
     timeout: float = 0.0,
+    drive: str = "omni",
 ):
     """Drive the real robot ``real`` to (x, y, theta) of the simulation's frame, seen
     through ``transform`` (its frame in the simulation's), on its own odometry. Returns
     the remaining error (m). ``timeout`` (s on the bus clock; 0: scaled to the way, once
-    the robot is first heard: :func:`approach_allowance`)."""
+    the robot is first heard: :func:`approach_allowance`). A ``"differential"`` base turns
+    to face along its way, drives it and turns to the heading (:class:`_Approach`)."""
     bus = ctx.executive.bus
     seen = _latest(bus)
     t = as_pose(transform)
@@ -117,6 +120,7 @@ def bring_real_to(
     settled = 0
     err = math.inf
     started = ctx.now()
+    approach = Approach(drive == "differential", GAIN, V_MAX, W_MAX, TOL_M, TOL_RAD, REDRIVE_M)
     while True:
         o, heard = seen.get(real, (None, -math.inf))
         if ctx.now() - max(heard, started) > PRESENCE_S:
@@ -127,22 +131,24 @@ def bring_real_to(
             err = math.hypot(d.x, d.y)
             if scaled:  # the way is known now: the time it needs, and a margin
                 deadline, scaled = ctx.now() + approach_allowance(err, d.theta), False
-            if err < TOL_M and abs(d.theta) < TOL_RAD:
+            twist = approach.twist(d)
+            if twist is None:
                 settled += 1
-                if settled >= 5:  # still there after the lag has played out
-                    bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
-                    return err
                 bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
+                if settled >= 5:  # still there after the lag has played out
+                    return err
             else:
                 settled = 0
-                v = min(V_MAX, GAIN * err)
-                vx, vy = (d.x / err * v, d.y / err * v) if err > 1e-9 else (0.0, 0.0)
-                w = max(-W_MAX, min(W_MAX, GAIN * wrap(d.theta)))
-                bus.publish(M.RealTwist(real, vx, vy, w, ctx.now()), to=real)
+                bus.publish(M.RealTwist(real, *twist, ctx.now()), to=real)
         if ctx.now() > deadline:
             bus.publish(M.RealTwist(real, 0.0, 0.0, 0.0), to=real)
             raise RealNotReached(real, err)
         yield ctx.sleep(PERIOD)
+
+
+# A differential base, turned to its heading in place, has drifted this far from the point
+# it reached at most (its speed's noise while turning) before it drives there again.
+REDRIVE_M = 3 * TOL_M
 
 
 @goal
@@ -152,11 +158,13 @@ def switch_to_real(
     real: str,
     transform: Pose | tuple[float, float, float] | TransformFit,
     max_age: float = 0.2,
+    drive: str = "omni",
 ):
     """Play ``robot``'s role with the real robot ``real`` from now on: bring the real one
-    to where the simulated one is, then switch. Returns the simulator's
-    :class:`~simulator.messages.SwitchResult` (``jump_m``: how far the simulated robot
-    moved at the switch).
+    to where the simulated one is, then switch. ``drive``: the real base's kinematics
+    (``"differential"``: its approach and its controller keep to its heading). Returns the
+    simulator's :class:`~simulator.messages.SwitchResult` (``jump_m``: how far the
+    simulated robot moved at the switch).
 
     Raises:
         RealNotPresent: nothing came from the real robot for the presence timeout.
@@ -166,9 +174,9 @@ def switch_to_real(
     t = as_pose(transform)
     state = yield ctx.query(M.WorldQuery(), to="simulator")
     here = M.robot_pose(state, robot)
-    yield bring_real_to(real, here.x, here.y, here.theta, t)
+    yield bring_real_to(real, here.x, here.y, here.theta, t, drive=drive)
     result = yield ctx.query(
-        M.SwitchToReal(robot, real, t.x, t.y, t.theta, max_age), to="simulator"
+        M.SwitchToReal(robot, real, t.x, t.y, t.theta, max_age, drive=drive), to="simulator"
     )
     if not result.ok:
         raise SwitchRefused(robot, real, result.reason)
@@ -220,6 +228,7 @@ class RealRole:
     real: str
     from_step: str = ""
     transform: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
+    drive: str = "omni"  # the real base's kinematics: "differential" is planned for as such
     switched_at: float = -1.0  # s, the bus clock (< 0: not yet)
     jump_m: float = 0.0
 
@@ -230,6 +239,7 @@ class RealRole:
             "from_step": self.from_step or "(the start)",
             "switched_at_s": round(self.switched_at - origin, 3) if self.switched_at >= 0 else -1,
             "switch_jump_mm": round(self.jump_m * 1000, 6),
+            "drive": self.drive,
         }
 
 
@@ -246,9 +256,11 @@ def parse_frame(text: str) -> tuple[float, float, float]:
     return x, y, deg
 
 
-def parse_roles(specs: list[str], from_step: str = "", frame: Pose | None = None) -> dict:
+def parse_roles(
+    specs: list[str], from_step: str = "", frame: Pose | None = None, drive: str = "omni"
+) -> dict:
     """``ROBOT=REAL`` or ``ROBOT=REAL@STEP`` strings (``syndicate demo --real``) as roles;
-    ``from_step`` is the step of those that name none.
+    ``from_step`` is the step of those that name none, ``drive`` their bases' kinematics.
 
     Raises:
         ValueError: a spec is not of that form, or names a robot or a real robot twice.
@@ -266,7 +278,7 @@ def parse_roles(specs: list[str], from_step: str = "", frame: Pose | None = None
             raise ValueError(f"--real: {robot} is given twice")
         if real in {r.real for r in roles.values()}:
             raise ValueError(f"--real: {real} plays two roles")
-        roles[robot] = RealRole(real, step or from_step, frame or Pose(0.0, 0.0, 0.0))
+        roles[robot] = RealRole(real, step or from_step, frame or Pose(0.0, 0.0, 0.0), drive)
     return roles
 
 
@@ -278,5 +290,5 @@ def switch_due(ctx, roles: dict, step: str, robots: list[str]):
         role = roles.get(robot)
         if role is None or role.switched_at >= 0 or role.from_step != step:
             continue
-        result = yield switch_to_real(robot, role.real, role.transform)
+        result = yield switch_to_real(robot, role.real, role.transform, drive=role.drive)
         role.switched_at, role.jump_m = ctx.now(), result.jump_m

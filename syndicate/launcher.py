@@ -109,7 +109,9 @@ class Stack:
             each, ``simulator.realbot``, started where the robot starts, with its
             odometry frame at ``real_frame`` (x m, y m, deg) and ``real_options``
             passed on); the leader switches each from ``real_from`` (a step's name;
-            empty: from the start).
+            empty: from the start). ``real_drive``: their bases' drive
+            (:data:`simulator.model.DRIVES`; "": their kinds' own), which the leader
+            plans their roles for.
         tree: a user's task tree, ``FILE.py[:TASK]``: the leader runs it instead of the
             assembly, and every process imports it (:mod:`syndicate.usertree`).
         ladders: the world's ladder copied N times, a cell each (:mod:`syndicate.site`).
@@ -158,6 +160,7 @@ class Stack:
         real: tuple[str, ...] = (),
         real_from: str = "",
         real_frame: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        real_drive: str = "",
         real_options: tuple[str, ...] = (),
         tree: str = "",
         ladders: int = 0,
@@ -221,6 +224,7 @@ class Stack:
         if unknown:
             raise ValueError(f"real: no robot {unknown[0]!r} in the scenario")
         self.real_from, self.real_frame, self.real_options = real_from, real_frame, real_options
+        self.real_drive = real_drive
         self.tree = tree
         self.ladders, self.planned, self.planner_args = (
             ladders,
@@ -661,6 +665,7 @@ class Stack:
         if self.real:
             out += ["--real-from", self.real_from]
             out += ["--real-frame", ",".join(str(v) for v in self.real_frame)]
+            out += ["--real-drive", self.real_drive] if self.real_drive else []
         return out
 
     def _spawn_stand_ins(self) -> None:
@@ -681,6 +686,7 @@ class Stack:
                 ",".join(str(v) for v in self.real_frame),
                 "--kind",
                 self.kinds[robot],
+                *(["--drive", self.real_drive] if self.real_drive else []),
                 *self.real_options,
             )
 

@@ -22,6 +22,7 @@ from behaviors.messages import ControllerStatsQuery
 from ipc import ClockTick
 from simulator.geometry import Pose
 from simulator.messages import StopRequest, answer_ready
+from simulator.model import DRIVES
 from syndicate import usertree
 from syndicate.hybrid import parse_frame, parse_roles
 from syndicate.layout import LayoutError
@@ -95,7 +96,8 @@ class Leader:
         self.executive = Executive(bus, agent_timeout=10.0, publish_events=task_events())
         self.states = self._states(bus, tree)
         self.state = install(self.executive, *self.states)
-        self.state.real = dict(real or {})
+        for st in self.states:  # a role is the robot's, in whichever cell it works
+            st.play_real(real or {})
         # The root: the wing-ladder assembly (one per cell of a site), a user's own tree
         # (syndicate run), or none: the planner hands the steps down (--planned).
         self.planned, self.tree = planned, tree
@@ -226,6 +228,7 @@ def add_real_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--real", action="append", default=[], metavar="ROBOT=REAL")
     ap.add_argument("--real-from", default="", metavar="STEP")
     ap.add_argument("--real-frame", default="0,0,0", metavar="X,Y,DEG")
+    ap.add_argument("--real-drive", default="omni", choices=DRIVES, help="the real bases' drive")
     ap.add_argument("--ladders", type=int, default=0, metavar="N")
     ap.add_argument("--planned", action="store_true", help="the planner hands the steps down")
     ap.add_argument("--detail", default="full", help="the planner's level of detail")
@@ -234,7 +237,7 @@ def add_real_arguments(ap: argparse.ArgumentParser) -> None:
 
 def real_roles(args: argparse.Namespace) -> dict:
     x, y, deg = parse_frame(args.real_frame)
-    return parse_roles(args.real, args.real_from, Pose(x, y, math.radians(deg)))
+    return parse_roles(args.real, args.real_from, Pose(x, y, math.radians(deg)), args.real_drive)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -172,6 +172,13 @@ class RunOptions:
         'switch to the real robot at this step, e.g. "post attachment" (default: from the start)',
         metavar="STEP",
     )
+    real_kind: str = option(
+        "omni",
+        "--real-kind",
+        "the stand-ins' bases: omni, or diff-drive (a differential drive: it moves along its "
+        "heading only, and the role it plays is planned so)",
+        choices=("omni", "diff-drive"),
+    )
     real_frame: tuple[float, float, float] = option(
         (5.0, -3.0, 30.0),
         "--real-frame",

@@ -38,6 +38,7 @@ def _guard(state) -> dict:
         "commands_refused": dict(state.commands_refused),
         "stale_stops": state.stale_stops,
         "max_command_over_limit": state.max_command_over_limit,
+        "lateral_dropped": state.lateral_dropped,
     }
 
 

@@ -269,12 +269,13 @@ def attach_catcher(ctx, rib: str, catcher: str):
     here = robot_pose((yield ctx.query(WorldQuery(), to="simulator")), catcher)
     above = Pose(start.x, row, start.theta)
     yield _go(lead, catcher, [*to_row(lead.layout.lanes, here, row, start.theta), above, start])
-    yield _occupy(
-        lead,
-        catcher,
-        swept_about(lead.kinds[catcher], start, *plan.target, plan.catcher_swing),
-        rotate_about(catcher, *plan.target, plan.catcher_swing),
-    )
+    if plan.catcher_swing:  # none for a differential catcher: it came straight in
+        yield _occupy(
+            lead,
+            catcher,
+            swept_about(lead.kinds[catcher], start, *plan.target, plan.catcher_swing),
+            rotate_about(catcher, *plan.target, plan.catcher_swing),
+        )
     spar = rear_spar_of(lead.world.ladder).name
     if not lead.touching(catcher, spar):
         raise CatcherLostContact(rib)

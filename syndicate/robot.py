@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         beh = ipc.Module(f"{name}.behaviors", args.central, clock=ipc.lockstep_clock(lock))
         Controller(ctl, name, spec.kind, scenario.step)
-        Behaviors(beh, name)
+        Behaviors(beh, name, drive=spec.kind.drive)
         agent, ex = serve_agent(name, args.mode, args.central)
         for m in (ctl, beh):
             answer_ready(m)

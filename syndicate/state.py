@@ -11,7 +11,7 @@ its ``resources``); its tasks find them with :func:`leader` ``(ctx, name)``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import ipc
@@ -77,10 +77,7 @@ class LeaderState:
         if self.assembly:
             self.layout = layout(self.world, by_kind)
             self.catcher = next(m.name for m in self.world.roster if m.kind == "rib-catcher")
-            for r in ladder.ribs:
-                self.plans[r.name] = rib_plan(
-                    r, ladder, factory, self.kinds[self.catcher], self.layout.lanes
-                )
+            self._plan_ribs()
         if self.shared_traffic is not None:
             self.traffic = self.shared_traffic
         else:
@@ -92,6 +89,28 @@ class LeaderState:
         if isinstance(self.bus, ipc.Module):
             self.bus.subscribe(ContactEvent, self.on_contact)
             self.bus.subscribe(CollisionEvent, lambda c, env=None: self.collisions.append(c))
+
+    def _plan_ribs(self) -> None:
+        """Each rib's insertion. A differential catcher comes straight in to its post: it
+        cannot swing in about the end of its arm, a point ahead of its axle line."""
+        ladder, factory, kind = self.world.ladder, self.world.factory, self.kinds[self.catcher]
+        swing = 0.0 if kind.drive == "differential" else 1.0
+        for r in ladder.ribs:
+            self.plans[r.name] = rib_plan(r, ladder, factory, kind, self.layout.lanes, swing)
+
+    def play_real(self, roles: dict[str, RealRole]) -> None:
+        """The roles real robots play (by robot). A role played by a differential base is
+        planned for one from the start: its kind here is that kind with a differential
+        drive, so its travel turns to face along each line (syndicate.traffic.travel)."""
+        self.real = dict(roles)
+        changed = False
+        for robot, role in roles.items():
+            kind = self.kinds.get(robot)
+            if kind is not None and role.drive != kind.drive:
+                self.kinds[robot] = replace(kind, drive=role.drive)
+                changed = True
+        if changed and self.assembly:
+            self._plan_ribs()
 
     def on_contact(self, c: ContactEvent, env: Any = None) -> None:
         key = (c.robot, c.part)

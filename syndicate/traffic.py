@@ -39,6 +39,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.ops import unary_union
 
 from behaviors.commands import move_to
+from behaviors.plans import differential_route
 from simulator.geometry import Pose, wrap
 from simulator.messages import WorldQuery, robot_pose
 from simulator.model import RobotKind
@@ -242,6 +243,8 @@ def travel(ctx, manager: IntersectionManager, kind: RobotKind, robot: str, route
     docstring). Returns where it ended (as commanded)."""
     state = yield ctx.query(WorldQuery(), to="simulator")
     here = robot_pose(state, robot)
+    if kind.drive == "differential":  # each leg a turn, or a line along its heading
+        route = feasible_route(here, route)
     legs, at = [], here
     for pose in route:
         area = swept(kind, at, pose)
@@ -280,6 +283,18 @@ def travel(ctx, manager: IntersectionManager, kind: RobotKind, robot: str, route
         if not held:
             crossing = []
     return here
+
+
+def feasible_route(start: Pose, route: list[Pose]) -> list[Pose]:
+    """``route`` from ``start`` as a differential base drives it: each taxi-cab leg as a
+    turn to face along its line, the line, and the turn to its heading
+    (:func:`behaviors.plans.differential_route`)."""
+    out: list[Pose] = []
+    at = start
+    for pose in route:
+        out += differential_route(at, pose)
+        at = pose
+    return out
 
 
 @goal

@@ -94,6 +94,20 @@ RUNS: dict[str, Run] = {
         18,
     ),
     "planner:minimal-command": Run(("run", str(TREE), "--placement", "one"), 30),
+    # The default world's rib-catcher played by a differential-drive stand-in from the
+    # first post attachment on (tests/syndicate/test_demo_hybrid.py).
+    "hybrid:diff-drive": Run(
+        (
+            "demo",
+            "--placement",
+            "one",
+            "--real",
+            "rib-catcher-1=realbot-1@post attachment",
+            "--real-kind",
+            "diff-drive",
+        ),
+        105,
+    ),
     # three-ribs planned, in one process and in a process a core.
     "planner:one": Run(("demo", "--world", THREE_RIBS, "--planner", "--placement", "one"), 35),
     "planner:cores": Run(

@@ -79,6 +79,19 @@ def test_a_robot_speeds_up_no_faster_than_its_kind_accelerates_but_stops_at_once
     assert speeds(w, "a", 1, (0.0, 0.0, 0.0)) == [0.0]  # braking is not bounded
 
 
+def test_a_differential_base_does_not_do_the_sideways_part_of_a_command() -> None:
+    w = guarded([r("d", "diff-drive", 0.0, 0.0, 90.0), r("o", "rib-carrier", 0.0, 3.0, 90.0)])
+    for _ in range(50):
+        for name in ("d", "o"):
+            w.command(name, 0.004, 0.006, 0.0)
+        w.advance(DT)
+    d, o = w.robots["d"].pose, w.robots["o"].pose
+    # Facing +y: its body x is the world's y. The omni base drifts to -x, it does not.
+    assert d.x == pytest.approx(0.0, abs=1e-12) and d.y == pytest.approx(50 * DT * 0.004)
+    assert o.x == pytest.approx(-50 * DT * 0.006) and o.y - 3.0 == pytest.approx(50 * DT * 0.004)
+    assert w.guard.counts.lateral_dropped == 50
+
+
 def test_a_robot_whose_commands_stop_coming_is_stopped_after_the_deadline() -> None:
     w = guarded([r("a", "rib-carrier", 0.0, 0.0)])
     w.command("a", 0.008, 0.0, 0.0)  # within one step's speed-up (0.4 m/s2 for 20 ms): no ramp

@@ -19,11 +19,12 @@ def write(tmp_path, doc) -> str:
 
 def test_the_robot_kinds_load_with_their_units_converted() -> None:
     kinds = load_kinds()
-    assert set(kinds) == {"spar-carrier", "rib-carrier", "rib-catcher"}
+    assert set(kinds) == {"spar-carrier", "rib-carrier", "rib-catcher", "diff-drive"}
     k = kinds["spar-carrier"]
     assert k.max_speed == 0.5 and k.max_turn_rate == pytest.approx(math.radians(45))
     assert kinds["rib-carrier"].lift and not k.lift
     assert kinds["rib-catcher"].tooling == "target" and kinds["rib-catcher"].arm
+    assert kinds["diff-drive"].drive == "differential" and k.drive == "omni"
 
 
 @pytest.mark.parametrize(
@@ -33,7 +34,7 @@ def test_the_robot_kinds_load_with_their_units_converted() -> None:
         ({"robots": []}, "robots: expected a non-empty list"),
         (
             {"robots": [{"name": "a", "kind": "submarine", "pose": {"x_m": 0, "y_m": 0}}]},
-            "robots[0].kind: expected one of rib-carrier, rib-catcher, spar-carrier, "
+            "robots[0].kind: expected one of diff-drive, rib-carrier, rib-catcher, spar-carrier, "
             "got 'submarine'",
         ),
         (
@@ -104,7 +105,8 @@ def test_unreadable_and_non_json_files(tmp_path) -> None:
 
 def test_a_kinds_drive_comes_from_data_and_a_bad_one_is_named(tmp_path) -> None:
     doc = json.loads((ROOT / "simulator" / "data" / "robots.json").read_text())
-    assert all(k.drive == "omni" for k in load_kinds().values())  # the shipped kinds
+    shipped = {n: k.drive for n, k in load_kinds().items()}
+    assert shipped.pop("diff-drive") == "differential" and set(shipped.values()) == {"omni"}
     doc["kinds"]["rib-catcher"]["drive"] = "differential"
     good = tmp_path / "robots.json"
     good.write_text(json.dumps(doc))

@@ -73,3 +73,48 @@ def test_the_assembly_completes_with_two_roles_played_by_stand_ins(hybrid) -> No
     assert catcher["clock_offset_s"] == pytest.approx(1000.0, abs=0.01)
     assert catcher["clock_rate"] - 1 == pytest.approx(50e-6, abs=5e-6)
     assert catcher["clock_sd_ms"] < 1.0 and catcher["odometry_age_ms"] <= 40.0
+
+
+@pytest.mark.timeout(900)
+def test_a_differential_stand_in_plays_the_rib_catcher_through_the_whole_assembly(
+    suite_runs,
+) -> None:
+    # The default world, the catcher's role planned for a differential base from the
+    # start (its travel turns to face each line; it comes straight in to its posts), its
+    # stand-in a differential drive switched in at the first post attachment.
+    run = suite_runs.result("hybrid:diff-drive")
+    data = run.report
+    assert run.code == 0, run.out[-3000:]
+    assert data["ok"] and data["ribs_installed"] == 5
+    assert data["unintended_collisions"] == 0 and data["collisions"] == []
+    assert max(data["rib_errors_mm"].values()) <= 2.0
+    assert max(data["spar_errors_mm"].values()) <= 2.0
+    catcher = data["real"]["rib-catcher-1"]
+    assert catcher["drive"] == "differential" and catcher["from_step"] == "post attachment"
+    assert catcher["switched_at_s"] > 0 and catcher["switch_jump_mm"] < 1.0
+    # No command asked a base for more than its limits, nor for what it could not do.
+    assert data["guard"]["max_command_over_limit"] <= 1.0 + 1e-6
+    assert data["guard"]["lateral_dropped"] == 0
+
+
+def test_a_role_a_differential_base_cannot_play_is_refused_before_the_run() -> None:
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "syndicate.cli",
+            "demo",
+            "--real",
+            "spar-carrier-2=realbot-1",
+            "--real-kind",
+            "diff-drive",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 2
+    assert "spar-carrier-2 cannot be played so" in p.stdout + p.stderr
+    assert "sideways of its heading" in p.stdout + p.stderr
+    assert "starting" not in p.stdout  # nothing was started
