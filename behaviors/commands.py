@@ -29,12 +29,10 @@ from typing import Any
 
 from behaviors.messages import REAL_LOST, BehaviorRequest, BehaviorResult, Contact, Motion
 from behaviors.plans import (
-    LATERAL_TOL_M,
     Profile,
-    off_axle_m,
+    differential_trouble,
     pole,
     rotation_limits,
-    sideways_m,
     translation_limits,
 )
 from simulator.geometry import Pose
@@ -298,22 +296,9 @@ def _feasible(
     """Raise :class:`GroupInfeasible` for the first differential member that cannot follow
     a translation by ``line`` or a rotation ``about`` a point."""
     for name, (p, k) in zip(robots, members, strict=True):
-        if k.drive != "differential":
-            continue
-        if line is not None and (side := sideways_m(p, *line)) > LATERAL_TOL_M:
-            raise GroupInfeasible(
-                name,
-                f"{name} is a differential base facing {math.degrees(p.theta):.1f} deg: the "
-                f"group's translation ({line[0]:.3f}, {line[1]:.3f}) m goes {side:.3f} m "
-                "sideways of it (turn it to face along the motion first)",
-            )
-        if about is not None and (off := off_axle_m(p, *about)) > LATERAL_TOL_M:
-            raise GroupInfeasible(
-                name,
-                f"{name} is a differential base: the group's rotation about ({about[0]:.3f}, "
-                f"{about[1]:.3f}) is {off:.3f} m off its axle line (a differential member "
-                "turns about a point on the line through its wheels only)",
-            )
+        why = differential_trouble(p, line, about) if k.drive == "differential" else ""
+        if why:
+            raise GroupInfeasible(name, f"{name} is a differential base: the group's {why}")
 
 
 @goal

@@ -27,14 +27,12 @@ from behaviors import messages as M
 from behaviors import unicycle
 from behaviors.messages import REAL_LOST
 from behaviors.plans import (
-    LATERAL_TOL_M,
     LinePlan,
     Plan,
     Profile,
     RotateAboutPlan,
     RotatePlan,
-    off_axle_m,
-    sideways_m,
+    differential_trouble,
 )
 from simulator.geometry import Pose, integrate, twist_to, wrap
 from simulator.guard import SLACK, over_limit, speed_up_scale
@@ -303,21 +301,15 @@ class Controller:
         its axle line (a taxi-cab move, ``move_to``, turns to face its line first)."""
         if self.drive != "differential":
             return ""
-        if g.mode == "line" and sideways_m(start, g.dx, g.dy) > LATERAL_TOL_M:
-            side = sideways_m(start, g.dx, g.dy)
-            return (
-                f"{self.robot} drives a differential base: a line of "
-                f"{math.hypot(g.dx, g.dy):.3f} m goes {side:.3f} m sideways of its heading"
-            )
-        if g.mode == "rotate_about" and off_axle_m(start, g.px, g.py) > LATERAL_TOL_M:
-            return (
-                f"{self.robot} drives a differential base: it rotates only about a point on "
-                f"its axle line, and ({g.px:.3f}, {g.py:.3f}) is "
-                f"{off_axle_m(start, g.px, g.py):.3f} m ahead of it or behind"
-            )
-        if g.mode == "pose" and sideways_m(start, g.x - start.x, g.y - start.y) > LATERAL_TOL_M:
-            return f"{self.robot} drives a differential base: the pose is sideways of it"
-        return ""
+        if g.mode == "line":
+            why = differential_trouble(start, line=(g.dx, g.dy))
+        elif g.mode == "rotate_about":
+            why = differential_trouble(start, about=(g.px, g.py))
+        elif g.mode == "pose":
+            why = differential_trouble(start, line=(g.x - start.x, g.y - start.y))
+        else:
+            why = ""
+        return f"{self.robot} drives a differential base: {why}" if why else ""
 
     def _goal_pose(self) -> Pose:
         g = self.goal

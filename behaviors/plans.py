@@ -183,6 +183,24 @@ def off_axle_m(start: Pose, px: float, py: float) -> float:
     return abs(math.cos(start.theta) * (px - start.x) + math.sin(start.theta) * (py - start.y))
 
 
+def differential_trouble(
+    start: Pose, line: tuple[float, float] | None = None, about: tuple[float, float] | None = None
+) -> str:
+    """Why a differential base at ``start`` cannot follow a line by ``line`` (dx, dy) or a
+    rotation ``about`` a point ("" if it can)."""
+    if line is not None and (side := sideways_m(start, *line)) > LATERAL_TOL_M:
+        return (
+            f"a line of {math.hypot(*line):.3f} m goes {side:.3f} m sideways of its heading "
+            f"({math.degrees(start.theta):.1f} deg)"
+        )
+    if about is not None and (off := off_axle_m(start, *about)) > LATERAL_TOL_M:
+        return (
+            f"({about[0]:.3f}, {about[1]:.3f}) is {off:.3f} m off its axle line, ahead of it "
+            "or behind: it turns only about a point on the line through its wheels"
+        )
+    return ""
+
+
 def facing(start: Pose, x: float, y: float) -> float:
     """The heading a differential base drives from ``start`` to (x, y) with: along the
     line, forward or backward, whichever is the smaller turn from its heading (its own

@@ -12,6 +12,12 @@
   its participant and writers) to the bus having it present again (``RealLinks``, as the
   simulator hears real robots), the worst of the six, beside the first discovery (from
   the base up to its presence, a bridge started meanwhile), and how soon it was lost.
+- A differential-drive base (the stand-in as one: ``diff-drive``, robots.json) driven
+  through five taxi-cab moves, which its plans make turns in place and lines along its
+  heading, in realtime: how far its true pose strays from the planned path (the
+  polyline through the moves' points: the distance to it, which a turn in place, done
+  exactly, keeps at 0), p99, and its end errors, beside an omnidirectional stand-in on
+  the same moves (``omni_tracking_mm_p99``).
 - Round trips, side by side in the same run: a bus query to another process
   (the stand-in answers a time probe) against a DDS round trip on loopback to
   an echo process (ROS 2's Twist type, rt/ topics).
@@ -19,8 +25,9 @@
 The last line of output is a JSON object with ``hybrid_tracking_mm_p99``,
 ``hybrid_tracking_mm_p50``, ``hybrid_formation_deviation_mm``, ``switch_jump_mm``,
 ``dds_rtt_us_p50``, ``bus_rtt_us_p50``, ``peer_restart_recover_s``, ``peer_first_found_s``,
-``peer_lost_s`` (the longest from a base's last odometry to its loss). Run:
-``python benchmarks/hybrid.py`` (about a minute).
+``peer_lost_s`` (the longest from a base's last odometry to its loss),
+``diffdrive_tracking_mm_p99``, ``diffdrive_end_error_mm_max``, ``omni_tracking_mm_p99``.
+Run: ``python benchmarks/hybrid.py`` (about three minutes).
 """
 
 from __future__ import annotations
@@ -36,7 +43,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from behaviors import grab, group_rotate, group_translate
+from shapely.geometry import LineString, Point
+
+from behaviors import grab, group_rotate, group_translate, move_to
 from benchmarks.stats import percentile
 from simulator import messages as M
 from simulator.geometry import Pose
@@ -70,17 +79,65 @@ def carry(ctx):
     yield group_rotate(["c1", "c2"], 4.0, 2.0, math.radians(60))
 
 
-def tracking() -> dict:
-    with Stack(
-        SCENARIO,
+# The moves of the differential base: around a square and back across it, the last leg
+# behind it (it backs up: a smaller turn than facing it).
+START = (1.0, 1.0, 0.0)
+MOVES = [(2.5, 1.0, 0.0), (2.5, 2.5, 90.0), (1.0, 2.5, 180.0), (1.0, 1.0, -90.0), (2.0, 1.8, 0.0)]
+
+
+@goal
+def moves(ctx, robot: str):
+    out = []
+    for x, y, deg in MOVES:
+        out.append((yield move_to(robot, x, y, math.radians(deg))))
+    return out
+
+
+def path_tracking(kind: str) -> dict:
+    """A base of ``kind`` on the stand-in, realtime: its true pose against the planned path
+    through :data:`MOVES` (mm), and each move's end error (the controller's, mm)."""
+    x0, y0, deg0 = START
+    scenario = {
+        "robots": [{"name": "d1", "kind": kind, "pose": {"x_m": x0, "y_m": y0, "theta_deg": deg0}}],
+        "settings": {"pose_rate_hz": 50.0},
+    }
+    drive = "differential" if kind == "diff-drive" else "omni"
+    with _with_stand_in(scenario, "d1") as stack:
+        truths: list[M.Truth] = []
+        stack.bus.subscribe(M.Truth, lambda m, e: truths.append(m))
+        stack.start()
+        x, y, deg = FRAME
+        t = Pose(x, y, math.radians(deg))
+        stack.run(switch_to_real("d1", "realbot-1", t, drive=drive))
+        mark = len(truths)
+        root = stack.run(moves("d1"))
+    path = LineString([(x0, y0), *((mx, my) for mx, my, _ in MOVES)])
+    errors = [path.distance(Point(m.x, m.y)) * 1000 for m in truths[mark:]]
+    return {
+        "p99": round(percentile(errors, 0.99), 3),
+        "p50": round(percentile(errors, 0.5), 3),
+        "end_max": round(max(r.error_m for r in root.result) * 1000, 3),
+        "samples": len(errors),
+    }
+
+
+def _with_stand_in(scenario: dict, robot: str) -> Stack:
+    """A realtime stack of ``scenario`` whose ``robot`` a stand-in (``realbot-1``, publishing
+    its truth) can play."""
+    return Stack(
+        scenario,
         mode="realtime",
         executives=True,
         leader=False,
         client="bench",
-        real=("c1=realbot-1",),
+        real=(f"{robot}=realbot-1",),
         real_frame=FRAME,
         real_options=("--publish-truth", "--seed", "3"),
-    ) as stack:
+    )
+
+
+def tracking() -> dict:
+    with _with_stand_in(SCENARIO, "c1") as stack:
         truths: list[M.Truth] = []
         poses: list[M.Poses] = []
         stack.bus.subscribe(M.Truth, lambda m, e: truths.append(m))
@@ -199,6 +256,7 @@ def restarts(each: int = 3) -> dict:
         address = f"ipc://{d}/central"
         procs = [subprocess.Popen([sys.executable, "-m", "ipc.central", "--address", address],
                                   stdout=subprocess.PIPE, text=True, env=env)]  # fmt: skip
+        bot: subprocess.Popen | None = None
         try:
             assert procs[0].stdout.readline().startswith("central: listening")
             bus = ipc.Module("bench", address)
@@ -224,25 +282,36 @@ def restarts(each: int = 3) -> dict:
             assert "bridging" in procs[-1].stdout.readline()
             first = until(present) - up
             recover, lost = [], []
+            hung = 0  # clean exits that had not ended 10 s after SIGINT (then killed)
             for how in [signal.SIGINT] * each + [signal.SIGKILL] * each:
                 bot.send_signal(how)
-                bot.wait(10)
+                went_on = False
+                try:
+                    bot.wait(10)
+                except subprocess.TimeoutExpired:  # seen in some runs: not left behind
+                    hung, went_on = hung + 1, True
+                    bot.kill()
+                    bot.wait(10)
                 link = links.links["realbot-1"]
                 until(lambda: not present())
-                lost.append(bus.clock.now() - link.received)
+                if not went_on:  # one that hung went on publishing until killed
+                    lost.append(bus.clock.now() - link.received)
                 bot, up = _standin(domain, env, "1,2,0")
                 recover.append(until(present) - up)
-            bot.terminate()
-            bot.wait(10)
             bus.close()
         finally:
-            for p in reversed(procs):  # the bridge before central
-                p.terminate()
-                p.wait(10)
+            for p in [*([bot] if bot is not None else []), *reversed(procs)]:
+                p.terminate()  # the base, the bridge, then central
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(10)
     return {
         "peer_restart_recover_s": round(max(recover), 3),
         "peer_first_found_s": round(first, 3),
         "peer_lost_s": round(max(lost), 3),
+        "peer_clean_exit_hung": hung,
     }
 
 
@@ -252,6 +321,18 @@ def main() -> None:
         return
     print("tracking the stand-in through a group carry (realtime)...", flush=True)
     result = tracking()
+    print("a differential base, then an omnidirectional one, along five moves...", flush=True)
+    diff, omni = path_tracking("diff-drive"), path_tracking("rib-carrier")
+    result["diffdrive_tracking_mm_p99"] = diff["p99"]
+    result["diffdrive_tracking_mm_p50"] = diff["p50"]
+    result["diffdrive_end_error_mm_max"] = diff["end_max"]
+    result["omni_tracking_mm_p99"] = omni["p99"]
+    print(
+        f"off the planned path: differential p50 {diff['p50']} mm, p99 {diff['p99']} mm "
+        f"({diff['samples']} poses), ends within {diff['end_max']} mm; omnidirectional "
+        f"p99 {omni['p99']} mm, ends within {omni['end_max']} mm",
+        flush=True,
+    )
     print("DDS round trips on loopback...", flush=True)
     result["dds_rtt_us_p50"] = round(dds_rtt(), 1)
     print("a ROS 2 base restarted under the bridge, six times...", flush=True)

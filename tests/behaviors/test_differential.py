@@ -153,7 +153,8 @@ def test_a_differential_base_moves_to_any_pose_and_never_sideways(rig) -> None:
 def test_a_motion_a_differential_base_cannot_do_is_refused_naming_why(rig) -> None:
     with pytest.raises(UnhandledFailure, match=r"differential base.*0\.500 m sideways"):
         rig.run(sideways("d1"))
-    with pytest.raises(UnhandledFailure, match=r"axle line.*ahead of it or behind") as info:
+    ahead = r"differential base.*off its axle line, ahead"
+    with pytest.raises(UnhandledFailure, match=ahead) as info:
         rig.run(about_ahead("d1"))
     assert isinstance(info.value.exception, BehaviorFailed)
     here = next(r for r in rig.world().robots if r.name == "d1")
