@@ -129,6 +129,6 @@ def test_an_unknown_kind_in_a_scenario_is_named_with_the_allowed_ones() -> None:
     doc = copy.deepcopy(load_world().scenario())
     doc["robots"][0]["kind"] = "rib-carier"
     with pytest.raises(
-        DataError, match=r"robots\[0\]\.kind: expected one of rib-carrier, rib-catcher"
+        DataError, match=r"robots\[0\]\.kind: expected one of diff-drive, rib-carrier, rib-catcher"
     ):
         parse_scenario(doc, "scenario.json")
