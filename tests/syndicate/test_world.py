@@ -161,8 +161,8 @@ def test_a_seed_places_the_parts_off_their_slots_the_same_way_each_time() -> Non
         (
             "roster.json",
             lambda d: d["robots"][0].update(kind="spar-carier"),
-            r"roster\.json: robots\[0\]\.kind: expected one of diff-drive, rib-carrier, rib-catcher, "
-            r"spar-carrier, got 'spar-carier'",
+            r"roster\.json: robots\[0\]\.kind: expected one of diff-drive, rib-carrier, "
+            r"rib-catcher, spar-carrier, got 'spar-carier'",
         ),
         # a rib station beyond the ladder's ribs
         (
