@@ -426,14 +426,8 @@ class Controller:
             or self.finalizing
             or now >= self.start_time + self.plan.profile.duration - 1e-9
         )
-        done_m, done_rad = (REAL_DONE_M, REAL_DONE_RAD) if self.real else (DONE_M, DONE_RAD)
         unicycle_real = self.real and self.drive == "differential"
-        if unicycle_real:  # what is left sideways, its next line takes out
-            e = pose.relative(goal_pose)
-            there = abs(e.x) <= done_m and abs(e.y) <= LATERAL_DONE_M
-        else:
-            there = err <= done_m
-        if plan_over and there and err_rad <= done_rad:
+        if plan_over and self._there(pose, goal_pose, err, err_rad):
             self._status("succeeded", err, err_rad)
             self._idle()
             self._send(0.0, 0.0, 0.0, poses.step)
@@ -448,32 +442,46 @@ class Controller:
             else:
                 twist = twist_to(pose, goal_pose, self.step)
         else:
-            tau = min(t_next - self.start_time, self.plan.profile.duration)
-            if self.real and self.group_key:  # it may lag: tell the others how far it is
-                now_tau = min(max(0.0, now - self.start_time), self.plan.profile.duration)
-                self.bus.publish(
-                    M.GroupProgress(self.group_key, self.robot, self._progress(pose, now_tau), now)
-                )
-            elif self.group_key:
-                tau = self._plan_time(tau, t_next)
-                if self.slowest:
-                    self._announce_end(t_next - self.start_time - tau)
-            target = self.plan.pose(self.start, tau)
-            if self.real:
-                # The feedforward looks ahead by the robot's lag: what it commands now is
-                # what it will be doing then (a first-order lag delays it by about that).
-                end = self.plan.profile.duration
-                here_tau = min(max(0.0, now - self.start_time), end)
-                ahead = min(here_tau + self.lead, end)
-                before = self.plan.pose(self.start, ahead)
-                after = self.plan.pose(self.start, min(ahead + self.step, end))
-                reference = self.plan.pose(self.start, here_tau)
-                twist = self._closed(pose, before, after, reference)
-            else:
-                twist = twist_to(pose, target, self.step)
+            twist = self._following(pose, now, t_next)
         if self.drive == "differential":  # its plan has none: what is left is rounding
             twist = (twist[0], 0.0, twist[2])
         self._send(*self._saturated(twist, now), poses.step)
+
+    def _there(self, pose: Pose, goal_pose: Pose, err: float, err_rad: float) -> bool:
+        """Whether the robot is on its goal, within the tolerances of the base it drives (a
+        differential real one: up to :data:`LATERAL_DONE_M` sideways)."""
+        done_m, done_rad = (REAL_DONE_M, REAL_DONE_RAD) if self.real else (DONE_M, DONE_RAD)
+        if self.real and self.drive == "differential":  # its next line takes that out
+            e = pose.relative(goal_pose)
+            return abs(e.x) <= done_m and abs(e.y) <= LATERAL_DONE_M and err_rad <= done_rad
+        return err <= done_m and err_rad <= done_rad
+
+    def _following(self, pose: Pose, now: float, t_next: float) -> tuple[float, float, float]:
+        """The twist that follows the plan: to its pose at the next step (a group member,
+        at the pace of the slowest real one), or, driving a real robot, its own twist
+        looked ahead by the robot's lag with a correction (:meth:`_closed`)."""
+        assert self.plan is not None and self.start is not None
+        tau = min(t_next - self.start_time, self.plan.profile.duration)
+        if self.real and self.group_key:  # it may lag: tell the others how far it is
+            now_tau = min(max(0.0, now - self.start_time), self.plan.profile.duration)
+            self.bus.publish(
+                M.GroupProgress(self.group_key, self.robot, self._progress(pose, now_tau), now)
+            )
+        elif self.group_key:
+            tau = self._plan_time(tau, t_next)
+            if self.slowest:
+                self._announce_end(t_next - self.start_time - tau)
+        if not self.real:
+            return twist_to(pose, self.plan.pose(self.start, tau), self.step)
+        # The feedforward looks ahead by the robot's lag: what it commands now is what it
+        # will be doing then (a first-order lag delays it by about that).
+        end = self.plan.profile.duration
+        here_tau = min(max(0.0, now - self.start_time), end)
+        ahead = min(here_tau + self.lead, end)
+        before = self.plan.pose(self.start, ahead)
+        after = self.plan.pose(self.start, min(ahead + self.step, end))
+        reference = self.plan.pose(self.start, here_tau)
+        return self._closed(pose, before, after, reference)
 
     def _stood_still(self, pose: Pose, since: float | None, now: float) -> bool:
         """After a gap of more than :data:`STALL_PERIODS` since the last pose (this process
