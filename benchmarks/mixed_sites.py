@@ -1,9 +1,11 @@
 """The planner on mixed sites: seeded sites of 3, 10 and 30 cells side by side, each cell
 with a crew of its own, every step's duration perturbed by the seed, and two breakdowns.
 
-- Crews: spar-carriers 5 to 8 and rib-carriers 1 to 3 a cell, by the seed. (4 spar-carriers
-  cannot staff the default ladder's two holds of two and its shuffles' spare without a
-  robot lent from the next cell, which the model does not do yet: see ``cross_cell_gain``.)
+- Crews: spar-carriers 5 to 8 and rib-carriers 1 to 3 a cell, by the seed.
+- Lending: each site is planned twice, side by side, a rib's carrier from its own cell (as
+  runs are planned) or also from the nearest cell with more rib-carriers
+  (``cross_cell_gain``: the makespan with lending over without, the mean over the sites;
+  ``cross_cell_gain_best``, the least).
 - Neighbouring cells share the link corridor between them (:func:`syndicate.site.place_cells`).
 - Durations: each measured one times a factor from 0.8 to 1.2, by the seed.
 - Breakdowns: at a third and at two thirds of the plan, a robot at work then is lost; what is
@@ -13,8 +15,8 @@ Run: ``python benchmarks/mixed_sites.py [--seeds N]``. Last line: a JSON object 
 ``gap_to_proven_bound_30_cells`` (CP-SAT's relative gap to its proven bound, on every core
 within a 10 s wall limit), ``plan_seconds_30_cells``, ``replan_seconds_p95_10_cells``,
 ``replans_valid`` (every re-plan passes the checker), ``waiting_reduction`` (waiting holding
-parts after the just-in-time pass over before, mean over the sites), and
-``cross_cell_gain`` (None: lending across cells is not in the model yet).
+parts after the just-in-time pass over before, mean over the sites), ``cross_cell_gain``,
+``cross_cell_gain_best`` and ``sites_with_lending``.
 """
 
 from __future__ import annotations
@@ -96,6 +98,16 @@ def breakdowns(problem, p, rng: random.Random) -> list[tuple[float, str]]:
     return out
 
 
+def lent(problem, p) -> int:
+    """How many rib-carrier roles a robot of another cell took."""
+    return sum(
+        1
+        for rid, team in p.assign.items()
+        if problem.roles[rid].name == "carrier"
+        and any(problem.robots[n].station != problem.roles[rid].ladder for n in team)
+    )
+
+
 def one_site(cells: int, seed: int, tmp: Path) -> dict:
     site = mixed_site(cells, seed, tmp)
     problem = make_problem(site, durations=perturbed(seed))
@@ -105,10 +117,15 @@ def one_site(cells: int, seed: int, tmp: Path) -> dict:
     t0 = time.monotonic()
     p = plan(problem, budget_s=WALL_S, workers=0, wall_s=WALL_S)
     seconds = time.monotonic() - t0
+    # The same site with a rib's carrier lent from the next cell where it has more of them
+    # (not what runs are planned with yet: docs/planning.md), side by side.
+    lending = plan(problem, budget_s=WALL_S, workers=0, wall_s=WALL_S, lend=True)
     row = {
         "cells": cells,
         "seed": seed,
         "makespan_s": round(p.makespan, 1),
+        "makespan_with_lending_s": round(lending.makespan, 1),
+        "lent": lent(problem, lending),
         "plan_seconds": round(seconds, 2),
         "gap": p.gap,
         "valid": problems(problem, p) == [],
@@ -154,6 +171,8 @@ def main(argv: list[str] | None = None) -> dict:
                 print(
                     f"{cells:3d} cells, seed {seed}: makespan {row.get('makespan_s')} s, "
                     f"planned in {row.get('plan_seconds')} s, gap {row.get('gap')}, "
+                    f"{row.get('makespan_with_lending_s')} s with lending "
+                    f"({row.get('lent')} roles lent), "
                     f"re-plans {replans}",
                     flush=True,
                 )
@@ -165,6 +184,8 @@ def main(argv: list[str] | None = None) -> dict:
     p95 = replan_10[min(len(replan_10) - 1, int(0.95 * len(replan_10)))] if replan_10 else None
     waits = [r["waiting_s"] for r in rows if r.get("waiting_s") and r["waiting_s"][0]]
     reductions = [after / before for before, after in waits]
+    # The makespan with lending over without, each site's (1.0: no gain).
+    gains = [r["makespan_with_lending_s"] / r["makespan_s"] for r in rows if "lent" in r]
     return {
         "gap_to_proven_bound_30_cells": max(of(30, "gap"), default=None),
         "plan_seconds_30_cells": max(of(30, "plan_seconds"), default=None),
@@ -176,7 +197,9 @@ def main(argv: list[str] | None = None) -> dict:
         "replans": sum(len(r.get("replans", [])) for r in rows),
         "plans_valid": all(r.get("valid", False) for r in rows),
         "waiting_reduction": round(statistics.mean(reductions), 4) if reductions else None,
-        "cross_cell_gain": None,
+        "cross_cell_gain": round(statistics.mean(gains), 4) if gains else None,
+        "cross_cell_gain_best": round(min(gains), 4) if gains else None,
+        "sites_with_lending": sum(1 for r in rows if r.get("lent")),
         "sites": rows,
     }
 

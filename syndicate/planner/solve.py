@@ -306,7 +306,7 @@ def greedy(problem: Problem) -> Plan:
 NEAR_CELLS = 3  # CP-SAT considers a role's robots from this many of the nearest cells
 
 
-def _near(problem: Problem, role: str, plan: Plan) -> list[str]:
+def _near(problem: Problem, role: str, plan: Plan, lend: bool = False) -> list[str]:
     """A role's candidates for CP-SAT: the robots of its kind in the ``NEAR_CELLS`` cells
     nearest its own (by travel), and whoever the greedy plan gave it. Robots from farther
     cells would only lengthen the makespan by their travel, and with them the model grows
@@ -318,10 +318,28 @@ def _near(problem: Problem, role: str, plan: Plan) -> list[str]:
         # gave any of its ribs (five roles a ladder, each open to three cells' carriers,
         # made CP-SAT take 20 s for 10 ladders instead of one).
         mine = {n for rid in plan.assign if _same_ladder(problem, rid, r) for n in plan.assign[rid]}
-        return [n for n in cands if n in mine or problem.robots[n].station == r.ladder]
+        # And (``lend``) those of the nearest cell with more of them than this one: it may
+        # lend one.
+        lender = _lender(problem, r.ladder, cands) if lend else ""
+        return [n for n in cands if n in mine or problem.robots[n].station in (r.ladder, lender)]
     cells = sorted({problem.travel_s(n, r.ladder) for n in cands})[:NEAR_CELLS]
     keep = set(plan.assign.get(role, []))
     return [n for n in cands if n in keep or (cells and problem.travel_s(n, r.ladder) <= cells[-1])]
+
+
+def _lender(problem: Problem, ladder: str, robots: list[str]) -> str:
+    """The cell nearest ``ladder``'s (by travel) with more of ``robots`` than it has ("" if
+    none): one that may lend it one."""
+    count: dict[str, int] = {}
+    for n in robots:
+        count[problem.robots[n].station] = count.get(problem.robots[n].station, 0) + 1
+    own = count.get(ladder, 0)
+    richer = [
+        (problem.travel.get((cell, ladder), INF), cell)
+        for cell, k in count.items()
+        if cell != ladder and k > own
+    ]
+    return min(richer)[1] if richer else ""
 
 
 def _same_ladder(problem: Problem, rid: str, role) -> bool:
@@ -338,6 +356,7 @@ def improve(
     budget_s: float = 2.0,
     workers: int = 1,
     wall_s: float | None = None,
+    lend: bool = False,
 ) -> Plan:
     """CP-SAT's plan, if it finds a shorter one within ``budget_s`` of deterministic time
     and, if given, ``wall_s`` of wall time, the model's making included (the greedy plan
@@ -347,7 +366,10 @@ def improve(
     ``workers``: CP-SAT's search workers (0: the machine's cores). More than one search
     interleaved, so that a plan still depends on the problem and the budget alone, not on
     the workers or the machine's speed (a lockstep run repeats), unless ``wall_s`` stops
-    it first. The plan returned carries CP-SAT's proven bound and gap either way."""
+    it first. The plan returned carries CP-SAT's proven bound and gap either way.
+    ``lend``: a rib's carrier may also be one of the nearest cell with more rib-carriers
+    than its own (by default not: a run with a rib-carrier lent to a cell laid out for one
+    stopped FloorBlocked on that cell's rib road, docs/planning.md)."""
     try:
         from ortools.sat.python import cp_model
     except ImportError:  # the planner still plans, greedily
@@ -396,7 +418,7 @@ def improve(
     makespan = m.NewIntVar(now, horizon, "makespan")
     for e in ladder_end.values():
         m.Add(makespan >= e)
-    near = {rid: _near(problem, rid, plan) for rid in roles}
+    near = {rid: _near(problem, rid, plan, lend) for rid in roles}
     x: dict[tuple[str, str], object] = {}
     intervals: dict[str, list] = {}
     spans = {}
@@ -537,17 +559,18 @@ def plan(
     workers: int = 1,
     wall_s: float | None = None,
     jit: bool = True,
+    lend: bool = False,
 ) -> Plan:
     """Greedy, then improved by CP-SAT within ``budget_s`` (0: greedy only; ``workers``
     as :func:`improve` takes them; ``wall_s``: the whole plan's wall time, the greedy
-    plan's and the model's making included), then, if ``jit``, just in time
-    (:func:`syndicate.planner.jit.just_in_time`)."""
+    plan's and the model's making included; ``lend`` as :func:`improve` takes it), then,
+    if ``jit``, just in time (:func:`syndicate.planner.jit.just_in_time`)."""
     from syndicate.planner.jit import just_in_time  # it imports this module
 
     t0 = time.monotonic()
     p = greedy(problem)
     left = None if wall_s is None else max(0.01, wall_s - (time.monotonic() - t0))
-    p = improve(problem, p, budget_s, workers, left) if budget_s > 0 else p
+    p = improve(problem, p, budget_s, workers, left, lend) if budget_s > 0 else p
     return just_in_time(problem, p) if jit else p
 
 

@@ -445,3 +445,42 @@ def test_a_re_plan_after_a_role_is_over_is_the_solvers_and_valid() -> None:
     assert problems(left, new) == []
     assert new.solver == "cp-sat"
     assert new.makespan == pytest.approx(p.makespan, abs=1.0)
+
+
+def test_a_rib_carrier_is_lent_from_the_next_cell_when_that_ends_the_site_sooner(
+    tmp_path,
+) -> None:
+    # more-carriers has two rib-carriers, the default cell beside it one: the second may
+    # carry some of the default cell's ribs (the case: 719.9 s without).
+    (tmp_path / "site.json").write_text(
+        json.dumps(
+            {
+                "description": "a cell with a spare rib-carrier beside one without",
+                "cells": [
+                    {"world": str(ROOT / "examples/worlds/more-carriers"), "offset_m": [0, 0]},
+                    {"world": None, "offset_m": [22, 0]},
+                ],
+            }
+        )
+    )
+    problem = make_problem(load_site(tmp_path))
+    alone, lent = plan(problem, 2.0), plan(problem, 2.0, lend=True)
+    assert problems(problem, alone) == [] and problems(problem, lent) == []
+    away = {
+        (rid, n)
+        for rid, team in lent.assign.items()
+        for n in team
+        if problem.roles[rid].name == "carrier"
+        and problem.robots[n].station != problem.roles[rid].ladder
+    }
+    assert away and all(rid.startswith("Station2:") for rid, _ in away)
+    assert {problem.robots[n].station for _, n in away} == {"Station1"}
+    assert alone.makespan == pytest.approx(719.9, abs=0.5)
+    assert lent.makespan < 0.95 * alone.makespan
+    # Without lending, no carrier leaves its cell.
+    assert all(
+        problem.robots[n].station == problem.roles[rid].ladder
+        for rid, team in alone.assign.items()
+        if problem.roles[rid].name == "carrier"
+        for n in team
+    )
