@@ -189,6 +189,9 @@ def main(argv: list[str] | None = None) -> dict:
     return {
         "gap_to_proven_bound_30_cells": max(of(30, "gap"), default=None),
         "plan_seconds_30_cells": max(of(30, "plan_seconds"), default=None),
+        # Sites whose plan is greedy's: CP-SAT found none within the limit (no gap at all,
+        # so not in the gap's maximum above).
+        "greedy_only_30_cells": sum(1 for r in rows if r.get("cells") == 30 and r["gap"] is None),
         "replan_seconds_p95_10_cells": p95,
         "replans_valid": all(x["valid"] for r in rows for x in r.get("replans", [])),
         "replans_by_solver": sum(
