@@ -118,7 +118,7 @@ def one_site(cells: int, seed: int, tmp: Path) -> dict:
     p = plan(problem, budget_s=WALL_S, workers=0, wall_s=WALL_S)
     seconds = time.monotonic() - t0
     # The same site with a rib's carrier lent from the next cell where it has more of them
-    # (not what runs are planned with yet: docs/planning.md), side by side.
+    # (not what runs are planned with: docs/planning.md), side by side.
     lending = plan(problem, budget_s=WALL_S, workers=0, wall_s=WALL_S, lend=True)
     row = {
         "cells": cells,

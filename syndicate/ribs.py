@@ -105,20 +105,24 @@ def bring_rib(ctx, rib: str, carrier: str):
 
 
 def _others(lead, carrier: str) -> list[str]:
-    """The other rib-carriers at work in this cell: claimed, or out of the parking lot."""
+    """The other rib-carriers at work in this cell: in its regions, claimed or out of the
+    parking lot; or on one of its ribs (one lent from another cell, on its way here)."""
     regions = lead.world.factory.regions
     return [
         n
         for n, r in lead.fleet.robots.items()
         if n != carrier
         and r.kind == "rib-carrier"
-        and lead.in_cell(n)
-        and (not r.free or regions[r.workspace].kind != "parking")
+        and (
+            n in lead.carrying_here
+            or (lead.in_cell(n) and (not r.free or regions[r.workspace].kind != "parking"))
+        )
     ]
 
 
 def _pick(ctx, lead, rib: str, carrier: str):
     lanes = lead.layout.lanes
+    lead.carrying_here.add(carrier)
     if lead.real:
         yield switch_due(lead.real, "rib retrieval", [carrier])
     state = yield ctx.query(WorldQuery(), to="simulator")
@@ -344,4 +348,5 @@ def insert_rib(ctx, rib: str, carrier: str, catcher: str):
         ],
     )
     lead.fleet.resample((yield ctx.query(WorldQuery(), to="simulator")), [carrier])
+    lead.carrying_here.discard(carrier)  # in this cell's regions now, as its own are
     lead.progress("rib insertion", rib, "done", ctx.now())

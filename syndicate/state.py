@@ -50,6 +50,9 @@ class LeaderState:
     installed: list[str] = field(default_factory=list)
     grips: dict[str, Pose] = field(default_factory=dict)  # part -> its pose on its carrier
     short: set[str] = field(default_factory=set)  # ribs brought short of their mouth (waiting)
+    # Rib-carriers at work on this cell's ribs, from the pick to the insertion's end: one
+    # lent from another cell is at work here before it stands in this cell's regions.
+    carrying_here: set[str] = field(default_factory=set)
     taps: set[tuple[str, str]] = field(default_factory=set)  # (sensor robot, part) touched
     touch: dict[tuple[str, str], bool] = field(default_factory=dict)  # ... and touching now
     collisions: list[CollisionEvent] = field(default_factory=list)  # unintended, as seen

@@ -368,8 +368,8 @@ def improve(
     the workers or the machine's speed (a lockstep run repeats), unless ``wall_s`` stops
     it first. The plan returned carries CP-SAT's proven bound and gap either way.
     ``lend``: a rib's carrier may also be one of the nearest cell with more rib-carriers
-    than its own (by default not: a run with a rib-carrier lent to a cell laid out for one
-    stopped FloorBlocked on that cell's rib road, docs/planning.md)."""
+    than its own (by default not: runs with a lent carrier stop, now and then, on the
+    borrowing cell's one-lane rib road: docs/planning.md, "Lending across cells")."""
     try:
         from ortools.sat.python import cp_model
     except ImportError:  # the planner still plans, greedily

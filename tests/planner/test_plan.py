@@ -447,23 +447,10 @@ def test_a_re_plan_after_a_role_is_over_is_the_solvers_and_valid() -> None:
     assert new.makespan == pytest.approx(p.makespan, abs=1.0)
 
 
-def test_a_rib_carrier_is_lent_from_the_next_cell_when_that_ends_the_site_sooner(
-    tmp_path,
-) -> None:
+def test_a_rib_carrier_is_lent_from_the_next_cell_when_that_ends_the_site_sooner() -> None:
     # more-carriers has two rib-carriers, the default cell beside it one: the second may
     # carry some of the default cell's ribs (the case: 719.9 s without).
-    (tmp_path / "site.json").write_text(
-        json.dumps(
-            {
-                "description": "a cell with a spare rib-carrier beside one without",
-                "cells": [
-                    {"world": str(ROOT / "examples/worlds/more-carriers"), "offset_m": [0, 0]},
-                    {"world": None, "offset_m": [22, 0]},
-                ],
-            }
-        )
-    )
-    problem = make_problem(load_site(tmp_path))
+    problem = make_problem(load_site(ROOT / "examples" / "sites" / "spare-next-door"))
     alone, lent = plan(problem, 2.0), plan(problem, 2.0, lend=True)
     assert problems(problem, alone) == [] and problems(problem, lent) == []
     away = {
