@@ -249,6 +249,9 @@ def load_ladder(path: str | Path | None = None) -> Ladder:
 
 
 def load_factory(path: str | Path | None = None, parts: list[str] | None = None) -> Factory:
+    """The factory floor of ``factory.json`` (the package's by default), validated: each
+    error names the file and the field. ``parts``: the ladder's, each of which needs a
+    depot slot (and only whose routes may be given)."""
     path = Path(path) if path else _data("factory.json")
     doc, r = load_json(path), Reader(str(path))
     r.keys(
@@ -267,41 +270,13 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
             "obstacles",
         ),
     )
-    regions = {}
-    for name, g in r.mapping(doc, "regions", "document").items():
-        w = f"regions.{name}"
-        r.keys(g, w, ("kind", "polygon_m"))
-        kind = r.text(g, "kind", w)
-        if kind not in REGION_KINDS:
-            raise r.fail(f"{w}.kind", f"one of {', '.join(REGION_KINDS)}", kind)
-        regions[name] = Region(name, kind, _polygon(r, g, w))
-    names = sorted(regions)
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            overlap = regions[a].polygon.intersection(regions[b].polygon).area
-            if overlap > 1e-9:
-                raise DataError(
-                    f"{path}: regions.{a} and regions.{b} intersect "
-                    f"({overlap:.3f} m^2); no two regions may"
-                )
+    regions = _regions(r, doc, path)
     connections = []
     for j, c in enumerate(r.items(doc, "connections", "document")):
         if not (isinstance(c, list) and len(c) == 2 and all(x in regions for x in c)):
             raise r.fail(f"connections[{j}]", "a pair of region names", c)
         connections.append((c[0], c[1]))
-    lots = {}
-    for name, lot in r.mapping(doc, "parking_lots", "document").items():
-        w = f"parking_lots.{name}"
-        if name not in regions or regions[name].kind != "parking":
-            raise r.fail(w, "the name of a parking region", name)
-        r.keys(lot, w, ("first_m", "direction_m", "count", "theta_deg"))
-        lots[name] = ParkingLot(
-            name,
-            r.pair(lot, "first_m", w),
-            r.pair(lot, "direction_m", w),
-            r.integer(lot, "count", w, minimum=1, maximum=10_000),
-            math.radians(r.number(lot, "theta_deg", w, default=0.0)),
-        )
+    lots = _parking_lots(r, doc, regions)
     depot = r.mapping(doc, "depot", "document")
     r.keys(depot, "depot", ("region", "comment", "slots"))
     slots = {
@@ -315,28 +290,9 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
     r.keys(station, "station", ("region", "cad_origin"))
     # Routes and lanes are the designer's choice where given; the rest is derived from the
     # geometry (syndicate.layout).
-    routes = {}
-    for name, route in r.mapping(doc, "routes", "document", {}).items():
-        if name == "comment":
-            continue
-        r.keys(route, f"routes.{name}", ("pivot_m", "transit_y_m"))
-        if parts is not None and name not in parts:
-            raise r.fail(f"routes.{name}", f"a spar of the ladder ({', '.join(parts)})", name)
-        routes[name] = (
-            r.pair(route, "pivot_m", f"routes.{name}"),
-            r.number(route, "transit_y_m", f"routes.{name}"),
-        )
+    routes = _routes(r, doc, parts)
     obstacles = _obstacles(r, doc, regions, path)
-    lanes_doc = r.mapping(doc, "lanes", "document", {})
-    known = {f"{k}_m" for k in (*LANES, "staging_y")} | {"comment"}
-    for key in lanes_doc if isinstance(lanes_doc, dict) else ():
-        if key not in known:
-            raise r.fail(f"lanes.{key}", f"one of {', '.join(sorted(known - {'comment'}))}", key)
-    lanes = {
-        k: r.number(lanes_doc, f"{k}_m", "lanes")
-        for k in (*LANES, "staging_y")
-        if f"{k}_m" in lanes_doc
-    }
+    lanes = _lanes(r, doc)
     cad_origin = r.pose(
         r.mapping(station, "cad_origin", "station"), "station.cad_origin", MAX_FLOOR_M
     )
@@ -364,6 +320,77 @@ def load_factory(path: str | Path | None = None, parts: list[str] | None = None)
             sorted(lanes or routes),
         )
     return turned(factory, -k)
+
+
+def _regions(r: Reader, doc: Any, path: Path) -> dict[str, Region]:
+    """``regions``: each of a known kind, a simple polygon, no two intersecting."""
+    regions = {}
+    for name, g in r.mapping(doc, "regions", "document").items():
+        w = f"regions.{name}"
+        r.keys(g, w, ("kind", "polygon_m"))
+        kind = r.text(g, "kind", w)
+        if kind not in REGION_KINDS:
+            raise r.fail(f"{w}.kind", f"one of {', '.join(REGION_KINDS)}", kind)
+        regions[name] = Region(name, kind, _polygon(r, g, w))
+    names = sorted(regions)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            overlap = regions[a].polygon.intersection(regions[b].polygon).area
+            if overlap > 1e-9:
+                raise DataError(
+                    f"{path}: regions.{a} and regions.{b} intersect "
+                    f"({overlap:.3f} m^2); no two regions may"
+                )
+    return regions
+
+
+def _parking_lots(r: Reader, doc: Any, regions: dict[str, Region]) -> dict[str, ParkingLot]:
+    """``parking_lots``: each a parking region's, its spaces from the first along a
+    direction."""
+    lots = {}
+    for name, lot in r.mapping(doc, "parking_lots", "document").items():
+        w = f"parking_lots.{name}"
+        if name not in regions or regions[name].kind != "parking":
+            raise r.fail(w, "the name of a parking region", name)
+        r.keys(lot, w, ("first_m", "direction_m", "count", "theta_deg"))
+        lots[name] = ParkingLot(
+            name,
+            r.pair(lot, "first_m", w),
+            r.pair(lot, "direction_m", w),
+            r.integer(lot, "count", w, minimum=1, maximum=10_000),
+            math.radians(r.number(lot, "theta_deg", w, default=0.0)),
+        )
+    return lots
+
+
+def _routes(r: Reader, doc: Any, parts: list[str] | None) -> dict:
+    """``routes`` (optional): a spar's carry by its pivot and transit row, each a spar's."""
+    routes = {}
+    for name, route in r.mapping(doc, "routes", "document", {}).items():
+        if name == "comment":
+            continue
+        r.keys(route, f"routes.{name}", ("pivot_m", "transit_y_m"))
+        if parts is not None and name not in parts:
+            raise r.fail(f"routes.{name}", f"a spar of the ladder ({', '.join(parts)})", name)
+        routes[name] = (
+            r.pair(route, "pivot_m", f"routes.{name}"),
+            r.number(route, "transit_y_m", f"routes.{name}"),
+        )
+    return routes
+
+
+def _lanes(r: Reader, doc: Any) -> dict[str, float]:
+    """``lanes`` (optional): the designer's lanes, each a known one's."""
+    lanes_doc = r.mapping(doc, "lanes", "document", {})
+    known = {f"{k}_m" for k in (*LANES, "staging_y")} | {"comment"}
+    for key in lanes_doc if isinstance(lanes_doc, dict) else ():
+        if key not in known:
+            raise r.fail(f"lanes.{key}", f"one of {', '.join(sorted(known - {'comment'}))}", key)
+    return {
+        k: r.number(lanes_doc, f"{k}_m", "lanes")
+        for k in (*LANES, "staging_y")
+        if f"{k}_m" in lanes_doc
+    }
 
 
 def _polygon(r: Reader, g: Any, w: str) -> Polygon:
