@@ -110,7 +110,8 @@ def bring_real_to(
     through ``transform`` (its frame in the simulation's), on its own odometry. Returns
     the remaining error (m). ``timeout`` (s on the bus clock; 0: scaled to the way, once
     the robot is first heard: :func:`approach_allowance`). A ``"differential"`` base turns
-    to face along its way, drives it and turns to the heading (:class:`_Approach`)."""
+    to face along its way, drives it and turns to the heading
+    (:class:`behaviors.unicycle.Approach`)."""
     bus = ctx.executive.bus
     seen = _latest(bus)
     t = as_pose(transform)
